@@ -8,6 +8,7 @@ doubles in the camera frame (metres, OpenCV axes), ``keypoint_confidence`` 21 fl
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -251,3 +252,41 @@ def gripper_arrays(table: pa.Table, hand: str) -> dict[str, np.ndarray]:
     for name in ("width", "valid", "detected", "orientation_frozen", "velocity_filtered"):
         out[name] = np.asarray(rows.column(name))
     return out
+
+
+RENDER_FRAMES_SCHEMA = pa.schema(
+    [
+        pa.field("frame", pa.int32(), nullable=False),
+        pa.field("detected_left", pa.bool_(), nullable=False),
+        pa.field("detected_right", pa.bool_(), nullable=False),
+        pa.field("tracking_error_left_m", pa.float64(), nullable=False),
+        pa.field("tracking_error_right_m", pa.float64(), nullable=False),
+        pa.field("home_blend", pa.bool_(), nullable=False),
+        pa.field("robot_pixels", pa.int64(), nullable=False),
+        pa.field("gripper_pixels", pa.int64(), nullable=False),
+        pa.field("visible_pixels", pa.int64(), nullable=False),
+        pa.field("robot_mask_fraction", pa.float64(), nullable=False),
+        pa.field("self_contacts", pa.int64(), nullable=False),
+        pa.field("cross_arm_contacts", pa.int64(), nullable=False),
+    ]
+)
+
+
+def render_frames_table(facts, sides: list[str]) -> pa.Table:
+    """``frames.parquet`` of the render stage: one row per frame with the L1 facts.
+
+    Per-hand columns exist for both hands; a hand the episode does not have reads
+    not detected with NaN error.
+    """
+    n = len(facts.robot_pixels)
+    columns: dict[str, Any] = {"frame": np.arange(n, dtype=np.int32)}
+    for side in HANDS:
+        k = sides.index(side) if side in sides else None
+        columns[f"detected_{side}"] = facts.detected[:, k] if k is not None else np.zeros(n, bool)
+        columns[f"tracking_error_{side}_m"] = facts.tracking_error[:, k] if k is not None else np.full(n, np.nan)
+    columns.update(
+        home_blend=facts.home_blend, robot_pixels=facts.robot_pixels, gripper_pixels=facts.gripper_pixels,
+        visible_pixels=facts.visible_pixels, robot_mask_fraction=facts.mask_fraction,
+        self_contacts=facts.self_contacts, cross_arm_contacts=facts.cross_arm_contacts,
+    )  # fmt: skip
+    return pa.table({name: pa.array(columns[name]) for name in RENDER_FRAMES_SCHEMA.names}, schema=RENDER_FRAMES_SCHEMA)

@@ -105,5 +105,5 @@ class RobotScene:
         r.enable_segmentation_rendering()
         seg = r.render()
         r.disable_segmentation_rendering()
-        geom = np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1)
+        geom = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
         return Frame(rgb, depth, self.is_robot[geom], self.is_gripper[geom])

@@ -98,7 +98,7 @@ def render_episode(model: mujoco.MjModel, animation: Animation, width: int, heig
             renderer.enable_segmentation_rendering()
             segmentation = renderer.render()
             renderer.disable_segmentation_rendering()
-            out.arm_mask[t] = (segmentation[..., 1] == mujoco.mjtObj.mjOBJ_GEOM) & np.isin(
+            out.arm_mask[t] = (segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & np.isin(
                 segmentation[..., 0], person_geoms
             )
             renderer.enable_depth_rendering()

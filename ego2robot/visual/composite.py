@@ -34,15 +34,20 @@ def composite_depth_aware(
     hand_mask: np.ndarray,
     kernel: int = 5,
     iterations: int = 1,
+    margin: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 9 for one frame: the composited RGB and the mask of robot pixels shown."""
+    """Eq. 9 for one frame: the composited RGB and the mask of robot pixels shown.
+
+    ``margin`` (m): a gripper pixel counts as behind the scene only where
+    D_scene < D_sim − margin, which keeps depth noise from eating the gripper's edges.
+    """
     H, W = robot_mask.shape
     for name, array in (("inpainted", inpainted), ("rendered", rendered)):
         if array.shape != (H, W, 3):
             raise ShapeError(name, f"({H}, {W}, 3)", array.shape)
     arm = robot_mask & ~gripper_mask
     hand = dilate_hand_mask(hand_mask, kernel, iterations)
-    occluded = (scene_depth < render_depth) & ~hand
+    occluded = (scene_depth < render_depth - margin) & ~hand
     gripper_visible = gripper_mask & robot_mask & ~occluded
     shown = arm | gripper_visible
     out = inpainted.copy()

@@ -24,7 +24,6 @@ from typing import Protocol
 import numpy as np
 
 from ego2robot.errors import ConfigError, InputError
-from ego2robot.render.camera import pixel_rays
 
 
 def grasp_events(width: np.ndarray) -> np.ndarray:
@@ -62,15 +61,19 @@ def fit_support_plane(points: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1
 
 
 def plane_depth(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int) -> np.ndarray:
-    """(H, W) z-depth of the plane n·x = offset seen by the camera (+inf where missed)."""
-    u, v = np.meshgrid(np.arange(width), np.arange(height))
-    rays = pixel_rays(K, T_world_cam, np.stack([u.ravel(), v.ravel()], axis=1).astype(float))
-    origin = T_world_cam[:3, 3]
+    """(H, W) z-depth of the plane n·x = offset seen by the camera (+inf where missed).
+
+    The ray through pixel (u, v) is o + z·R·r with r = K⁻¹(u, v, 1)ᵀ (so its parameter is
+    the z-depth itself); on the plane n·(o + z R r) = c, hence z = (c − n·o) / ((Rᵀn)·r).
+    """
+    x = (np.arange(width) - K[0, 2]) / K[0, 0]
+    y = (np.arange(height) - K[1, 2]) / K[1, 1]
+    m = T_world_cam[:3, :3].T @ np.asarray(normal, float)
+    numerator = offset - float(np.asarray(normal, float) @ T_world_cam[:3, 3])
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (offset - normal @ origin) / (rays @ normal)
-    z = t * (rays @ T_world_cam[:3, 2])
-    z[~np.isfinite(z) | (t <= 0)] = np.inf
-    return z.reshape(height, width).astype(np.float32)
+        z = numerator / (m[0] * x[None, :] + m[1] * y[:, None] + m[2])
+    z[~np.isfinite(z) | (z <= 0)] = np.inf
+    return z.astype(np.float32)
 
 
 class DepthModel(Protocol):

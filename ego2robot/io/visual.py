@@ -1,0 +1,131 @@
+"""Files of the visual stages under ``data/visual/{source}/{episode}/``.
+
+::
+
+    masks.npz    mask_bits (T, H, ⌈W/8⌉) uint8  person masks, bit-packed along x;
+                 width, height
+    inpaint.npz  region_bits (T, H, ⌈W/8⌉) uint8  filled pixels, bit-packed;
+                 pixels (N, 3) uint8  their RGB values, frame by frame in row-major order;
+                 counts (T,) int64  pixels per frame; width, height
+    depth.npz    kind "sensor" | "model": depth (T, H, W) float16, metres (inf = nothing);
+                 kind "plane": normal (3,), offset (), the world plane n·x = offset;
+                 kind "none": nothing known (no gripper pixel is ever hidden)
+
+The inpainted video is not stored whole: frame t is the decoded ``rgb.mp4`` frame t with the
+region's pixels replaced (:func:`inpainted_frame`). That keeps every other pixel
+bit-identical to the source by construction and the file a fraction of a lossless video.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ego2robot.errors import InputError, ShapeError
+from ego2robot.io.episode import read_npz, write_npz
+
+
+def pack(masks: np.ndarray) -> np.ndarray:
+    """(T, H, W) bool → (T, H, ⌈W/8⌉) uint8."""
+    return np.packbits(np.asarray(masks, bool), axis=-1)
+
+
+def unpack(bits: np.ndarray, width: int) -> np.ndarray:
+    """Inverse of :func:`pack`."""
+    return np.unpackbits(bits, axis=-1, count=width).astype(bool)
+
+
+def write_masks(path: str | Path, masks: np.ndarray) -> None:
+    if masks.ndim != 3:
+        raise ShapeError("masks", "(T, H, W)", masks.shape)
+    write_npz(path, mask_bits=pack(masks), width=np.int64(masks.shape[2]), height=np.int64(masks.shape[1]))
+
+
+def read_masks(path: str | Path) -> np.ndarray:
+    data = read_npz(path)
+    try:
+        return unpack(data["mask_bits"], int(data["width"]))
+    except KeyError as exc:
+        raise InputError(path, f"not a masks file: missing {exc}") from None
+
+
+@dataclass
+class Inpainted:
+    """The stored fill of an episode; :meth:`apply` turns a source frame into its fill."""
+
+    region: np.ndarray  # (T, H, W) bool
+    pixels: np.ndarray  # (N, 3) uint8
+    offsets: np.ndarray  # (T + 1,) start of each frame's pixels
+
+    def apply(self, t: int, frame: np.ndarray) -> np.ndarray:
+        out = frame.copy()
+        out[self.region[t]] = self.pixels[self.offsets[t] : self.offsets[t + 1]]
+        return out
+
+
+def write_inpainted(path: str | Path, frames: np.ndarray, region: np.ndarray) -> None:
+    """Store ``frames`` (the inpainted video) as its ``region`` pixels."""
+    if frames.shape[:3] != region.shape:
+        raise ShapeError("region", str(frames.shape[:3]), region.shape)
+    counts = region.reshape(len(region), -1).sum(axis=1).astype(np.int64)
+    write_npz(path, region_bits=pack(region), pixels=frames[region].astype(np.uint8), counts=counts,
+              width=np.int64(region.shape[2]), height=np.int64(region.shape[1]))  # fmt: skip
+
+
+def read_inpainted(path: str | Path) -> Inpainted:
+    data = read_npz(path)
+    try:
+        region = unpack(data["region_bits"], int(data["width"]))
+        pixels, counts = data["pixels"], data["counts"]
+    except KeyError as exc:
+        raise InputError(path, f"not an inpaint file: missing {exc}") from None
+    if pixels.shape != (int(counts.sum()), 3) or len(counts) != len(region):
+        raise InputError(path, f"inconsistent: {pixels.shape[0]} pixels for counts summing to {int(counts.sum())}")
+    return Inpainted(region, pixels, np.concatenate([[0], np.cumsum(counts)]))
+
+
+def inpainted_frame(store: Inpainted, t: int, frame: np.ndarray) -> np.ndarray:
+    return store.apply(t, frame)
+
+
+@dataclass
+class SceneDepth:
+    """Per-frame scene depth D_scene of Eq. 9, whatever produced it."""
+
+    kind: str
+    depth: np.ndarray | None = None  # (T, H, W) for sensor / model
+    normal: np.ndarray | None = None  # plane
+    offset: float = 0.0
+
+    def frame(self, t: int, K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int) -> np.ndarray:
+        """(H, W) float32 z-depth in metres (+inf where nothing is known to occlude)."""
+        if self.kind == "none":
+            return np.full((height, width), np.inf, np.float32)
+        if self.kind == "plane":
+            from ego2robot.visual.depth import plane_depth
+
+            return plane_depth(self.normal, self.offset, K, T_world_cam, width, height)
+        return self.depth[t].astype(np.float32)
+
+
+def write_depth(path: str | Path, depth: SceneDepth) -> None:
+    if depth.kind == "none":
+        write_npz(path, kind=np.str_("none"))
+    elif depth.kind == "plane":
+        write_npz(path, kind=np.str_("plane"), normal=np.asarray(depth.normal, float), offset=np.float64(depth.offset))
+    else:
+        write_npz(path, kind=np.str_(depth.kind), depth=np.asarray(depth.depth).astype(np.float16))
+
+
+def read_depth(path: str | Path) -> SceneDepth:
+    data = read_npz(path)
+    kind = str(data.get("kind", ""))
+    if kind == "none":
+        return SceneDepth("none")
+    if kind == "plane":
+        return SceneDepth("plane", normal=data["normal"], offset=float(data["offset"]))
+    if kind in ("sensor", "model") and "depth" in data:
+        return SceneDepth(kind, depth=data["depth"])
+    raise InputError(path, f"not a depth file (kind {kind!r})")

@@ -1,0 +1,227 @@
+"""Hand removal: fill the person's pixels with the background other frames saw (App. A.4).
+
+The built-in is a temporally consistent video inpainter for a moving head camera:
+
+1. The fill region of frame t is the arm mask dilated by ``mask_dilation_px`` (the masks'
+   edges blend skin into background; ProPainter dilates for the same reason).
+2. For source frames s at growing temporal distance, the image motion s → t is a
+   homography fitted (RANSAC) to Lucas–Kanade tracks of corners outside both fill regions.
+   A homography is exact for a rotating camera and close for the small head translations
+   of egocentric video relative to a tabletop at arm's length.
+3. Frame s, warped into t, contributes wherever its own pixels were not in its fill region.
+   Every fill pixel takes the per-channel median of the first ``samples_per_pixel`` frames
+   that saw its background (nearest in time first), so codec noise and small registration
+   errors average out and neighbouring frames get the same fill (no flicker).
+4. Only pixels that no frame saw (the person covered them the whole episode) are filled
+   spatially by ``cv2.inpaint`` (Telea), from the boundary inward.
+
+Pixels outside the fill region are copied, so they stay bit-identical to the source.
+:class:`VideoInpainter` is the plug-in protocol (ProPainter implements it on a GPU with the
+App. A.4 settings in ``params.yaml``); :func:`inpaint_spatial` is the single-frame baseline
+the benchmark compares against.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, fields, replace
+from typing import Any, Protocol
+
+import cv2
+import numpy as np
+
+from ego2robot.errors import ConfigError, ShapeError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class BuiltinInpainterSettings:
+    """Knobs of the built-in inpainter (``inpaint.settings.builtin`` in ``params.yaml``)."""
+
+    mask_dilation_px: int = 4  # fill-region growth around the arm mask (px)
+    max_offset_frames: int = 90  # farthest source frame considered, either side
+    max_sources: int = 16  # source frames warped per target frame, nearest first
+    samples_per_pixel: int = 3  # frames whose background is median-combined per pixel
+    min_offset_frames: int = 2  # nearer frames mostly show the arm where it is now
+    max_corners: int = 400  # corners tracked per frame pair
+    ransac_px: float = 1.5  # RANSAC reprojection threshold of the homography (px)
+    min_inliers: int = 25  # homographies with fewer inlier tracks are not trusted
+    spatial_radius_px: int = 5  # cv2.inpaint neighbourhood for never-seen pixels
+
+    @classmethod
+    def from_dict(cls, settings: dict[str, Any] | None, key: str = "inpaint.settings.builtin") -> BuiltinInpainterSettings:
+        """Defaults overridden by ``settings``; an unknown name raises :class:`ConfigError`."""
+        known = {f.name for f in fields(cls)}
+        for name in settings or {}:
+            if name not in known:
+                raise ConfigError(f"{key}.{name}", f"unknown setting (known: {sorted(known)})")
+        return replace(cls(), **(settings or {}))
+
+
+class VideoInpainter(Protocol):
+    """An inpainting plug-in: frames (T, H, W, 3) uint8 and fill regions (T, H, W) bool →
+    frames with the regions filled; pixels outside the regions must be returned unchanged."""
+
+    def __call__(self, frames: np.ndarray, regions: np.ndarray) -> np.ndarray: ...
+
+
+def fill_regions(masks: np.ndarray, dilation_px: int) -> np.ndarray:
+    """(T, H, W) arm masks grown by ``dilation_px`` with an elliptical element."""
+    masks = np.asarray(masks, bool)
+    if masks.ndim != 3:
+        raise ShapeError("masks", "(T, H, W)", masks.shape)
+    if dilation_px <= 0:
+        return masks.copy()
+    size = 2 * dilation_px + 1
+    element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    return np.stack([cv2.dilate(m.astype(np.uint8), element) > 0 for m in masks])
+
+
+def inpaint_spatial(frame: np.ndarray, region: np.ndarray, radius: int = 5) -> np.ndarray:
+    """Single-frame baseline: ``cv2.inpaint`` (Telea) over ``region``; other pixels copied."""
+    if not region.any():
+        return frame.copy()
+    filled = cv2.inpaint(frame, region.astype(np.uint8), radius, cv2.INPAINT_TELEA)
+    out = frame.copy()
+    out[region] = filled[region]
+    return out
+
+
+def _source_order(t: int, num_frames: int, s: BuiltinInpainterSettings) -> list[int]:
+    """Source frames for target ``t``: nearest first, alternating sides, within the limits."""
+    order = []
+    for offset in range(s.min_offset_frames, s.max_offset_frames + 1):
+        for source in (t - offset, t + offset):
+            if 0 <= source < num_frames:
+                order.append(source)
+    if len(order) <= s.max_sources:
+        return order
+    # Spread the budget over the whole range: far frames are where the arm has moved away.
+    picks = np.unique(np.round(np.geomspace(1, len(order), s.max_sources)).astype(int) - 1)
+    return [order[i] for i in picks]
+
+
+class _Registration:
+    """Homographies between frames from corners tracked outside the fill regions."""
+
+    def __init__(self, gray: np.ndarray, regions: np.ndarray, s: BuiltinInpainterSettings) -> None:
+        self.gray, self.regions, self.s = gray, regions, s
+        self._corners: dict[int, np.ndarray | None] = {}
+        self._steps: dict[int, np.ndarray] = {}
+
+    def corners(self, frame: int) -> np.ndarray | None:
+        if frame not in self._corners:
+            allowed = (~self.regions[frame]).astype(np.uint8)
+            self._corners[frame] = cv2.goodFeaturesToTrack(self.gray[frame], self.s.max_corners, 0.01, 6, mask=allowed)
+        return self._corners[frame]
+
+    def _fit(self, source: int, target: int, guess: np.ndarray | None) -> np.ndarray | None:
+        """H with x_target ~ H x_source from tracks; ``guess`` seeds the tracker's flow."""
+        points = self.corners(source)
+        if points is None or len(points) < self.s.min_inliers:
+            return None
+        flags, initial = 0, None
+        if guess is not None:
+            initial = cv2.perspectiveTransform(points, guess).astype(np.float32)
+            flags = cv2.OPTFLOW_USE_INITIAL_FLOW
+        tracked, status, _ = cv2.calcOpticalFlowPyrLK(self.gray[source], self.gray[target], points, initial,
+                                                      maxLevel=3, flags=flags)  # fmt: skip
+        ok = status[:, 0] == 1
+        px = tracked[:, 0].round().astype(int)
+        H_img, W_img = self.gray.shape[1:]
+        ok &= (px[:, 0] >= 0) & (px[:, 0] < W_img) & (px[:, 1] >= 0) & (px[:, 1] < H_img)
+        keep = np.flatnonzero(ok)
+        keep = keep[~self.regions[target][px[keep, 1], px[keep, 0]]]
+        if len(keep) < self.s.min_inliers:
+            return None
+        H, inliers = cv2.findHomography(points[keep], tracked[keep], cv2.RANSAC, self.s.ransac_px)
+        if H is None or inliers.sum() < self.s.min_inliers:
+            return None
+        return H
+
+    def _step(self, frame: int) -> np.ndarray:
+        """H from ``frame`` to ``frame + 1`` (identity when tracking fails)."""
+        if frame not in self._steps:
+            H = self._fit(frame, frame + 1, None)
+            self._steps[frame] = np.eye(3) if H is None else H
+        return self._steps[frame]
+
+    def homography(self, source: int, target: int) -> np.ndarray | None:
+        """3×3 H with x_target ~ H x_source, or None when too few tracks agree.
+
+        Frame-to-frame homographies are chained into a first guess (large head turns defeat
+        a direct track between distant frames), then refined by tracking with that guess.
+        """
+        chained = np.eye(3)
+        if source < target:
+            for k in range(source, target):
+                chained = self._step(k) @ chained
+        else:
+            for k in range(target, source):
+                chained = chained @ np.linalg.inv(self._step(k))
+        return self._fit(source, target, chained / chained[2, 2])
+
+
+def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Built-in inpainter (see the module docstring): returns (filled frames, fill regions).
+
+    ``frames`` (T, H, W, 3) uint8, ``masks`` (T, H, W) bool arm masks. Outside the returned
+    regions the output equals the input bit for bit.
+    """
+    s = BuiltinInpainterSettings.from_dict(settings)
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+        raise ShapeError("frames", "(T, H, W, 3) uint8", frames.shape)
+    if masks.shape != frames.shape[:3]:
+        raise ShapeError("masks", str(frames.shape[:3]), masks.shape)
+    regions = fill_regions(masks, s.mask_dilation_px)
+    num_frames, height, width = regions.shape
+    gray = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames])
+    registration = _Registration(gray, regions, s)
+    out = frames.copy()
+    never_seen = 0
+    for t in range(num_frames):
+        target = regions[t]
+        if not target.any():
+            continue
+        ys, xs = np.nonzero(target)
+        samples = np.zeros((s.samples_per_pixel, len(ys), 3), np.uint8)
+        count = np.zeros(len(ys), np.int32)
+        for source in _source_order(t, num_frames, s):
+            H = registration.homography(source, t)
+            if H is None:
+                continue
+            warped = cv2.warpPerspective(frames[source], H, (width, height), flags=cv2.INTER_LINEAR)
+            seen = cv2.warpPerspective((~regions[source]).astype(np.uint8), H, (width, height), flags=cv2.INTER_NEAREST)
+            # Shrink what counts as seen by a pixel: bilinear samples at its edge mix in
+            # the arm and the black outside the image.
+            seen = cv2.erode(seen, np.ones((3, 3), np.uint8))[ys, xs] > 0
+            take = seen & (count < s.samples_per_pixel)
+            samples[count[take], np.flatnonzero(take)] = warped[ys[take], xs[take]]
+            count[take] += 1
+            if (count >= s.samples_per_pixel).all():
+                break
+        filled = np.zeros((len(ys), 3), np.uint8)
+        for k in range(1, s.samples_per_pixel + 1):
+            rows = count == k
+            if rows.any():
+                filled[rows] = np.median(samples[:k, rows].astype(np.float32), axis=0).round().astype(np.uint8)
+        out[t, ys, xs] = filled
+        unseen = np.zeros_like(target)
+        unseen[ys[count == 0], xs[count == 0]] = True
+        if unseen.any():
+            never_seen += int(unseen.sum())
+            # The spatial fill sees the temporally filled pixels as known context.
+            spatial = cv2.inpaint(out[t], unseen.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA)
+            out[t][unseen] = spatial[unseen]
+    log.info("inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
+             int(regions.sum()), 100.0 * never_seen / max(int(regions.sum()), 1))  # fmt: skip
+    return out, regions
+
+
+def psnr(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:
+    """Peak signal-to-noise ratio (dB, peak 255) between uint8 images on ``where``."""
+    diff = a[where].astype(np.float64) - b[where].astype(np.float64)
+    mse = float(np.mean(diff**2)) if diff.size else 0.0
+    return float("inf") if mse == 0 else 10.0 * np.log10(255.0**2 / mse)
