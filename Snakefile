@@ -9,11 +9,12 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/ingest.smk"
 include: "workflow/rules/action.smk"
 include: "workflow/rules/base.smk"
+include: "workflow/rules/visual.smk"
+include: "workflow/rules/render.smk"
 
 
 # The last stage that exists so far; later stages replace this target as they land.
 rule all:
     default_target: True
     input:
-        rules.action.input,
-        rules.base.input,
+        rules.render.input,

@@ -46,19 +46,48 @@ stages:
     outs:
       - data/reach:
           persist: true
-  base:
-    cmd: snakemake --cores all --workflow-profile workflow/profiles/default base
+  visual:
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default visual
+    params:
+      - masks
+      - inpaint
+      - depth
+    deps:
+      - ego2robot/visual
+      - ego2robot/io
+      - ego2robot/plugins.py
+      - workflow/rules/visual.smk
+      - workflow/scripts/masks.py
+      - workflow/scripts/inpaint.py
+      - workflow/scripts/depth.py
+      - data/episodes
+      - data/action
+    outs:
+      - data/visual:
+          persist: true
+  # Base search and rendering share data/robot/{source}/{episode}/{morphology}/ (DVC
+  # outputs cannot nest), so they are one DVC stage; Snakemake inside reruns only the
+  # rules whose params or inputs changed (a render knob does not redo the base search).
+  robot:
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default render
     params:
       - base_search
       - ik
+      - render
+      - composite
     deps:
       - ego2robot/base_search
       - ego2robot/robots
+      - ego2robot/render
+      - ego2robot/visual/composite.py
       - robots
       - workflow/rules/base.smk
+      - workflow/rules/render.smk
       - workflow/scripts/base.py
+      - workflow/scripts/render.py
       - data/action
       - data/reach
+      - data/visual
     outs:
       - data/robot:
           persist: true

@@ -73,3 +73,37 @@ def base_job(smk: Any) -> None:
 
     stage.run(smk.input.episode, smk.input.gripper, smk.input.reach_map, smk.wildcards.morphology,
               smk.output.base, smk.params.base_search, smk.params.ik)  # fmt: skip
+
+
+def masks_job(smk: Any) -> None:
+    """Rule ``masks_episode``: ``data/visual/{source}/{episode}/masks.npz``."""
+    from ego2robot.visual import stage
+
+    stage.run_masks(smk.input.episode, smk.output.masks, smk.params.masks)
+
+
+def inpaint_job(smk: Any) -> None:
+    """Rule ``inpaint_episode``: ``data/visual/{source}/{episode}/inpaint.npz``."""
+    from ego2robot.visual import stage
+
+    stage.run_inpaint(smk.input.episode, smk.input.masks, smk.output.inpaint, smk.params.inpaint)
+
+
+def depth_job(smk: Any) -> None:
+    """Rule ``depth_episode``: ``data/visual/{source}/{episode}/depth.npz``."""
+    from ego2robot.visual import stage
+
+    result = stage.run_depth(smk.input.episode, smk.input.gripper, smk.input.masks, smk.output.depth, smk.params.depth)
+    log.info("scene depth: %s", result.kind)
+
+
+def render_job(smk: Any) -> None:
+    """Rule ``render_episode``: composite video, joints and L1 facts of one morphology."""
+    from pathlib import Path
+
+    from ego2robot.render import stage
+
+    out_dir = Path(smk.output.video).parent
+    params = {"ik": smk.params.ik, "render": smk.params.render, "composite": smk.params.composite}
+    stage.render_episode(smk.input.episode, smk.input.gripper, smk.input.base, smk.input.masks, smk.input.inpaint,
+                         smk.input.depth, smk.wildcards.morphology, out_dir, params)  # fmt: skip

@@ -93,7 +93,7 @@ def test_ingest_target_runs_for_real(repo):
 def test_dvc_repro_from_a_fresh_clone(repo):
     set_params(repo, {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}})
     first = dvc(repo, "repro")
-    for stage in ("ingest", "action", "reach", "base"):
+    for stage in ("ingest", "action", "reach", "visual", "robot"):
         assert f"Running stage '{stage}'" in first.stdout
     assert (repo / "data/robot/synthetic/right-000/arx_l5/base.json").is_file()
     assert (repo / "data/episodes/synthetic/right-000/episode.json").is_file()

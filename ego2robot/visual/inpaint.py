@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, fields, replace
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import cv2
 import numpy as np
@@ -45,6 +45,7 @@ class BuiltinInpainterSettings:
     samples_per_pixel: int = 3  # frames whose background is median-combined per pixel
     min_offset_frames: int = 2  # nearer frames mostly show the arm where it is now
     max_corners: int = 400  # corners tracked per frame pair
+    corner_margin_px: int = 6  # corners this close to a fill region are skipped (occluder edges move with it)
     ransac_px: float = 1.5  # RANSAC reprojection threshold of the homography (px)
     min_inliers: int = 25  # homographies with fewer inlier tracks are not trusted
     spatial_radius_px: int = 5  # cv2.inpaint neighbourhood for never-seen pixels
@@ -112,7 +113,9 @@ class _Registration:
 
     def corners(self, frame: int) -> np.ndarray | None:
         if frame not in self._corners:
-            allowed = (~self.regions[frame]).astype(np.uint8)
+            size = 2 * self.s.corner_margin_px + 1
+            near = cv2.dilate(self.regions[frame].astype(np.uint8), np.ones((size, size), np.uint8))
+            allowed = (near == 0).astype(np.uint8)
             self._corners[frame] = cv2.goodFeaturesToTrack(self.gray[frame], self.s.max_corners, 0.01, 6, mask=allowed)
         return self._corners[frame]
 
@@ -163,8 +166,14 @@ class _Registration:
         return self._fit(source, target, chained / chained[2, 2])
 
 
-def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Built-in inpainter (see the module docstring): returns (filled frames, fill regions).
+class InpaintResult(NamedTuple):
+    frames: np.ndarray  # (T, H, W, 3) uint8, the filled video
+    regions: np.ndarray  # (T, H, W) bool, the pixels that were filled
+    unseen: np.ndarray  # (T, H, W) bool, filled spatially: no frame saw their background
+
+
+def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any] | None = None) -> InpaintResult:
+    """Built-in inpainter (see the module docstring).
 
     ``frames`` (T, H, W, 3) uint8, ``masks`` (T, H, W) bool arm masks. Outside the returned
     regions the output equals the input bit for bit.
@@ -180,7 +189,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     gray = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames])
     registration = _Registration(gray, regions, s)
     out = frames.copy()
-    never_seen = 0
+    never = np.zeros_like(regions)
     for t in range(num_frames):
         target = regions[t]
         if not target.any():
@@ -210,14 +219,14 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
         out[t, ys, xs] = filled
         unseen = np.zeros_like(target)
         unseen[ys[count == 0], xs[count == 0]] = True
+        never[t] = unseen
         if unseen.any():
-            never_seen += int(unseen.sum())
             # The spatial fill sees the temporally filled pixels as known context.
             spatial = cv2.inpaint(out[t], unseen.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA)
             out[t][unseen] = spatial[unseen]
     log.info("inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
-             int(regions.sum()), 100.0 * never_seen / max(int(regions.sum()), 1))  # fmt: skip
-    return out, regions
+             int(regions.sum()), 100.0 * never.sum() / max(int(regions.sum()), 1))  # fmt: skip
+    return InpaintResult(out, regions, never)
 
 
 def psnr(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:

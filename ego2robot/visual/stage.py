@@ -85,7 +85,8 @@ def inpaint_frames(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any]
 
     name = params["method"]
     if name == "builtin":
-        return inpaint_video(frames, masks, (params.get("settings") or {}).get("builtin"))
+        result = inpaint_video(frames, masks, (params.get("settings") or {}).get("builtin"))
+        return result.frames, result.regions
     settings = (params.get("settings") or {}).get(name) or {}
     model = plugins.make("ego2robot.inpainters", name, params.get("settings"), "inpaint.method")
     regions = fill_regions(masks, int(settings.get("mask_dilation", 4)))

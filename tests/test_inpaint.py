@@ -1,0 +1,89 @@
+"""Hand removal against the synthetic clean plate, and the inpaint file round trip."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ego2robot.errors import ConfigError
+from ego2robot.io import visual as visual_io
+from ego2robot.visual import stage
+from ego2robot.visual.inpaint import inpaint_spatial, inpaint_video, psnr
+
+
+@pytest.fixture(scope="module")
+def inpainted(request):
+    from tests.conftest import GT_CONFIG
+    from ego2robot.sources import synthetic
+
+    ep = synthetic.generate(GT_CONFIG, "synthetic", "right-000")
+    return ep, inpaint_video(ep.rendered.rgb, ep.rendered.arm_mask)
+
+
+def test_pixels_outside_the_fill_region_are_bit_identical(inpainted):
+    ep, result = inpainted
+    assert result.regions.shape == ep.rendered.arm_mask.shape
+    assert (result.regions >= ep.rendered.arm_mask).all()  # the region covers the mask
+    assert np.array_equal(result.frames[~result.regions], ep.rendered.rgb[~result.regions])
+
+
+def test_background_seen_elsewhere_beats_the_spatial_baseline(inpainted):
+    ep, result = inpainted
+    ours, baseline, seen_ours = [], [], []
+    for t in range(0, ep.meta.num_frames, 6):
+        mask = ep.rendered.arm_mask[t]
+        if not mask.any():
+            continue
+        plate = ep.rendered.clean_plate[t]
+        spatial = inpaint_spatial(ep.rendered.rgb[t], result.regions[t])
+        ours.append(psnr(result.frames[t], plate, mask))
+        baseline.append(psnr(spatial, plate, mask))
+        seen = mask & ~result.unseen[t]
+        if seen.sum() > 100:
+            seen_ours.append(psnr(result.frames[t], plate, seen) - psnr(spatial, plate, seen))
+    assert np.median(ours) > np.median(baseline) + 1.0
+    # where another frame saw the background, copying it is far better than guessing
+    assert np.median(seen_ours) > 4.0
+
+
+def test_unknown_setting_is_named():
+    frames = np.zeros((2, 8, 8, 3), np.uint8)
+    with pytest.raises(ConfigError, match="inpaint.settings.builtin.dilation"):
+        inpaint_video(frames, np.zeros((2, 8, 8), bool), {"dilation": 3})
+
+
+def test_a_static_camera_fills_from_the_frame_the_occluder_left(tmp_path):
+    import cv2
+
+    rng = np.random.default_rng(0)
+    texture = cv2.GaussianBlur(rng.uniform(0, 255, (96, 128, 3)), (0, 0), 2.0)
+    texture = cv2.normalize(texture, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    frames = np.repeat(texture[None], 10, axis=0)
+    masks = np.zeros((10, 96, 128), bool)
+    for t in range(10):  # a white block sliding right over a smooth random texture
+        masks[t, 20:60, 8 + 8 * t : 32 + 8 * t] = True
+        frames[t][masks[t]] = 255
+    result = inpaint_video(frames, masks, {"mask_dilation_px": 1})
+    inside = masks[5]
+    assert not result.unseen[5].any()  # frames 2 and 8 saw all of it
+    assert np.abs(result.frames[5][inside].astype(int) - texture[inside]).mean() < 1.0
+
+
+def test_inpaint_file_round_trip(tmp_path):
+    rng = np.random.default_rng(1)
+    frames = rng.integers(0, 255, (3, 6, 10, 3), dtype=np.uint8)
+    region = rng.uniform(size=(3, 6, 10)) < 0.3
+    filled = frames.copy()
+    filled[region] = 7
+    visual_io.write_inpainted(tmp_path / "inpaint.npz", filled, region)
+    store = visual_io.read_inpainted(tmp_path / "inpaint.npz")
+    for t in range(3):
+        assert np.array_equal(store.apply(t, frames[t]), filled[t])
+    visual_io.write_masks(tmp_path / "masks.npz", region)
+    assert np.array_equal(visual_io.read_masks(tmp_path / "masks.npz"), region)
+
+
+def test_missing_plugin_is_a_config_error():
+    params = {"method": "propainter", "settings": {"propainter": {"mask_dilation": 4}}}
+    with pytest.raises(ConfigError, match="inpaint.method.*propainter"):
+        stage.inpaint_frames(np.zeros((1, 4, 4, 3), np.uint8), np.zeros((1, 4, 4), bool), params)
