@@ -1,0 +1,109 @@
+"""The render stage: IK tracking with the home blend over large gaps, and a whole episode
+rendered and composited with its L1 facts."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from ego2robot import config
+from ego2robot.action import stage as action_stage
+from ego2robot.base_search import stage as base_stage
+from ego2robot.geometry.rotations import matrix_to_quat_wxyz
+from ego2robot.io import video
+from ego2robot.io import visual as visual_io
+from ego2robot.render import stage
+from ego2robot.robots import ik
+from ego2robot.robots.registry import load_robot
+from ego2robot.sources import synthetic
+from ego2robot.visual import stage as visual_stage
+
+PARAMS = config.load_params()
+
+
+def _hand_arrays(robot, frames: int, gap: slice) -> dict[str, np.ndarray]:
+    """A reachable TCP trajectory of ``robot`` at the origin with a large gap over ``gap``."""
+    arm = robot.arms[0]
+    t = np.linspace(0, np.pi, frames)
+    position, quat = np.empty((frames, 3)), np.empty((frames, 4))
+    for k in range(frames):
+        q = robot.home_qpos()
+        q[arm.qpos] = np.clip(arm.home + 0.3 * np.sin(t[k] + np.arange(len(arm.qpos))), arm.lower, arm.upper)
+        T = ik.forward_tcp(robot, q)[0]
+        position[k], quat[k] = T[:3, 3], matrix_to_quat_wxyz(T[:3, :3])
+    valid = np.ones(frames, bool)
+    valid[gap] = False
+    labels = np.full(frames, "none", dtype=object)
+    labels[gap] = "large"
+    return {"frame": np.arange(frames), "position": position, "quat": quat, "width": np.full(frames, 0.03),
+            "valid": valid, "detected": valid.copy(), "gap": labels}  # fmt: skip
+
+
+def test_large_gap_goes_home_with_a_smooth_blend():
+    robot = load_robot("viperx")
+    hands = {"right": _hand_arrays(robot, 200, slice(30, 170))}
+    instance = stage.Instance("robot/", np.eye(4), [0], ["right"])
+    settings = ik.IKSettings.from_params(PARAMS["ik"])
+    motion = stage.track_instance(robot, instance, hands, settings, PARAMS["ik"]["home_blend"])
+    arm = robot.arms[0]
+    assert motion.home[30:170].all() and not motion.home[:30].any() and not motion.home[170:].any()
+    assert np.allclose(motion.qpos[100, arm.qpos], arm.home)  # the middle of a long gap is home
+    assert not np.allclose(motion.qpos[31, arm.qpos], arm.home)  # its edges blend
+    tracked = np.r_[0:30, 170:200]
+    assert np.nanmax(motion.position_error[tracked]) < 2e-3
+    assert np.isnan(motion.position_error[30:170]).all()
+    # the blend eases out of the last tracked pose and back: no jump at either edge
+    steps = np.abs(np.diff(motion.qpos[25:175][:, arm.qpos], axis=0)).max()
+    assert steps < 0.2
+
+
+@pytest.fixture(scope="module")
+def rendered_episode(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("render")
+    cfg = {**PARAMS["sources"]["synthetic"], "width": 160, "height": 120, "duration_s": 3.0}
+    episode = synthetic.generate(cfg, "synthetic", "right-000")
+    folder = tmp / "episode"
+    synthetic.write_episode(episode, folder)
+    action_stage.run(folder, tmp / "gripper.parquet", PARAMS["action"])
+    bs = {**PARAMS["base_search"], "method": "exhaustive", "max_keyframes": 8, "lateral_reach_fractions": [0.3, 0.5],
+          "forward_reach_fractions": [0.1, 0.3], "vertical_reach_fractions": [0.0, -0.2], "pitch_deg": [45],
+          "yaw_deg": [0], "roll_deg": [0]}  # fmt: skip
+    base_stage.run(folder, tmp / "gripper.parquet", None, "viperx", tmp / "base.json", bs, PARAMS["ik"])
+    visual_io.write_masks(tmp / "masks.npz", episode.rendered.arm_mask)
+    visual_stage.run_inpaint(folder, tmp / "masks.npz", tmp / "inpaint.npz", PARAMS["inpaint"])
+    visual_stage.run_depth(folder, tmp / "gripper.parquet", tmp / "masks.npz", tmp / "depth.npz", PARAMS["depth"])
+    params = {k: PARAMS[k] for k in ("ik", "render", "composite")}
+    summary = stage.render_episode(folder, tmp / "gripper.parquet", tmp / "base.json", tmp / "masks.npz",
+                                   tmp / "inpaint.npz", tmp / "depth.npz", "viperx", tmp / "out", params)  # fmt: skip
+    return episode, tmp, summary
+
+
+def test_episode_renders_and_composites(rendered_episode):
+    episode, tmp, summary = rendered_episode
+    n = episode.meta.num_frames
+    assert json.loads((tmp / "base.json").read_text())["arms"]["right"]["fr"] > 0.5
+    composite = video.read_frames(tmp / "out/composite.mp4")
+    assert composite.shape == (n, 120, 160, 3)
+    facts = pq.read_table(tmp / "out/frames.parquet")
+    visible = np.asarray(facts["visible_pixels"])
+    assert (visible > 0).mean() > 0.9 and summary["visible_frames"] == int((visible > 0).sum())
+    error = np.asarray(facts["tracking_error_right_m"])
+    assert np.nanmedian(error) < 0.01
+    fraction = np.asarray(facts["robot_mask_fraction"])
+    assert np.allclose(fraction, np.asarray(facts["robot_pixels"]) / (120 * 160))
+    assert (np.asarray(facts["gripper_pixels"]) <= np.asarray(facts["robot_pixels"])).all()
+    joints = np.load(tmp / "out/joints.npz")
+    assert joints["qpos"].shape[0] == n and len(joints["joint_names"]) > 0
+    # Away from the robot the composite is the inpainted frame (up to the video codec):
+    # the person is gone, the clean plate shows through.
+    store = visual_io.read_inpainted(tmp / "inpaint.npz")
+    source = video.read_frames(tmp / "episode/rgb.mp4")
+    t = n // 2
+    background = store.apply(t, source[t])
+    robotless = np.asarray(facts["robot_pixels"])[t] < 120 * 160
+    assert robotless
+    diff = np.abs(composite[t].astype(int) - background.astype(int)).max(axis=2)
+    assert np.median(diff) < 6
