@@ -131,7 +131,18 @@ action:
 masks:
   segmenter: builtin         # arm-segmenter plug-in name (entry point); builtin = CPU, offline
   settings:                  # per-plug-in settings, keyed by plug-in name; the named one is used
-    builtin: {}                # settings of the built-in implementation (none yet)
+    builtin:                 # settings of the built-in CPU segmenter (ego2robot.visual.arm_segmentation)
+      max_side_px: 480         # working resolution: long side at most this many pixels
+      bone_radius_m: 0.005     # half-width of a drawn keypoint bone (certain person pixels), metres
+      wrist_radius_m: 0.06     # arm corridor half-width at the wrist, metres
+      entry_halfwidth: 0.3     # arm corridor half-width where the arm leaves the image, fraction of min(H, W)
+      background_offsets: [12, 20, 30, 45, 60]  # frames before/after t whose median is t's background
+      motion_weak: 15.0        # background difference (grey levels) above which a pixel probably moves
+      motion_strong: 40.0      # background difference above which a pixel moves for certain
+      colour_bins: 32          # per-episode colour histogram bins per RGB channel
+      colour_prob: 0.5         # colour posterior above which a corridor pixel is probably the person
+      grabcut_iterations: 4    # GrabCut iterations per frame
+      passes: 2                # colour-model passes (each later one learns from the previous masks)
   text_prompt: person        # A.4 Arm segmentation: text prompt
   anchor: middle             # A.4 Arm segmentation: middle frame as prompt anchor for temporal propagation
   chunk_frames: 400          # A.4 Arm segmentation: chunk length
@@ -200,6 +211,8 @@ ik:
   orientation_cost: 0.5      # weight of the TCP orientation task
   posture_cost: 1.0e-2       # weight pulling the joints towards the home configuration
   max_iterations_per_frame: 20   # IK steps per frame while tracking (warm-started from the previous frame)
+  tracking_stall_iterations: 3   # tracking: stop a frame's steps once the error has not fallen 1 % in this many (0 = never)
+  tracking_start_iterations: 300 # tracking: the first frame of each tracked run is solved with random restarts, up to this many steps
   position_tolerance_m: 1.0e-4   # stop a frame's iterations below this TCP position error
   orientation_tolerance_rad: 1.0e-3  # stop a frame's iterations below this TCP orientation error
   home_blend:                # A.1 Gaps: long gaps go to the robot home configuration, blended at the boundaries

@@ -110,6 +110,22 @@ class SceneDepth:
         return self.depth[t].astype(np.float32)
 
 
+    def under(self, t: int, K: np.ndarray, T_world_cam: np.ndarray, where: np.ndarray) -> np.ndarray:
+        """(H, W) depth that is exact on ``where`` and +inf elsewhere: Eq. 9 only reads the
+        scene depth under the gripper, so the plane is intersected there alone."""
+        out = np.full(where.shape, np.inf, np.float32)
+        if self.kind == "none" or not where.any():
+            return out
+        v, u = np.nonzero(where)
+        if self.kind == "plane":
+            from ego2robot.visual.depth import plane_depth_at
+
+            out[v, u] = plane_depth_at(self.normal, self.offset, K, T_world_cam, u, v)
+        else:
+            out[v, u] = self.depth[t][v, u]
+        return out
+
+
 def write_depth(path: str | Path, depth: SceneDepth) -> None:
     if depth.kind == "none":
         write_npz(path, kind=np.str_("none"))

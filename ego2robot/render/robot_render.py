@@ -25,6 +25,9 @@ from ego2robot.robots.mjcf import COLLISION_GROUP, VISUAL_GROUP
 from ego2robot.robots.registry import Robot, attach_instances
 
 
+_GEOM = int(mujoco.mjtObj.mjOBJ_GEOM)  # an int: comparing arrays to the enum object is ~1000× slower
+
+
 def robot_colour(source: str, episode: str, morphology: str, render: dict) -> np.ndarray:
     """The App. A.6 colour (RGB in [0, 1]) of one rendered robot, deterministic."""
     digest = hashlib.sha256(f"{render['colour_seed']}|{source}|{episode}|{morphology}".encode()).digest()
@@ -75,10 +78,11 @@ class RobotScene:
                     subtree.add(b)
                     break
                 a = m.body_parentid[a]
-        self.is_robot = np.zeros(m.ngeom + 1, bool)
-        self.is_gripper = np.zeros(m.ngeom + 1, bool)
-        self.is_robot[robot_geoms] = True
-        self.is_gripper[[g for g in robot_geoms if m.geom_bodyid[g] in subtree]] = True
+        # Per-geom class, indexed by the segmentation's object id (+1, so that -1 = nothing
+        # maps to 0): 0 not robot, 1 arm body, 2 gripper.
+        self.geom_class = np.zeros(m.ngeom + 1, np.uint8)
+        self.geom_class[robot_geoms + 1] = 1
+        self.geom_class[[g + 1 for g in robot_geoms if m.geom_bodyid[g] in subtree]] = 2
         if colour is not None:
             m.geom_rgba[robot_geoms, :3] = colour
         self.option = mujoco.MjvOption()
@@ -98,12 +102,12 @@ class RobotScene:
         mujoco.mj_camlight(self.model, self.data)
         r = self.renderer
         r.update_scene(self.data, camera="view", scene_option=self.option)
-        rgb = r.render().copy()
+        rgb = r.render()  # each call returns a new array
         r.enable_depth_rendering()
-        depth = r.render().copy()
+        depth = r.render()
         r.disable_depth_rendering()
         r.enable_segmentation_rendering()
         seg = r.render()
         r.disable_segmentation_rendering()
-        geom = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
-        return Frame(rgb, depth, self.is_robot[geom], self.is_gripper[geom])
+        label = self.geom_class[np.where(seg[..., 1] == _GEOM, seg[..., 0] + 1, 0)]
+        return Frame(rgb, depth, label > 0, label == 2)

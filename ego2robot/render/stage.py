@@ -74,7 +74,7 @@ class InstanceMotion:
 
 
 def track_instance(robot: Robot, instance: Instance, hands: dict[str, dict[str, np.ndarray]],
-                   settings: ik_lib.IKSettings, home_blend: dict[str, Any]) -> InstanceMotion:  # fmt: skip
+                   settings: ik_lib.IKSettings, home_blend: dict[str, Any], start_budget: int = 0) -> InstanceMotion:  # fmt: skip
     """IK of one instance over the episode, then the home blend over large gaps."""
     T_base_world = invert_transform(instance.T_world_base)
     n = len(next(iter(hands.values()))["frame"])
@@ -86,7 +86,7 @@ def track_instance(robot: Robot, instance: Instance, hands: dict[str, dict[str, 
         targets[ok, k] = T_base_world @ T[ok]
         widths[ok, k] = hands[side]["width"][ok]
     solver = ik_lib.TcpIK(robot, settings, arms=instance.arms)
-    result = ik_lib.track(solver, targets, widths)
+    result = ik_lib.track(solver, targets, widths, start_budget=start_budget)
     qpos = result.qpos.copy()
     home_q = robot.home_qpos()
     home_tcp = ik_lib.forward_tcp(robot, home_q)
@@ -150,8 +150,10 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
             raise InputError(name, f"holds {shape}, the episode is ({n}, {H}, {W})")
     robot = load_robot(morphology)
     instances = instances_from_base(robot, base, meta.hands)
-    settings = replace(ik_lib.IKSettings.from_params(params["ik"]), stall_iterations=0)
-    motions = [track_instance(robot, inst, hands, settings, params["ik"]["home_blend"]) for inst in instances]
+    # An unreachable target stops improving within a few steps; stop there.
+    settings = replace(ik_lib.IKSettings.from_params(params["ik"]), stall_iterations=params["ik"]["tracking_stall_iterations"])
+    motions = [track_instance(robot, inst, hands, settings, params["ik"]["home_blend"], params["ik"]["tracking_start_iterations"])
+               for inst in instances]  # fmt: skip
     render = params["render"]
     colour = robot_colour(meta.source, meta.episode, morphology, render) if render["colour_randomisation"] else None
     comp = params["composite"]
@@ -177,7 +179,7 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
                 yield background
                 continue
             rendered = scene.render(q_all[t], meta.intrinsics, T_world_cam[t])
-            D_scene = scene_depth.frame(t, meta.intrinsics, T_world_cam[t], W, H)
+            D_scene = scene_depth.under(t, meta.intrinsics, T_world_cam[t], rendered.gripper_mask)
             out, shown = composite_depth_aware(background, rendered.rgb, rendered.robot_mask, rendered.gripper_mask,
                                                D_scene, rendered.depth, masks[t], comp["hand_mask_dilation_kernel_px"],
                                                comp["hand_mask_dilation_iterations"], comp["depth_margin_m"])  # fmt: skip

@@ -241,25 +241,38 @@ class Tracking:
     cross_arm_contacts: np.ndarray  # (T,) int, contacts between arms
 
 
-def track(ik: TcpIK, targets: np.ndarray, widths: np.ndarray, start: np.ndarray | None = None) -> Tracking:
+def track(ik: TcpIK, targets: np.ndarray, widths: np.ndarray, start: np.ndarray | None = None,
+          start_budget: int = 0, seed: int = 0) -> Tracking:  # fmt: skip
     """Solve frame by frame, warm-starting each frame from the previous solution.
 
     ``targets`` is (T, A, 4, 4) world TCP poses for the solver's arms and ``widths`` (T, A)
     pad openings. A frame whose target holds NaN (no pose) keeps the previous configuration.
+    With ``start_budget`` > 0 the first frame of every run of targets (the start, and after
+    each gap) is solved with random restarts (:func:`solve_with_restarts`) up to that many
+    steps: a warm start is only as good as the frame before it.
     """
     robot = ik.robot
     n = len(targets)
     arm_index = [robot.arms.index(arm) for arm in ik.arms]
     q = (robot.home_qpos() if start is None else np.asarray(start, float)).copy()
     data = mujoco.MjData(robot.model)
+    rng = np.random.default_rng(seed)
     out = Tracking(np.empty((n, robot.model.nq)), np.full((n, len(ik.arms)), np.nan),
                    np.full((n, len(ik.arms)), np.nan), np.zeros(n, int), np.zeros(n, bool), np.zeros(n, int))  # fmt: skip
+    fresh = True
     for t in range(n):
         if np.isfinite(targets[t]).all():
-            result = ik.solve(list(targets[t]), q)
+            if fresh and start_budget > 0:
+                result, used = solve_with_restarts(ik, list(targets[t]), q, start_budget, rng)
+                result.iterations = used
+            else:
+                result = ik.solve(list(targets[t]), q)
+            fresh = False
             q = result.qpos
             out.position_error[t], out.orientation_error[t] = result.position_error, result.orientation_error
             out.iterations[t] = result.iterations
+        else:
+            fresh = True
         for k, index in enumerate(arm_index):
             if np.isfinite(widths[t, k]):
                 robot.set_width(q, float(widths[t, k]), index)

@@ -51,5 +51,5 @@ def composite_depth_aware(
     gripper_visible = gripper_mask & robot_mask & ~occluded
     shown = arm | gripper_visible
     out = inpainted.copy()
-    out[shown] = rendered[shown]
+    np.copyto(out, rendered, where=shown[..., None])
     return out, shown

@@ -76,6 +76,19 @@ def plane_depth(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: n
     return z.astype(np.float32)
 
 
+def plane_depth_at(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: np.ndarray,
+                   u: np.ndarray, v: np.ndarray) -> np.ndarray:  # fmt: skip
+    """:func:`plane_depth` at the pixels (u, v) only (Eq. 9 needs it under the gripper)."""
+    x = (np.asarray(u, float) - K[0, 2]) / K[0, 0]
+    y = (np.asarray(v, float) - K[1, 2]) / K[1, 1]
+    m = T_world_cam[:3, :3].T @ np.asarray(normal, float)
+    numerator = offset - float(np.asarray(normal, float) @ T_world_cam[:3, 3])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = numerator / (m[0] * x + m[1] * y + m[2])
+    z[~np.isfinite(z) | (z <= 0)] = np.inf
+    return z.astype(np.float32)
+
+
 class DepthModel(Protocol):
     """A monocular depth plug-in: RGB (H, W, 3) uint8 → depth (H, W), metric or relative."""
 

@@ -439,8 +439,9 @@ properties:
     type: object
     additionalProperties: false
     required: [solver, damping, position_cost, orientation_cost, posture_cost,
-               max_iterations_per_frame, position_tolerance_m, orientation_tolerance_rad,
-               home_blend]
+               max_iterations_per_frame, tracking_stall_iterations, tracking_start_iterations,
+               position_tolerance_m,
+               orientation_tolerance_rad, home_blend]
     properties:
       solver: {enum: [piqp, daqp, quadprog]}
       damping: {$ref: "#/definitions/nonnegative_number"}
@@ -448,6 +449,8 @@ properties:
       orientation_cost: {$ref: "#/definitions/nonnegative_number"}
       posture_cost: {$ref: "#/definitions/nonnegative_number"}
       max_iterations_per_frame: {$ref: "#/definitions/count"}
+      tracking_stall_iterations: {$ref: "#/definitions/nonnegative_int"}
+      tracking_start_iterations: {$ref: "#/definitions/nonnegative_int"}
       position_tolerance_m: {$ref: "#/definitions/positive_number"}
       orientation_tolerance_rad: {$ref: "#/definitions/positive_number"}
       home_blend:
