@@ -32,7 +32,7 @@ install: $(STAMP) system-deps
 
 demo: install
 	$(VENV)/bin/snakemake --cores $(CORES) $(PROFILE)
-	@echo "outputs under data/: episodes/, action/, reach/, robot/ (one base.json per episode and morphology)"
+	@echo "outputs under data/: episodes/, action/, visual/ (masks, inpaint, depth), reach/, robot/ (base.json, composite.mp4, joints.npz, frames.parquet per episode and morphology)"
 
 test: install
 	$(VENV)/bin/pytest

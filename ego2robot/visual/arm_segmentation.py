@@ -1,0 +1,489 @@
+"""Built-in CPU arm segmenter (App. A.4 ``masks.segmenter: builtin``): raw person masks.
+
+No learned model: the person is found from the hand keypoints, camera-compensated motion
+and a per-episode colour model, all on the CPU, at a working resolution whose long side is
+at most ``max_side_px`` (the mask is upsampled back to the input size).
+
+1. **Skeleton prior.** The 21 keypoints of each valid hand are projected with ``K``
+   (OpenCV camera frame → pixels) and drawn as bones whose width follows the depth; these
+   pixels are the person for certain.
+2. **Motion.** The head camera moves, so every frame ``t`` gets a background estimate: the
+   frames ``t ± offsets`` are warped onto it by a homography (Shi–Tomasi corners tracked by
+   pyramidal Lucas–Kanade, RANSAC; seeded by the chain of frame-to-frame homographies) and
+   the per-pixel median is taken. ``diff`` = the largest absolute RGB difference of frame
+   ``t`` to that background. The moving hand and forearm stand out; the upper arm (sleeve)
+   covers its pixels in most frames, so the median contains it and motion misses it.
+3. **Arm corridor.** Where the arm leaves the image is estimated per episode and hand: the
+   border pixels on that hand's side that move most often. Each frame, a tapered polygon
+   from the wrist (about the forearm's radius) to that entry point (a fraction of the image
+   size), together with the hull of the keypoints, bounds where the person can be.
+4. **Colour model.** Colour separates skin and sleeve from the scene better than motion
+   does, but the colours vary per episode, so a 3-D RGB histogram is learnt per episode:
+   person = bone pixels and strongly moving pixels inside the corridors, scene = pixels
+   outside a widened corridor. Its posterior marks the static sleeve that motion missed.
+5. **Per-frame GrabCut** inside the corridor (outside = definite background), seeded by the
+   bones and strong motion (definite person) and by colour or weak motion (probable
+   person); only components touching the bones are kept. A second pass relearns the
+   colour model from the first pass's masks (self-training) and segments again.
+
+Frames without a valid hand get an empty mask. The result is the raw mask stack that App.
+A.4 post-processing (:mod:`ego2robot.visual.mask_postprocess`) then cleans.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import cv2
+import numpy as np
+
+from ego2robot.errors import ConfigError, ShapeError
+
+# OpenPose/MANO hand skeleton: (parent, child) keypoint indices.
+BONES: tuple[tuple[int, int], ...] = (
+    (0, 1), (1, 2), (2, 3), (3, 4),
+    (0, 5), (5, 6), (6, 7), (7, 8),
+    (0, 9), (9, 10), (10, 11), (11, 12),
+    (0, 13), (13, 14), (14, 15), (15, 16),
+    (0, 17), (17, 18), (18, 19), (19, 20),
+    (5, 9), (9, 13), (13, 17),
+)  # fmt: skip
+WRIST = 0
+
+
+@dataclass(frozen=True)
+class BuiltinSegmenterSettings:
+    """Tunable numbers of the built-in segmenter (params.yaml ``masks.settings.builtin``)."""
+
+    max_side_px: int = 480  # working resolution: long side at most this many pixels
+    bone_radius_m: float = 0.005  # half-width of a drawn bone, metres (finger radius is ~8 mm)
+    wrist_radius_m: float = 0.06  # corridor half-width at the wrist, metres (forearm radius ~3 cm, plus slack)
+    entry_halfwidth: float = 0.3  # corridor half-width at the image border, fraction of min(H, W)
+    background_offsets: tuple[int, ...] = (12, 20, 30, 45, 60)  # frames before/after t for the background
+    motion_weak: float = 15.0  # diff (grey levels) above which a pixel is probably moving
+    motion_strong: float = 40.0  # diff above which a pixel is moving for certain
+    colour_bins: int = 32  # histogram bins per RGB channel of the colour model
+    colour_prob: float = 0.5  # colour posterior above which a corridor pixel is probably person
+    grabcut_iterations: int = 4  # GrabCut iterations per frame
+    passes: int = 2  # colour-model passes (the second learns from the first's masks)
+
+
+def resolve_settings(settings: dict[str, Any] | None) -> BuiltinSegmenterSettings:
+    """Defaults overridden by name from ``settings``; an unknown key is a ConfigError."""
+    defaults = BuiltinSegmenterSettings()
+    known = {f.name for f in fields(BuiltinSegmenterSettings)}
+    overrides: dict[str, Any] = {}
+    for key, value in (settings or {}).items():
+        name = f"masks.settings.builtin.{key}"
+        if key not in known:
+            raise ConfigError(name, "unknown setting")
+        try:  # YAML gives lists and may give 4 for 4.0: cast to the default's type
+            if key == "background_offsets":
+                value = tuple(int(v) for v in value)
+                positive = bool(value) and all(v > 0 for v in value)
+            else:
+                value = type(getattr(defaults, key))(value)
+                positive = value > 0
+        except (TypeError, ValueError):
+            raise ConfigError(name, f"not a valid value: {value!r}") from None
+        if not positive:
+            raise ConfigError(name, f"must be positive, got {value!r}")
+        overrides[key] = value
+    return replace(defaults, **overrides)
+
+
+# ---------------------------------------------------------------------------------------
+# Working resolution
+
+
+def working_scale(height: int, width: int, max_side: int) -> float:
+    """Downscale factor (≤ 1) that brings the long side to at most ``max_side``."""
+    return min(1.0, max_side / max(height, width))
+
+
+def scale_intrinsics(K: np.ndarray, scale: float) -> np.ndarray:
+    """K of the image resized by ``scale`` (pixel centres at integer coordinates)."""
+    Ks = np.asarray(K, float).copy()
+    Ks[:2] *= scale
+    Ks[:2, 2] += 0.5 * scale - 0.5
+    return Ks
+
+
+def resize_frames(frames: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(T, H, W, 3) → (T, h, w, 3) with area averaging; ``size`` = (h, w)."""
+    h, w = size
+    if frames.shape[1:3] == (h, w):
+        return frames
+    return np.stack([cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA) for f in frames])
+
+
+# ---------------------------------------------------------------------------------------
+# 1. Skeleton prior
+
+
+def project_points(points_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(..., 3) OpenCV camera-frame points → (..., 2) pixels; NaN where z ≤ 0 or missing."""
+    z = points_cam[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = points_cam[..., :2] / z[..., None] * np.diag(K)[:2] + K[:2, 2]
+    uv[~(z > 0)] = np.nan
+    return uv
+
+
+def draw_bones(shape: tuple[int, int], keypoints: np.ndarray, K: np.ndarray, radius_m: float) -> np.ndarray:
+    """(h, w) bool: the hand skeleton of one frame's (21, 3) keypoints, bones drawn with a
+    width of ``radius_m`` at their depth."""
+    canvas = np.zeros(shape, np.uint8)
+    uv = project_points(keypoints, K)
+    f = float(K[1, 1])
+    for i, j in BONES:
+        if not (np.isfinite(uv[i]).all() and np.isfinite(uv[j]).all()):
+            continue
+        z = 0.5 * (keypoints[i, 2] + keypoints[j, 2])
+        thickness = int(np.clip(round(2 * f * radius_m / z), 1, max(shape)))
+        a, b = _pixel(uv[i], shape), _pixel(uv[j], shape)
+        cv2.line(canvas, a, b, 1, thickness)
+    return canvas.astype(bool)
+
+
+def _pixel(uv: np.ndarray, shape: tuple[int, int]) -> tuple[int, int]:
+    """Integer pixel of a point, clamped to a generous margin so OpenCV can draw it."""
+    limit = 4 * max(shape)
+    return int(np.clip(round(uv[0]), -limit, limit)), int(np.clip(round(uv[1]), -limit, limit))
+
+
+# ---------------------------------------------------------------------------------------
+# 2. Camera-compensated motion
+
+
+def track_homography(src: np.ndarray, dst: np.ndarray, corners: np.ndarray | None, guess: np.ndarray) -> np.ndarray:
+    """Homography mapping grey image ``src`` onto ``dst``: ``corners`` of ``src`` tracked by
+    pyramidal LK starting from ``guess`` (3×3), then RANSAC. Returns ``guess`` when too few
+    corners survive."""
+    if corners is None or len(corners) < 8:
+        return guess
+    start = cv2.perspectiveTransform(corners, guess).astype(np.float32)
+    moved, status, _ = cv2.calcOpticalFlowPyrLK(
+        src, dst, corners, start.copy(), winSize=(21, 21), maxLevel=3, flags=cv2.OPTFLOW_USE_INITIAL_FLOW
+    )
+    ok = status[:, 0] == 1
+    if ok.sum() < 8:
+        return guess
+    H, _ = cv2.findHomography(corners[ok], moved[ok], cv2.RANSAC, 1.5)
+    return guess if H is None else H
+
+
+def frame_corners(grey: np.ndarray, exclude: np.ndarray) -> np.ndarray | None:
+    """Shi–Tomasi corners of one grey frame, away from the (dilated) person prior
+    ``exclude`` so the homography follows the scene rather than the hand."""
+    allowed = np.where(exclude, 0, 255).astype(np.uint8)
+    return cv2.goodFeaturesToTrack(grey, 400, 0.01, 6, mask=allowed)
+
+
+def motion_maps(frames: np.ndarray, person_prior: np.ndarray, offsets: tuple[int, ...]) -> np.ndarray:
+    """(T, h, w) float32 ``diff``: largest absolute RGB difference of each frame to the
+    median of the frames ``t ± offsets`` warped onto it (camera motion compensated). Pixels
+    no warped frame reaches get 0."""
+    T, h, w = frames.shape[:3]
+    grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
+    exclude = [cv2.dilate(p.astype(np.uint8), np.ones((15, 15), np.uint8)) > 0 for p in person_prior]
+    corners = [frame_corners(g, e) for g, e in zip(grey, exclude)]
+    # Chain of frame-to-frame homographies: seeds the direct long-range tracks.
+    step = [np.eye(3)]
+    for t in range(1, T):
+        step.append(track_homography(grey[t - 1], grey[t], corners[t - 1], np.eye(3)))
+    chain = [np.eye(3)]
+    for t in range(1, T):
+        chain.append(step[t] @ chain[-1])  # maps frame 0 → frame t
+    ones = np.ones((h, w), np.uint8)
+    diffs = np.zeros((T, h, w), np.float32)
+    for t in range(T):
+        warped = []
+        for s in sorted({t - o for o in offsets} | {t + o for o in offsets}):
+            if s < 0 or s >= T:
+                continue
+            guess = chain[t] @ np.linalg.inv(chain[s])
+            H = track_homography(grey[s], grey[t], corners[s], guess)
+            image = cv2.warpPerspective(frames[s], H, (w, h)).astype(np.float32)
+            image[cv2.warpPerspective(ones, H, (w, h)) == 0] = np.nan
+            warped.append(image)
+        if not warped:
+            continue
+        background = nan_median(np.stack(warped))
+        delta = np.abs(frames[t].astype(np.float32) - background).max(axis=2)
+        diffs[t] = np.where(np.isfinite(delta), delta, 0.0)
+    return diffs
+
+
+def nan_median(stack: np.ndarray) -> np.ndarray:
+    """Median over axis 0 ignoring NaN (NaN where all are NaN). Sorting puts NaN last, so
+    the median of the n finite values sits at ranks (n-1)//2 and n//2 — much faster than
+    ``np.nanmedian`` on a short axis."""
+    ordered = np.sort(stack, axis=0)
+    n = np.isfinite(stack).sum(axis=0)
+    lo = np.take_along_axis(ordered, np.maximum(n - 1, 0)[None] // 2, axis=0)[0]
+    hi = np.take_along_axis(ordered, (n // 2)[None], axis=0)[0] if len(stack) > 1 else lo
+    hi = np.where(n > 1, hi, lo)
+    return np.where(n > 0, 0.5 * (lo + hi), np.nan)
+
+
+# ---------------------------------------------------------------------------------------
+# 3. Arm corridor
+
+
+def border_mask(shape: tuple[int, int], width: int = 4) -> np.ndarray:
+    """(h, w) bool: the ``width``-pixel frame of the image."""
+    mask = np.zeros(shape, bool)
+    mask[:width] = mask[-width:] = True
+    mask[:, :width] = mask[:, -width:] = True
+    return mask
+
+
+def entry_point(side: str, wrists: np.ndarray, moving: np.ndarray, shape: tuple[int, int], sides: int) -> np.ndarray:
+    """(x, y) pixel where one hand's arm leaves the image: the border pixels that move most
+    often (``moving``: (h, w) count of frames with strong motion), on the hand's side of its
+    median wrist when two hands share the image. Without border motion: the bottom edge,
+    a quarter of the width out from the wrist (where a forearm of a seated person enters)."""
+    h, w = shape
+    ys, xs = np.nonzero(border_mask(shape))
+    cx = float(np.nanmedian(wrists[:, 0])) if np.isfinite(wrists).any() else w / 2
+    weights = moving[ys, xs].astype(float)
+    if sides > 1:
+        weights *= (xs > cx) if side == "right" else (xs < cx)
+    if weights.max(initial=0) < 3:
+        out = cx + (0.25 if side == "right" else -0.25) * w
+        return np.array([np.clip(out, 0, w - 1), h - 1.0])
+    top = weights > 0.5 * weights.max()
+    return np.array([np.average(xs[top], weights=weights[top]), np.average(ys[top], weights=weights[top])])
+
+
+def corridor(
+    shape: tuple[int, int],
+    uv: np.ndarray,
+    wrist_z: float,
+    entry: np.ndarray,
+    f: float,
+    cfg: BuiltinSegmenterSettings,
+    widen: float = 1.0,
+) -> np.ndarray:
+    """(h, w) bool: tapered polygon from the wrist pixel to (and past) the border entry
+    point, united with the hull of the projected keypoints ``uv`` (21, 2)."""
+    canvas = np.zeros(shape, np.uint8)
+    good = np.isfinite(uv).all(axis=1)
+    if good.sum() >= 3:
+        cv2.fillConvexPoly(canvas, cv2.convexHull(np.round(uv[good]).astype(np.int32)), 1)
+    wrist = uv[WRIST]
+    if np.isfinite(wrist).all() and wrist_z > 0:
+        along = entry - wrist
+        length = np.linalg.norm(along)
+        if length > 1:
+            u = along / length
+            n = np.array([-u[1], u[0]])
+            r0 = widen * f * cfg.wrist_radius_m / wrist_z
+            r1 = max(r0, widen * cfg.entry_halfwidth * min(shape))
+            poly = np.array([wrist + r0 * n, entry + r1 * (n + u), entry + r1 * (u - n), wrist - r0 * n])
+            cv2.fillConvexPoly(canvas, np.round(poly).astype(np.int32), 1)
+    return cv2.dilate(canvas, np.ones((5, 5), np.uint8)) > 0
+
+
+# ---------------------------------------------------------------------------------------
+# 4. Colour model
+
+
+def colour_index(frames: np.ndarray, bins: int) -> np.ndarray:
+    """Histogram bin of every pixel: RGB quantised to ``bins`` levels per channel."""
+    q = (frames.astype(np.int32) * bins) >> 8
+    return (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
+
+
+def colour_posterior(index: np.ndarray, person: np.ndarray, scene: np.ndarray, bins: int) -> np.ndarray:
+    """Lookup table bin → P(person | colour) from the labelled pixels, with the histograms
+    smoothed by one bin (neighbouring colours are alike; shading shifts them) and equal
+    priors (the label counts say nothing about the per-frame proportions)."""
+    from scipy.ndimage import gaussian_filter
+
+    size = bins**3
+    hp = np.bincount(index[person], minlength=size).reshape(bins, bins, bins).astype(float)
+    hs = np.bincount(index[scene], minlength=size).reshape(bins, bins, bins).astype(float)
+    hp = gaussian_filter(hp, 1.0) / max(hp.sum(), 1.0)
+    hs = gaussian_filter(hs, 1.0) / max(hs.sum(), 1.0)
+    eps = 1e-7
+    return ((hp + eps) / (hp + hs + 2 * eps)).ravel()
+
+
+# ---------------------------------------------------------------------------------------
+# 5. Per-frame GrabCut
+
+
+def grabcut(frame: np.ndarray, labels: np.ndarray, iterations: int) -> np.ndarray:
+    """GrabCut from an initial GC_* label map; (h, w) bool of (probable) foreground."""
+    if not ((labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)).any():
+        return np.zeros(labels.shape, bool)
+    if not ((labels == cv2.GC_BGD) | (labels == cv2.GC_PR_BGD)).any():
+        return np.ones(labels.shape, bool)
+    # Only the box around the undecided pixels matters (the rest is definite background),
+    # plus a margin of definite background for GrabCut's background model: a crop is faster.
+    ys, xs = np.nonzero(labels != cv2.GC_BGD)
+    margin = 8
+    y0, y1 = max(ys.min() - margin, 0), min(ys.max() + margin + 1, labels.shape[0])
+    x0, x1 = max(xs.min() - margin, 0), min(xs.max() + margin + 1, labels.shape[1])
+    crop = labels[y0:y1, x0:x1].copy()
+    if not ((crop == cv2.GC_BGD) | (crop == cv2.GC_PR_BGD)).any():
+        out = np.zeros(labels.shape, bool)  # nothing to learn a background from
+        out[y0:y1, x0:x1] = True
+        return out
+    bgd, fgd = np.zeros((1, 65)), np.zeros((1, 65))
+    image = cv2.cvtColor(np.ascontiguousarray(frame[y0:y1, x0:x1]), cv2.COLOR_RGB2BGR)
+    cv2.grabCut(image, crop, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
+    out = np.zeros(labels.shape, bool)
+    out[y0:y1, x0:x1] = (crop == cv2.GC_FGD) | (crop == cv2.GC_PR_FGD)
+    return out
+
+
+def keep_touching(mask: np.ndarray, seed: np.ndarray) -> np.ndarray:
+    """Connected components of ``mask`` that overlap ``seed``."""
+    _, labels = cv2.connectedComponents(mask.astype(np.uint8))
+    keep = np.unique(labels[mask & seed])
+    return np.isin(labels, keep[keep > 0])
+
+
+def segment_frame(
+    frame: np.ndarray,
+    bones: np.ndarray,
+    region: np.ndarray,
+    diff: np.ndarray,
+    colour: np.ndarray,
+    cfg: BuiltinSegmenterSettings,
+) -> np.ndarray:
+    """One frame's person mask: GrabCut inside ``region`` seeded by bones, motion and the
+    colour posterior ``colour`` (h, w)."""
+    if not bones.any():
+        return np.zeros(bones.shape, bool)
+    labels = np.full(bones.shape, cv2.GC_BGD, np.uint8)
+    labels[region] = cv2.GC_PR_BGD
+    likely = region & ((diff > cfg.motion_weak) | (colour > cfg.colour_prob))
+    labels[likely] = cv2.GC_PR_FGD
+    labels[(region & (diff > cfg.motion_strong) & (colour > 0.5 * cfg.colour_prob)) | bones] = cv2.GC_FGD
+    return keep_touching(grabcut(frame, labels, cfg.grabcut_iterations), bones)
+
+
+# ---------------------------------------------------------------------------------------
+# Public API
+
+
+def usable_hands(
+    keypoints_cam: dict[str, np.ndarray], valid: dict[str, np.ndarray], T: int
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """side → ((T, 21, 3) keypoints, (T,) usable): a frame is usable when the hand is valid
+    and its wrist is known and in front of the camera. Hands never usable are left out."""
+    hands = {}
+    for side, kp in keypoints_cam.items():
+        kp = np.asarray(kp, float)
+        if kp.shape != (T, 21, 3):
+            raise ShapeError(f"keypoints_cam[{side!r}]", f"({T}, 21, 3)", kp.shape)
+        ok = np.asarray(valid.get(side, np.zeros(T, bool)), bool)
+        if ok.shape != (T,):
+            raise ShapeError(f"valid[{side!r}]", f"({T},)", ok.shape)
+        with np.errstate(invalid="ignore"):
+            ok = ok & np.isfinite(kp[:, WRIST]).all(axis=1) & (kp[:, WRIST, 2] > 0)
+        if ok.any():
+            hands[side] = (kp, ok)
+    return hands
+
+
+def spatial_priors(
+    shape: tuple[int, int],
+    hands: dict[str, tuple[np.ndarray, np.ndarray]],
+    K: np.ndarray,
+    diffs: np.ndarray,
+    cfg: BuiltinSegmenterSettings,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(T, h, w) bool ``region`` (the arm corridors, where GrabCut may put the person) and
+    ``wide`` (the corridors widened by half: outside them is surely the scene)."""
+    T = len(diffs)
+    f = float(K[1, 1])
+    moving = (diffs > cfg.motion_strong).sum(axis=0)
+    region = np.zeros((T, *shape), bool)
+    wide = np.zeros((T, *shape), bool)
+    for side, (kp, ok) in hands.items():
+        uv = project_points(kp, K)
+        entry = entry_point(side, uv[ok, WRIST], moving, shape, len(hands))
+        for t in np.flatnonzero(ok):
+            region[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg)
+            wide[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg, widen=1.5)
+    return region, wide
+
+
+def segment_episode(
+    frames: np.ndarray,
+    bones: np.ndarray,
+    region: np.ndarray,
+    wide: np.ndarray,
+    diffs: np.ndarray,
+    cfg: BuiltinSegmenterSettings,
+) -> np.ndarray:
+    """(T, h, w) bool masks at the working resolution: ``cfg.passes`` rounds of (learn the
+    episode's colour model, GrabCut every frame)."""
+    index = colour_index(frames, cfg.colour_bins)
+    # First colour labels: bones and strong motion inside the corridors vs. outside the
+    # widened corridors (static sleeve pixels are in neither, so they do not vote).
+    person = bones | (region & (diffs > cfg.motion_strong))
+    scene = ~wide
+    masks = np.zeros(bones.shape, bool)
+    erode, dilate = np.ones((3, 3), np.uint8), np.ones((7, 7), np.uint8)
+    for _ in range(cfg.passes):
+        table = colour_posterior(index, person, scene, cfg.colour_bins)
+        for t in range(len(frames)):
+            masks[t] = segment_frame(frames[t], bones[t], region[t], diffs[t], table[index[t]], cfg)
+        # Self-training: the next colour model learns from this pass's masks, away from
+        # their uncertain boundaries; now the static sleeve votes for the person too.
+        person = bones | np.stack([cv2.erode(m.astype(np.uint8), erode) > 0 for m in masks])
+        scene = ~np.stack([cv2.dilate(m.astype(np.uint8), dilate) > 0 for m in masks])
+    return masks
+
+
+def upsample_masks(masks: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(T, h, w) bool → (T, H, W) bool by bilinear interpolation thresholded at ½ (smoother
+    edges than nearest neighbour); ``size`` = (H, W)."""
+    H, W = size
+    if masks.shape[1:] == (H, W):
+        return masks
+    out = np.zeros((len(masks), H, W), bool)
+    for t in np.flatnonzero(masks.reshape(len(masks), -1).any(axis=1)):
+        out[t] = cv2.resize(masks[t].astype(np.float32), (W, H), interpolation=cv2.INTER_LINEAR) > 0.5
+    return out
+
+
+def segment_arms(
+    frames: np.ndarray,
+    keypoints_cam: dict[str, np.ndarray],
+    valid: dict[str, np.ndarray],
+    K: np.ndarray,
+    settings: dict | None = None,
+) -> np.ndarray:
+    """frames (T,H,W,3) uint8 RGB; keypoints_cam[hand] (T,21,3) float metres in the OpenCV
+    camera frame (x right, y down, z forward), NaN where missing; valid[hand] (T,) bool; K 3x3
+    pixel intrinsics. Returns (T,H,W) bool raw masks (before A.4 post-processing)."""
+    cfg = resolve_settings(settings)
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3:
+        raise ShapeError("frames", "(T, H, W, 3)", frames.shape)
+    T, H, W = frames.shape[:3]
+    hands = usable_hands(keypoints_cam, valid, T)
+    if T == 0 or not hands:
+        return np.zeros((T, H, W), bool)
+
+    scale = working_scale(H, W, cfg.max_side_px)
+    shape = (max(1, round(H * scale)), max(1, round(W * scale)))
+    small = resize_frames(frames.astype(np.uint8), shape)
+    Ks = scale_intrinsics(K, scale)
+
+    bones = np.zeros((T, *shape), bool)
+    for kp, ok in hands.values():
+        for t in np.flatnonzero(ok):
+            bones[t] |= draw_bones(shape, kp[t], Ks, cfg.bone_radius_m)
+    diffs = motion_maps(small, bones, cfg.background_offsets)
+    region, wide = spatial_priors(shape, hands, Ks, diffs, cfg)
+    masks = segment_episode(small, bones, region, wide, diffs, cfg)
+    return upsample_masks(masks, (H, W))
