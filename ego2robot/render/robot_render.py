@@ -25,9 +25,6 @@ from ego2robot.robots.mjcf import COLLISION_GROUP, VISUAL_GROUP
 from ego2robot.robots.registry import Robot, attach_instances
 
 
-_GEOM = int(mujoco.mjtObj.mjOBJ_GEOM)  # an int: comparing arrays to the enum object is ~1000× slower
-
-
 def robot_colour(source: str, episode: str, morphology: str, render: dict) -> np.ndarray:
     """The App. A.6 colour (RGB in [0, 1]) of one rendered robot, deterministic."""
     digest = hashlib.sha256(f"{render['colour_seed']}|{source}|{episode}|{morphology}".encode()).digest()
@@ -89,6 +86,10 @@ class RobotScene:
         for group in (COLLISION_GROUP, 4):
             self.option.geomgroup[group] = 0
         self.option.sitegroup[:] = 0
+        # Only geoms are drawn, so every segmentation id is a geom id (or -1 for nothing).
+        for flag in (mujoco.mjtVisFlag.mjVIS_TENDON, mujoco.mjtVisFlag.mjVIS_SKIN, mujoco.mjtVisFlag.mjVIS_FLEXVERT,
+                     mujoco.mjtVisFlag.mjVIS_FLEXEDGE, mujoco.mjtVisFlag.mjVIS_FLEXFACE, mujoco.mjtVisFlag.mjVIS_FLEXSKIN):
+            self.option.flags[flag] = 0  # fmt: skip
         self.renderer = mujoco.Renderer(m, height, width)
 
     def close(self) -> None:
@@ -109,5 +110,5 @@ class RobotScene:
         r.enable_segmentation_rendering()
         seg = r.render()
         r.disable_segmentation_rendering()
-        label = self.geom_class[np.where(seg[..., 1] == _GEOM, seg[..., 0] + 1, 0)]
+        label = self.geom_class[seg[..., 0] + 1]
         return Frame(rgb, depth, label > 0, label == 2)

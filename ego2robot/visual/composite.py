@@ -45,11 +45,15 @@ def composite_depth_aware(
     for name, array in (("inpainted", inpainted), ("rendered", rendered)):
         if array.shape != (H, W, 3):
             raise ShapeError(name, f"({H}, {W}, 3)", array.shape)
-    arm = robot_mask & ~gripper_mask
-    hand = dilate_hand_mask(hand_mask, kernel, iterations)
-    occluded = (scene_depth < render_depth - margin) & ~hand
-    gripper_visible = gripper_mask & robot_mask & ~occluded
-    shown = arm | gripper_visible
+    # M_arm ∪ M_grip_vis = M_robot minus the gripper pixels that are occluded: only the
+    # gripper's pixels need the depth test, so it runs on those alone.
+    shown = robot_mask.copy()
+    grip = np.flatnonzero(gripper_mask & robot_mask)
+    if grip.size:
+        behind = scene_depth.ravel()[grip] < render_depth.ravel()[grip] - margin
+        if behind.any():
+            hand = dilate_hand_mask(hand_mask, kernel, iterations).ravel()[grip]
+            shown.ravel()[grip[behind & ~hand]] = False
     out = inpainted.copy()
     np.copyto(out, rendered, where=shown[..., None])
     return out, shown

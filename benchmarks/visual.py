@@ -1,0 +1,97 @@
+"""Arm masks and hand removal against the synthetic ground truth, side by side with baselines.
+
+For each synthetic episode (generated as ``params.yaml`` ships the source, and encoded to
+H.264 like the pipeline's own ``rgb.mp4``):
+
+- masks: the built-in segmenter + App. A.4 post-processing; IoU against ``gt`` per frame
+  with a visible arm;
+- inpaint: the built-in temporal inpainter against ``cv2.inpaint`` alone (Telea) on the same
+  frames and the same fill regions; PSNR inside the GT arm mask against the clean plate.
+  The inpainter is given the built-in masks (the pipeline as it runs) and, separately, the
+  GT masks (the inpainter alone). Also printed: the share of GT-mask pixels that no frame
+  ever showed (filled spatially by necessity) and the PSNR over the pixels some frame saw.
+
+The last two lines: ``masks iou_median=<x>`` and
+``inpaint psnr_median=<x> baseline_psnr_median=<y>`` (pipeline masks).
+
+    python benchmarks/visual.py [--episodes right-000 left-000 bimanual-000] [--stride 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ego2robot import config
+from ego2robot.io import tables, video
+from ego2robot.sources import synthetic
+from ego2robot.visual.inpaint import inpaint_spatial, inpaint_video, psnr
+from ego2robot.visual.stage import segment_episode
+
+PARAMS = config.load_params()
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    union = np.logical_or(a, b).sum()
+    return float(np.logical_and(a, b).sum() / union) if union else 1.0
+
+
+def evaluate(episode: str, stride: int, work: Path) -> dict[str, list[float]]:
+    ep = synthetic.generate(PARAMS["sources"]["synthetic"], "synthetic", episode)
+    folder = work / episode
+    synthetic.write_episode(ep, folder)
+    frames = video.read_frames(folder / "rgb.mp4")
+    gt, plate = ep.rendered.arm_mask, ep.rendered.clean_plate
+    table = tables.read_table(folder / "hands.parquet", tables.HANDS_SCHEMA)
+    hands = {h: tables.hand_arrays(table, h, ep.meta.num_frames) for h in ep.meta.hands}
+    start = time.perf_counter()
+    masks = segment_episode(frames, hands, ep.meta.intrinsics, PARAMS["masks"])
+    seconds_masks = (time.perf_counter() - start) / len(frames)
+    settings = PARAMS["inpaint"]["settings"].get("builtin")
+    start = time.perf_counter()
+    ours = inpaint_video(frames, masks, settings)
+    seconds_inpaint = (time.perf_counter() - start) / len(frames)
+    oracle = inpaint_video(frames, gt, settings)
+    out: dict[str, list[float]] = {k: [] for k in ("iou", "psnr", "baseline", "psnr_gt", "baseline_gt", "seen_gt")}
+    for t in range(0, len(frames), stride):
+        if not gt[t].any():
+            continue
+        out["iou"].append(iou(masks[t], gt[t]))
+        out["psnr"].append(psnr(ours.frames[t], plate[t], gt[t]))
+        out["baseline"].append(psnr(inpaint_spatial(frames[t], ours.regions[t]), plate[t], gt[t]))
+        out["psnr_gt"].append(psnr(oracle.frames[t], plate[t], gt[t]))
+        out["baseline_gt"].append(psnr(inpaint_spatial(frames[t], oracle.regions[t]), plate[t], gt[t]))
+        seen = gt[t] & ~oracle.unseen[t]
+        if seen.sum() >= 50:
+            out["seen_gt"].append(psnr(oracle.frames[t], plate[t], seen))
+    unseen = float((oracle.unseen & gt).sum() / max(gt.sum(), 1))
+    print(f"{episode:<14} {np.median(out['iou']):>6.3f} {np.median(out['psnr']):>7.2f} {np.median(out['baseline']):>7.2f}"
+          f" {np.median(out['psnr_gt']):>7.2f} {np.median(out['baseline_gt']):>7.2f} {np.median(out['seen_gt']):>7.2f}"
+          f" {100 * unseen:>7.1f} {seconds_masks:>6.2f} {seconds_inpaint:>6.2f}")  # fmt: skip
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", nargs="+", default=["right-000", "right-001", "left-000", "bimanual-000"])
+    parser.add_argument("--stride", type=int, default=2, help="evaluate every n-th frame")
+    args = parser.parse_args()
+    print(f"{'episode':<14} {'IoU':>6} {'PSNR':>7} {'cv2':>7} {'PSNRgt':>7} {'cv2gt':>7} {'seen':>7} {'unseen%':>7}"
+          f" {'s/f m':>6} {'s/f i':>6}")  # fmt: skip
+    totals: dict[str, list[float]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for episode in args.episodes:
+            for key, values in evaluate(episode, args.stride, Path(tmp)).items():
+                totals.setdefault(key, []).extend(values)
+    print(f"all frames: PSNR with GT masks {np.median(totals['psnr_gt']):.2f} dB (cv2.inpaint {np.median(totals['baseline_gt']):.2f});"
+          f" on pixels some frame saw {np.median(totals['seen_gt']):.2f} dB")  # fmt: skip
+    print(f"masks iou_median={np.median(totals['iou']):.3f}")
+    print(f"inpaint psnr_median={np.median(totals['psnr']):.2f} baseline_psnr_median={np.median(totals['baseline']):.2f}")
+
+
+if __name__ == "__main__":
+    main()
