@@ -17,7 +17,8 @@ def repo(tmp_path):
 
 
 def _planned_outputs(result) -> list[str]:
-    return sorted(set(re.findall(r"output: (data/\S+)", result.stdout)))
+    lines = re.findall(r"^\s*output: (data/.+)$", result.stdout, re.M)
+    return sorted({name.strip() for line in lines for name in line.split(",")})
 
 
 def _job_counts(result) -> dict[str, int]:
@@ -36,9 +37,13 @@ def test_dry_run_expands_one_job_per_episode_and_stage(repo):
         + [f"data/episodes/synthetic/{e}" for e in EPISODES]
         + [f"data/reach/{m}/reach_map.npz" for m in morphologies]
         + [f"data/robot/synthetic/{e}/{m}/base.json" for e in EPISODES for m in morphologies]
-    )
+        + [f"data/visual/synthetic/{e}/{name}.npz" for e in EPISODES for name in ("masks", "inpaint", "depth")]
+        + [f"data/robot/synthetic/{e}/{m}/{name}" for e in EPISODES for m in morphologies
+           for name in ("composite.mp4", "joints.npz", "frames.parquet")]
+    )  # fmt: skip
     assert _job_counts(result) == {
-        "ingest_episode": 4, "action_episode": 4, "reach_map": 15, "base_episode": 60, "all": 1, "total": 84,
+        "ingest_episode": 4, "action_episode": 4, "reach_map": 15, "base_episode": 60, "masks_episode": 4,
+        "inpaint_episode": 4, "depth_episode": 4, "render_episode": 60, "all": 1, "total": 156,
     }  # fmt: skip
 
 
