@@ -37,3 +37,12 @@ class ShapeError(Ego2RobotError):
 
     def __init__(self, name: str, expected: str, actual: tuple[int, ...]) -> None:
         super().__init__(f"{name}: expected shape {expected}, got {tuple(actual)}")
+
+
+class VLMError(Ego2RobotError):
+    """The VLM endpoint could not give a usable answer (after the configured retries)."""
+
+    def __init__(self, endpoint: str, problem: str) -> None:
+        self.endpoint = endpoint
+        self.problem = problem
+        super().__init__(f"VLM {endpoint}: {problem}")

@@ -1,0 +1,125 @@
+"""A minimal client for any OpenAI-compatible chat endpoint (vLLM, llama.cpp, hosted Qwen).
+
+``POST {endpoint}/chat/completions`` with one user message holding the text prompt and the
+images as base64 JPEG data URLs — the request shape every such server accepts. The API key
+is read from the environment variable ``vlm.api_key_env`` names and sent as a bearer token;
+it is never logged or written anywhere.
+
+Failures are retried ``max_retries`` times with exponential backoff (``backoff_s``, doubled
+each time): transport errors, timeouts, HTTP 429 and 5xx, and answers the caller's parser
+rejects. Other HTTP errors (a wrong URL, a bad key) fail at once. The last failure raises
+:class:`~ego2robot.errors.VLMError`.
+"""
+
+from __future__ import annotations
+
+import base64
+import logging
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import cv2
+import numpy as np
+import requests
+
+from ego2robot.errors import ConfigError, VLMError
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+
+class AnswerRejected(ValueError):
+    """Raised by a parser when the model's answer is not usable (the request is retried)."""
+
+
+@dataclass(frozen=True)
+class VLMSettings:
+    """The ``vlm`` section of ``params.yaml``."""
+
+    endpoint: str
+    model: str
+    api_key_env: str | None = None
+    timeout_s: float = 120.0
+    max_retries: int = 3
+    backoff_s: float = 2.0
+
+    @classmethod
+    def from_params(cls, vlm: dict[str, Any]) -> VLMSettings:
+        if not vlm.get("endpoint"):
+            raise ConfigError("vlm.endpoint", "no VLM endpoint configured (an OpenAI-compatible base URL)")
+        return cls(str(vlm["endpoint"]).rstrip("/"), str(vlm["model"]), vlm.get("api_key_env"),
+                   float(vlm["timeout_s"]), int(vlm["max_retries"]), float(vlm["backoff_s"]))  # fmt: skip
+
+
+def image_part(rgb: np.ndarray, quality: int = 85) -> dict[str, Any]:
+    """One RGB frame as an ``image_url`` content part (base64 JPEG data URL)."""
+    ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise ValueError("could not encode a frame as JPEG")
+    return {"type": "image_url", "image_url": {"url": "data:image/jpeg;base64," + base64.b64encode(jpeg.tobytes()).decode()}}
+
+
+def fill_prompt(template: str, **values: Any) -> str:
+    """Plain ``{name}`` substitution (``str.format`` would choke on the JSON braces)."""
+    for name, value in values.items():
+        template = template.replace("{" + name + "}", str(value))
+    return template
+
+
+class ChatClient:
+    """Chat completions against ``settings.endpoint`` with retries (see the module docstring)."""
+
+    def __init__(self, settings: VLMSettings, session: requests.Session | None = None,
+                 sleep: Callable[[float], None] = time.sleep) -> None:  # fmt: skip
+        self.settings = settings
+        self.session = session or requests.Session()
+        self.sleep = sleep
+
+    def _headers(self) -> dict[str, str]:
+        headers = {"Content-Type": "application/json"}
+        key = os.environ.get(self.settings.api_key_env or "", "")
+        if key:
+            headers["Authorization"] = f"Bearer {key}"
+        return headers
+
+    def _request(self, prompt: str, images: Sequence[np.ndarray]) -> str:
+        content: list[dict[str, Any]] = [{"type": "text", "text": prompt}]
+        content.extend(image_part(im) for im in images)
+        body = {"model": self.settings.model, "messages": [{"role": "user", "content": content}], "temperature": 0.0}
+        response = self.session.post(f"{self.settings.endpoint}/chat/completions", json=body, headers=self._headers(),
+                                     timeout=self.settings.timeout_s)  # fmt: skip
+        if response.status_code == 429 or response.status_code >= 500:
+            raise _Retryable(f"HTTP {response.status_code}")
+        if response.status_code >= 400:
+            raise VLMError(self.settings.endpoint, f"HTTP {response.status_code}: {response.text[:200]!r}")
+        try:
+            return str(response.json()["choices"][0]["message"]["content"])
+        except (ValueError, KeyError, IndexError, TypeError) as exc:
+            raise _Retryable(f"not a chat completion ({type(exc).__name__})") from None
+
+    def ask(self, prompt: str, images: Sequence[np.ndarray] = (), parse: Callable[[str], T] = str) -> T:
+        """The parsed answer to ``prompt`` with ``images``; retried as the module says."""
+        delay, last = self.settings.backoff_s, "no attempt"
+        for attempt in range(self.settings.max_retries + 1):
+            if attempt:
+                log.warning("VLM attempt %d failed (%s); retrying in %.1f s", attempt, last, delay)
+                self.sleep(delay)
+                delay *= 2
+            try:
+                return parse(self._request(prompt, images))
+            except requests.Timeout:
+                last = f"timed out after {self.settings.timeout_s} s"
+            except requests.ConnectionError as exc:
+                last = f"connection failed ({type(exc).__name__})"
+            except _Retryable as exc:
+                last = str(exc)
+            except AnswerRejected as exc:
+                last = f"unusable answer: {exc}"
+        raise VLMError(self.settings.endpoint, f"{last} (after {self.settings.max_retries + 1} attempts)")
+
+
+class _Retryable(Exception):
+    pass

@@ -1,0 +1,162 @@
+"""The VLM client against a loopback HTTP server speaking the OpenAI chat API, and the
+robust parsing of A.2 subtask answers."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+import numpy as np
+import pytest
+
+from ego2robot import config
+from ego2robot.errors import ConfigError, VLMError
+from ego2robot.vlm.client import AnswerRejected, ChatClient, VLMSettings, fill_prompt
+from ego2robot.vlm.subtasks import Subtask, extract_json_array, merge_clips, parse_time, presplit, subtasks_from_answer
+
+PARAMS = config.load_params()
+GOOD = '[{"description": "pick up the cube", "start_time": 0.5, "end_time": 4.0}, {"description": "place it on the plate", "start_time": 4.0, "end_time": 9.5}]'
+
+
+class Script:
+    """What the server does per request, in order: ("ok", text) | ("status", code) | ("slow", s, text) | ("garbage",)."""
+
+    def __init__(self, steps):
+        self.steps = list(steps)
+        self.requests: list[dict] = []
+        self.headers: list[dict] = []
+
+
+def _server(script: Script):
+    class Handler(BaseHTTPRequestHandler):
+        def log_message(self, *args):  # keep test output clean
+            pass
+
+        def do_POST(self):  # noqa: N802 (http.server's naming)
+            body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+            script.requests.append(body)
+            script.headers.append(dict(self.headers))
+            step = script.steps.pop(0) if script.steps else ("status", 500)
+            if step[0] == "status":
+                self.send_response(step[1])
+                self.end_headers()
+                self.wfile.write(b"server error")
+                return
+            if step[0] == "slow":
+                time.sleep(step[1])
+                step = ("ok", step[2])
+            payload = b"<html>not json" if step[0] == "garbage" else json.dumps(
+                {"choices": [{"message": {"role": "assistant", "content": step[1]}}]}).encode()
+            self.send_response(200)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(payload)))
+            self.end_headers()
+            self.wfile.write(payload)
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server
+
+
+@pytest.fixture()
+def serve():
+    servers = []
+
+    def start(*steps, timeout_s=2.0, retries=3):
+        script = Script(steps)
+        server = _server(script)
+        servers.append(server)
+        settings = VLMSettings(f"http://127.0.0.1:{server.server_port}/v1", "test-model", "E2R_TEST_VLM_KEY",
+                               timeout_s, retries, 0.01)  # fmt: skip
+        sleeps: list[float] = []
+        return ChatClient(settings, sleep=sleeps.append), script, sleeps
+
+    yield start
+    for server in servers:
+        server.shutdown()
+
+
+def parse(text: str) -> list[Subtask]:
+    return subtasks_from_answer(text, 10.0)
+
+
+def test_good_answer_with_images_and_the_key_header(serve, monkeypatch):
+    monkeypatch.setenv("E2R_TEST_VLM_KEY", "sekret")
+    client, script, sleeps = serve(("ok", "Here you go:\n```json\n" + GOOD + "\n```"))
+    tasks = client.ask("segment", [np.zeros((8, 8, 3), np.uint8)] * 2, parse)
+    assert tasks == [Subtask("pick up the cube", 0.5, 4.0), Subtask("place it on the plate", 4.0, 9.5)]
+    content = script.requests[0]["messages"][0]["content"]
+    assert script.requests[0]["model"] == "test-model"
+    assert content[0] == {"type": "text", "text": "segment"}
+    assert [c["type"] for c in content[1:]] == ["image_url", "image_url"]
+    assert content[1]["image_url"]["url"].startswith("data:image/jpeg;base64,")
+    assert script.headers[0]["Authorization"] == "Bearer sekret" and not sleeps
+
+
+def test_garbage_then_good_is_retried(serve):
+    client, script, sleeps = serve(("garbage",), ("ok", "I cannot see any task."), ("ok", GOOD))
+    assert len(client.ask("p", (), parse)) == 2
+    assert len(script.requests) == 3 and sleeps == [0.01, 0.02]  # exponential backoff
+
+
+def test_a_slow_answer_past_the_timeout_is_retried(serve):
+    client, script, _ = serve(("slow", 1.5, GOOD), ("ok", GOOD), timeout_s=0.5)
+    assert len(client.ask("p", (), parse)) == 2 and len(script.requests) == 2
+
+
+def test_500s_then_success(serve):
+    client, script, sleeps = serve(("status", 500), ("status", 503), ("ok", GOOD))
+    assert len(client.ask("p", (), parse)) == 2 and len(sleeps) == 2
+
+
+def test_retries_run_out_with_a_named_error(serve, caplog, monkeypatch):
+    monkeypatch.setenv("E2R_TEST_VLM_KEY", "sekret")
+    client, script, _ = serve(("status", 500), ("status", 500), retries=1)
+    with pytest.raises(VLMError, match="HTTP 500 \\(after 2 attempts\\)"):
+        client.ask("p", (), parse)
+    assert "sekret" not in caplog.text
+
+
+def test_client_errors_are_not_retried(serve):
+    client, script, _ = serve(("status", 404))
+    with pytest.raises(VLMError, match="HTTP 404"):
+        client.ask("p", (), parse)
+    assert len(script.requests) == 1
+
+
+def test_no_endpoint_is_a_config_error():
+    with pytest.raises(ConfigError, match="vlm.endpoint"):
+        VLMSettings.from_params(PARAMS["vlm"])
+
+
+def test_prompt_template_is_filled_verbatim():
+    prompt = fill_prompt(PARAMS["segment"]["prompt"], duration=60.0, task_desc="tidy the table")
+    assert prompt.startswith("You are watching a first-person manipulation video (60.0s).\nTask: \"tidy the table\"")
+    assert 'Output ONLY a JSON array: [{"description":..., "start_time":..., "end_time":...}, ...]' in prompt
+
+
+def test_messy_answers_parse():
+    assert extract_json_array('Sure! [{"a": 1},] Hope this helps.') == [{"a": 1}]
+    assert extract_json_array('{"subtasks": [{"a": 2}]}') == [{"a": 2}]
+    with pytest.raises(AnswerRejected):
+        extract_json_array("no json here")
+    assert parse_time("0:12.5") == 12.5 and parse_time("3s") == 3.0 and np.isnan(parse_time("soon"))
+    # outside the clip → clamped; overlap → cut; too short → dropped; bad rows → skipped
+    text = json.dumps([
+        {"description": "b", "start_time": "4", "end_time": 12},
+        {"description": "a", "start_time": -2, "end_time": 5},
+        {"description": "c", "start_time": 9.8, "end_time": 9.9},
+        {"description": "", "start_time": 1, "end_time": 2},
+        "junk",
+    ])  # fmt: skip
+    assert subtasks_from_answer(text, 10.0) == [Subtask("a", 0.0, 5.0), Subtask("b", 5.0, 10.0)]
+
+
+def test_clips_merge_into_one_timeline():
+    assert presplit(150.0) == [(0.0, 60.0), (60.0, 120.0), (120.0, 150.0)]
+    clips = [(0.0, [Subtask("open the drawer", 2.0, 40.0), Subtask("pick up the cup", 41.0, 60.0)]),
+             (60.0, [Subtask("Pick up the cup", 0.0, 5.0), Subtask("put the cup away", 6.0, 30.0)])]  # fmt: skip
+    assert merge_clips(clips) == [Subtask("open the drawer", 2.0, 40.0), Subtask("pick up the cup", 41.0, 65.0),
+                                  Subtask("put the cup away", 66.0, 90.0)]  # fmt: skip
