@@ -1,0 +1,100 @@
+"""App. A.1 filtering and association of per-frame detections into a left and a right track.
+
+1. Mask filter: a detection whose projected keypoints fall outside the person mask for
+   more than ``drop_fraction`` (80 %) of them is dropped (:func:`drop_outside_mask`).
+2. Association (:func:`associate`): the seed frame is the one with the highest combined
+   score (best left + best right detection by label); there each detection keeps its
+   label. From the seed, frames are visited forward, then backward; every detection goes to
+   the hand whose previous wrist (last assigned, image space) is nearest (ℓ2); when two
+   detections compete for one hand the higher score wins and the other takes the other
+   hand if that is still free. A hand not seen yet is matched by label.
+3. Jump filter (:func:`jump_filter`): after association, frames whose 3D wrist speed
+   exceeds max(4 × median speed, 0.003 m/frame) are removed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ego2robot.hands.detection import Detection
+
+SIDES = ("left", "right")
+
+
+def drop_outside_mask(detections: list[Detection], mask: np.ndarray, drop_fraction: float = 0.8) -> list[Detection]:
+    """The detections with at most ``drop_fraction`` of their keypoints outside ``mask``."""
+    H, W = mask.shape
+    kept = []
+    for det in detections:
+        uv = np.round(det.keypoints_2d).astype(int)
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] < W) & (uv[:, 1] >= 0) & (uv[:, 1] < H)
+        hit = np.zeros(len(uv), bool)
+        hit[inside] = mask[uv[inside, 1], uv[inside, 0]]
+        if (~hit).mean() <= drop_fraction:
+            kept.append(det)
+    return kept
+
+
+def _seed(frames: list[list[Detection]]) -> int:
+    def combined(dets: list[Detection]) -> float:
+        return sum(max((d.score for d in dets if d.label == side), default=0.0) for side in SIDES)
+
+    return int(np.argmax([combined(d) for d in frames])) if frames else 0
+
+
+def _assign(dets: list[Detection], last: dict[str, np.ndarray | None]) -> dict[str, Detection]:
+    """One frame: detections → hands, nearest previous wrist first, higher score winning."""
+    out: dict[str, Detection] = {}
+    for det in sorted(dets, key=lambda d: -d.score):
+        wrist = det.keypoints_2d[0]
+        free = [s for s in SIDES if s not in out]
+        if not free:
+            break
+        known = [s for s in free if last[s] is not None]
+        if known:
+            side = min(known, key=lambda s: float(np.linalg.norm(wrist - last[s])))
+            # a hand never seen yet with this detection's label beats a far-away known one
+            unseen = [s for s in free if last[s] is None and s == det.label]
+            if unseen and side != det.label:
+                side = unseen[0]
+        else:
+            side = det.label if det.label in free else free[0]
+        out[side] = det
+    return out
+
+
+def associate(frames: list[list[Detection]]) -> list[dict[str, Detection]]:
+    """Per frame, the detection of each hand (see the module docstring)."""
+    n = len(frames)
+    out: list[dict[str, Detection]] = [{} for _ in range(n)]
+    if n == 0:
+        return out
+    seed = _seed(frames)
+    seed_dets: dict[str, Detection] = {}
+    for det in sorted(frames[seed], key=lambda d: -d.score):
+        if det.label not in seed_dets:
+            seed_dets[det.label] = det
+    out[seed] = seed_dets
+    for order in (range(seed + 1, n), range(seed - 1, -1, -1)):
+        last = {s: (seed_dets[s].keypoints_2d[0] if s in seed_dets else None) for s in SIDES}
+        for t in order:
+            out[t] = _assign(frames[t], last)
+            for side, det in out[t].items():
+                last[side] = det.keypoints_2d[0]
+    return out
+
+
+def jump_filter(wrist: np.ndarray, valid: np.ndarray, median_factor: float = 4.0, floor_m: float = 0.003) -> np.ndarray:
+    """``valid`` with the frames removed whose 3D wrist speed (m/frame, from the previous
+    valid frame) exceeds max(``median_factor`` × median speed, ``floor_m``)."""
+    valid = np.asarray(valid, bool).copy()
+    idx = np.flatnonzero(valid & np.isfinite(wrist).all(axis=1))
+    if len(idx) < 3:
+        return valid
+    speed = np.linalg.norm(np.diff(wrist[idx], axis=0), axis=1) / np.diff(idx)
+    limit = max(median_factor * float(np.median(speed)), floor_m)
+    # v_t = ‖p_t − p_prev‖ per frame step; frame t goes when v_t > limit (A.1, as written:
+    # the frame after an outlier, whose step back is as large, goes too).
+    bad = np.concatenate([[False], speed > limit])
+    valid[idx[bad]] = False
+    return valid

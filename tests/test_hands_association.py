@@ -1,0 +1,84 @@
+"""Path B building blocks (App. A.1): metric lift of 2D keypoints, mask filter,
+left/right association undoing label swaps, the jump filter — on the synthetic source
+with its 3D keypoints withheld (projected to 2D with 3 px noise, 10 % of frames dropped)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ego2robot.geometry.camera import project
+from ego2robot.hands.association import associate, drop_outside_mask, jump_filter
+from ego2robot.hands.detection import Detection, lift_to_camera
+from tests.conftest import GT_CONFIG
+
+
+def test_lift_recovers_the_translation_exactly_without_noise():
+    rng = np.random.default_rng(0)
+    shape = rng.normal(0, 0.04, (21, 3))
+    shape -= shape[0]
+    K = np.array([[500.0, 0, 319.5], [0, 500.0, 239.5], [0, 0, 1]])
+    truth = shape + np.array([0.05, -0.03, 0.45])
+    lifted = lift_to_camera(shape, project(truth, K), K)
+    assert np.abs(lifted - truth).max() < 1e-6
+
+
+@pytest.fixture(scope="module")
+def bimanual():
+    from ego2robot.sources import synthetic
+
+    return synthetic.generate(GT_CONFIG, "synthetic", "bimanual-000")
+
+
+def _detections(ep, noise_px=3.0, drop=0.1, swaps=(10, 40, 70), seed=0):
+    """What a detector would report: noisy 2D, the metric shape (wrist-relative), a label
+    that is wrong on a few frames, some frames missed."""
+    rng = np.random.default_rng(seed)
+    K = ep.meta.intrinsics
+    frames = []
+    for t in range(ep.meta.num_frames):
+        dets = []
+        if rng.uniform() >= drop:
+            for side in ep.meta.hands:
+                kp = ep.keypoints_cam[side][t]
+                uv = project(kp, K) + rng.normal(0, noise_px, (21, 2))
+                label = ("left" if side == "right" else "right") if t in swaps else side
+                dets.append(Detection(uv, label, float(rng.uniform(0.7, 1.0)), kp - kp[0]))
+        frames.append(dets)
+    return frames
+
+
+def test_association_undoes_swaps_and_the_per_frame_lift_is_close(bimanual):
+    ep = bimanual
+    K = ep.meta.intrinsics
+    tracks = associate(_detections(ep))
+    errors, wrong = [], 0
+    for t, assigned in enumerate(tracks):
+        for side, det in assigned.items():
+            kp = lift_to_camera(det.shape_m, det.keypoints_2d, K)
+            truth = ep.keypoints_cam[side][t]
+            errors.append(np.linalg.norm(kp[0] - truth[0]))
+            wrong += int(np.linalg.norm(det.keypoints_2d[0] - project(truth[0], K)) > 20)
+    assert wrong == 0  # every swapped label was undone
+    # Per frame, 3 px of noise on a ~50 px hand moves the depth by centimetres; the 2 cm
+    # of the acceptance is for the tracks after temporal optimisation.
+    assert np.median(errors) < 0.035
+
+
+def test_mask_filter_drops_detections_outside_the_person(bimanual):
+    ep = bimanual
+    t = 40
+    dets = _detections(ep, drop=0.0)[t]
+    mask = ep.rendered.arm_mask[t]
+    assert len(drop_outside_mask(dets, mask)) == 2
+    far = Detection(dets[0].keypoints_2d + np.array([0.0, -200.0]), "left", 0.99, dets[0].shape_m)
+    assert len(drop_outside_mask([*dets, far], mask)) == 2
+
+
+def test_jump_filter_removes_frames_faster_than_the_threshold():
+    wrist = np.zeros((30, 3))
+    wrist[:, 0] = np.linspace(0, 0.029, 30)  # 1 mm per frame
+    wrist[12] += [0.0, 0.05, 0.0]  # one wrong detection 5 cm away
+    valid = jump_filter(wrist, np.ones(30, bool))
+    # the step into the outlier and the step back both exceed max(4 × 1 mm, 3 mm)
+    assert not valid[12] and not valid[13] and valid[[11, 14]].all() and valid.sum() == 28
