@@ -45,3 +45,21 @@ def episode_morphology_targets(pattern):
 def source_params(wildcards):
     """The params.yaml entry of the job's source (its params trigger reruns)."""
     return PARAMS["sources"][wildcards.source]
+
+
+def episode_mem_mb(copies, base_mb=1000):
+    """Memory of a job that holds ``copies`` copies of the decoded episode video (MB), from
+    its episode.json; before the episode exists (dry runs), ``base_mb`` + 2 GB."""
+
+    def mem_mb(wildcards, input):
+        import json
+        from pathlib import Path
+
+        meta_file = Path(input.episode) / "episode.json"
+        if not meta_file.is_file():
+            return base_mb + 2000
+        meta = json.loads(meta_file.read_text())
+        frame_mb = meta["width"] * meta["height"] * 3 / 1e6
+        return int(base_mb + copies * meta["num_frames"] * frame_mb)
+
+    return mem_mb

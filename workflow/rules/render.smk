@@ -24,7 +24,7 @@ rule render_episode:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
-        mem_mb=3000,
+        mem_mb=episode_mem_mb(copies=1),
         runtime=30,
     params:
         ik=PARAMS["ik"],

@@ -15,7 +15,7 @@ rule masks_episode:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
-        mem_mb=4000,
+        mem_mb=episode_mem_mb(copies=2),
         runtime=30,
     params:
         masks=PARAMS["masks"],
@@ -37,7 +37,7 @@ rule inpaint_episode:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
-        mem_mb=4000,
+        mem_mb=episode_mem_mb(copies=3),
         runtime=30,
     params:
         inpaint=PARAMS["inpaint"],
@@ -60,7 +60,7 @@ rule depth_episode:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
-        mem_mb=4000,
+        mem_mb=episode_mem_mb(copies=1),
         runtime=30,
     params:
         depth=PARAMS["depth"],
