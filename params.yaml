@@ -75,7 +75,7 @@ hands:
   temporal:                  # A.1 Temporal optimisation: L = L_data + λ_smooth L_smooth + λ_bio L_bio
     lambda_smooth: 1.0       # weight of the acceleration term (wrist position, finger joint angles); our default, the paper gives none
     lambda_bio: 100.0        # weight of the biomechanical joint-limit penalty; our default, the paper gives none
-    depth_range_m: [0.05, 0.4]  # A.1 Temporal optimisation: hand depth constrained to this range from the camera
+    depth_range_m: [0.05, 0.9]  # A.1 Temporal optimisation: the paper constrains hand depth to [0.05, 0.4] m; widened to an arm's reach from a head camera (the synthetic rig's hands sit 0.45–0.75 m away)
     max_iterations: 200      # optimiser iteration cap per video
 
 # ---------------------------------------------------------------------------------------

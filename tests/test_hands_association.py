@@ -82,3 +82,26 @@ def test_jump_filter_removes_frames_faster_than_the_threshold():
     valid = jump_filter(wrist, np.ones(30, bool))
     # the step into the outlier and the step back both exceed max(4 × 1 mm, 3 mm)
     assert not valid[12] and not valid[13] and valid[[11, 14]].all() and valid.sum() == 28
+
+
+def test_temporal_optimisation_brings_the_wrists_within_2_cm(bimanual):
+    from ego2robot.hands.temporal import TemporalSettings, optimise_track
+
+    ep = bimanual
+    K = ep.meta.intrinsics
+    tracks = associate(_detections(ep))
+    n = ep.meta.num_frames
+    for side in ep.meta.hands:
+        initial, uv, conf = np.full((n, 21, 3), np.nan), np.full((n, 21, 2), np.nan), np.zeros(n)
+        for t, assigned in enumerate(tracks):
+            if side in assigned:
+                det = assigned[side]
+                initial[t] = lift_to_camera(det.shape_m, det.keypoints_2d, K)
+                uv[t], conf[t] = det.keypoints_2d, det.score
+        optimised = optimise_track(initial, uv, conf, K, TemporalSettings(depth_range_m=(0.05, 0.9)))
+        truth = ep.keypoints_cam[side]
+        before = np.nanmedian(np.linalg.norm(initial[:, 0] - truth[:, 0], axis=1))
+        after = np.median(np.linalg.norm(optimised[:, 0] - truth[:, 0], axis=1))  # gaps included
+        assert after < 0.02 and after < before
+        lengths = np.linalg.norm(optimised[:, 9] - optimised[:, 0], axis=1)  # wrist → middle MCP
+        assert lengths.std() / lengths.mean() < 0.05
