@@ -43,23 +43,37 @@ def _seed(frames: list[list[Detection]]) -> int:
 
 
 def _assign(dets: list[Detection], last: dict[str, np.ndarray | None]) -> dict[str, Detection]:
-    """One frame: detections → hands, nearest previous wrist first, higher score winning."""
+    """One frame: each detection → the hand with the nearest previous wrist; when two
+    compete for one hand the higher score wins and the other is dropped.
+
+    A hand not seen yet takes a detection with its label that is far (over four hand
+    lengths) from the known hand's last wrist: that is the second hand coming into view,
+    not a duplicate of the first.
+    """
     out: dict[str, Detection] = {}
     for det in sorted(dets, key=lambda d: -d.score):
         wrist = det.keypoints_2d[0]
-        free = [s for s in SIDES if s not in out]
-        if not free:
-            break
-        known = [s for s in free if last[s] is not None]
-        if known:
-            side = min(known, key=lambda s: float(np.linalg.norm(wrist - last[s])))
-            # a hand never seen yet with this detection's label beats a far-away known one
-            unseen = [s for s in free if last[s] is None and s == det.label]
-            if unseen and side != det.label:
-                side = unseen[0]
+        known = [s for s in SIDES if last[s] is not None]
+        if not known:
+            side = det.label if det.label not in out else next((s for s in SIDES if s not in out), None)
         else:
-            side = det.label if det.label in free else free[0]
-        out[side] = det
+            side = min(known, key=lambda s: float(np.linalg.norm(wrist - last[s])))
+            gate = 4.0 * float(np.linalg.norm(det.keypoints_2d[9] - det.keypoints_2d[0]))
+            unseen = last[det.label] is None and det.label not in out
+            if unseen and np.linalg.norm(wrist - last[side]) > gate:
+                side = det.label
+        if side is not None and side not in out:
+            out[side] = det
+    return out
+
+
+def _name_by_labels(out: list[dict[str, Detection]]) -> list[dict[str, Detection]]:
+    """Swap the two tracks' names when most of a track's detector labels say the other
+    hand: the seed frame's labels can be the wrong ones."""
+    votes = {side: sum((d.label == side) - (d.label != side) for frame in out for s, d in frame.items() if s == side)
+             for side in SIDES}  # fmt: skip
+    if votes["left"] < 0 and votes["right"] <= 0 or votes["right"] < 0 and votes["left"] <= 0:
+        return [{("right" if s == "left" else "left"): d for s, d in frame.items()} for frame in out]
     return out
 
 
@@ -81,7 +95,7 @@ def associate(frames: list[list[Detection]]) -> list[dict[str, Detection]]:
             out[t] = _assign(frames[t], last)
             for side, det in out[t].items():
                 last[side] = det.keypoints_2d[0]
-    return out
+    return _name_by_labels(out)
 
 
 def jump_filter(wrist: np.ndarray, valid: np.ndarray, median_factor: float = 4.0, floor_m: float = 0.003) -> np.ndarray:

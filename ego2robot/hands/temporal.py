@@ -7,8 +7,10 @@ keypoints, in PyTorch:
 over the camera-frame keypoints X ∈ R^{T×21×3}:
 
 - L_data: confidence-weighted consistency with the per-frame estimates where there are
-  any — the reprojection error π(K X) − u in pixels (÷ ``sigma_px``) and the distance to
-  the per-frame 3D lift (÷ ``sigma_3d_m``, loose: a lift's depth is its noisiest part);
+  any — the reprojection error π(K X) − u in pixels (÷ ``sigma_px``), the wrist-relative
+  shape against the estimator's (÷ ``sigma_shape_m``, tight: estimators know a hand's shape
+  far better than where it is) and the wrist against the per-frame lift (÷ ``sigma_3d_m``,
+  loose: a lift's depth is its noisiest part);
 - L_smooth: the acceleration X_{t+1} − 2 X_t + X_{t−1} of the wrist and every finger
   joint (÷ ``sigma_acc_m``), which also carries the track across gaps;
 - L_bio: every bone's length equal to its median over the sequence (÷ ``sigma_bone_m``),
@@ -44,6 +46,7 @@ class TemporalSettings:
     max_iterations: int = 200
     sigma_px: float = 3.0
     sigma_3d_m: float = 0.05
+    sigma_shape_m: float = 0.005
     sigma_acc_m: float = 0.003
     sigma_bone_m: float = 0.002
     max_flexion_deg: float = 120.0
@@ -108,8 +111,9 @@ def optimise_track(initial: np.ndarray, keypoints_2d: np.ndarray, confidence: np
         u = Kt[0, 0] * X[..., 0] / z + Kt[0, 2]
         v = Kt[1, 1] * X[..., 1] / z + Kt[1, 2]
         reproj = ((u - target_2d[..., 0]) ** 2 + (v - target_2d[..., 1]) ** 2) / s.sigma_px**2
-        lift = ((X - target_3d) ** 2).sum(-1) / s.sigma_3d_m**2
-        data = (w * (reproj + lift)).sum() / w_sum
+        shape = (((X - X[:, :1]) - (target_3d - target_3d[:, :1])) ** 2).sum(-1) / s.sigma_shape_m**2
+        wrist = ((X[:, 0] - target_3d[:, 0]) ** 2).sum(-1) / s.sigma_3d_m**2
+        data = (w * (reproj + shape)).sum() / w_sum + (w[:, 0] * wrist).sum() / w[:, 0].sum().clamp(min=1.0)
         acc = X[2:] - 2 * X[1:-1] + X[:-2]
         smooth = (acc**2).sum(-1).mean() / s.sigma_acc_m**2 if T > 2 else X.sum() * 0
         bones = X[:, child] - X[:, parent]
