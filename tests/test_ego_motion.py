@@ -1,0 +1,24 @@
+"""Camera motion from the background of the synthetic head camera (Path B, no extrinsics)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ego2robot.geometry.camera import invert_transform
+from ego2robot.geometry.ego_motion import estimate_camera_motion
+from ego2robot.sources import synthetic
+from tests.conftest import GT_CONFIG
+
+
+def test_rotations_come_back_within_a_degree_and_static_is_identity():
+    ep = synthetic.generate({**GT_CONFIG, "duration_s": 4.0}, "synthetic", "right-000")
+    truth = np.array([invert_transform(ep.animation.T_world_cam[0]) @ T for T in ep.animation.T_world_cam])
+    estimate = estimate_camera_motion(ep.rendered.rgb, ep.rendered.arm_mask, ep.meta.intrinsics,
+                                      ep.keypoints_cam["right"][:, 0])  # fmt: skip
+    error = [np.degrees(Rotation.from_matrix(a[:3, :3].T @ b[:3, :3]).magnitude()) for a, b in zip(truth, estimate)]
+    turned = np.degrees(Rotation.from_matrix(truth[:, :3, :3]).magnitude()).max()
+    assert turned > 3.0  # the head did turn
+    assert np.median(error) < 1.0 and np.max(error) < 2.0
+    static = estimate_camera_motion(ep.rendered.rgb, ep.rendered.arm_mask, ep.meta.intrinsics, static=True)
+    assert np.array_equal(static, np.tile(np.eye(4), (len(static), 1, 1)))
