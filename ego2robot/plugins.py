@@ -8,6 +8,10 @@ Groups and what a factory returns (called with that plug-in's ``settings`` dict)
   SAM-3-class video segmenter prompted with ``masks.text_prompt``).
 - ``ego2robot.inpainters``: a :class:`ego2robot.visual.inpaint.VideoInpainter`.
 - ``ego2robot.depth_models``: a :class:`ego2robot.visual.depth.DepthModel`.
+- ``ego2robot.hand_estimators``: ``estimate(rgb (H, W, 3) uint8) → list[Detection]``
+  (:class:`ego2robot.hands.detection.Detection`: 21 image keypoints, the person's
+  left/right, a score, the metric wrist-relative shape) for frames given in order — a
+  WiLoR-class estimator.
 
 A package registers one in its ``pyproject.toml``, e.g.::
 
@@ -26,7 +30,7 @@ from typing import Any
 
 from ego2robot.errors import ConfigError
 
-GROUPS = ("ego2robot.segmenters", "ego2robot.inpainters", "ego2robot.depth_models")
+GROUPS = ("ego2robot.segmenters", "ego2robot.inpainters", "ego2robot.depth_models", "ego2robot.hand_estimators")
 
 
 def available(group: str) -> list[str]:

@@ -105,3 +105,16 @@ def test_temporal_optimisation_brings_the_wrists_within_2_cm(bimanual):
         assert after < 0.02 and after < before
         lengths = np.linalg.norm(optimised[:, 9] - optimised[:, 0], axis=1)  # wrist → middle MCP
         assert lengths.std() / lengths.mean() < 0.05
+
+
+def test_estimator_selection():
+    from ego2robot import config
+    from ego2robot.errors import ConfigError
+    from ego2robot.hands import make_estimator
+
+    hands = config.load_params()["hands"]
+    with pytest.raises(ConfigError, match="hands.estimator.*wilor"):
+        make_estimator({**hands, "estimator": "wilor"})
+    estimator = make_estimator(hands)
+    assert estimator(np.zeros((120, 160, 3), np.uint8)) == []  # nothing in a black frame
+    estimator.close()
