@@ -7,6 +7,7 @@ configfile: "params.yaml"
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/ingest.smk"
+include: "workflow/rules/hands.smk"
 include: "workflow/rules/action.smk"
 include: "workflow/rules/base.smk"
 include: "workflow/rules/visual.smk"
@@ -17,4 +18,6 @@ include: "workflow/rules/render.smk"
 rule all:
     default_target: True
     input:
-        rules.render.input,
+        episode_morphology_targets(
+            "data/robot/{source}/{episode}/{morphology}/composite.mp4"
+        ),

@@ -4,18 +4,30 @@
 # `persist: true` (otherwise DVC deletes the folder first and every job reruns).
 # Stages of the later pipeline steps are added as those steps land.
 stages:
+  # Path A ingest and Path B (hands → segment checkpoint → episodes) both end in
+  # data/episodes, so they are one DVC stage; Path B's intermediates (data/hands,
+  # data/segments) exist only with a video source and are not DVC outputs.
   ingest:
     cmd: snakemake --cores all --workflow-profile workflow/profiles/default ingest
     params:
       - sources
+      - hands
+      - segment
+      - vlm
     deps:
       - ego2robot/sources
       - ego2robot/sim
       - ego2robot/io
       - ego2robot/geometry
+      - ego2robot/hands
+      - ego2robot/vlm
       - workflow/rules/ingest.smk
+      - workflow/rules/hands.smk
       - workflow/rules/common.smk
       - workflow/scripts/ingest.py
+      - workflow/scripts/hands.py
+      - workflow/scripts/segment.py
+      - workflow/scripts/episode_from_segment.py
     outs:
       - data/episodes:
           persist: true

@@ -107,3 +107,26 @@ def render_job(smk: Any) -> None:
     params = {"ik": smk.params.ik, "render": smk.params.render, "composite": smk.params.composite}
     stage.render_episode(smk.input.episode, smk.input.gripper, smk.input.base, smk.input.masks, smk.input.inpaint,
                          smk.input.depth, smk.wildcards.morphology, out_dir, params)  # fmt: skip
+
+
+def hands_job(smk: Any) -> None:
+    """Rule ``hands_video``: ``data/hands/{source}/{video}`` (Path B)."""
+    from ego2robot.hands import stage
+
+    stage.run_hands(smk.wildcards.source, smk.wildcards.video, smk.params.source, smk.params.hands, smk.output.hands)
+
+
+def segment_job(smk: Any) -> None:
+    """Checkpoint ``segment_video``: ``data/segments/{source}/{video}.json``."""
+    from ego2robot.hands import stage
+
+    segments = stage.run_segment(smk.input.hands, smk.output.segments, smk.params.segment, smk.params.vlm)
+    log.info("%s/%s: %d episode(s)", smk.wildcards.source, smk.wildcards.video, len(segments))
+
+
+def episode_from_segment_job(smk: Any) -> None:
+    """Rule ``episode_from_segment``: ``data/episodes/{source}/{video}-{k}``."""
+    from ego2robot.hands import stage
+
+    episode = f"{smk.wildcards.video}-{smk.wildcards.k}"
+    stage.cut_episode(smk.input.hands, smk.input.segments, episode, smk.output.episode)

@@ -3,12 +3,17 @@ and DVC driving it from a fresh clone."""
 
 from __future__ import annotations
 
+import json
+import os
 import re
+from pathlib import Path
 
 import pytest
 import yaml
 
 from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, set_params, snakemake
+
+REPO_DATA = Path(os.environ.get("EGO2ROBOT_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 
 
 @pytest.fixture()
@@ -138,3 +143,48 @@ def test_every_adapter_feeds_the_action_stage_inside_snakemake(repo, tmp_path):
         for side in ("left", "right"):
             arrays = tables.gripper_arrays(table, side)
             assert len(arrays["frame"]) == ep.meta.num_frames and arrays["valid"].all()
+
+
+REAL_VIDEO = REPO_DATA / "human_hand_video.mp4"
+
+
+def _path_b_overlay(repo, videos, **extra) -> None:
+    (repo / "pb.yaml").write_text(yaml.safe_dump({
+        "sources": {"synthetic": {"enabled": False},
+                    "my_videos": {"enabled": True, "path": str(videos), "max_duration_s": 3.0, "max_side_px": 320,
+                                  "task": "move the hand over the desk", **extra}},
+        "robots": {"use": ["viperx"]},
+    }))  # fmt: skip
+
+
+@pytest.mark.slow
+def test_a_video_without_hands_yields_no_episode_and_a_reason(repo, tmp_path):
+    import numpy as np
+
+    from ego2robot.io.video import write_video
+
+    videos = tmp_path / "videos"
+    videos.mkdir()
+    write_video(videos / "empty_desk.mp4", (np.full((120, 160, 3), 90, np.uint8) for _ in range(20)), 10.0)
+    _path_b_overlay(repo, videos)
+    snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default", "--configfile", "pb.yaml")
+    segments = json.loads((repo / "data/segments/my_videos/empty_desk.json").read_text())
+    assert segments["segments"] == [] and "no hand" in segments["reason"]
+    assert not (repo / "data/episodes/my_videos").exists() or not list((repo / "data/episodes/my_videos").iterdir())
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not REAL_VIDEO.is_file(), reason=f"real test recording not found at {REAL_VIDEO}")
+def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
+    videos = tmp_path / "videos"
+    videos.mkdir()
+    (videos / "desk_hand.mp4").symlink_to(REAL_VIDEO)
+    _path_b_overlay(repo, videos)
+    snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default", "--configfile", "pb.yaml")
+    segments = json.loads((repo / "data/segments/my_videos/desk_hand.json").read_text())["segments"]
+    assert segments and all(s["instruction"] == "move the hand over the desk" for s in segments)
+    for seg in segments:
+        meta = json.loads((repo / f"data/episodes/my_videos/{seg['episode']}/episode.json").read_text())
+        assert meta["num_frames"] == seg["end_frame"] - seg["start_frame"] and meta["hands"] == ["right"]
+        assert meta["camera_motion"] == "estimated" and meta["provenance"]["path"] == "B"
+        assert (repo / f"data/robot/my_videos/{seg['episode']}/viperx/composite.mp4").is_file()

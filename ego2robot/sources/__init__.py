@@ -20,6 +20,7 @@ ADAPTERS = {
     "egodex": "ego2robot.sources.egodex",
     "vitra": "ego2robot.sources.vitra",
     "egoverse": "ego2robot.sources.egoverse",
+    "video": "ego2robot.sources.video",
 }
 
 
@@ -31,6 +32,16 @@ def adapter(name: str, source: str = "?") -> ModuleType:
             f"adapter {name!r} is not available in this version (available: {sorted(ADAPTERS)})",
         )
     return importlib.import_module(ADAPTERS[name])
+
+
+def is_path_b(cfg: dict[str, Any]) -> bool:
+    """Whether a source's episodes come from the Path B ``segment`` checkpoint."""
+    return cfg["adapter"] == "video"
+
+
+def list_videos(source: str, cfg: dict[str, Any]) -> list[str]:
+    """Video ids of a Path B source."""
+    return adapter(cfg["adapter"], source).list_videos(cfg)
 
 
 def list_episodes(source: str, cfg: dict[str, Any]) -> list[str]:

@@ -1,5 +1,6 @@
 # Shared set-up: parameter validation, the enabled sources and their episodes, the
 # morphologies, and the helpers rules use to expand targets and pick their params.
+import json
 import re
 
 from snakemake.utils import min_version, validate
@@ -15,31 +16,76 @@ validate(config, schema="../schemas/params.schema.yaml")
 
 SOURCES = e2r_config.enabled_sources(PARAMS)
 MORPHOLOGIES = e2r_config.morphologies(PARAMS)
-EPISODES = {name: e2r_sources.list_episodes(name, cfg) for name, cfg in SOURCES.items()}
+# Path A sources list their episodes up front; Path B (raw video) sources list videos, and
+# their episodes are known only once the segment checkpoint has run for each video.
+PATH_A = {n: c for n, c in SOURCES.items() if not e2r_sources.is_path_b(c)}
+PATH_B = {n: c for n, c in SOURCES.items() if e2r_sources.is_path_b(c)}
+EPISODES = {name: e2r_sources.list_episodes(name, cfg) for name, cfg in PATH_A.items()}
+VIDEOS = {name: e2r_sources.list_videos(name, cfg) for name, cfg in PATH_B.items()}
+
+
+def _names(names):
+    return "|".join(re.escape(name) for name in names) or "(?!)"
 
 
 wildcard_constraints:
-    source="|".join(re.escape(name) for name in SOURCES) or "(?!)",
+    source=_names(SOURCES),
     episode=r"[A-Za-z0-9][A-Za-z0-9._-]*",
+    video=r"[A-Za-z0-9][A-Za-z0-9._-]*",
     morphology="|".join(re.escape(name) for name in MORPHOLOGIES) or "(?!)",
 
 
+def path_b_episodes():
+    """Episode ids of the Path B sources, from their segment checkpoints (call only inside
+    an input function: it makes Snakemake run hands + segment first)."""
+    out = {}
+    for source, videos in VIDEOS.items():
+        out[source] = []
+        for video in videos:
+            segments = checkpoints.segment_video.get(
+                source=source, video=video
+            ).output.segments
+            with open(segments) as handle:
+                out[source] += [s["episode"] for s in json.load(handle)["segments"]]
+    return out
+
+
 def episode_targets(pattern):
-    """``pattern`` formatted for every (source, episode) of the enabled sources."""
-    return [
-        pattern.format(source=source, episode=episode)
-        for source, episodes in EPISODES.items()
-        for episode in episodes
-    ]
+    """An input function: ``pattern`` formatted for every (source, episode) of the enabled
+    sources, Path B episodes included."""
+
+    def targets(wildcards):
+        episodes = {**EPISODES, **path_b_episodes()}
+        return [
+            pattern.format(source=source, episode=episode)
+            for source, names in episodes.items()
+            for episode in names
+        ]
+
+    return targets
 
 
 def episode_morphology_targets(pattern):
-    """``pattern`` formatted for every (source, episode, morphology)."""
-    return [
-        target.replace("{morphology}", morphology)
-        for morphology in MORPHOLOGIES
-        for target in episode_targets(pattern.replace("{morphology}", "{{morphology}}"))
-    ]
+    """An input function: ``pattern`` formatted for every (source, episode, morphology)."""
+    per_episode = episode_targets(pattern.replace("{morphology}", "{{morphology}}"))
+
+    def targets(wildcards):
+        return [
+            target.replace("{morphology}", morphology)
+            for morphology in MORPHOLOGIES
+            for target in per_episode(wildcards)
+        ]
+
+    return targets
+
+
+def video_input(wildcards):
+    """The raw video file of a Path B job."""
+    return str(
+        e2r_sources.adapter("video").video_file(
+            PATH_B[wildcards.source], wildcards.video
+        )
+    )
 
 
 def source_params(wildcards):

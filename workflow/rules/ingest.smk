@@ -9,6 +9,8 @@ rule ingest_episode:
         "logs/ingest/{source}/{episode}.log",
     benchmark:
         "logs/benchmarks/ingest/{source}/{episode}.tsv"
+    wildcard_constraints:
+        source=_names(PATH_A),
     conda:
         "../envs/ego2robot.yaml"
     threads: 1

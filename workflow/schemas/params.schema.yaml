@@ -136,6 +136,17 @@ definitions:
       # video only
       task:
         type: [string, "null"]
+      camera_motion:
+        description: estimate the head camera's motion from the background, or take it as fixed
+        enum: [estimate, static]
+      max_side_px:
+        description: downscale videos whose long side is larger (null = keep the size)
+        type: ["null", integer]
+        minimum: 64
+      max_duration_s:
+        description: use only the first seconds of each video (null = all of it)
+        type: ["null", number]
+        exclusiveMinimum: 0
       intrinsics:
         description: null, or pinhole intrinsics in pixels
         type: ["null", object]
@@ -167,10 +178,13 @@ definitions:
           required: [adapter]
         then: {}
         else:
-          description: task and intrinsics are video-only keys
+          description: task, intrinsics, camera_motion, max_side_px, max_duration_s are video-only keys
           properties:
             task: {not: {description: video-only key}}
             intrinsics: {not: {description: video-only key}}
+            camera_motion: {not: {description: video-only key}}
+            max_side_px: {not: {description: video-only key}}
+            max_duration_s: {not: {description: video-only key}}
       - if:
           properties: {adapter: {const: egoverse}}
           required: [adapter]
