@@ -113,7 +113,8 @@ def hands_job(smk: Any) -> None:
     """Rule ``hands_video``: ``data/hands/{source}/{video}`` (Path B)."""
     from ego2robot.hands import stage
 
-    stage.run_hands(smk.wildcards.source, smk.wildcards.video, smk.params.source, smk.params.hands, smk.output.hands)
+    stage.run_hands(smk.wildcards.source, smk.wildcards.video, smk.params.source, smk.params.hands, smk.output.hands,
+                    smk.params.masks)  # fmt: skip
 
 
 def segment_job(smk: Any) -> None:

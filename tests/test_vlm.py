@@ -160,3 +160,32 @@ def test_clips_merge_into_one_timeline():
              (60.0, [Subtask("Pick up the cup", 0.0, 5.0), Subtask("put the cup away", 6.0, 30.0)])]  # fmt: skip
     assert merge_clips(clips) == [Subtask("open the drawer", 2.0, 40.0), Subtask("pick up the cup", 41.0, 65.0),
                                   Subtask("put the cup away", 66.0, 90.0)]  # fmt: skip
+
+
+def test_segment_checkpoint_makes_the_episodes_the_answers_describe(serve, tmp_path):
+    """A.2 end to end on a tracked video: clips of 60 s (here 4 s), the VLM's answers parsed
+    and merged, then each subtask cut out as an episode folder."""
+    from ego2robot.hands import stage
+    from ego2robot.io.episode import read_meta
+    from ego2robot.sources import synthetic
+    from tests.conftest import GT_CONFIG
+
+    ep = synthetic.generate({**GT_CONFIG, "width": 160, "height": 120, "duration_s": 6.0}, "synthetic", "right-000")
+    synthetic.write_episode(ep, tmp_path / "hands")
+    first = '```json\n[{"description": "reach for the object", "start_time": "0.5", "end_time": 2.5},\n {"description": "pick it up", "start_time": 2.5, "end_time": 4.0},]\n```'
+    second = 'Sure: [{"description": "pick it up", "start_time": 0, "end_time": 1.0}, {"description": "put it down", "start_time": 1.0, "end_time": 9.0}]'
+    client, script, _ = serve(("status", 500), ("ok", first), ("ok", second))
+    segment = {**PARAMS["segment"], "presplit_s": 4.0}
+    vlm = {**PARAMS["vlm"], "endpoint": client.settings.endpoint, "model": "test-model", "backoff_s": 0.01}
+    segments = stage.run_segment(tmp_path / "hands", tmp_path / "segments.json", segment, vlm)
+    fps = ep.meta.fps
+    assert [(s["instruction"], s["start_frame"], s["end_frame"]) for s in segments] == [
+        ("reach for the object", round(0.5 * fps), round(2.5 * fps)),
+        ("pick it up", round(2.5 * fps), round(5.0 * fps)),  # joined across the clip boundary
+        ("put it down", round(5.0 * fps), ep.meta.num_frames),  # clamped to the clip
+    ]
+    assert len(script.requests[1]["messages"][0]["content"]) == 1 + 8  # prompt + 2 frames per second of a 4 s clip
+    assert 'You are watching a first-person manipulation video (4.0s).' in script.requests[1]["messages"][0]["content"][0]["text"]
+    stage.cut_episode(tmp_path / "hands", tmp_path / "segments.json", segments[1]["episode"], tmp_path / "episode")
+    meta = read_meta(tmp_path / "episode")
+    assert meta.instruction == "pick it up" and meta.num_frames == segments[1]["end_frame"] - segments[1]["start_frame"]

@@ -1,7 +1,8 @@
 """Path B stages: ``hands`` (one raw video → an episode-format folder of tracked hands) and
 ``segment`` (that folder → subtask episodes), App. A.1–A.2.
 
-``hands``: the per-frame estimator, A.1 association, the metric lift, the jump filter and the
+``hands``: the per-frame estimator, A.1 association (with the mask filter: the visual
+stage's segmenter, seeded by a first association), the metric lift, the jump filter and the
 temporal optimisation per hand; the camera's motion from the background (or a fixed
 camera); written like any episode folder under ``data/hands/{source}/{video}/`` with
 ``camera_motion`` saying which. A video where no hand is ever found still gets its folder,
@@ -42,9 +43,29 @@ log = logging.getLogger(__name__)
 SIDES = ("left", "right")
 
 
-def track_hands(frames: np.ndarray, K: np.ndarray, params: dict[str, Any]) -> dict[str, dict[str, np.ndarray]]:
+def _first_lift(assigned: list[dict], K: np.ndarray, n: int) -> dict[str, dict[str, np.ndarray]]:
+    hands = {}
+    for side in SIDES:
+        keypoints = np.full((n, 21, 3), np.nan)
+        for t, frame in enumerate(assigned):
+            if side in frame:
+                keypoints[t] = lift_to_camera(frame[side].shape_m, frame[side].keypoints_2d, K)
+        valid = np.isfinite(keypoints).all(axis=(1, 2))
+        if valid.any():
+            hands[side] = {"keypoints": keypoints, "valid": valid}
+    return hands
+
+
+def track_hands(frames: np.ndarray, K: np.ndarray, params: dict[str, Any],
+                masks_params: dict[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
     """Per hand seen: ``keypoints`` (T, 21, 3) camera frame (NaN where not tracked),
-    ``keypoints_2d`` (T, 21, 2), ``valid`` (T,), ``confidence`` (T,)."""
+    ``keypoints_2d`` (T, 21, 2), ``valid`` (T,), ``confidence`` (T,).
+
+    With ``masks_params`` (the ``masks`` section), A.1's mask filter runs: the person masks
+    of the visual stage's segmenter (seeded by a first association) drop the detections
+    with more than ``hands.mask_drop_fraction`` of their keypoints outside, then the
+    detections are associated again.
+    """
     estimator = make_estimator(params)
     try:
         detections = [estimator(frame) for frame in frames]
@@ -53,6 +74,13 @@ def track_hands(frames: np.ndarray, K: np.ndarray, params: dict[str, Any]) -> di
         if close:
             close()
     assigned = associate(detections)
+    if masks_params is not None and any(assigned):
+        from ego2robot.hands.association import drop_outside_mask
+        from ego2robot.visual.stage import segment_episode
+
+        masks = segment_episode(frames, _first_lift(assigned, K, len(frames)), K, masks_params)
+        detections = [drop_outside_mask(d, masks[t], params["mask_drop_fraction"]) for t, d in enumerate(detections)]
+        assigned = associate(detections)
     n = len(frames)
     out = {}
     settings = TemporalSettings.from_params(params["temporal"])
@@ -89,12 +117,13 @@ def person_masks(tracks: dict[str, dict[str, np.ndarray]], shape: tuple[int, int
     return np.stack([cv2.dilate(m, element) > 0 for m in masks]) if n else masks.astype(bool)
 
 
-def run_hands(source: str, video_id: str, cfg: dict[str, Any], params: dict[str, Any], out_dir: str | Path) -> episode_io.EpisodeMeta:
+def run_hands(source: str, video_id: str, cfg: dict[str, Any], params: dict[str, Any], out_dir: str | Path,
+              masks_params: dict[str, Any] | None = None) -> episode_io.EpisodeMeta:  # fmt: skip
     """Rule ``hands_video``: the tracked-hands folder of one video."""
     path = video_source.video_file(cfg, video_id)
     frames, fps, K = video_source.read_video(cfg, path, params["default_fovy_deg"])
     n, height, width = frames.shape[:3]
-    tracks = track_hands(frames, K, params) if n else {}
+    tracks = track_hands(frames, K, params, masks_params) if n else {}
     static = cfg.get("camera_motion", "estimate") == "static"
     wrist = next((t["keypoints"][:, 0] for t in tracks.values()), None)
     T_world_cam = estimate_camera_motion(frames, person_masks(tracks, (n, height, width)), K, wrist, static=static)

@@ -20,6 +20,7 @@ rule hands_video:
     params:
         source=source_params,
         hands=PARAMS["hands"],
+        masks=PARAMS["masks"],
     script:
         "../scripts/hands.py"
 
