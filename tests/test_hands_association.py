@@ -118,3 +118,41 @@ def test_estimator_selection():
     estimator = make_estimator(hands)
     assert estimator(np.zeros((120, 160, 3), np.uint8)) == []  # nothing in a black frame
     estimator.close()
+
+
+class ProjectedGroundTruth:
+    """A test estimator plug-in: the synthetic GT keypoints projected with 3 px noise, 10 %
+    of frames missed, labels swapped on a few frames (frames are identified by order)."""
+
+    episode = None
+
+    def __init__(self, settings: dict) -> None:
+        self.frames = iter(_detections(ProjectedGroundTruth.episode))
+
+    def __call__(self, rgb: np.ndarray) -> list[Detection]:
+        return next(self.frames)
+
+
+def test_estimator_protocol_feeds_path_b_tracking(bimanual, monkeypatch):
+    from importlib.metadata import EntryPoint
+
+    from ego2robot import config, plugins
+    from ego2robot.hands.stage import track_hands
+
+    real = plugins.entry_points
+
+    def entry_points(group=None):  # noqa: ANN001
+        found = list(real(group=group))
+        if group == "ego2robot.hand_estimators":
+            found.append(EntryPoint("gtproj", "tests.test_hands_association:ProjectedGroundTruth", group))
+        return found
+
+    monkeypatch.setattr(plugins, "entry_points", entry_points)
+    ProjectedGroundTruth.episode = bimanual
+    params = {**config.load_params()["hands"], "estimator": "gtproj"}
+    tracks = track_hands(bimanual.rendered.rgb, bimanual.meta.intrinsics, params)
+    assert sorted(tracks) == ["left", "right"]
+    for side, track in tracks.items():
+        ok = track["valid"]
+        error = np.linalg.norm(track["keypoints"][ok, 0] - bimanual.keypoints_cam[side][ok, 0], axis=1)
+        assert ok.mean() > 0.8 and np.median(error) < 0.02
