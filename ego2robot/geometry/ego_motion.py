@@ -14,11 +14,15 @@ median scale of the others.
 
 Poses are chained into T_world_cam with the first frame as the world (OpenCV axes).
 
-Limit (measured on the synthetic source, 15 fps, ±2 cm head drift): rotations come back
-within 0.64° median (1.1° worst over 8 s); the head's translation shows less than a pixel of
-parallax between consecutive frames, so those steps count as pure rotation and the
-translation is not recovered (its error equals the drift itself, 2.6 cm median). Registering
-to keyframes further apart made the essential matrices, and the rotations, worse (2.2°).
+Translation: E from consecutive frames is hopeless when the head translates a few
+millimetres per frame (under a pixel of parallax), so the rotations come from consecutive
+frames and the translation from pairs ``baseline_frames`` apart with the rotation known
+(:func:`translation_known_rotation`), chained and smoothed (Savitzky–Golay).
+
+Limits (measured on the synthetic source, 15 fps, ±2 cm head drift, 8 s): rotations within
+0.64° median (1.1° worst); translation error 2.0 cm median against 2.6 cm for assuming no
+translation — the direction comes out right (cosine 0.5–0.97) but the length short by
+2×, because the background next to the wrist lies behind the hand, not at its depth.
 """
 
 from __future__ import annotations
@@ -83,8 +87,47 @@ def _step_scale(R: np.ndarray, t: np.ndarray, a: np.ndarray, b: np.ndarray, K: n
     return float(wrist_cam[2] / np.median(depth[near]))
 
 
+def translation_known_rotation(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, threshold: float,
+                               rng: np.random.Generator, iterations: int = 200) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Unit t with x2 ~ R x1 + t for normalised image points (N, 3), R known.
+
+    The epipolar constraint x2ᵀ [t]× R x1 = 0 is linear in t: t · ((R x1) × x2) = 0. Two
+    correspondences fix t ∝ a₁ × a₂ (RANSAC); the inliers' least squares (the smallest
+    right singular vector) refines it; the sign puts the points in front of both cameras.
+    """
+    a = np.cross(x1 @ R.T, x2)
+    norms = np.linalg.norm(a, axis=1)
+    usable = norms > 1e-12
+    a, x1, x2 = a[usable], x1[usable], x2[usable]
+    if len(a) < 8:
+        return np.zeros(3), np.zeros(len(a), bool)
+    unit = a / np.linalg.norm(a, axis=1, keepdims=True)
+    best, best_inliers = None, np.zeros(len(a), bool)
+    for _ in range(iterations):
+        i, j = rng.choice(len(a), 2, replace=False)
+        t = np.cross(a[i], a[j])
+        if np.linalg.norm(t) < 1e-12:
+            continue
+        t /= np.linalg.norm(t)
+        inliers = np.abs(unit @ t) < threshold
+        if inliers.sum() > best_inliers.sum():
+            best, best_inliers = t, inliers
+    if best is None:
+        return np.zeros(3), best_inliers
+    t = np.linalg.svd(a[best_inliers])[2][-1]
+    # cheirality: depth of x1 along its ray, from x2 × (z R x1 + t) = 0
+    Rx1 = x1[best_inliers] @ R.T
+    cross_r = np.cross(x2[best_inliers], Rx1)
+    cross_t = np.cross(x2[best_inliers], t)
+    z = -np.einsum("ij,ij->i", cross_r, cross_t) / np.maximum(np.einsum("ij,ij->i", cross_r, cross_r), 1e-12)
+    if np.median(z) < 0:
+        t = -t
+    return t, best_inliers
+
+
 def estimate_camera_motion(frames: np.ndarray, masks: np.ndarray, K: np.ndarray, wrist_cam: np.ndarray | None = None,
-                           static: bool = False, mask_margin_px: int = 8, radius_px: float = 60.0) -> np.ndarray:  # fmt: skip
+                           static: bool = False, mask_margin_px: int = 8, radius_px: float = 60.0,
+                           baseline_frames: int = 10, min_parallax_px: float = 0.3) -> np.ndarray:  # fmt: skip
     """(T, 4, 4) T_world_cam (world = the first camera) of ``frames`` (T, H, W, 3) RGB.
 
     ``masks`` (T, H, W) person masks (their pixels are not background); ``wrist_cam``
@@ -100,16 +143,47 @@ def estimate_camera_motion(frames: np.ndarray, masks: np.ndarray, K: np.ndarray,
     size = 2 * mask_margin_px + 1
     element = np.ones((size, size), np.uint8)
     gray = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
-    steps, scales = [], []
+    # 1. Rotations, frame to frame (the essential matrix, or the homography without parallax).
     for k in range(n - 1):
         allowed = cv2.dilate((masks[k] | masks[k + 1]).astype(np.uint8), element) == 0
-        R, t, a, b = relative_motion(gray[k], gray[k + 1], allowed, K)
-        steps.append((R, t))
-        scales.append(_step_scale(R, t, a, b, K, None if wrist_cam is None else wrist_cam[k], radius_px))
-    known = [s for s in scales if s is not None and np.isfinite(s)]
+        R, _, _, _ = relative_motion(gray[k], gray[k + 1], allowed, K)
+        poses[k + 1, :3, :3] = poses[k, :3, :3] @ R.T
+    # 2. Translations over a longer baseline (``baseline_frames``) with the rotation known:
+    #    linear in t, so a few pixels of parallax suffice; metric by the hand's depth.
+    K_inv = np.linalg.inv(K)
+    rng = np.random.default_rng(0)
+    relative: list[tuple[int, np.ndarray | None, float | None]] = []
+    for t in range(1, n):
+        a = max(0, t - baseline_frames)
+        R_ba = poses[t, :3, :3].T @ poses[a, :3, :3]
+        allowed = cv2.dilate((masks[a] | masks[t]).astype(np.uint8), element) == 0
+        pa, pb = _tracks(gray[a], gray[t], allowed, 500)
+        if len(pa) < 12:
+            relative.append((a, None, None))
+            continue
+        x1, x2 = np.c_[pa, np.ones(len(pa))] @ K_inv.T, np.c_[pb, np.ones(len(pb))] @ K_inv.T
+        rotated = x1 @ R_ba.T
+        parallax = np.linalg.norm((rotated[:, :2] / rotated[:, 2:] - x2[:, :2]) * K[0, 0], axis=1)
+        if np.median(parallax) < min_parallax_px:
+            relative.append((a, np.zeros(3), 0.0))
+            continue
+        direction, inliers = translation_known_rotation(x1, x2, R_ba, 1.0 / K[0, 0], rng)
+        scale = _step_scale(R_ba, direction, pa[inliers], pb[inliers], K, None if wrist_cam is None else wrist_cam[a], radius_px)
+        relative.append((a, direction, scale))
+    known = [r[2] for r in relative if r[2] is not None and np.isfinite(r[2]) and r[2] > 0]
     fallback = float(np.median(known)) if known else 0.0
-    for k, ((R, t), scale) in enumerate(zip(steps, scales)):
-        T_b_a = np.eye(4)  # camera k → camera k+1
-        T_b_a[:3, :3], T_b_a[:3, 3] = R, t * (scale if scale is not None else fallback)
-        poses[k + 1] = poses[k] @ np.linalg.inv(T_b_a)
+    centres = np.zeros((n, 3))
+    for t, (a, direction, scale) in enumerate(relative, start=1):
+        if direction is None:
+            centres[t] = centres[t - 1]
+            continue
+        length = scale if scale is not None and scale > 0 else fallback
+        R_ba = poses[t, :3, :3].T @ poses[a, :3, :3]
+        # x_b = R_ba x_a + t_ba: camera b's centre in camera a is −R_baᵀ t_ba
+        centres[t] = centres[a] + poses[a, :3, :3] @ (-R_ba.T @ (length * direction))
+    if n > 2 * baseline_frames + 1:
+        from scipy.signal import savgol_filter
+
+        centres = savgol_filter(centres, 2 * baseline_frames + 1, 2, axis=0)
+    poses[:, :3, 3] = centres - centres[0]
     return poses
