@@ -9,7 +9,7 @@ import pytest
 
 from ego2robot.geometry.camera import project
 from ego2robot.hands.association import associate, drop_outside_mask, jump_filter
-from ego2robot.hands.detection import Detection, lift_to_camera
+from ego2robot.hands.detection import Detection, lift_assigned, lift_to_camera
 from tests.conftest import GT_CONFIG
 
 
@@ -90,14 +90,8 @@ def test_temporal_optimisation_brings_the_wrists_within_2_cm(bimanual):
     ep = bimanual
     K = ep.meta.intrinsics
     tracks = associate(_detections(ep))
-    n = ep.meta.num_frames
     for side in ep.meta.hands:
-        initial, uv, conf = np.full((n, 21, 3), np.nan), np.full((n, 21, 2), np.nan), np.zeros(n)
-        for t, assigned in enumerate(tracks):
-            if side in assigned:
-                det = assigned[side]
-                initial[t] = lift_to_camera(det.shape_m, det.keypoints_2d, K)
-                uv[t], conf[t] = det.keypoints_2d, det.score
+        initial, uv, conf = lift_assigned(tracks, side, K)
         optimised = optimise_track(initial, uv, conf, K, TemporalSettings(depth_range_m=(0.05, 0.9)))
         truth = ep.keypoints_cam[side]
         before = np.nanmedian(np.linalg.norm(initial[:, 0] - truth[:, 0], axis=1))

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from ego2robot import config
 from ego2robot.geometry.camera import intrinsics_from_fovy
 from ego2robot.hands.association import associate, jump_filter
-from ego2robot.hands.detection import lift_to_camera
+from ego2robot.hands.detection import lift_assigned
 from ego2robot.hands.temporal import TemporalSettings, optimise_track
 from ego2robot.io import video
 
@@ -55,12 +55,7 @@ def test_optimised_track_keeps_its_bones_and_matches_the_reference_shape(tracked
     frames, K = tracked
     n = len(frames)
     track = associate(frames)
-    initial, uv, conf = np.full((n, 21, 3), np.nan), np.full((n, 21, 2), np.nan), np.zeros(n)
-    for t, assigned in enumerate(track):
-        if "right" in assigned:
-            det = assigned["right"]
-            initial[t] = lift_to_camera(det.shape_m, det.keypoints_2d, K)
-            uv[t], conf[t] = det.keypoints_2d, det.score
+    initial, uv, conf = lift_assigned(track, "right", K)
     h = PARAMS["hands"]
     keep = jump_filter(initial[:, 0], np.isfinite(initial).all(axis=(1, 2)), h["jump_filter"]["median_factor"],
                        h["jump_filter"]["floor_m_per_frame"])  # fmt: skip

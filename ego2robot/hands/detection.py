@@ -68,3 +68,17 @@ def lift_to_camera(shape_m: np.ndarray, keypoints_2d: np.ndarray, K: np.ndarray,
 
     t = least_squares(residual, t0, method="lm").x
     return shape + t
+
+
+def lift_assigned(assigned: list[dict[str, Detection]], side: str, K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One hand's track from per-frame assignments (side → detection): its lifted
+    keypoints (T, 21, 3), image keypoints (T, 21, 2) — NaN where the hand was not
+    assigned — and scores (T,)."""
+    n = len(assigned)
+    lifted, uv, score = np.full((n, 21, 3), np.nan), np.full((n, 21, 2), np.nan), np.zeros(n)
+    for t, frame in enumerate(assigned):
+        if side in frame:
+            det = frame[side]
+            lifted[t] = lift_to_camera(det.shape_m, det.keypoints_2d, K)
+            uv[t], score[t] = det.keypoints_2d, det.score
+    return lifted, uv, score

@@ -30,7 +30,7 @@ from ego2robot.geometry.camera import transform_points
 from ego2robot.geometry.ego_motion import estimate_camera_motion
 from ego2robot.hands import make_estimator
 from ego2robot.hands.association import associate, jump_filter
-from ego2robot.hands.detection import lift_to_camera
+from ego2robot.hands.detection import lift_assigned
 from ego2robot.hands.temporal import TemporalSettings, optimise_track
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables, video
@@ -43,13 +43,10 @@ log = logging.getLogger(__name__)
 SIDES = ("left", "right")
 
 
-def _first_lift(assigned: list[dict], K: np.ndarray, n: int) -> dict[str, dict[str, np.ndarray]]:
+def _first_lift(assigned: list[dict], K: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
     hands = {}
     for side in SIDES:
-        keypoints = np.full((n, 21, 3), np.nan)
-        for t, frame in enumerate(assigned):
-            if side in frame:
-                keypoints[t] = lift_to_camera(frame[side].shape_m, frame[side].keypoints_2d, K)
+        keypoints = lift_assigned(assigned, side, K)[0]
         valid = np.isfinite(keypoints).all(axis=(1, 2))
         if valid.any():
             hands[side] = {"keypoints": keypoints, "valid": valid}
@@ -78,19 +75,13 @@ def track_hands(frames: np.ndarray, K: np.ndarray, params: dict[str, Any],
         from ego2robot.hands.association import drop_outside_mask
         from ego2robot.visual.stage import segment_episode
 
-        masks = segment_episode(frames, _first_lift(assigned, K, len(frames)), K, masks_params)
+        masks = segment_episode(frames, _first_lift(assigned, K), K, masks_params)
         detections = [drop_outside_mask(d, masks[t], params["mask_drop_fraction"]) for t, d in enumerate(detections)]
         assigned = associate(detections)
-    n = len(frames)
     out = {}
     settings = TemporalSettings.from_params(params["temporal"])
     for side in SIDES:
-        initial, uv, score = np.full((n, 21, 3), np.nan), np.full((n, 21, 2), np.nan), np.zeros(n)
-        for t, frame in enumerate(assigned):
-            if side in frame:
-                det = frame[side]
-                initial[t] = lift_to_camera(det.shape_m, det.keypoints_2d, K)
-                uv[t], score[t] = det.keypoints_2d, det.score
+        initial, uv, score = lift_assigned(assigned, side, K)
         observed = np.isfinite(initial).all(axis=(1, 2))
         if not observed.any():
             continue
