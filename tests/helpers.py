@@ -13,6 +13,10 @@ import yaml
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 
+# Real recordings for the tests that need real pixels: ../shared/data beside the repository,
+# or wherever EGO2ROBOT_SHARED_DATA points; not shipped, so those tests skip without it.
+SHARED_DATA = Path(os.environ.get("EGO2ROBOT_SHARED_DATA", REPO.parent / "shared" / "data"))
+
 # A demo small enough for tests: one short, low-resolution episode per hand configuration.
 SMALL_SYNTHETIC = {"episodes": {"right": 1, "left": 0, "bimanual": 0}, "width": 160, "height": 120, "duration_s": 1.0}
 

@@ -3,9 +3,6 @@ handedness, then association, lift and temporal optimisation, against the refere
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -16,10 +13,9 @@ from ego2robot.hands.association import associate, jump_filter
 from ego2robot.hands.detection import lift_assigned
 from ego2robot.hands.temporal import TemporalSettings, optimise_track
 from ego2robot.io import video
+from tests.helpers import SHARED_DATA
 
-# ../shared/data beside the repository (or EGO2ROBOT_SHARED_DATA): real recordings, not shipped
-DATA = Path(os.environ.get("EGO2ROBOT_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
-VIDEO, JOINTS = DATA / "human_hand_video.mp4", DATA / "human_hand_joints_right.npy"
+VIDEO, JOINTS = SHARED_DATA / "human_hand_video.mp4", SHARED_DATA / "human_hand_joints_right.npy"
 pytestmark = pytest.mark.skipif(not VIDEO.is_file(), reason=f"real test recording not found at {VIDEO}")
 PARAMS = config.load_params()
 

@@ -4,16 +4,12 @@ and DVC driving it from a fresh clone."""
 from __future__ import annotations
 
 import json
-import os
 import re
-from pathlib import Path
 
 import pytest
 import yaml
 
-from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, set_params, snakemake
-
-REPO_DATA = Path(os.environ.get("EGO2ROBOT_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+from tests.helpers import SHARED_DATA, SMALL_SYNTHETIC, copy_repo, dvc, set_params, snakemake
 
 
 @pytest.fixture()
@@ -145,7 +141,7 @@ def test_every_adapter_feeds_the_action_stage_inside_snakemake(repo, tmp_path):
             assert len(arrays["frame"]) == ep.meta.num_frames and arrays["valid"].all()
 
 
-REAL_VIDEO = REPO_DATA / "human_hand_video.mp4"
+REAL_VIDEO = SHARED_DATA / "human_hand_video.mp4"
 
 
 def _path_b_overlay(repo, videos, **extra) -> None:

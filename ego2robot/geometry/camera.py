@@ -26,6 +26,21 @@ def intrinsics_from_fovy(width: int, height: int, fovy_deg: float) -> np.ndarray
     )
 
 
+def scale_intrinsics(K: np.ndarray, sx: float, sy: float | None = None) -> np.ndarray:
+    """K of the image resized by ``sx`` horizontally and ``sy`` (default ``sx``) vertically.
+
+    With pixel centres at integer coordinates, a resized pixel centre u' relates to the
+    original u by u' + ½ = s (u + ½), so c' = s (c + ½) − ½ and f' = s f.
+    """
+    sy = sx if sy is None else sy
+    Ks = np.asarray(K, float).copy()
+    Ks[0] *= sx
+    Ks[1] *= sy
+    Ks[0, 2] += 0.5 * sx - 0.5
+    Ks[1, 2] += 0.5 * sy - 0.5
+    return Ks
+
+
 def fovy_from_intrinsics(K: np.ndarray, height: int) -> float:
     """Vertical field of view in degrees that MuJoCo needs to match ``K``'s fy."""
     return float(np.rad2deg(2.0 * np.arctan((height / 2.0) / K[1, 1])))

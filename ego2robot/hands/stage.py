@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from ego2robot.action import retarget
-from ego2robot.geometry.camera import transform_points
+from ego2robot.action.trajectory import keypoints_to_world
 from ego2robot.geometry.ego_motion import estimate_camera_motion
 from ego2robot.hands import make_estimator
 from ego2robot.hands.association import associate, jump_filter
@@ -144,8 +144,7 @@ def grasp_cycles(folder: str | Path) -> list[tuple[int, int]]:
     for side in meta.hands:
         arrays = tables.hand_arrays(table, side, meta.num_frames)
         ok = arrays["valid"]
-        world = np.full_like(arrays["keypoints"], np.nan)
-        world[ok] = np.stack([transform_points(T_world_cam[t], arrays["keypoints"][t]) for t in np.flatnonzero(ok)])
+        world = np.where(ok[:, None, None], keypoints_to_world(arrays["keypoints"], T_world_cam), np.nan)
         width = np.where(ok, retarget.grasp_frames(np.nan_to_num(world), side).width, np.nan)
         mid = 0.5 * (np.nanmin(width) + np.nanmax(width)) if np.isfinite(width).any() else np.nan
         for frame in grasp_events(width):

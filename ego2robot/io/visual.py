@@ -12,7 +12,7 @@
                  kind "none": nothing known (no gripper pixel is ever hidden)
 
 The inpainted video is not stored whole: frame t is the decoded ``rgb.mp4`` frame t with the
-region's pixels replaced (:func:`inpainted_frame`). That keeps every other pixel
+region's pixels replaced (:meth:`Inpainted.apply`). That keeps every other pixel
 bit-identical to the source by construction and the file a fraction of a lossless video.
 """
 
@@ -86,10 +86,6 @@ def read_inpainted(path: str | Path) -> Inpainted:
     return Inpainted(region, pixels, np.concatenate([[0], np.cumsum(counts)]))
 
 
-def inpainted_frame(store: Inpainted, t: int, frame: np.ndarray) -> np.ndarray:
-    return store.apply(t, frame)
-
-
 @dataclass
 class SceneDepth:
     """Per-frame scene depth D_scene of Eq. 9, whatever produced it."""
@@ -98,17 +94,6 @@ class SceneDepth:
     depth: np.ndarray | None = None  # (T, H, W) for sensor / model
     normal: np.ndarray | None = None  # plane
     offset: float = 0.0
-
-    def frame(self, t: int, K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int) -> np.ndarray:
-        """(H, W) float32 z-depth in metres (+inf where nothing is known to occlude)."""
-        if self.kind == "none":
-            return np.full((height, width), np.inf, np.float32)
-        if self.kind == "plane":
-            from ego2robot.visual.depth import plane_depth
-
-            return plane_depth(self.normal, self.offset, K, T_world_cam, width, height)
-        return self.depth[t].astype(np.float32)
-
 
     def under(self, t: int, K: np.ndarray, T_world_cam: np.ndarray, where: np.ndarray) -> np.ndarray:
         """(H, W) depth that is exact on ``where`` and +inf elsewhere: Eq. 9 only reads the

@@ -15,6 +15,7 @@ episode's camera, and depth-aware compositing into the inpainted video (§3.2, A
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from dataclasses import dataclass, replace
@@ -129,8 +130,6 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
                    inpaint_file: str | Path, depth_file: str | Path, morphology: str, out_dir: str | Path,
                    params: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
     """Write ``composite.mp4``, ``joints.npz`` and ``frames.parquet`` into ``out_dir``."""
-    import json
-
     start = time.perf_counter()
     episode_dir, out_dir = Path(episode_dir), Path(out_dir)
     meta = episode_io.read_meta(episode_dir)

@@ -13,7 +13,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ego2robot.geometry.camera import intrinsics_from_fovy
+from ego2robot.geometry.camera import intrinsics_from_fovy, scale_intrinsics
 from ego2robot.io import video
 from ego2robot.sources.common import safe_id, source_root
 
@@ -54,9 +54,8 @@ def read_video(cfg: dict[str, Any], path: str | Path, default_fovy_deg: float) -
         frames.append(frame if (width, height) == (info.width, info.height) else cv2.resize(frame, (width, height), interpolation=cv2.INTER_AREA))
     intrinsics = cfg.get("intrinsics")
     if intrinsics:
-        sx, sy = width / info.width, height / info.height
-        K = np.array([[intrinsics["fx"] * sx, 0, (intrinsics["cx"] + 0.5) * sx - 0.5],
-                      [0, intrinsics["fy"] * sy, (intrinsics["cy"] + 0.5) * sy - 0.5], [0, 0, 1.0]])  # fmt: skip
+        K = np.array([[intrinsics["fx"], 0, intrinsics["cx"]], [0, intrinsics["fy"], intrinsics["cy"]], [0, 0, 1.0]])
+        K = scale_intrinsics(K, width / info.width, height / info.height)
     else:
         K = intrinsics_from_fovy(width, height, default_fovy_deg)
     return np.stack(frames) if frames else np.zeros((0, height, width, 3), np.uint8), float(info.fps), K

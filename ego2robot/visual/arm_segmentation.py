@@ -39,6 +39,7 @@ import cv2
 import numpy as np
 
 from ego2robot.errors import ConfigError, ShapeError
+from ego2robot.geometry.camera import project, scale_intrinsics
 
 # OpenPose/MANO hand skeleton: (parent, child) keypoint indices.
 BONES: tuple[tuple[int, int], ...] = (
@@ -102,14 +103,6 @@ def working_scale(height: int, width: int, max_side: int) -> float:
     return min(1.0, max_side / max(height, width))
 
 
-def scale_intrinsics(K: np.ndarray, scale: float) -> np.ndarray:
-    """K of the image resized by ``scale`` (pixel centres at integer coordinates)."""
-    Ks = np.asarray(K, float).copy()
-    Ks[:2] *= scale
-    Ks[:2, 2] += 0.5 * scale - 0.5
-    return Ks
-
-
 def resize_frames(frames: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """(T, H, W, 3) → (T, h, w, 3) with area averaging; ``size`` = (h, w)."""
     h, w = size
@@ -122,20 +115,11 @@ def resize_frames(frames: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 # 1. Skeleton prior
 
 
-def project_points(points_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """(..., 3) OpenCV camera-frame points → (..., 2) pixels; NaN where z ≤ 0 or missing."""
-    z = points_cam[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = points_cam[..., :2] / z[..., None] * np.diag(K)[:2] + K[:2, 2]
-    uv[~(z > 0)] = np.nan
-    return uv
-
-
 def draw_bones(shape: tuple[int, int], keypoints: np.ndarray, K: np.ndarray, radius_m: float) -> np.ndarray:
     """(h, w) bool: the hand skeleton of one frame's (21, 3) keypoints, bones drawn with a
     width of ``radius_m`` at their depth."""
     canvas = np.zeros(shape, np.uint8)
-    uv = project_points(keypoints, K)
+    uv = project(keypoints, K)
     f = float(K[1, 1])
     for i, j in BONES:
         if not (np.isfinite(uv[i]).all() and np.isfinite(uv[j]).all()):
@@ -407,7 +391,7 @@ def spatial_priors(
     region = np.zeros((T, *shape), bool)
     wide = np.zeros((T, *shape), bool)
     for side, (kp, ok) in hands.items():
-        uv = project_points(kp, K)
+        uv = project(kp, K)
         entry = entry_point(side, uv[ok, WRIST], moving, shape, len(hands))
         for t in np.flatnonzero(ok):
             region[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg)

@@ -66,14 +66,8 @@ def plane_depth(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: n
     The ray through pixel (u, v) is o + z·R·r with r = K⁻¹(u, v, 1)ᵀ (so its parameter is
     the z-depth itself); on the plane n·(o + z R r) = c, hence z = (c − n·o) / ((Rᵀn)·r).
     """
-    x = (np.arange(width) - K[0, 2]) / K[0, 0]
-    y = (np.arange(height) - K[1, 2]) / K[1, 1]
-    m = T_world_cam[:3, :3].T @ np.asarray(normal, float)
-    numerator = offset - float(np.asarray(normal, float) @ T_world_cam[:3, 3])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = numerator / (m[0] * x[None, :] + m[1] * y[:, None] + m[2])
-    z[~np.isfinite(z) | (z <= 0)] = np.inf
-    return z.astype(np.float32)
+    u, v = np.meshgrid(np.arange(width), np.arange(height))
+    return plane_depth_at(normal, offset, K, T_world_cam, u, v)
 
 
 def plane_depth_at(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: np.ndarray,
