@@ -12,12 +12,14 @@ include: "workflow/rules/action.smk"
 include: "workflow/rules/base.smk"
 include: "workflow/rules/visual.smk"
 include: "workflow/rules/render.smk"
+include: "workflow/rules/curate.smk"
+include: "workflow/rules/export.smk"
 
 
-# The last stage that exists so far; later stages replace this target as they land.
+# The end of the pipeline: every (source, morphology) exported, the curation reports and
+# the training-mix manifests.
 rule all:
     default_target: True
     input:
-        episode_morphology_targets(
-            "data/robot/{source}/{episode}/{morphology}/composite.mp4"
-        ),
+        rules.manifests.output,
+        rules.curate.input,

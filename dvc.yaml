@@ -2,7 +2,6 @@
 # target, so parallelism lives inside Snakemake; `params:` are the params.yaml sections the
 # stage reads; `deps:` its code and upstream outputs; `outs:` its data/ folder with
 # `persist: true` (otherwise DVC deletes the folder first and every job reruns).
-# Stages of the later pipeline steps are added as those steps land.
 stages:
   # Path A ingest and Path B (hands → segment checkpoint → episodes) both end in
   # data/episodes, so they are one DVC stage; Path B's intermediates (data/hands,
@@ -102,4 +101,51 @@ stages:
       - data/visual
     outs:
       - data/robot:
+          persist: true
+  # L3 audits, L1 + L2 per dataset, and the reports (data/curate).
+  curate:
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default curate
+    params:
+      - curation
+      - vlm
+    deps:
+      - ego2robot/curation
+      - ego2robot/export/state_action.py
+      - ego2robot/vlm
+      - workflow/rules/curate.smk
+      - workflow/scripts/audit.py
+      - workflow/scripts/curate.py
+      - data/episodes
+      - data/robot
+    outs:
+      - data/curate:
+          persist: true
+  export:
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default export_datasets
+    params:
+      - export
+      - sources
+    deps:
+      - ego2robot/export
+      - ego2robot/io
+      - workflow/rules/export.smk
+      - workflow/scripts/export.py
+      - data/episodes
+      - data/robot
+      - data/curate
+    outs:
+      - data/export:
+          persist: true
+  manifests:
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default manifests
+    params:
+      - mix
+    deps:
+      - ego2robot/export/manifests.py
+      - ego2robot/export/stage.py
+      - workflow/rules/export.smk
+      - workflow/scripts/manifests.py
+      - data/export
+    outs:
+      - data/manifests:
           persist: true

@@ -292,6 +292,7 @@ export:
   chunks_size: 1000          # files per chunk folder (LeRobot default)
   data_files_size_in_mb: 100 # Parquet file size target (LeRobot default)
   video_files_size_in_mb: 200  # video file size target (LeRobot default)
+  speed_mode: subsample      # §3.1 / A.3 speed alignment at export: subsample (keep speed_factor of the frames, rate × factor) | retime (all frames, rate × factor)
   video_codec: av1           # video codec (LeRobot default; PyAV encodes it with libsvtav1, decodes with libdav1d)
   pix_fmt: yuv420p           # video pixel format (LeRobot default)
   crf: 30                    # encoder quality (lower = better, larger)
@@ -315,4 +316,5 @@ mix:
   - name: interndata
     location: /datasets/interndata     # example location
     hours: 3650                        # Paper mixing: InternData ~3,650 h
+  total_frames: 100000000    # Paper mixing: every configuration processes the same total frames (this count is ours; set it to your training budget)
   within_group_weighting: hours  # how sources inside the Ego2R or robot group share its weight: hours | frames | uniform

@@ -131,3 +131,55 @@ def episode_from_segment_job(smk: Any) -> None:
 
     episode = f"{smk.wildcards.video}-{smk.wildcards.k}"
     stage.cut_episode(smk.input.hands, smk.input.segments, episode, smk.output.episode)
+
+
+def _dataset_items(smk: Any) -> list[tuple[str, str, str]]:
+    """(episode dir, render dir, audit file) per episode of a per-dataset job."""
+    from pathlib import Path
+
+    return [(str(e), str(Path(f).parent), str(a)) for e, f, a in zip(smk.input.episodes, smk.input.frames, smk.input.audits)]
+
+
+def audit_job(smk: Any) -> None:
+    """Rule ``audit_episode``: ``data/curate/{source}/{morphology}/l3/{episode}.json``."""
+    import json
+
+    from ego2robot.curation import l3
+    from ego2robot.io import episode as episode_io
+    from ego2robot.io.atomic import write_text_atomic
+
+    meta = episode_io.read_meta(smk.input.episode)
+    record = l3.audit_video(smk.input.video, meta.instruction, meta.fps, meta.num_frames, smk.params.l3, smk.params.vlm)
+    record.update(source=meta.source, episode=meta.episode, morphology=smk.wildcards.morphology)
+    write_text_atomic(smk.output.audit, json.dumps(record, indent=1) + "\n")
+    log.info("L3 %s/%s/%s: %s", meta.source, meta.episode, smk.wildcards.morphology, record["status"])
+
+
+def curate_job(smk: Any) -> None:
+    """Rule ``curate_dataset``: ``data/curate/{source}/{morphology}/`` frames + report."""
+    from pathlib import Path
+
+    from ego2robot.curation import stage
+
+    title = f"{smk.wildcards.source} / {smk.wildcards.morphology}"
+    stage.run_curation(_dataset_items(smk), Path(smk.output.frames).parent, smk.params.curation, title)
+
+
+def export_job(smk: Any) -> None:
+    """Rule ``export_dataset``: ``data/export/{source}/{morphology}`` (LeRobot v3.0)."""
+    from pathlib import Path
+
+    from ego2robot.export import stage
+
+    stage.run_export(_dataset_items(smk), Path(smk.input.curated).parent, smk.output.dataset, smk.wildcards.source,
+                     smk.wildcards.morphology, smk.params.source, smk.params.export)  # fmt: skip
+
+
+def manifests_job(smk: Any) -> None:
+    """Rule ``manifests``: ``data/manifests/<ratio>.json`` and ``.md``."""
+    from pathlib import Path
+
+    from ego2robot.export import stage
+
+    infos = [str(Path(d) / "meta" / "info.json") for d in smk.input.datasets]
+    stage.run_manifests(infos, Path(smk.output.manifests[0]).parent, smk.params.mix)

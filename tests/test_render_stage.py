@@ -13,7 +13,7 @@ from ego2robot import config
 from ego2robot.action import stage as action_stage
 from ego2robot.base_search import stage as base_stage
 from ego2robot.geometry.rotations import matrix_to_quat_wxyz
-from ego2robot.io import video
+from ego2robot.io import tables, video
 from ego2robot.io import visual as visual_io
 from ego2robot.render import stage
 from ego2robot.robots import ik
@@ -97,6 +97,15 @@ def test_episode_renders_and_composites(rendered_episode):
     assert (np.asarray(facts["gripper_pixels"]) <= np.asarray(facts["robot_pixels"])).all()
     joints = np.load(tmp / "out/joints.npz")
     assert joints["qpos"].shape[0] == n and len(joints["joint_names"]) > 0
+    # The reached TCP (what export turns into state and action) is the target up to the
+    # recorded IK error; no arm follows the left hand of a right-hand episode.
+    gripper = tables.gripper_arrays(tables.read_table(tmp / "gripper.parquet", tables.GRIPPER_SCHEMA), "right")
+    reached = joints["tcp_world"][:, 1, :3, 3]
+    miss = np.linalg.norm(reached - base_stage.world_tcp(gripper)[:, :3, 3], axis=1)
+    assert np.allclose(miss, error, equal_nan=True, atol=1e-9)
+    assert np.isnan(joints["tcp_world"][:, 0]).all() and np.isnan(joints["gripper_width"][:, 0]).all()
+    lo, hi = load_robot("viperx").arms[0].width_range
+    assert ((joints["gripper_width"][:, 1] >= lo - 1e-6) & (joints["gripper_width"][:, 1] <= hi + 1e-6)).all()
     # Away from the robot the composite is the inpainted frame (up to the video codec):
     # the person is gone, the clean plate shows through.
     store = visual_io.read_inpainted(tmp / "inpaint.npz")

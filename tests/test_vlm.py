@@ -189,3 +189,21 @@ def test_segment_checkpoint_makes_the_episodes_the_answers_describe(serve, tmp_p
     stage.cut_episode(tmp_path / "hands", tmp_path / "segments.json", segments[1]["episode"], tmp_path / "episode")
     meta = read_meta(tmp_path / "episode")
     assert meta.instruction == "pick it up" and meta.num_frames == segments[1]["end_frame"] - segments[1]["start_frame"]
+
+
+def test_l3_audit_over_http_sends_the_prompt_and_4fps_frames(serve, tmp_path):
+    from ego2robot.curation import l3
+    from ego2robot.io.video import write_video
+
+    video = tmp_path / "composite.mp4"
+    write_video(video, (np.full((48, 64, 3), 8 * t, np.uint8) for t in range(30)), 15.0)
+    client, script, _ = serve(("ok", "Looks wrong."),
+                              ("ok", '```json\n{"is_consistent": false, "confidence": 0.9, "reasoning": "empty gripper"}\n```'))  # fmt: skip
+    l3_params = {**PARAMS["curation"]["l3"], "enabled": True}
+    vlm = {**PARAMS["vlm"], "endpoint": "http://unused"}
+    record = l3.audit_video(video, "stack the red cube", 15.0, 30, l3_params, vlm, client=client)
+    assert record["status"] == l3.INCONSISTENT and record["confidence"] == 0.9 and record["frames_sent"] == 8
+    content = script.requests[-1]["messages"][0]["content"]
+    assert content[0]["text"] == l3.audit_prompt(l3_params["prompt"], "stack the red cube")
+    assert len(content) == 1 + 8 and len(script.requests) == 2  # the prose reply was asked again
+    assert l3.discards(record, l3_params)

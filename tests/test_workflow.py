@@ -32,7 +32,8 @@ EPISODES = ["bimanual-000", "left-000", "right-000", "right-001"]
 
 def test_dry_run_expands_one_job_per_episode_and_stage(repo):
     result = snakemake(repo, "-n", "--cores", "2")
-    morphologies = yaml.safe_load((repo / "params.yaml").read_text())["robots"]["sets"]["all15"]
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    morphologies = params["robots"]["sets"]["all15"]
     assert _planned_outputs(result) == sorted(
         [f"data/action/synthetic/{e}/gripper.parquet" for e in EPISODES]
         + [f"data/episodes/synthetic/{e}" for e in EPISODES]
@@ -41,10 +42,15 @@ def test_dry_run_expands_one_job_per_episode_and_stage(repo):
         + [f"data/visual/synthetic/{e}/{name}.npz" for e in EPISODES for name in ("masks", "inpaint", "depth")]
         + [f"data/robot/synthetic/{e}/{m}/{name}" for e in EPISODES for m in morphologies
            for name in ("composite.mp4", "joints.npz", "frames.parquet")]
+        + [f"data/curate/synthetic/{m}/l3/{e}.json" for e in EPISODES for m in morphologies]
+        + [f"data/curate/synthetic/{m}/{name}" for m in morphologies for name in ("frames.parquet", "report.json", "report.md")]
+        + [f"data/export/synthetic/{m}" for m in morphologies]
+        + [f"data/manifests/{r['name']}.{ext}" for r in params["mix"]["ratios"] for ext in ("json", "md")]
     )  # fmt: skip
     assert _job_counts(result) == {
         "ingest_episode": 4, "action_episode": 4, "reach_map": 15, "base_episode": 60, "masks_episode": 4,
-        "inpaint_episode": 4, "depth_episode": 4, "render_episode": 60, "all": 1, "total": 156,
+        "inpaint_episode": 4, "depth_episode": 4, "render_episode": 60, "audit_episode": 60, "curate_dataset": 15,
+        "export_dataset": 15, "manifests": 1, "all": 1, "total": 247,
     }  # fmt: skip
 
 

@@ -182,7 +182,7 @@ def run_segment(folder: str | Path, out_file: str | Path, segment: dict[str, Any
 
 
 def _vlm_segments(folder: Path, meta: episode_io.EpisodeMeta, segment: dict[str, Any], vlm: dict[str, Any]) -> list[dict[str, Any]]:
-    from ego2robot.vlm.client import ChatClient, VLMSettings, fill_prompt
+    from ego2robot.vlm.client import ChatClient, VLMSettings, downscale, fill_prompt
     from ego2robot.vlm.subtasks import merge_clips, presplit, subtasks_from_answer
 
     client = ChatClient(VLMSettings.from_params(vlm))
@@ -191,8 +191,8 @@ def _vlm_segments(folder: Path, meta: episode_io.EpisodeMeta, segment: dict[str,
     clips = []
     for start, end in presplit(duration, segment["presplit_s"]):
         length = end - start
-        picks = np.arange(start, end, 0.5)  # 2 frames per second to the VLM
-        images = [frames[min(int(s * meta.fps), meta.num_frames - 1)] for s in picks]
+        picks = np.arange(start, end, 1.0 / float(vlm["sample_fps"]))
+        images = [downscale(frames[min(int(s * meta.fps), meta.num_frames - 1)], int(vlm["max_image_side_px"])) for s in picks]
         prompt = fill_prompt(segment["prompt"], duration=f"{length:.1f}", task_desc=meta.instruction)
         clips.append((start, client.ask(prompt, images, lambda text, d=length: subtasks_from_answer(text, d, segment["min_subtask_s"]))))
     out = []

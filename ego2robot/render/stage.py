@@ -11,6 +11,11 @@ episode's camera, and depth-aware compositing into the inpainted video (§3.2, A
    the home TCP (:func:`ego2robot.action.gaps.home_blend_frames`).
 4. Per frame: one scene update, RGB + depth + segmentation renders, Eq. 9 compositing over
    the inpainted frame with the scene depth; the facts L1 curation needs are recorded.
+5. The robot's own end-effector: the TCP pose each arm reached (forward kinematics of the
+   tracked joints, world frame) and its pad opening, per hand, in ``joints.npz``
+   (``tcp_world`` (T, 2, 4, 4) and ``gripper_width`` (T, 2), left then right, NaN where no
+   arm follows that hand). The exported state and action come from these, so they describe
+   the robot drawn in the video, not the human target it may have missed.
 """
 
 from __future__ import annotations
@@ -108,6 +113,39 @@ def track_instance(robot: Robot, instance: Instance, hands: dict[str, dict[str, 
     return InstanceMotion(qpos, result.position_error, in_gap)
 
 
+def achieved_width(arm, qpos: np.ndarray) -> np.ndarray:
+    """Pad opening (m) of ``arm``'s gripper for each row of ``qpos``: the inverse of
+    :meth:`ego2robot.robots.registry.Arm.finger_values` on the finger joint that moves most."""
+    span = arm.finger_open - arm.finger_closed
+    j = int(np.argmax(np.abs(span)))
+    lo, hi = arm.width_range
+    if abs(span[j]) < 1e-12 or hi <= lo:
+        return np.full(len(qpos), float(lo))
+    s = (qpos[:, arm.finger_qpos[j]] - arm.finger_closed[j]) / span[j]
+    return lo + np.clip(s, 0.0, 1.0) * (hi - lo)
+
+
+def eef_of_hands(robot: Robot, instances: list[Instance], motions: list[InstanceMotion],
+                 n: int) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """(``tcp_world`` (n, 2, 4, 4), ``gripper_width`` (n, 2)), hands in ``tables.HANDS`` order:
+    ``T_world_tcp = T_world_base · T_base_tcp(q_t)`` for every arm that follows a hand."""
+    tcp_world = np.full((n, len(tables.HANDS), 4, 4), np.nan)
+    width = np.full((n, len(tables.HANDS)), np.nan)
+    data = mujoco.MjData(robot.model)
+    for inst, motion in zip(instances, motions):
+        for t in range(n):
+            data.qpos[:] = motion.qpos[t]
+            mujoco.mj_kinematics(robot.model, data)
+            for arm_index, side in zip(inst.arms, inst.sides):
+                site = data.site(robot.arms[arm_index].tcp)
+                T = np.eye(4)
+                T[:3, :3], T[:3, 3] = site.xmat.reshape(3, 3), site.xpos
+                tcp_world[t, tables.HANDS.index(side)] = inst.T_world_base @ T
+        for arm_index, side in zip(inst.arms, inst.sides):
+            width[:, tables.HANDS.index(side)] = achieved_width(robot.arms[arm_index], motion.qpos)
+    return tcp_world, width
+
+
 def _blend_length(edge: np.ndarray | None, home_tcp: np.ndarray, p: dict[str, Any]) -> int:
     if edge is None or not np.isfinite(edge).all():
         return 0
@@ -197,7 +235,9 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
         raise InputError(episode_dir / "rgb.mp4", f"decoded {count} frames, episode.json says {n}")
     facts.mask_fraction = facts.robot_pixels / float(H * W)
     names = [scene.model.joint(j).name for j in range(scene.model.njnt)] if scene is not None else []
-    write_npz(out_dir / "joints.npz", qpos=q_all.astype(np.float64), joint_names=np.array(names, dtype=np.str_))
+    tcp_world, gripper_width = eef_of_hands(robot, instances, motions, n)
+    write_npz(out_dir / "joints.npz", qpos=q_all.astype(np.float64), joint_names=np.array(names, dtype=np.str_),
+              tcp_world=tcp_world, gripper_width=gripper_width)  # fmt: skip
     tables.write_table(out_dir / "frames.parquet", facts.table(meta.hands))
     summary = {"frames": n, "instances": [i.prefix for i in instances], "seconds": time.perf_counter() - start,
                "visible_frames": int((facts.visible_pixels > 0).sum())}  # fmt: skip

@@ -14,10 +14,12 @@ rejects. Other HTTP errors (a wrong URL, a bad key) fail at once. The last failu
 from __future__ import annotations
 
 import base64
+import json
 import logging
 import os
+import re
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -52,6 +54,35 @@ class VLMSettings:
             raise ConfigError("vlm.endpoint", "no VLM endpoint configured (an OpenAI-compatible base URL)")
         return cls(str(vlm["endpoint"]).rstrip("/"), str(vlm["model"]), vlm.get("api_key_env"),
                    float(vlm["timeout_s"]), int(vlm["max_retries"]), float(vlm["backoff_s"]))  # fmt: skip
+
+
+_FENCE = re.compile(r"```(?:json)?\s*(.*?)```", re.S | re.I)
+_TRAILING_COMMA = re.compile(r",\s*([\]}])")
+
+
+def json_values(text: str, opening: str) -> Iterator[Any]:
+    """JSON values a model reply holds between ``opening`` (``[`` or ``{``) and its closing
+    bracket: inside code fences first, then the whole reply; trailing commas forgiven."""
+    closing = {"[": "]", "{": "}"}[opening]
+    for candidate in [m.group(1) for m in _FENCE.finditer(text)] + [text]:
+        start, end = candidate.find(opening), candidate.rfind(closing)
+        if start < 0 or end <= start:
+            continue
+        chunk = candidate[start : end + 1]
+        for attempt in (chunk, _TRAILING_COMMA.sub(r"\1", chunk)):
+            try:
+                yield json.loads(attempt)
+            except json.JSONDecodeError:
+                continue
+
+
+def downscale(rgb: np.ndarray, max_side_px: int) -> np.ndarray:
+    """``rgb`` resized (area filter) so its longer side is at most ``max_side_px``."""
+    h, w = rgb.shape[:2]
+    scale = max_side_px / max(h, w)
+    if scale >= 1.0:
+        return rgb
+    return cv2.resize(rgb, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA)
 
 
 def image_part(rgb: np.ndarray, quality: int = 85) -> dict[str, Any]:

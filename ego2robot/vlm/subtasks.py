@@ -15,9 +15,8 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from ego2robot.vlm.client import AnswerRejected
+from ego2robot.vlm.client import AnswerRejected, json_values
 
-_FENCE = re.compile(r"```(?:json)?\s*(.*?)```", re.S | re.I)
 _TRAILING_COMMA = re.compile(r",\s*([\]}])")
 
 
@@ -38,19 +37,9 @@ def presplit(duration_s: float, clip_s: float = 60.0) -> list[tuple[float, float
 
 def extract_json_array(text: str) -> list[Any]:
     """The first JSON array in ``text`` (inside code fences or prose; trailing commas ok)."""
-    candidates = [m.group(1) for m in _FENCE.finditer(text)] + [text]
-    for candidate in candidates:
-        start, end = candidate.find("["), candidate.rfind("]")
-        if start < 0 or end <= start:
-            continue
-        chunk = candidate[start : end + 1]
-        for attempt in (chunk, _TRAILING_COMMA.sub(r"\1", chunk)):
-            try:
-                value = json.loads(attempt)
-            except json.JSONDecodeError:
-                continue
-            if isinstance(value, list):
-                return value
+    for value in json_values(text, "["):
+        if isinstance(value, list):
+            return value
     # An object that wraps the list, e.g. {"subtasks": [...]}.
     try:
         value = json.loads(_TRAILING_COMMA.sub(r"\1", text.strip()))

@@ -22,6 +22,9 @@ PATH_A = {n: c for n, c in SOURCES.items() if not e2r_sources.is_path_b(c)}
 PATH_B = {n: c for n, c in SOURCES.items() if e2r_sources.is_path_b(c)}
 EPISODES = {name: e2r_sources.list_episodes(name, cfg) for name, cfg in PATH_A.items()}
 VIDEOS = {name: e2r_sources.list_videos(name, cfg) for name, cfg in PATH_B.items()}
+MIX_NAMES = [ratio["name"] for ratio in PARAMS["mix"]["ratios"]]
+# The vlm keys an L3 audit reads (not sample_fps, which is A.2 segmentation's).
+VLM_AUDIT_PARAMS = {k: v for k, v in PARAMS["vlm"].items() if k != "sample_fps"}
 
 
 def _names(names):
@@ -48,6 +51,34 @@ def path_b_episodes():
             with open(segments) as handle:
                 out[source] += [s["episode"] for s in json.load(handle)["segments"]]
     return out
+
+
+def source_episodes(source):
+    """Episode ids of one source (Path B: from its segment checkpoints)."""
+    if source in PATH_B:
+        return path_b_episodes()[source]
+    return EPISODES[source]
+
+
+def dataset_inputs(videos):
+    """An input function for a per-dataset job (source × morphology): per episode, aligned
+    lists of the episode folder, the render stage's frames.parquet and joints.npz, the L3
+    audit record, and with ``videos`` the composited video."""
+
+    def inputs(wildcards):
+        s, m = wildcards.source, wildcards.morphology
+        names = source_episodes(s)
+        out = {
+            "episodes": [f"data/episodes/{s}/{e}" for e in names],
+            "frames": [f"data/robot/{s}/{e}/{m}/frames.parquet" for e in names],
+            "joints": [f"data/robot/{s}/{e}/{m}/joints.npz" for e in names],
+            "audits": [f"data/curate/{s}/{m}/l3/{e}.json" for e in names],
+        }
+        if videos:
+            out["videos"] = [f"data/robot/{s}/{e}/{m}/composite.mp4" for e in names]
+        return out
+
+    return inputs
 
 
 def episode_targets(pattern):

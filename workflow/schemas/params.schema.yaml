@@ -570,13 +570,14 @@ properties:
     type: object
     additionalProperties: false
     required: [format_version, chunks_size, data_files_size_in_mb, video_files_size_in_mb,
-               video_codec, pix_fmt, crf, embodiment_prefix, prompt_template]
+               speed_mode, video_codec, pix_fmt, crf, embodiment_prefix, prompt_template]
     properties:
       format_version: {enum: [v3.0]}
       chunks_size: {$ref: "#/definitions/count"}
       data_files_size_in_mb: {$ref: "#/definitions/positive_number"}
       video_files_size_in_mb: {$ref: "#/definitions/positive_number"}
-      video_codec: {enum: [av1, h264, hevc, mpeg4]}
+      speed_mode: {enum: [subsample, retime]}
+      video_codec: {enum: [av1, h264]}
       pix_fmt: {enum: [yuv420p, yuv444p]}
       crf:
         type: integer
@@ -590,7 +591,7 @@ properties:
   mix:
     type: object
     additionalProperties: false
-    required: [ratios, robot_datasets, within_group_weighting]
+    required: [ratios, robot_datasets, total_frames, within_group_weighting]
     properties:
       ratios:
         type: array
@@ -617,4 +618,6 @@ properties:
               pattern: "^[A-Za-z][A-Za-z0-9_]*$"
             location: {$ref: "#/definitions/nonempty_string"}
             hours: {$ref: "#/definitions/positive_number"}
+            frames: {$ref: "#/definitions/count"}
+      total_frames: {$ref: "#/definitions/count"}
       within_group_weighting: {enum: [hours, frames, uniform]}

@@ -1,0 +1,288 @@
+"""The curation of one dataset (source × morphology): L1 per frame, L2 over the dataset, L3
+from the per-episode audits, and the report.
+
+Order (App. A.5): L1 flags and its stability erosion; L2 statistics over the frames still
+valid, the range and sudden-change flags, the erosion applied once more (L2 can cut a
+valid run short, and the export trains on contiguous runs); episodes whose invalid-frame
+ratio exceeds ``max_invalid_ratio`` are discarded; then episodes the VLM audit judged
+inconsistent. Frames of kept episodes that are still valid are the curated frames.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from ego2robot.action.gaps import runs
+from ego2robot.curation import l1, l2, l3
+from ego2robot.errors import InputError
+from ego2robot.export.state_action import ARM_VALUES, StateAction, rotation_chart, state_action
+from ego2robot.io import episode as episode_io
+from ego2robot.io import tables
+from ego2robot.io.atomic import write_text_atomic
+
+log = logging.getLogger(__name__)
+
+L2_UNSTABLE = "unstable_after_l2"
+INVALID_RATIO = "invalid_ratio"
+NO_ROBOT = "no_robot"
+FRAME_LEVEL = {**{r: "L1" for r in l1.L1_REASONS}, l2.OUT_OF_RANGE: "L2", l2.SUDDEN_CHANGE: "L2", L2_UNSTABLE: "L2"}
+
+CURATED_FRAMES_SCHEMA = pa.schema(
+    [
+        pa.field("episode", pa.string(), nullable=False),
+        pa.field("frame", pa.int32(), nullable=False),
+        pa.field("valid", pa.bool_(), nullable=False),
+        pa.field("reasons", pa.list_(pa.string()), nullable=False),
+    ]
+)
+
+
+@dataclass
+class EpisodeInput:
+    """What curation reads of one rendered episode."""
+
+    episode: str
+    fps: float
+    hands: list[str]
+    facts: dict[str, np.ndarray]  # frames.parquet columns
+    motion: StateAction  # full-rate state and action
+    audit: dict[str, Any] = field(default_factory=lambda: {"status": l3.UNAUDITED, "why": "no audit"})
+
+
+@dataclass
+class EpisodeCuration:
+    episode: str
+    flags: l1.FrameFlags
+    kept: bool
+    reasons: list[str]  # episode-level reasons it was discarded
+    invalid_ratio: float
+    audit: dict[str, Any]
+
+
+@dataclass
+class DatasetCuration:
+    episodes: list[EpisodeCuration]
+    statistics: dict[str, Any]
+
+
+def state_stream(motion: StateAction) -> np.ndarray:
+    """(T, 14) state with each arm's rotation in a continuous chart (NaN where not valid)."""
+    x = motion.state.copy()
+    for arm in range(2):
+        cols = slice(arm * ARM_VALUES, (arm + 1) * ARM_VALUES)
+        valid = motion.arm_valid[:, arm]
+        x[~valid, cols] = np.nan
+        x[valid, cols.start + 3 : cols.start + 6] = rotation_chart(motion.R_cam_tcp[:, arm], valid)[valid]
+    return x
+
+
+def action_stream(motion: StateAction) -> np.ndarray:
+    """(T, 14) action, NaN where the arm is not valid and on the last frame of each of its
+    runs (whose action is the zero-motion convention, not a measured step)."""
+    x = motion.action.copy()
+    for arm in range(2):
+        cols = slice(arm * ARM_VALUES, (arm + 1) * ARM_VALUES)
+        x[~motion.arm_valid[:, arm], cols] = np.nan
+        for _, end in runs(motion.arm_valid[:, arm]):
+            x[end - 1, cols] = np.nan
+    return x
+
+
+def _masked(x: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    out = x.copy()
+    out[~valid] = np.nan
+    return out
+
+
+def curate(inputs: list[EpisodeInput], params: dict[str, Any]) -> DatasetCuration:
+    """L1, L2 and L3 over one dataset; ``params`` is the ``curation`` section."""
+    p1, p2, p3 = params["l1"], params["l2"], params["l3"]
+    flags = [l1.l1_flags(e.facts, e.hands, e.fps, p1) for e in inputs]
+    quantiles = tuple(p2["quantiles"])
+    streams = {"state": [state_stream(e.motion) for e in inputs], "action": [action_stream(e.motion) for e in inputs]}
+    streams = {k: [_masked(x, f.valid) for x, f in zip(v, flags)] for k, v in streams.items()}
+    width = 2 * ARM_VALUES
+
+    def pooled(name: str) -> np.ndarray:
+        return np.concatenate(streams[name]) if inputs else np.zeros((0, width))
+
+    lo, hi = l2.quantile_bounds(pooled("action"), quantiles, p2["iqr_factor"])
+    stats: dict[str, Any] = {"action_bounds": {"lo": lo.tolist(), "hi": hi.tolist()}, "sudden_change": {}}
+    range_hits = [l2.out_of_range(x, lo, hi) for x in streams["action"]]
+    change_hits = [np.zeros(len(f.valid), bool) for f in flags]
+    sc = p2["sudden_change"]
+    if sc["enabled"]:
+        for name in sc["streams"]:
+            spread = l2.spread(pooled(name), quantiles)
+            for signal in sc["signals"]:
+                signals = [l2.change_signal(x, signal, sc["residual_window_frames"]) for x in streams[name]]
+                thresholds = l2.change_thresholds(signals, spread, sc["threshold_quantile"], sc["threshold_factor"])
+                stats["sudden_change"][f"{name}.{signal}"] = thresholds.tolist()
+                for k, s in enumerate(signals):
+                    change_hits[k] |= l2.exceeds(s, thresholds)
+    out = []
+    for e, f, r, c in zip(inputs, flags, range_hits, change_hits):
+        after_l1 = f.valid.copy()  # L2 judges (and records reasons on) the frames L1 left valid
+        f.add(l2.OUT_OF_RANGE, r & after_l1)
+        f.add(l2.SUDDEN_CHANGE, c & after_l1)
+        f.add(L2_UNSTABLE, l1.erode_short_runs(f.valid, l1.min_run_frames(p1["erosion_min_run_s"], e.fps)) & f.valid)
+        n = len(f.valid)
+        ratio = float((~f.valid).mean()) if n else 1.0
+        reasons = []
+        if not e.motion.arm_valid.any():
+            reasons.append(NO_ROBOT)
+        if ratio > p2["max_invalid_ratio"]:
+            reasons.append(INVALID_RATIO)
+        if l3.discards(e.audit, p3):
+            reasons.append(l3.L3_INCONSISTENT)
+        out.append(EpisodeCuration(e.episode, f, not reasons, reasons, ratio, e.audit))
+    return DatasetCuration(out, stats)
+
+
+def report(curation: DatasetCuration) -> dict[str, Any]:
+    """Frames and episodes kept and removed at each level, by reason.
+
+    A frame counts once per reason it has (``frames_by_reason``) and once at the first level
+    that removed it (``frames_removed``); frames of discarded episodes are counted under the
+    episode level that removed them.
+    """
+    total = sum(len(e.flags.valid) for e in curation.episodes)
+    by_reason: Counter[str] = Counter()
+    removed = Counter({"L1": 0, "L2": 0, "episode": 0})
+    episode_reasons: Counter[str] = Counter()
+    audits: Counter[str] = Counter()
+    kept_frames = 0
+    for e in curation.episodes:
+        audits[e.audit.get("status", l3.UNAUDITED)] += 1
+        for reason, mask in e.flags.reasons.items():
+            by_reason[reason] += int(mask.sum())
+        l1_bad = np.zeros(len(e.flags.valid), bool)
+        for reason, mask in e.flags.reasons.items():
+            if FRAME_LEVEL.get(reason) == "L1":
+                l1_bad |= mask
+        removed["L1"] += int(l1_bad.sum())
+        removed["L2"] += int((~e.flags.valid & ~l1_bad).sum())
+        for reason in e.reasons:
+            episode_reasons[reason] += 1
+        if e.kept:
+            kept_frames += int(e.flags.valid.sum())
+        else:
+            removed["episode"] += int(e.flags.valid.sum())
+    kept_episodes = sum(e.kept for e in curation.episodes)
+    return {
+        "episodes": {"total": len(curation.episodes), "kept": kept_episodes, "removed": len(curation.episodes) - kept_episodes,
+                     "removed_by_reason": dict(sorted(episode_reasons.items())), "l3_status": dict(sorted(audits.items()))},
+        "frames": {"total": total, "kept": kept_frames, "removed_by_level": dict(removed),
+                   "by_reason": dict(sorted(by_reason.items()))},
+        "per_episode": {e.episode: {"kept": e.kept, "reasons": e.reasons, "frames": len(e.flags.valid),
+                                    "valid_frames": int(e.flags.valid.sum()), "invalid_ratio": round(e.invalid_ratio, 4),
+                                    "l3": e.audit.get("status", l3.UNAUDITED)} for e in curation.episodes},
+        "statistics": curation.statistics,
+    }  # fmt: skip
+
+
+def report_markdown(title: str, rep: dict[str, Any]) -> str:
+    """The report as a short Markdown page."""
+    ep, fr = rep["episodes"], rep["frames"]
+    lines = [f"# Curation: {title}", "", f"Episodes: {ep['kept']} kept of {ep['total']}; "
+             f"frames: {fr['kept']} kept of {fr['total']}.", "", "| level | removed frames |", "|---|---|"]  # fmt: skip
+    lines += [f"| {level} | {count} |" for level, count in fr["removed_by_level"].items()]
+    lines += ["", "| frame reason | frames |", "|---|---|"] + [f"| {r} | {c} |" for r, c in fr["by_reason"].items()]
+    lines += ["", "| episode reason | episodes |", "|---|---|"]
+    lines += [f"| {r} | {c} |" for r, c in ep["removed_by_reason"].items()] or ["| (none) | 0 |"]
+    lines += ["", "L3 audit: " + ", ".join(f"{s} {c}" for s, c in ep["l3_status"].items()), ""]
+    lines += ["| episode | kept | valid frames | invalid ratio | L3 | reasons |", "|---|---|---|---|---|---|"]
+    for name, e in rep["per_episode"].items():
+        lines.append(f"| {name} | {'yes' if e['kept'] else 'no'} | {e['valid_frames']}/{e['frames']} | "
+                     f"{e['invalid_ratio']:.2f} | {e['l3']} | {', '.join(e['reasons'])} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+# --- I/O -----------------------------------------------------------------------------------
+
+
+def read_motion(episode_dir: str | Path, robot_dir: str | Path) -> tuple[episode_io.EpisodeMeta, StateAction, np.ndarray]:
+    """(meta, full-rate state/action, T_world_cam) of one rendered episode."""
+    episode_dir, robot_dir = Path(episode_dir), Path(robot_dir)
+    meta = episode_io.read_meta(episode_dir)
+    T_world_cam = tables.camera_poses(tables.read_table(episode_dir / "camera.parquet", tables.CAMERA_SCHEMA))
+    joints = episode_io.read_npz(robot_dir / "joints.npz")
+    for key in ("tcp_world", "gripper_width"):
+        if key not in joints:
+            raise InputError(robot_dir / "joints.npz", f"has no {key!r} (written by an older render stage; rerun render)")
+    n = meta.num_frames
+    if joints["tcp_world"].shape != (n, 2, 4, 4) or T_world_cam.shape != (n, 4, 4):
+        raise InputError(robot_dir / "joints.npz", f"tcp_world is {joints['tcp_world'].shape}, the episode has {n} frames")
+    return meta, state_action(joints["tcp_world"], joints["gripper_width"], T_world_cam), T_world_cam
+
+
+def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_file: str | Path | None) -> EpisodeInput:
+    meta, motion, _ = read_motion(episode_dir, robot_dir)
+    table = tables.read_table(Path(robot_dir) / "frames.parquet", tables.RENDER_FRAMES_SCHEMA)
+    facts = {name: table.column(name).to_numpy() for name in table.column_names}
+    if len(facts["frame"]) != meta.num_frames:
+        raise InputError(Path(robot_dir) / "frames.parquet", f"has {len(facts['frame'])} rows, the episode {meta.num_frames}")
+    return EpisodeInput(meta.episode, meta.fps, list(meta.hands), facts, motion, read_audit(audit_file))
+
+
+def read_audit(audit_file: str | Path | None) -> dict[str, Any]:
+    """An L3 audit record (``unaudited`` when there is none)."""
+    if audit_file is None:
+        return {"status": l3.UNAUDITED, "why": "no audit"}
+    try:
+        record = json.loads(Path(audit_file).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(audit_file, f"not a readable audit record ({exc})") from None
+    if not isinstance(record, dict) or "status" not in record:
+        raise InputError(audit_file, "not an audit record (no status)")
+    return record
+
+
+def curated_frames_table(curation: DatasetCuration) -> pa.Table:
+    episodes, frames, valid, reasons = [], [], [], []
+    for e in curation.episodes:
+        n = len(e.flags.valid)
+        episodes += [e.episode] * n
+        frames.append(np.arange(n, dtype=np.int32))
+        valid.append(e.flags.valid & e.kept)
+        per_frame = e.flags.reason_lists()
+        reasons += [r + e.reasons for r in per_frame]
+    cat = (lambda xs, dt: np.concatenate(xs) if xs else np.zeros(0, dt))  # noqa: E731
+    return pa.table({"episode": pa.array(episodes, pa.string()), "frame": pa.array(cat(frames, np.int32)),
+                     "valid": pa.array(cat(valid, bool)), "reasons": pa.array(reasons, pa.list_(pa.string()))},
+                    schema=CURATED_FRAMES_SCHEMA)  # fmt: skip
+
+
+def run_curation(items: list[tuple[str, str, str | None]], out_dir: str | Path, params: dict[str, Any], title: str) -> dict[str, Any]:
+    """Rule ``curate_dataset``: ``items`` are (episode dir, render dir, audit file) per episode;
+    writes ``frames.parquet``, ``report.json`` and ``report.md`` into ``out_dir``."""
+    out_dir = Path(out_dir)
+    inputs = [read_episode_input(*item) for item in items]
+    curation = curate(inputs, params)
+    rep = report(curation)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tables.write_table(out_dir / "frames.parquet", curated_frames_table(curation))
+    write_text_atomic(out_dir / "report.md", report_markdown(title, rep))
+    write_text_atomic(out_dir / "report.json", json.dumps(rep, indent=1) + "\n")
+    log.info("curation %s: %d/%d episodes, %d/%d frames kept", title, rep["episodes"]["kept"], rep["episodes"]["total"],
+             rep["frames"]["kept"], rep["frames"]["total"])  # fmt: skip
+    return rep
+
+
+def read_curated(out_dir: str | Path) -> dict[str, np.ndarray]:
+    """Per episode, the (T,) curated-frame mask written by :func:`run_curation`."""
+    table = tables.read_table(Path(out_dir) / "frames.parquet", CURATED_FRAMES_SCHEMA)
+    episodes = table.column("episode").to_pylist()
+    valid = table.column("valid").to_numpy(zero_copy_only=False)
+    out: dict[str, list[bool]] = {}
+    for name, v in zip(episodes, valid):
+        out.setdefault(name, []).append(bool(v))
+    return {k: np.asarray(v, bool) for k, v in out.items()}

@@ -1,0 +1,82 @@
+"""Training-mix manifests: per-source sampling weights for each Ego2R : robot ratio (paper §4 mixing).
+
+For a ratio e : r, the Ego2R group (every exported source × morphology dataset) gets the
+share e / (e + r) of the samples and the robot group (``mix.robot_datasets``) r / (e + r).
+Inside a group, a dataset's weight is proportional to its hours (default), its frames, or
+uniform (``mix.within_group_weighting``):
+
+    w_i = share_group · h_i / Σ_{j ∈ group} h_j
+
+so the weights sum to 1 and the Ego2R weights sum to e / (e + r) exactly. Every
+configuration draws the same total number of frames (``mix.total_frames``); a dataset's
+expected draws are w_i · total_frames, and where its size is known the manifest also gives
+how many passes over it that is.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ego2robot.errors import ConfigError
+
+
+def dataset_entry(info: dict[str, Any], location: str) -> dict[str, Any]:
+    """A manifest row of one exported LeRobot dataset, from its ``meta/info.json``."""
+    extra = info.get("ego2robot", {})
+    frames = int(info["total_frames"])
+    fps = float(info["fps"])
+    return {"name": f"{extra.get('source')}/{extra.get('morphology')}", "group": "ego2robot", "location": location,
+            "embodiment": extra.get("embodiment"), "frames": frames, "fps": fps,
+            "hours": frames / fps / 3600.0 if fps > 0 else 0.0, "episodes": int(info["total_episodes"])}  # fmt: skip
+
+
+def _within(rows: list[dict[str, Any]], rule: str) -> list[float]:
+    if rule == "uniform":
+        sizes = [1.0] * len(rows)
+    elif rule in ("hours", "frames"):
+        if any(rule not in r or r[rule] is None for r in rows):
+            missing = [r["name"] for r in rows if r.get(rule) is None]
+            raise ConfigError("mix.within_group_weighting", f"{rule!r} needs {rule} for every dataset; missing for {missing}")
+        sizes = [float(r[rule]) for r in rows]
+    else:
+        raise ConfigError("mix.within_group_weighting", f"{rule!r} is not hours, frames or uniform")
+    total = sum(sizes)
+    return [s / total if total > 0 else 0.0 for s in sizes]
+
+
+def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[str, Any]) -> dict[str, Any]:
+    """The manifest of one ``mix.ratios`` entry over the exported Ego2R datasets."""
+    robot_rows = [{"name": d["name"], "group": "robot", "location": d["location"], "hours": float(d["hours"]),
+                   "frames": d.get("frames"), "embodiment": f"robot_{d['name']}"} for d in mix["robot_datasets"]]  # fmt: skip
+    e, r = float(ratio["ego2robot"]), float(ratio["robot"])
+    if e + r <= 0:
+        raise ConfigError(f"mix.ratios.{ratio['name']}", "ego2robot + robot must be positive")
+    shares = {"ego2robot": e / (e + r), "robot": r / (e + r)}
+    for group, rows in (("ego2robot", ego_rows), ("robot", robot_rows)):
+        if shares[group] > 0 and not rows:
+            raise ConfigError(f"mix.ratios.{ratio['name']}", f"share {shares[group]:.3f} for the {group} group, "
+                              "which has no dataset (nothing exported, or no mix.robot_datasets)")  # fmt: skip
+    rule = mix["within_group_weighting"]
+    total = int(mix["total_frames"])
+    out_rows = []
+    for group, rows in (("ego2robot", ego_rows), ("robot", robot_rows)):
+        for row, w in zip(rows, _within(rows, rule)):
+            weight = shares[group] * w
+            entry = {**row, "weight": weight, "expected_frames": weight * total}
+            if row.get("frames"):
+                entry["passes"] = weight * total / float(row["frames"])
+            out_rows.append(entry)
+    return {"name": ratio["name"], "ratio": {"ego2robot": e, "robot": r}, "shares": shares,
+            "within_group_weighting": rule, "total_frames": total, "datasets": out_rows,
+            "weight_sum": sum(x["weight"] for x in out_rows)}  # fmt: skip
+
+
+def summary_markdown(m: dict[str, Any]) -> str:
+    """A readable page of one manifest."""
+    lines = [f"# Mix {m['name']}: Ego2R : robot = {m['ratio']['ego2robot']:g} : {m['ratio']['robot']:g}", "",
+             f"Ego2R share {m['shares']['ego2robot']:.4f}, robot share {m['shares']['robot']:.4f}; weights within a "
+             f"group by {m['within_group_weighting']}; {m['total_frames']:,} frames per configuration.", "",
+             "| dataset | group | hours | weight | expected frames |", "|---|---|---|---|---|"]  # fmt: skip
+    for d in m["datasets"]:
+        lines.append(f"| {d['name']} | {d['group']} | {d['hours']:.4g} | {d['weight']:.6f} | {d['expected_frames']:,.0f} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,55 @@
+"""Per-source speed alignment at export (§3.1, App. A.3): which curated frames go out, at what rate.
+
+``speed_factor`` f is the source's fraction of its frame rate (ANT and EgoDex 0.60, EgoVerse
+0.45, ViTRA 0.25). Two modes (``export.speed_mode``):
+
+- ``subsample`` (default): keep a fraction f of the curated frames, evenly in time, and
+  declare the dataset at ``fps · f``. Over the V curated frames of an episode, the j-th
+  curated frame (j = 0, 1, …) is kept when ⌈(j + 1) f⌉ > ⌈j f⌉, which keeps the first one and
+  ⌈V f⌉ in all, so the exported count is the curated count times f within one frame per
+  episode. Timestamps stay real time (frame k at k / (fps · f)); each step of the exported
+  sequence spans 1 / f source frames, so a policy stepping at the dataset's rate sees the
+  human motion at the robot's pace of one step per 1 / f human frames.
+- ``retime``: keep every curated frame and declare the dataset at ``fps · f``: the same
+  frames played 1 / f times slower (the motion per second scaled by f).
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+
+from ego2robot.action.gaps import runs
+from ego2robot.errors import ConfigError
+
+MODES = ("subsample", "retime")
+
+
+def export_fps(fps: float, factor: float) -> float:
+    """The exported frame rate ``fps · factor``, as an exact-enough float (15 · 0.6 = 9)."""
+    return float(Fraction(fps).limit_denominator(1001) * Fraction(factor).limit_denominator(1000))
+
+
+def select_frames(curated: np.ndarray, factor: float, mode: str = "subsample") -> np.ndarray:
+    """Indices of the source frames exported from one episode's (T,) curated mask."""
+    if mode not in MODES:
+        raise ConfigError("export.speed_mode", f"{mode!r} is not one of {MODES}")
+    if not 0.0 < factor <= 1.0:
+        raise ConfigError("sources.<name>.speed_factor", f"{factor} is not in (0, 1]")
+    frames = np.flatnonzero(np.asarray(curated, bool))
+    if mode == "retime":
+        return frames
+    j = np.arange(len(frames))
+    keep = np.ceil((j + 1) * factor - 1e-9) > np.ceil(j * factor - 1e-9)
+    return frames[keep]
+
+
+def split_at_gaps(selected: np.ndarray, curated: np.ndarray) -> list[np.ndarray]:
+    """``selected`` grouped by the curated run each index lies in: one exported episode per
+    contiguous stretch of curated frames, so no exported step jumps across removed frames."""
+    run_of = np.full(len(curated), -1)
+    for k, (start, end) in enumerate(runs(curated)):
+        run_of[start:end] = k
+    groups = run_of[selected]
+    return [selected[groups == g] for g in np.unique(groups) if g >= 0]

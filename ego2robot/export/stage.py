@@ -1,0 +1,163 @@
+"""Export one dataset (source × morphology) as a LeRobot v3.0 dataset.
+
+Only curated frames of kept episodes go out (``data/curate/.../frames.parquet``), after the
+source's speed alignment (:mod:`ego2robot.export.speed`). Each contiguous stretch of
+curated frames becomes one LeRobot episode, whose metadata names the source episode and
+frame range it came from and its L3 audit status.
+
+Features per frame:
+
+- ``observation.images.ego``: the composited ego video (robot drawn in, human removed)
+- ``observation.state`` (14): per arm, left then right, the TCP in the camera frame
+  [x, y, z, rx, ry, rz (rotation vector), gripper opening (m)]
+- ``action`` (14): per arm the App. C camera-frame relative action
+  [Δx, Δy, Δz, Δrx, Δry, Δrz, gripper opening at the next step]
+- ``valid`` (2): whether each arm is driven in that frame (a one-hand episode leaves the
+  other arm's 7 values at zero)
+- ``observation.camera.intrinsics`` (4): fx, fy, cx, cy (pixels)
+- ``observation.camera.extrinsics`` (16): T_world_cam, row-major
+- ``embodiment``: the structured prompt's field, ``h2r_<robot>`` (App. C)
+
+and the instruction as the LeRobot task.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ego2robot.curation.stage import read_audit, read_curated, read_motion
+from ego2robot.errors import InputError
+from ego2robot.export import speed
+from ego2robot.export.lerobot_format import ExportEpisode, FeatureSpec, VideoSettings, write_dataset
+from ego2robot.export.state_action import state_action
+from ego2robot.io import episode as episode_io
+from ego2robot.io import video
+
+log = logging.getLogger(__name__)
+
+VIDEO_KEY = "observation.images.ego"
+ARM_NAMES = [f"{arm}_{v}" for arm in ("left", "right") for v in ("x", "y", "z", "rx", "ry", "rz", "gripper")]
+FEATURES = {
+    "observation.state": FeatureSpec("float32", (14,), ARM_NAMES),
+    "action": FeatureSpec("float32", (14,), ARM_NAMES),
+    "valid": FeatureSpec("bool", (2,), ["left", "right"]),
+    "observation.camera.intrinsics": FeatureSpec("float32", (4,), ["fx", "fy", "cx", "cy"]),
+    "observation.camera.extrinsics": FeatureSpec("float32", (16,), [f"T_world_cam_{r}{c}" for r in range(4) for c in range(4)]),
+    "embodiment": FeatureSpec("string", (1,), None),
+}
+
+
+def embodiment(prefix: str, morphology: str) -> str:
+    """The structured prompt's embodiment field: ``{type}_{model}``, e.g. ``h2r_panda``."""
+    return f"{prefix}_{morphology}"
+
+
+def _frames_at(video_file: Path, indices: np.ndarray):
+    wanted = set(int(i) for i in indices)
+    last = int(indices.max())
+
+    def frames():
+        for t, frame in enumerate(video.iter_frames(video_file)):
+            if t in wanted:
+                yield frame
+            if t >= last:
+                break
+
+    return frames
+
+
+def episode_pieces(episode_dir: Path, robot_dir: Path, curated: np.ndarray, factor: float, mode: str,
+                   emb: str, audit: dict[str, Any]) -> list[ExportEpisode]:  # fmt: skip
+    """The exported episodes of one source episode (one per curated stretch)."""
+    meta, _, T_world_cam = read_motion(episode_dir, robot_dir)
+    joints = episode_io.read_npz(robot_dir / "joints.npz")
+    K = np.asarray(meta.K, float)
+    intrinsics = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]], np.float32)
+    out = []
+    for picks in speed.split_at_gaps(speed.select_frames(curated, factor, mode), curated):
+        motion = state_action(joints["tcp_world"][picks], joints["gripper_width"][picks], T_world_cam[picks])
+        n = len(picks)
+        data = {
+            "observation.state": motion.state.astype(np.float32),
+            "action": motion.action.astype(np.float32),
+            "valid": motion.arm_valid,
+            "observation.camera.intrinsics": np.repeat(intrinsics[None], n, axis=0),
+            "observation.camera.extrinsics": T_world_cam[picks].reshape(n, 16).astype(np.float32),
+            "embodiment": np.array([emb] * n),
+        }
+        meta_row = {"source": meta.source, "source_episode": meta.episode, "source_start_frame": int(picks[0]),
+                    "source_end_frame": int(picks[-1]) + 1, "l3_status": str(audit.get("status", "unaudited"))}  # fmt: skip
+        out.append(ExportEpisode(_frames_at(robot_dir / "composite.mp4", picks), data, meta.instruction, meta_row))
+    return out
+
+
+def run_export(items: list[tuple[str, str, str | None]], curate_dir: str | Path, out_dir: str | Path, source: str,
+               morphology: str, source_cfg: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
+    """Rule ``export_dataset``: ``items`` are (episode dir, render dir, audit file) per episode."""
+    curated = read_curated(curate_dir)
+    factor, mode = float(source_cfg["speed_factor"]), params["speed_mode"]
+    emb = embodiment(params["embodiment_prefix"], morphology)
+    pieces: list[ExportEpisode] = []
+    fps = size = None
+    curated_frames, audits = 0, {}
+    for episode_dir, robot_dir, audit_file in items:
+        episode_dir, robot_dir = Path(episode_dir), Path(robot_dir)
+        meta = episode_io.read_meta(episode_dir)
+        mask = curated.get(meta.episode)
+        if mask is None:
+            raise InputError(Path(curate_dir) / "frames.parquet", f"has no rows for episode {meta.episode!r}")
+        audit = read_audit(audit_file)
+        audits[meta.episode] = audit.get("status", "unaudited")
+        if fps is None:
+            fps, size = meta.fps, (meta.width, meta.height)
+        elif (meta.fps, (meta.width, meta.height)) != (fps, size):
+            raise InputError(episode_dir / "episode.json", f"{meta.fps} fps {meta.width}x{meta.height} differs from the "
+                             f"dataset's {fps} fps {size[0]}x{size[1]}; one LeRobot dataset has one rate and size")  # fmt: skip
+        if not mask.any():
+            continue
+        curated_frames += int(mask.sum())
+        pieces += episode_pieces(episode_dir, robot_dir, mask, factor, mode, emb, audit)
+    fps_out = speed.export_fps(fps or 1.0, factor)
+    width, height = size or (2, 2)
+    unaudited = sorted(e for e, s in audits.items() if s == "unaudited")
+    extra = {"ego2robot": {"source": source, "morphology": morphology, "embodiment": emb,
+                           "prompt_template": params["prompt_template"], "speed_factor": factor, "speed_mode": mode,
+                           "source_fps": fps, "source_episodes": len(items), "curated_frames": curated_frames,
+                           "l3_status": {s: sum(v == s for v in audits.values()) for s in sorted(set(audits.values()))},
+                           "unaudited_episodes": unaudited}}  # fmt: skip
+    settings = VideoSettings(codec=params["video_codec"], pix_fmt=params["pix_fmt"], crf=int(params["crf"]))
+    info = write_dataset(out_dir, pieces, fps=fps_out, video_key=VIDEO_KEY, features=FEATURES, width=width, height=height,
+                         video=settings, robot_type=morphology, chunks_size=int(params["chunks_size"]),
+                         data_files_size_in_mb=params["data_files_size_in_mb"],
+                         video_files_size_in_mb=params["video_files_size_in_mb"], extra_info=extra)  # fmt: skip
+    log.info("export %s/%s: %d episodes, %d frames at %.3g fps from %d curated frames", source, morphology,
+             info["total_episodes"], info["total_frames"], fps_out, curated_frames)  # fmt: skip
+    return info
+
+
+def run_manifests(info_files: list[str], out_dir: str | Path, mix: dict[str, Any]) -> list[dict[str, Any]]:
+    """Rule ``manifests``: ``<ratio name>.json`` and ``.md`` per ``mix.ratios`` entry."""
+    from ego2robot.export import manifests
+    from ego2robot.io.atomic import write_text_atomic
+
+    rows = []
+    for info_file in info_files:
+        try:
+            info = json.loads(Path(info_file).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise InputError(info_file, f"not a readable info.json ({exc})") from None
+        rows.append(manifests.dataset_entry(info, str(Path(info_file).parent.parent)))
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    made = []
+    for ratio in mix["ratios"]:
+        m = manifests.manifest(ratio, rows, mix)
+        write_text_atomic(out_dir / f"{ratio['name']}.json", json.dumps(m, indent=1) + "\n")
+        write_text_atomic(out_dir / f"{ratio['name']}.md", manifests.summary_markdown(m))
+        made.append(m)
+    return made

@@ -1,0 +1,57 @@
+# Quality curation (§3.3, App. A.5): the L3 VLM audit per (source, episode, morphology), then
+# L1 + L2 + the L3 decisions per dataset (source × morphology), with its report.
+
+
+rule audit_episode:
+    input:
+        episode="data/episodes/{source}/{episode}",
+        video="data/robot/{source}/{episode}/{morphology}/composite.mp4",
+    output:
+        audit="data/curate/{source}/{morphology}/l3/{episode}.json",
+    log:
+        "logs/audit/{source}/{morphology}/{episode}.log",
+    benchmark:
+        "logs/benchmarks/audit/{source}/{morphology}/{episode}.tsv"
+    conda:
+        "../envs/ego2robot.yaml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=30,
+    params:
+        l3=PARAMS["curation"]["l3"],
+        vlm=VLM_AUDIT_PARAMS,
+    script:
+        "../scripts/audit.py"
+
+
+rule curate_dataset:
+    input:
+        unpack(dataset_inputs(videos=False)),
+    output:
+        frames="data/curate/{source}/{morphology}/frames.parquet",
+        report="data/curate/{source}/{morphology}/report.json",
+        summary="data/curate/{source}/{morphology}/report.md",
+    log:
+        "logs/curate/{source}/{morphology}.log",
+    benchmark:
+        "logs/benchmarks/curate/{source}/{morphology}.tsv"
+    conda:
+        "../envs/ego2robot.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    params:
+        curation=PARAMS["curation"],
+    script:
+        "../scripts/curate.py"
+
+
+rule curate:
+    input:
+        expand(
+            "data/curate/{source}/{morphology}/report.json",
+            source=SOURCES,
+            morphology=MORPHOLOGIES,
+        ),
