@@ -44,8 +44,12 @@ $(LEROBOT_STAMP):
 	@if ! command -v ffmpeg >/dev/null; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends ffmpeg >/dev/null; \
-	  else echo "lerobot check needs FFmpeg's libraries: apt-get install ffmpeg (needs root)"; exit 1; fi; \
-	fi
+	  else echo "SKIPPING the lerobot environment: torchcodec needs FFmpeg's libraries (apt-get install ffmpeg, as root); the lerobot load tests will skip"; exit 0; fi; \
+	fi; \
+	$(MAKE) --no-print-directory lerobot-venv
+
+.PHONY: lerobot-venv
+lerobot-venv:
 	test -x $(LEROBOT_VENV)/bin/python || python3 -m venv $(LEROBOT_VENV)
 	$(LEROBOT_VENV)/bin/pip install --quiet --constraint /dev/null torch==2.14.1 torchvision==0.29.1
 	$(LEROBOT_VENV)/bin/pip install --quiet --constraint /dev/null --no-deps lerobot==0.4.4 torchcodec==0.15.0

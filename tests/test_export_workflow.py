@@ -19,6 +19,7 @@ from tests.helpers import REPO, copy_repo, snakemake
 from tests.lerobot_load import command_env
 
 LEROBOT_PYTHON = REPO / ".venv-lerobot" / "bin" / "python"
+LEROBOT_READY = REPO / ".venv-lerobot" / ".lerobot-installed"  # written by `make lerobot-env` when complete
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +57,7 @@ def test_every_dataset_is_exported_with_curated_frames_times_the_speed_factor(de
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not LEROBOT_PYTHON.is_file(), reason="no lerobot environment: run `make lerobot-env`")
+@pytest.mark.skipif(not LEROBOT_READY.is_file(), reason="no lerobot environment: run `make lerobot-env` (needs FFmpeg)")
 def test_real_lerobot_loads_every_demo_export(demo, tmp_path):
     params = _params(demo)
     morphologies = sorted(p.name for p in (demo / "data/export/synthetic").iterdir())

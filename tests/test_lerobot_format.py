@@ -252,8 +252,8 @@ def probe_indices() -> list[int]:
 @pytest.fixture(scope="module")
 def loaded(datasets, tmp_path_factory) -> dict[str, dict]:
     """What lerobot 0.4.4 reads from each dataset (the loaders run side by side)."""
-    if not LEROBOT_PYTHON.exists():
-        pytest.skip(f"no lerobot interpreter at {LEROBOT_PYTHON} (make the .venv-lerobot environment)")
+    if not (LEROBOT_PYTHON.parent.parent / ".lerobot-installed").exists():
+        pytest.skip("no complete lerobot environment at .venv-lerobot (`make lerobot-env`, needs FFmpeg)")
     cache = tmp_path_factory.mktemp("hf-cache")
     procs = {
         name: subprocess.Popen(
