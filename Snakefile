@@ -14,12 +14,27 @@ include: "workflow/rules/visual.smk"
 include: "workflow/rules/render.smk"
 include: "workflow/rules/curate.smk"
 include: "workflow/rules/export.smk"
+include: "workflow/rules/report.smk"
 
 
-# The end of the pipeline: every (source, morphology) exported, the curation reports and
-# the training-mix manifests.
+# The end of the pipeline: every (source, morphology) exported, the curation reports, the
+# training-mix manifests and the report figures.
 rule all:
     default_target: True
     input:
         rules.manifests.output,
         rules.curate.input,
+        rules.report_figures.input,
+
+
+onsuccess:
+    from ego2robot.progress import run_summary
+
+    print(run_summary())
+
+
+onerror:
+    from ego2robot.progress import run_summary
+
+    print(run_summary())
+    print("Some jobs failed: their one-line errors are above and in logs/.")

@@ -149,3 +149,19 @@ stages:
     outs:
       - data/manifests:
           persist: true
+  # The figures of Snakemake's report (`snakemake --report report.html` embeds them).
+  report:
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default report_figures
+    deps:
+      - ego2robot/report
+      - workflow/rules/report.smk
+      - workflow/scripts/report.py
+      - docs/robots.png
+      - data/episodes
+      - data/action
+      - data/visual
+      - data/robot
+      - data/curate
+    outs:
+      - data/report:
+          persist: true

@@ -183,3 +183,13 @@ def manifests_job(smk: Any) -> None:
 
     infos = [str(Path(d) / "meta" / "info.json") for d in smk.input.datasets]
     stage.run_manifests(infos, Path(smk.output.manifests[0]).parent, smk.params.mix)
+
+
+def report_job(smk: Any) -> None:
+    """Rule ``report_dataset``: the report figures of one (source, morphology)."""
+    from ego2robot.report import stage
+
+    keys = ("episodes", "masks", "inpaint", "videos", "gripper", "base")
+    items = [dict(zip(("episode", "masks", "inpaint", "composite", "gripper", "base"), row))
+             for row in zip(*(smk.input[k] for k in keys))]  # fmt: skip
+    stage.run_report(items, smk.input.report, {k: smk.output[k] for k in ("sheet", "trajectory", "base", "curation")})

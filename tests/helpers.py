@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -21,7 +22,7 @@ SHARED_DATA = Path(os.environ.get("EGO2ROBOT_SHARED_DATA", REPO.parent / "shared
 SMALL_SYNTHETIC = {"episodes": {"right": 1, "left": 0, "bimanual": 0}, "width": 160, "height": 120, "duration_s": 1.0}
 
 
-def env() -> dict[str, str]:
+def _env() -> dict[str, str]:
     """The environment for subprocesses: the virtualenv's tools first on PATH."""
     out = dict(os.environ)
     out["PATH"] = f"{BIN}{os.pathsep}{out.get('PATH', '')}"
@@ -64,10 +65,11 @@ def set_params(repo: Path, updates: dict) -> None:
     path.write_text(yaml.safe_dump(params, sort_keys=False))
 
 
-def snakemake(repo: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
-    """Run Snakemake in ``repo``; output is captured as text."""
+def snakemake(repo: Path, *args: str, check: bool = True, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """Run Snakemake in ``repo`` (with extra environment ``env``); output is captured as text."""
     result = subprocess.run(
-        [sys.executable, "-m", "snakemake", *args], cwd=repo, env=env(), capture_output=True, text=True
+        [sys.executable, "-m", "snakemake", *args], cwd=repo, env={**_env(), **(env or {})}, capture_output=True,
+        text=True,
     )
     if check and result.returncode != 0:
         raise AssertionError(f"snakemake {' '.join(args)} failed:\n{result.stdout}\n{result.stderr}")
@@ -76,7 +78,34 @@ def snakemake(repo: Path, *args: str, check: bool = True) -> subprocess.Complete
 
 def dvc(repo: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
     """Run DVC in ``repo``."""
-    result = subprocess.run([str(BIN / "dvc"), *args], cwd=repo, env=env(), capture_output=True, text=True)
+    result = subprocess.run([str(BIN / "dvc"), *args], cwd=repo, env=_env(), capture_output=True, text=True)
     if check and result.returncode != 0:
         raise AssertionError(f"dvc {' '.join(args)} failed:\n{result.stdout}\n{result.stderr}")
     return result
+
+
+AGGREGATE_RULES = {"all", "ingest", "action", "reach", "base", "visual", "render", "curate", "export_datasets", "export",
+                   "report_figures"}
+
+
+def jobs_run(repo: Path, since: float) -> set[tuple[str, str]]:
+    """(rule, wildcards) of every job Snakemake ran in ``repo`` after time ``since``, read from
+    its own run logs (``.snakemake/log/*.snakemake.log``); aggregate target rules left out."""
+    jobs: set[tuple[str, str]] = set()
+    for log in sorted((repo / ".snakemake" / "log").glob("*.snakemake.log")):
+        if log.stat().st_mtime < since:
+            continue
+        lines = log.read_text().splitlines()
+        for i, line in enumerate(lines):
+            m = re.match(r"^\s*(?:local)?(?:rule|checkpoint) (\w+):\s*$", line)
+            if not m or m.group(1) in AGGREGATE_RULES:
+                continue
+            wildcards = ""
+            for follow in lines[i + 1 :]:
+                if not follow.strip() or re.match(r"^\s*(?:local)?(?:rule|checkpoint) \w+:\s*$", follow):
+                    break
+                w = re.match(r"^\s*wildcards: (.*)$", follow)
+                if w:
+                    wildcards = w.group(1).strip()
+            jobs.add((m.group(1), wildcards))
+    return jobs

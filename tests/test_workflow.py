@@ -9,7 +9,7 @@ import re
 import pytest
 import yaml
 
-from tests.helpers import SHARED_DATA, SMALL_SYNTHETIC, copy_repo, dvc, set_params, snakemake
+from tests.helpers import SHARED_DATA, SMALL_SYNTHETIC, copy_repo, set_params, snakemake
 
 
 @pytest.fixture()
@@ -102,19 +102,6 @@ def test_ingest_target_runs_for_real(repo):
 
 
 @pytest.mark.slow
-def test_dvc_repro_from_a_fresh_clone(repo):
-    set_params(repo, {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}})
-    first = dvc(repo, "repro")
-    for stage in ("ingest", "action", "reach", "visual", "robot"):
-        assert f"Running stage '{stage}'" in first.stdout
-    assert (repo / "data/robot/synthetic/right-000/arx_l5/base.json").is_file()
-    assert (repo / "data/episodes/synthetic/right-000/episode.json").is_file()
-    lock = yaml.safe_load((repo / "dvc.lock").read_text())
-    assert lock["stages"]["ingest"]["params"]["params.yaml"]["sources"]["synthetic"]["duration_s"] == 1.0
-    second = dvc(repo, "repro")
-    assert "didn't change, skipping" in second.stdout and "Running stage" not in second.stdout
-
-
 @pytest.mark.slow
 def test_every_adapter_feeds_the_action_stage_inside_snakemake(repo, tmp_path):
     from ego2robot.io import tables

@@ -158,7 +158,8 @@ def run(episode_dir: str | Path, gripper_file: str | Path, reach_map_file: str |
     reach_map = load_reach_map(reach_map_file) if reach_map_file and bs["method"] == "fast" else None
     result = search_bases(robot, trajectories, T_world_cam, bs, ik_params, reach_map)
     result.update(source=meta.source, episode=meta.episode)
-    write_text_atomic(out_file, json.dumps(result, indent=1) + "\n")
+    # The search time goes to the log, not the file: base.json must be the same on every run.
+    write_text_atomic(out_file, json.dumps({k: v for k, v in result.items() if k != "seconds"}, indent=1) + "\n")
     for side, arm in result["arms"].items():
         log.info("%s %s arm: FR %.2f rho %.2f score %.3f", morphology, side, arm.get("fr", 0), arm.get("rho", 0),
                  arm.get("score", float("nan")))  # fmt: skip

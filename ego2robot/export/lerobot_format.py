@@ -70,7 +70,8 @@ import pyarrow.parquet as pq
 
 from ego2robot.errors import ConfigError, InputError, ShapeError
 from ego2robot.io.atomic import atomic_dir
-from ego2robot.io.video import fps_fraction
+from ego2robot.io.video import fps_fraction, yuv420p_frame
+from ego2robot.progress import progress
 
 CODEBASE_VERSION = "v3.0"
 CHUNK_FILE = "chunk-{chunk_index:03d}/file-{file_index:03d}"
@@ -366,9 +367,12 @@ def _encode_episode(path: Path, frames: Iterable[np.ndarray], rate: Fraction, wi
     Returns the frame count and the (3, 256) per-channel histogram of all its frames.
     """
     encoder = _ENCODERS[settings.codec][0]
-    options = {"g": str(settings.gop), "crf": str(settings.crf)}
+    # A fixed single thread: encoders' output depends on their thread count (deterministic
+    # datasets whatever machine or SLURM allocation wrote them).
+    options = {"g": str(settings.gop), "crf": str(settings.crf), "threads": "1"}
     if encoder == "libsvtav1":
         options["preset"] = str(settings.preset) if settings.preset is not None else "12"
+        options["svtav1-params"] = "lp=1"
         os.environ.setdefault("SVT_LOG", "1")  # errors only: SVT-AV1 prints a banner per encoder
     elif settings.preset is not None:
         options["preset"] = str(settings.preset)
@@ -386,7 +390,7 @@ def _encode_episode(path: Path, frames: Iterable[np.ndarray], rate: Fraction, wi
             if frame.shape != (height, width, 3) or frame.dtype != np.uint8:
                 raise ShapeError(f"{where}: frame {count}", f"({height}, {width}, 3) uint8", frame.shape)
             hist += np.bincount((frame.reshape(-1, 3) + offsets).ravel(), minlength=3 * 256)
-            video_frame = av.VideoFrame.from_ndarray(frame, format="rgb24")
+            video_frame = yuv420p_frame(frame)
             video_frame.pts = count
             for packet in stream.encode(video_frame):
                 container.mux(packet)
@@ -597,7 +601,7 @@ def write_dataset(
         total_frames = 0
         tmp_video = root / ".episode.mp4"
         try:
-            for episode_index, ep in enumerate(episodes):
+            for episode_index, ep in enumerate(progress(episodes, desc="export", unit="episode")):
                 where = f"episode {episode_index} ({ep.task!r})"
                 n, arrays = _episode_arrays(ep, features, where)
                 metadata = _episode_metadata(ep, where, rows[0] if rows else None)

@@ -41,6 +41,9 @@ def _within(rows: list[dict[str, Any]], rule: str) -> list[float]:
     else:
         raise ConfigError("mix.within_group_weighting", f"{rule!r} is not hours, frames or uniform")
     total = sum(sizes)
+    if rows and total <= 0:
+        raise ConfigError("mix.within_group_weighting", f"every dataset of {[r['name'] for r in rows]} has zero {rule}"
+                          " (nothing exported?), so the group's share cannot be drawn")  # fmt: skip
     return [s / total if total > 0 else 0.0 for s in sizes]
 
 

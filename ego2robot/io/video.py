@@ -3,16 +3,27 @@
 Frames are ``uint8`` arrays of shape (H, W, 3) in RGB order. The writer stamps frame ``i``
 with presentation time ``i / fps`` (time base ``1 / fps``), so decoding returns exactly the
 frames written, in order, with no duplicated or dropped frames.
+
+RGB ↔ YUV 4:2:0 (BT.601, limited range: what decoders assume for an untagged stream) is
+converted with OpenCV rather than FFmpeg's swscale: in a process that has run MuJoCo's
+renderer, swscale's conversion was measured to vary from run to run, which made the same
+frames encode to different videos. OpenCV's conversion is bit-exact, so a video written
+twice from the same frames is the same file, and decodes to the same frames.
 """
 
 from __future__ import annotations
 
+import itertools
+import subprocess
+import sys
+import tempfile
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 
 import av
+import cv2
 import numpy as np
 
 from ego2robot.errors import InputError, ShapeError
@@ -24,6 +35,25 @@ def fps_fraction(fps: float) -> Fraction:
     return Fraction(fps).limit_denominator(1001)
 
 
+# FFmpeg's colour tags for which the OpenCV conversion (BT.601, limited range) is exact.
+_BT601_OR_UNTAGGED = {2, 5, 6}  # AVCOL_SPC_UNSPECIFIED, BT470BG, SMPTE170M
+_LIMITED_OR_UNTAGGED = {0, 1}  # AVCOL_RANGE_UNSPECIFIED, MPEG
+
+
+def yuv420p_frame(rgb: np.ndarray) -> av.VideoFrame:
+    """An (H, W, 3) RGB uint8 frame (H, W even) as a yuv420p ``av.VideoFrame`` (BT.601 limited)."""
+    return av.VideoFrame.from_ndarray(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2YUV_I420), format="yuv420p")
+
+
+def rgb_of(frame: av.VideoFrame) -> np.ndarray:
+    """A decoded frame as (H, W, 3) RGB uint8: OpenCV for untagged/BT.601 limited yuv420p,
+    FFmpeg's own conversion for everything else (other matrices, full range, 10-bit…)."""
+    if (frame.format.name == "yuv420p" and frame.width % 2 == 0 and frame.height % 2 == 0
+            and int(frame.colorspace) in _BT601_OR_UNTAGGED and int(frame.color_range) in _LIMITED_OR_UNTAGGED):  # fmt: skip
+        return cv2.cvtColor(frame.to_ndarray(), cv2.COLOR_YUV2RGB_I420)
+    return frame.to_ndarray(format="rgb24")
+
+
 @dataclass(frozen=True)
 class VideoInfo:
     """What a video file declares about itself."""
@@ -32,6 +62,45 @@ class VideoInfo:
     height: int
     fps: float
     num_frames: int
+
+
+def _encode(path: Path, frames: Iterable[np.ndarray], fps: float, crf: int, codec: str) -> int:
+    """Encode in this process (see :func:`write_video` for why it usually runs in a fresh one)."""
+    count = 0
+    with av.open(str(path), mode="w", format="mp4") as container:
+        stream = None
+        for frame in frames:
+            if stream is None:
+                height, width = frame.shape[:2]
+                stream = container.add_stream(codec, rate=fps_fraction(fps))
+                stream.width, stream.height = width, height
+                stream.pix_fmt = "yuv420p"
+                stream.time_base = 1 / fps_fraction(fps)
+                # One encoder thread: x264's output depends on its thread count.
+                stream.options = {"crf": str(crf), "preset": "medium", "threads": "1"}
+            video_frame = yuv420p_frame(frame)
+            video_frame.pts = count
+            for packet in stream.encode(video_frame):
+                container.mux(packet)
+            count += 1
+        if stream is not None:
+            for packet in stream.encode():
+                container.mux(packet)
+    return count
+
+
+def _checked(frames: Iterable[np.ndarray]) -> Iterator[np.ndarray]:
+    shape = None
+    for frame in frames:
+        if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
+            raise ShapeError("video frame", "(H, W, 3) uint8", frame.shape)
+        if shape is None:
+            shape = frame.shape
+            if shape[0] % 2 or shape[1] % 2:
+                raise ShapeError("video frame", "(even H, even W, 3)", frame.shape)
+        elif frame.shape != shape:
+            raise ShapeError("video frame", f"{shape} like the first frame", frame.shape)
+        yield np.ascontiguousarray(frame)
 
 
 def write_video(
@@ -46,34 +115,63 @@ def write_video(
 
     Width and height must be even (a yuv420p requirement). The file appears only when
     encoding has finished.
+
+    The encoder runs in a fresh child process (``python -m ego2robot.io.video``) fed raw
+    frames through a pipe: in a process that has rendered with MuJoCo (Mesa's llvmpipe),
+    x264 was measured to encode the same frames differently from run to run, while a process
+    that never rendered encodes them identically every time. Outputs are deterministic that
+    way, at the cost of one process start per video.
     """
     path = Path(path)
-    count = 0
-    with atomic_file(path) as tmp:
-        with av.open(str(tmp), mode="w", format="mp4") as container:
-            stream = None
-            for frame in frames:
-                if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
-                    raise ShapeError("video frame", "(H, W, 3) uint8", frame.shape)
-                if stream is None:
-                    height, width = frame.shape[:2]
-                    if width % 2 or height % 2:
-                        raise ShapeError("video frame", "(even H, even W, 3)", frame.shape)
-                    stream = container.add_stream(codec, rate=fps_fraction(fps))
-                    stream.width, stream.height = width, height
-                    stream.pix_fmt = "yuv420p"
-                    stream.time_base = 1 / fps_fraction(fps)
-                    stream.options = {"crf": str(crf), "preset": "medium"}
-                video_frame = av.VideoFrame.from_ndarray(frame, format="rgb24")
-                video_frame.pts = count
-                for packet in stream.encode(video_frame):
-                    container.mux(packet)
+    checked = _checked(frames)
+    first = next(checked, None)
+    if first is None:
+        raise ShapeError("video frames", "at least one frame", (0,))
+    height, width = first.shape[:2]
+    with atomic_file(path) as tmp, tempfile.TemporaryFile() as errors:
+        worker = subprocess.Popen(
+            [sys.executable, "-m", "ego2robot.io.video", str(tmp), str(width), str(height), repr(float(fps)), str(crf), codec],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=errors,
+        )  # fmt: skip
+        count = 0
+        try:
+            for frame in itertools.chain([first], checked):
+                worker.stdin.write(frame.tobytes())
                 count += 1
-            if stream is None:
-                raise ShapeError("video frames", "at least one frame", (0,))
-            for packet in stream.encode():
-                container.mux(packet)
+            worker.stdin.close()
+        except BrokenPipeError:
+            pass  # the worker died; its error is reported below
+        except BaseException:
+            worker.kill()
+            worker.wait()
+            raise
+        out = worker.stdout.read()
+        worker.wait()
+        if worker.returncode != 0:
+            errors.seek(0)
+            last = (errors.read().decode(errors="replace").strip().splitlines() or ["no message"])[-1]
+            raise InputError(path, f"video encoding failed: {last}")
+        encoded = int(out.decode().strip() or -1)
+        if encoded != count:
+            raise InputError(path, f"encoder wrote {encoded} of {count} frames")
     return count
+
+
+def _worker(argv: list[str]) -> int:
+    """``python -m ego2robot.io.video OUT WIDTH HEIGHT FPS CRF CODEC``: raw RGB frames on stdin."""
+    out, width, height, fps, crf, codec = argv
+    w, h = int(width), int(height)
+    size = w * h * 3
+
+    def frames() -> Iterator[np.ndarray]:
+        while True:
+            data = sys.stdin.buffer.read(size)
+            if len(data) < size:
+                return
+            yield np.frombuffer(data, np.uint8).reshape(h, w, 3)
+
+    print(_encode(Path(out), frames(), float(fps), int(crf), codec))
+    return 0
 
 
 def _open(path: Path) -> av.container.InputContainer:
@@ -111,7 +209,7 @@ def iter_frames(path: str | Path) -> Iterator[np.ndarray]:
         stream.thread_type = "AUTO"
         try:
             for frame in container.decode(stream):
-                yield frame.to_ndarray(format="rgb24")
+                yield rgb_of(frame)
         except av.error.FFmpegError as exc:
             raise InputError(path, f"video is corrupt or truncated ({exc})") from exc
 
@@ -122,3 +220,7 @@ def read_frames(path: str | Path) -> np.ndarray:
     if not frames:
         raise InputError(path, "video holds no decodable frame")
     return np.stack(frames)
+
+
+if __name__ == "__main__":
+    raise SystemExit(_worker(sys.argv[1:]))

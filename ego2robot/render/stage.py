@@ -38,6 +38,7 @@ from ego2robot.io import episode as episode_io
 from ego2robot.io import tables, video
 from ego2robot.io import visual as visual_io
 from ego2robot.io.episode import write_npz
+from ego2robot.progress import progress
 from ego2robot.render.robot_render import RobotScene, robot_colour
 from ego2robot.robots import ik as ik_lib
 from ego2robot.robots.registry import Robot, load_robot
@@ -208,7 +209,8 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
         facts.home_blend |= motion.home
 
     def composited():
-        for t, frame in enumerate(video.iter_frames(episode_dir / "rgb.mp4")):
+        frames = progress(video.iter_frames(episode_dir / "rgb.mp4"), total=n, desc=f"render {meta.episode} {morphology}")
+        for t, frame in enumerate(frames):
             if t >= n:
                 break
             background = inpainted.apply(t, frame)

@@ -18,6 +18,7 @@ from ego2robot.errors import ConfigError, InputError
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables, video
 from ego2robot.io import visual as visual_io
+from ego2robot.progress import progress
 from ego2robot.visual import depth as depth_lib
 from ego2robot.visual.mask_postprocess import chunk_ranges, merge_chunks, postprocess
 
@@ -58,7 +59,8 @@ def segment_episode(frames: np.ndarray, hands: dict[str, dict[str, np.ndarray]],
             return np.asarray(model(frames[start:end], params["text_prompt"], anchor_index(end - start, params["anchor"])), bool)
 
     chunks = []
-    for start, end in chunk_ranges(len(frames), params["chunk_frames"], params["chunk_overlap_frames"]):
+    ranges = chunk_ranges(len(frames), params["chunk_frames"], params["chunk_overlap_frames"])
+    for start, end in progress(ranges, total=len(ranges), desc="masks", unit="chunk"):
         masks = segment(start, end)
         if masks.shape != (end - start, *frames.shape[1:3]):
             raise ConfigError("masks.segmenter", f"{name!r} returned masks of shape {masks.shape} for {end - start} frames of {frames.shape[1:3]}")

@@ -4,6 +4,7 @@
 
 rule action_episode:
     input:
+        code=code_files("action", "io", "geometry"),
         episode="data/episodes/{source}/{episode}",
     output:
         gripper="data/action/{source}/{episode}/gripper.parquet",

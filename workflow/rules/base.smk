@@ -4,6 +4,7 @@
 
 rule reach_map:
     input:
+        code=code_files("base_search/reach_map.py", "robots"),
         robot="robots/{morphology}.yaml",
         mjcf="robots/mjcf/{morphology}.xml",
     output:
@@ -26,6 +27,7 @@ rule reach_map:
 
 rule base_episode:
     input:
+        code=code_files("base_search", "robots", "action", "io"),
         episode="data/episodes/{source}/{episode}",
         gripper="data/action/{source}/{episode}/gripper.parquet",
         reach_map="data/reach/{morphology}/reach_map.npz",

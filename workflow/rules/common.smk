@@ -53,6 +53,22 @@ def path_b_episodes():
     return out
 
 
+def code_files(*parts):
+    """The package code a rule's step runs (``ego2robot/<part>``: a folder's ``.py`` files or
+    one file), as inputs: editing it reruns the rule's jobs (Snakemake compares the recorded
+    checksums, so a touch without a change does not). dvc.yaml lists the same folders.
+    """
+    from pathlib import Path
+
+    files = []
+    for part in parts:
+        path = Path("ego2robot") / part
+        files += (
+            sorted(str(f) for f in path.rglob("*.py")) if path.is_dir() else [str(path)]
+        )
+    return files
+
+
 def source_episodes(source):
     """Episode ids of one source (Path B: from its segment checkpoints)."""
     if source in PATH_B:
@@ -79,6 +95,21 @@ def dataset_inputs(videos):
         return out
 
     return inputs
+
+
+def report_inputs(wildcards):
+    """Per episode of a dataset: what its report figures read."""
+    s, m = wildcards.source, wildcards.morphology
+    names = source_episodes(s)
+    return {
+        "episodes": [f"data/episodes/{s}/{e}" for e in names],
+        "masks": [f"data/visual/{s}/{e}/masks.npz" for e in names],
+        "inpaint": [f"data/visual/{s}/{e}/inpaint.npz" for e in names],
+        "videos": [f"data/robot/{s}/{e}/{m}/composite.mp4" for e in names],
+        "gripper": [f"data/action/{s}/{e}/gripper.parquet" for e in names],
+        "base": [f"data/robot/{s}/{e}/{m}/base.json" for e in names],
+        "report": f"data/curate/{s}/{m}/report.json",
+    }
 
 
 def episode_targets(pattern):

@@ -4,6 +4,7 @@
 
 rule audit_episode:
     input:
+        code=code_files("curation/l3.py", "vlm", "io"),
         episode="data/episodes/{source}/{episode}",
         video="data/robot/{source}/{episode}/{morphology}/composite.mp4",
     output:
@@ -28,6 +29,7 @@ rule audit_episode:
 rule curate_dataset:
     input:
         unpack(dataset_inputs(videos=False)),
+        code=code_files("curation", "export/state_action.py", "io"),
     output:
         frames="data/curate/{source}/{morphology}/frames.parquet",
         report="data/curate/{source}/{morphology}/report.json",

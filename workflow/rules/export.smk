@@ -5,6 +5,7 @@
 rule export_dataset:
     input:
         unpack(dataset_inputs(videos=True)),
+        code=code_files("export", "curation/stage.py", "io"),
         curated="data/curate/{source}/{morphology}/frames.parquet",
     output:
         dataset=directory("data/export/{source}/{morphology}"),
@@ -27,6 +28,7 @@ rule export_dataset:
 
 rule manifests:
     input:
+        code=code_files("export/manifests.py", "export/stage.py"),
         datasets=expand(
             "data/export/{source}/{morphology}",
             source=SOURCES,

@@ -4,6 +4,7 @@
 
 rule hands_video:
     input:
+        code=code_files("hands", "visual", "io", "geometry"),
         video=video_input,
     output:
         hands=directory("data/hands/{source}/{video}"),
@@ -27,6 +28,7 @@ rule hands_video:
 
 checkpoint segment_video:
     input:
+        code=code_files("hands", "vlm", "io"),
         hands="data/hands/{source}/{video}",
     output:
         segments="data/segments/{source}/{video}.json",
@@ -49,6 +51,7 @@ checkpoint segment_video:
 
 rule episode_from_segment:
     input:
+        code=code_files("hands", "io"),
         hands="data/hands/{source}/{video}",
         segments="data/segments/{source}/{video}.json",
     output:

@@ -3,6 +3,8 @@
 
 
 rule ingest_episode:
+    input:
+        code=code_files("sources", "sim", "io", "geometry"),
     output:
         directory("data/episodes/{source}/{episode}"),
     log:

@@ -5,6 +5,7 @@
 
 rule render_episode:
     input:
+        code=code_files("render", "robots", "visual/composite.py", "io"),
         episode="data/episodes/{source}/{episode}",
         gripper="data/action/{source}/{episode}/gripper.parquet",
         base="data/robot/{source}/{episode}/{morphology}/base.json",

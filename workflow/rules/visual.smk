@@ -4,6 +4,7 @@
 
 rule masks_episode:
     input:
+        code=code_files("visual", "io", "plugins.py"),
         episode="data/episodes/{source}/{episode}",
     output:
         masks="data/visual/{source}/{episode}/masks.npz",
@@ -25,6 +26,7 @@ rule masks_episode:
 
 rule inpaint_episode:
     input:
+        code=code_files("visual", "io", "plugins.py"),
         episode="data/episodes/{source}/{episode}",
         masks="data/visual/{source}/{episode}/masks.npz",
     output:
@@ -47,6 +49,7 @@ rule inpaint_episode:
 
 rule depth_episode:
     input:
+        code=code_files("visual", "io", "plugins.py"),
         episode="data/episodes/{source}/{episode}",
         gripper="data/action/{source}/{episode}/gripper.parquet",
         masks="data/visual/{source}/{episode}/masks.npz",

@@ -578,7 +578,7 @@ properties:
       video_files_size_in_mb: {$ref: "#/definitions/positive_number"}
       speed_mode: {enum: [subsample, retime]}
       video_codec: {enum: [av1, h264]}
-      pix_fmt: {enum: [yuv420p, yuv444p]}
+      pix_fmt: {enum: [yuv420p]}
       crf:
         type: integer
         minimum: 0

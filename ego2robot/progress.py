@@ -1,0 +1,92 @@
+"""Progress of long jobs into their logs, and the one-screen summary at the end of a run.
+
+:func:`progress` wraps an iterable in a ``tqdm`` bar whose lines go through :mod:`logging`
+(so into the rule's ``log:`` file, which :func:`ego2robot.workflow.run_job` routes), at most
+every ``interval_s`` seconds, so a cluster log shows how far a long render has come without
+being flooded. :func:`run_summary` reads what the run left under ``data/`` and ``logs/``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import TypeVar
+
+from tqdm import tqdm
+
+T = TypeVar("T")
+log = logging.getLogger("ego2robot.progress")
+
+
+class _LogLines:
+    """A file-like sink for tqdm that logs each refreshed bar as one line."""
+
+    def write(self, text: str) -> None:
+        text = text.strip("\r\n ")
+        if text:
+            log.info("%s", text)
+
+    def flush(self) -> None:
+        pass
+
+
+def progress(items: Iterable[T], total: int | None = None, desc: str = "", unit: str = "frame",
+             interval_s: float = 10.0) -> Iterator[T]:  # fmt: skip
+    """``items`` with a progress bar logged at most every ``interval_s`` seconds."""
+    yield from tqdm(items, total=total, desc=desc, unit=unit, file=_LogLines(), mininterval=interval_s, ascii=True,
+                    ncols=80, leave=True)  # fmt: skip
+
+
+def _stage_seconds(benchmarks: Path) -> dict[str, tuple[int, float]]:
+    out: dict[str, tuple[int, float]] = {}
+    if not benchmarks.is_dir():
+        return out
+    for tsv in benchmarks.rglob("*.tsv"):
+        stage = tsv.relative_to(benchmarks).parts[0].removesuffix(".tsv")
+        try:
+            with open(tsv) as handle:
+                rows = list(csv.DictReader(handle, delimiter="\t"))
+            seconds = sum(float(r["s"]) for r in rows)
+        except (OSError, KeyError, ValueError):
+            continue
+        jobs, total = out.get(stage, (0, 0.0))
+        out[stage] = (jobs + 1, total + seconds)
+    return out
+
+
+def run_summary(root: str | Path = ".") -> str:
+    """Episodes, frames, morphologies, curation kept/removed and time per stage, as text."""
+    root = Path(root)
+    episodes = sorted((root / "data/episodes").glob("*/*/episode.json"))
+    frames = 0
+    for meta in episodes:
+        try:
+            frames += int(json.loads(meta.read_text())["num_frames"])
+        except (OSError, ValueError, KeyError):
+            pass
+    reports = sorted((root / "data/curate").glob("*/*/report.json"))
+    kept_ep = total_ep = kept_fr = total_fr = 0
+    morphologies = set()
+    for rep_file in reports:
+        rep = json.loads(rep_file.read_text())
+        morphologies.add(rep_file.parent.name)
+        kept_ep += rep["episodes"]["kept"]
+        total_ep += rep["episodes"]["total"]
+        kept_fr += rep["frames"]["kept"]
+        total_fr += rep["frames"]["total"]
+    exported = sorted((root / "data/export").glob("*/*/meta/info.json"))
+    out_frames = sum(json.loads(p.read_text())["total_frames"] for p in exported)
+    lines = ["", "Ego2Robot run summary", "=" * 21,
+             f"episodes: {len(episodes)} ({frames} frames) from {len({p.parent.parent.name for p in episodes})} source(s)",
+             f"morphologies: {len(morphologies)}",
+             f"curation: {kept_ep}/{total_ep} (episode, morphology) pairs kept, {kept_fr}/{total_fr} frames kept "
+             f"({total_fr - kept_fr} removed)",
+             f"exported: {len(exported)} LeRobot datasets, {out_frames} frames (data/export/)", "",
+             f"{'stage':<12}{'jobs':>6}{'seconds':>10}"]  # fmt: skip
+    for stage, (jobs, seconds) in sorted(_stage_seconds(root / "logs/benchmarks").items()):
+        lines.append(f"{stage:<12}{jobs:>6}{seconds:>10.1f}")
+    lines.append("")
+    return "\n".join(lines)

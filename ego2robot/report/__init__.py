@@ -1,0 +1,1 @@
+"""Snakemake report figures (``snakemake --report``)."""

@@ -1,0 +1,146 @@
+"""A real single-node SLURM cluster on loopback for the tests (Debian's slurm 22.05 + munge).
+
+:func:`start` writes a ``slurm.conf`` for this machine into a folder, starts ``munged``,
+``slurmctld`` and ``slurmd`` directly (no systemd) and waits until the node is idle;
+:func:`stop` stops exactly the processes it started, by their ids. Clients find the cluster
+through the ``SLURM_CONF`` environment variable :attr:`Cluster.env` sets, and the job steps
+inside a job (``srun`` run by the SLURM executor) through ``/etc/slurm/slurm.conf``, which
+:func:`start` writes (keeping any file already there) and :func:`stop` restores. Needs root
+and the packages ``slurmctld slurmd slurm-client munge`` (``make slurm-deps`` installs them).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+DAEMONS = ("munged", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo")
+NODE = "e2rnode"
+SYSTEM_CONF = Path("/etc/slurm/slurm.conf")
+
+
+def missing() -> str | None:
+    """Why a cluster cannot start here, or None."""
+    if os.geteuid() != 0:
+        return "needs root (slurmd starts jobs as their user)"
+    absent = [d for d in DAEMONS if shutil.which(d) is None and not Path(f"/usr/sbin/{d}").exists()]
+    if absent:
+        return f"SLURM/munge not installed ({', '.join(absent)}): run `make slurm-deps` as root"
+    return None
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Cluster:
+    folder: Path
+    processes: list[subprocess.Popen] = field(default_factory=list)
+    saved_conf: bytes | None = None
+
+    @property
+    def env(self) -> dict[str, str]:
+        return {**os.environ, "SLURM_CONF": str(self.folder / "slurm.conf")}
+
+
+def _config(folder: Path, cpus: int, memory_mb: int) -> str:
+    ctl, node = _free_port(), _free_port()
+    return "\n".join([
+        "ClusterName=ego2robot-test",
+        f"SlurmctldHost={socket.gethostname().split('.')[0]}(127.0.0.1)",
+        f"SlurmctldPort={ctl}", f"SlurmdPort={node}",
+        "SlurmUser=root", "SlurmdUser=root", "AuthType=auth/munge",
+        f"StateSaveLocation={folder}/state", f"SlurmdSpoolDir={folder}/spool",
+        f"SlurmctldPidFile={folder}/slurmctld.pid", f"SlurmdPidFile={folder}/slurmd.pid",
+        f"SlurmctldLogFile={folder}/slurmctld.log", f"SlurmdLogFile={folder}/slurmd.log",
+        "ProctrackType=proctrack/linuxproc", "TaskPlugin=task/none", "MpiDefault=none",
+        "SelectType=select/cons_tres", "SelectTypeParameters=CR_Core_Memory", "ReturnToService=2",
+        "MinJobAge=300", "JobAcctGatherType=jobacct_gather/none", "AccountingStorageType=accounting_storage/none",
+        "SchedulerType=sched/backfill", "SchedulerParameters=sched_interval=1", "MessageTimeout=30",
+        f"NodeName={NODE} NodeAddr=127.0.0.1 CPUs={cpus} RealMemory={memory_mb} State=UNKNOWN",
+        f"PartitionName=main Nodes={NODE} Default=YES MaxTime=INFINITE State=UP",
+        "",
+    ])  # fmt: skip
+
+
+def _memory_mb() -> int:
+    for line in Path("/proc/meminfo").read_text().splitlines():
+        if line.startswith("MemTotal:"):
+            return int(line.split()[1]) // 1024 - 2048
+    return 4000
+
+
+def start(folder: Path, cpus: int = 2, timeout_s: float = 60.0) -> Cluster:
+    """Start munged, slurmctld and slurmd with their state under ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for sub in ("state", "spool", "munge"):
+        (folder / sub).mkdir(exist_ok=True)
+    (folder / "slurm.conf").write_text(_config(folder, cpus, _memory_mb()))
+    cluster = Cluster(folder)
+    SYSTEM_CONF.parent.mkdir(parents=True, exist_ok=True)
+    cluster.saved_conf = SYSTEM_CONF.read_bytes() if SYSTEM_CONF.exists() else None
+    shutil.copyfile(folder / "slurm.conf", SYSTEM_CONF)
+    munge_key = Path("/etc/munge/munge.key")
+    if not munge_key.exists():
+        subprocess.run(["mungekey", "--create", "--keyfile", str(munge_key)], check=True)
+        shutil.chown(munge_key, "munge", "munge")
+        munge_key.chmod(0o400)
+    socket_dir = Path("/run/munge")
+    socket_dir.mkdir(parents=True, exist_ok=True)
+    shutil.chown(socket_dir, "munge", "munge")
+    if not (socket_dir / "munge.socket.2").exists():
+        cluster.processes.append(subprocess.Popen(["runuser", "-u", "munge", "--", "munged", "--foreground"],
+                                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))  # fmt: skip
+        _wait(lambda: (socket_dir / "munge.socket.2").exists(), timeout_s, "munged socket")
+    env = cluster.env
+    cluster.processes.append(subprocess.Popen(["slurmctld", "-D", "-i"], env=env, stdout=subprocess.DEVNULL,
+                                              stderr=open(folder / "slurmctld.err", "w")))  # fmt: skip
+    time.sleep(1.0)
+    cluster.processes.append(subprocess.Popen(["slurmd", "-D", "-N", NODE], env=env, stdout=subprocess.DEVNULL,
+                                              stderr=open(folder / "slurmd.err", "w")))  # fmt: skip
+
+    def idle() -> bool:
+        out = subprocess.run(["sinfo", "-h", "-o", "%T"], env=env, capture_output=True, text=True)
+        return out.returncode == 0 and out.stdout.strip() == "idle"
+
+    try:
+        _wait(idle, timeout_s, "the node to be idle (see slurmctld.log / slurmd.log)")
+    except TimeoutError:
+        stop(cluster)
+        raise
+    return cluster
+
+
+def _wait(ready, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if ready():
+            return
+        time.sleep(0.5)
+    raise TimeoutError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+def stop(cluster: Cluster) -> None:
+    """Stop the daemons this cluster started (newest first), by process id."""
+    for proc in reversed(cluster.processes):
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    cluster.processes.clear()
+    if cluster.saved_conf is not None:
+        SYSTEM_CONF.write_bytes(cluster.saved_conf)
+    elif SYSTEM_CONF.exists():
+        SYSTEM_CONF.unlink()

@@ -1,0 +1,80 @@
+"""Incremental reruns, asserted from Snakemake's own record of the jobs it ran: one threshold
+reruns exactly curation, export and the manifests (under ``dvc repro`` and plain Snakemake);
+a code change under ``ego2robot/action/`` reruns action and what depends on it; a second
+``dvc repro`` with nothing changed runs nothing."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import yaml
+
+from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, jobs_run, set_params, snakemake
+
+DATASET = "source=synthetic, morphology=arx_l5"
+EPISODE = "source=synthetic, episode=right-000"
+EPISODE_ROBOT = "source=synthetic, episode=right-000, morphology=arx_l5"
+# The curation's report figure follows the curation it draws.
+CURATION_AND_EXPORT = {("curate_dataset", DATASET), ("export_dataset", DATASET), ("manifests", ""),
+                       ("report_dataset", DATASET)}  # fmt: skip
+
+
+def _edit_params(repo, dotted: str, value) -> None:
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    node = params
+    *path, last = dotted.split(".")
+    for key in path:
+        node = node[key]
+    node[last] = value
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+
+
+@pytest.mark.slow
+def test_reruns_are_exactly_the_affected_jobs(tmp_path):
+    repo = copy_repo(tmp_path / "repo")
+    set_params(repo, {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}})
+    first = dvc(repo, "repro")
+    for stage in ("ingest", "action", "reach", "visual", "robot", "curate", "export", "manifests", "report"):
+        assert f"Running stage '{stage}'" in first.stdout
+    assert (repo / "data/export/synthetic/arx_l5/meta/info.json").is_file()
+
+    # Nothing changed: DVC skips every stage and Snakemake runs nothing.
+    start = time.time()
+    second = dvc(repo, "repro")
+    assert "Running stage" not in second.stdout and jobs_run(repo, start) == set()
+
+    # One curation threshold under dvc repro: exactly curation, export and the manifests.
+    # (The robot covers 3–4 % of this small image: 0.04 removes its first frames.)
+    _edit_params(repo, "curation.l1.max_robot_mask_fraction", 0.04)
+    start = time.time()
+    dvc(repo, "repro")
+    assert jobs_run(repo, start) == CURATION_AND_EXPORT
+    lock = yaml.safe_load((repo / "dvc.lock").read_text())
+    assert lock["stages"]["curate"]["params"]["params.yaml"]["curation"]["l1"]["max_robot_mask_fraction"] == 0.04
+
+    # The same kind of edit with plain Snakemake reruns the same jobs.
+    _edit_params(repo, "curation.l1.max_robot_mask_fraction", 0.035)
+    start = time.time()
+    snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default")
+    assert jobs_run(repo, start) == CURATION_AND_EXPORT
+    dvc(repo, "repro")  # records the edit in dvc.lock (Snakemake has nothing left to do)
+
+    # A code change in the action stage: action and everything that reads its output.
+    stage = repo / "ego2robot/action/stage.py"
+    source = stage.read_text()
+    old = "    tables.write_table(out_file, tables.gripper_table(align_episode(episode_dir, params)))"
+    assert old in source
+    stage.write_text(source.replace(old, "    trajectories = align_episode(episode_dir, params)\n"
+                                         "    for t in trajectories:\n        t.width = 0.5 * t.width\n"
+                                         "    tables.write_table(out_file, tables.gripper_table(trajectories))"))  # fmt: skip
+    start = time.time()
+    dvc(repo, "repro")
+    assert jobs_run(repo, start) == {
+        ("action_episode", EPISODE), ("depth_episode", EPISODE), ("base_episode", EPISODE_ROBOT),
+        ("render_episode", EPISODE_ROBOT), ("audit_episode", "source=synthetic, morphology=arx_l5, episode=right-000"),
+    } | CURATION_AND_EXPORT  # fmt: skip
+
+    start = time.time()
+    third = dvc(repo, "repro")
+    assert "Running stage" not in third.stdout and jobs_run(repo, start) == set()

@@ -1,0 +1,45 @@
+"""Snakemake's report of a small run opens in headless Chromium and its images are real
+figures (not blank)."""
+
+from __future__ import annotations
+
+import base64
+import re
+import shutil
+import subprocess
+
+import cv2
+import numpy as np
+import pytest
+
+from tests.helpers import SMALL_SYNTHETIC, copy_repo, set_params, snakemake
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(CHROMIUM is None, reason="no headless Chromium (make report-deps installs Debian's chromium as root)")
+def test_report_opens_in_chromium_with_non_empty_images(tmp_path):
+    repo = copy_repo(tmp_path / "repo")
+    set_params(repo, {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}})
+    snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default")
+    snakemake(repo, "--report", "report.html")
+    html = (repo / "report.html").read_text()
+    # Every figure is embedded as a data URI: decode each and check it is a real picture.
+    images = re.findall(r"data:image/png;base64,([A-Za-z0-9+/=]+)", html)
+    assert len(images) >= 5  # contact sheet, trajectory, bases, curation, gallery
+    for payload in images:
+        image = cv2.imdecode(np.frombuffer(base64.b64decode(payload), np.uint8), cv2.IMREAD_COLOR)
+        assert image is not None and image.size > 0 and image.std() > 5
+    for category in ("Visual alignment", "Gripper trajectories", "Base search", "Curation", "Robot gallery"):
+        assert category in html
+    shot = tmp_path / "report.png"
+    subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+                    "--window-size=1280,900", "--virtual-time-budget=10000", f"--screenshot={shot}",
+                    (repo / "report.html").as_uri()], check=True, capture_output=True, timeout=120)  # fmt: skip
+    page = cv2.imread(str(shot))
+    assert page is not None and page.std() > 5  # the report rendered, not a blank page
+    dom = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=10000",
+                          "--dump-dom", (repo / "report.html").as_uri()], check=True, capture_output=True, text=True,
+                         timeout=120).stdout  # fmt: skip
+    assert "Ego2Robot" in dom or "Curation" in dom
