@@ -4,6 +4,7 @@ figures (not blank)."""
 from __future__ import annotations
 
 import base64
+import json
 import re
 import shutil
 import subprocess
@@ -25,12 +26,17 @@ def test_report_opens_in_chromium_with_non_empty_images(tmp_path):
     snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default")
     snakemake(repo, "--report", "report.html")
     html = (repo / "report.html").read_text()
-    # Every figure is embedded as a data URI: decode each and check it is a real picture.
-    images = re.findall(r"data:image/png;base64,([A-Za-z0-9+/=]+)", html)
-    assert len(images) >= 5  # contact sheet, trajectory, bases, curation, gallery
-    for payload in images:
+    # The report's results table embeds every figure as a data URI: decode each and check it
+    # is a real picture.
+    block = re.search(r'<script id="results">\s*var results = (\{.*?\});?\s*</script>', html, re.S)
+    assert block, "no results table in the report"
+    results = json.loads(block.group(1))
+    assert {r["filename"] for r in results.values()} == {"contact_sheet.png", "trajectory.png", "base.png",
+                                                          "curation.png", "robots.png"}  # fmt: skip
+    for result in results.values():
+        payload = result["data_uri"].split("base64,", 1)[1]
         image = cv2.imdecode(np.frombuffer(base64.b64decode(payload), np.uint8), cv2.IMREAD_COLOR)
-        assert image is not None and image.size > 0 and image.std() > 5
+        assert image is not None and min(image.shape[:2]) > 50 and image.std() > 5, result["filename"]
     for category in ("Visual alignment", "Gripper trajectories", "Base search", "Curation", "Robot gallery"):
         assert category in html
     shot = tmp_path / "report.png"

@@ -46,11 +46,14 @@ def test_dry_run_expands_one_job_per_episode_and_stage(repo):
         + [f"data/curate/synthetic/{m}/{name}" for m in morphologies for name in ("frames.parquet", "report.json", "report.md")]
         + [f"data/export/synthetic/{m}" for m in morphologies]
         + [f"data/manifests/{r['name']}.{ext}" for r in params["mix"]["ratios"] for ext in ("json", "md")]
+        + [f"data/report/synthetic/{m}/{name}.png" for m in morphologies
+           for name in ("contact_sheet", "trajectory", "base", "curation")]
+        + ["data/report/robots.png"]
     )  # fmt: skip
     assert _job_counts(result) == {
         "ingest_episode": 4, "action_episode": 4, "reach_map": 15, "base_episode": 60, "masks_episode": 4,
         "inpaint_episode": 4, "depth_episode": 4, "render_episode": 60, "audit_episode": 60, "curate_dataset": 15,
-        "export_dataset": 15, "manifests": 1, "all": 1, "total": 247,
+        "export_dataset": 15, "manifests": 1, "report_dataset": 15, "report_gallery": 1, "all": 1, "total": 263,
     }  # fmt: skip
 
 

@@ -29,6 +29,12 @@ set-resources:
   export_dataset:
     mem_mb: 4000
     runtime: 120
+  # GPU plug-ins (params.yaml names a WiLoR/SAM-3/ProPainter/Depth-Anything class model):
+  # give their rules a GPU here, e.g.
+  # masks_episode: {gpu: 1, mem_mb: 32000, runtime: 60}
+  # inpaint_episode: {gpu: 1, mem_mb: 48000, runtime: 120}
+  # depth_episode: {gpu: 1, mem_mb: 16000, runtime: 30}
+  # hands_video: {gpu: 1, mem_mb: 24000, runtime: 120}
 # Small per-episode jobs run together as one SLURM job per episode (preparation) and per
 # (episode, morphology) (base search + render + audit), so the scheduler sees a few
 # long jobs instead of many short ones.
