@@ -28,13 +28,15 @@ rule all:
 
 
 onsuccess:
-    from ego2robot.progress import run_summary
+    from ego2robot.progress import run_summary, write_failures
 
+    write_failures()
     print(run_summary())
 
 
 onerror:
-    from ego2robot.progress import run_summary
+    from ego2robot.progress import run_summary, write_failures
 
+    write_failures()
     print(run_summary())
     print("Some jobs failed: their one-line errors are above and in logs/.")

@@ -57,6 +57,32 @@ def _stage_seconds(benchmarks: Path) -> dict[str, tuple[int, float]]:
     return out
 
 
+def failures(root: str | Path = ".") -> list[dict[str, str]]:
+    """The one-line errors of the jobs whose last run failed: every ``ERROR`` line of the job
+    logs under ``logs/`` (a job's log is rewritten when it runs again, so fixed jobs drop out)."""
+    out = []
+    for log_file in sorted((Path(root) / "logs").rglob("*.log")):
+        try:
+            lines = log_file.read_text(errors="replace").splitlines()
+        except OSError:
+            continue
+        for line in lines:
+            if " ERROR " in line:
+                out.append({"log": str(log_file.relative_to(root)), "error": line.split(" ERROR ", 1)[1].strip()})
+    return out
+
+
+def write_failures(root: str | Path = ".") -> list[dict[str, str]]:
+    """``data/failures.json``: what failed and why (empty list when nothing did)."""
+    from ego2robot.io.atomic import write_text_atomic
+
+    found = failures(root)
+    target = Path(root) / "data" / "failures.json"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(target, json.dumps(found, indent=1) + "\n")
+    return found
+
+
 def run_summary(root: str | Path = ".") -> str:
     """Episodes, frames, morphologies, curation kept/removed and time per stage, as text."""
     root = Path(root)
@@ -88,5 +114,9 @@ def run_summary(root: str | Path = ".") -> str:
              f"{'stage':<12}{'jobs':>6}{'seconds':>10}"]  # fmt: skip
     for stage, (jobs, seconds) in sorted(_stage_seconds(root / "logs/benchmarks").items()):
         lines.append(f"{stage:<12}{jobs:>6}{seconds:>10.1f}")
+    failed = failures(root)
+    if failed:
+        lines += ["", f"{len(failed)} failed job(s) (data/failures.json):"]
+        lines += [f"  {f['log']}: {f['error']}" for f in failed[:10]]
     lines.append("")
     return "\n".join(lines)

@@ -94,10 +94,17 @@ def test_manifest_weights_sum_to_one_and_follow_the_ratio(ratio, rule):
     else:
         assert weights["droid"] == pytest.approx(weights["agibot_world"])
     assert sum(d["expected_frames"] for d in m["datasets"]) == pytest.approx(mix["total_frames"])
+    assert m["ratio_met"] and not m["warnings"]
 
 
-def test_manifest_with_nothing_exported_is_a_clear_error():
-    with pytest.raises(ConfigError, match="no dataset"):
-        manifests.manifest(PARAMS["mix"]["ratios"][0], [], PARAMS["mix"])
+def test_manifest_with_nothing_exported_gives_the_robot_group_everything_and_says_so():
+    empty = [{**ego_rows()[0], "hours": 0.0, "frames": 0}]
+    for rows in ([], empty):
+        m = manifests.manifest(PARAMS["mix"]["ratios"][0], rows, PARAMS["mix"])
+        assert not m["ratio_met"] and "holds nothing" in m["warnings"][0]
+        assert sum(d["weight"] for d in m["datasets"]) == pytest.approx(1.0)
+        assert all(d["weight"] == 0 for d in m["datasets"] if d["group"] == "ego2robot")
+    with pytest.raises(ConfigError, match="no data"):
+        manifests.manifest(PARAMS["mix"]["ratios"][0], [], {**PARAMS["mix"], "robot_datasets": []})
     with pytest.raises(ConfigError, match="frames"):
         manifests.manifest(PARAMS["mix"]["ratios"][0], ego_rows(), {**PARAMS["mix"], "within_group_weighting": "frames"})

@@ -7,7 +7,10 @@ uniform (``mix.within_group_weighting``):
 
     w_i = share_group · h_i / Σ_{j ∈ group} h_j
 
-so the weights sum to 1 and the Ego2R weights sum to e / (e + r) exactly. Every
+so the weights sum to 1 and the Ego2R weights sum to e / (e + r) exactly. A group that holds
+nothing (no frame exported, no robot dataset declared) cannot take its share: the other
+group takes all of it, and the manifest says so (``ratio_met: false`` and a warning) instead
+of failing the run. Every
 configuration draws the same total number of frames (``mix.total_frames``); a dataset's
 expected draws are w_i · total_frames, and where its size is known the manifest also gives
 how many passes over it that is.
@@ -41,10 +44,14 @@ def _within(rows: list[dict[str, Any]], rule: str) -> list[float]:
     else:
         raise ConfigError("mix.within_group_weighting", f"{rule!r} is not hours, frames or uniform")
     total = sum(sizes)
-    if rows and total <= 0:
-        raise ConfigError("mix.within_group_weighting", f"every dataset of {[r['name'] for r in rows]} has zero {rule}"
-                          " (nothing exported?), so the group's share cannot be drawn")  # fmt: skip
     return [s / total if total > 0 else 0.0 for s in sizes]
+
+
+def _group_size(rows: list[dict[str, Any]], rule: str) -> float:
+    """How much a group holds (0 when it is empty: nothing exported, no robot data declared)."""
+    if rule == "uniform":
+        return float(len(rows))
+    return sum(float(r.get(rule) or 0.0) for r in rows)
 
 
 def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[str, Any]) -> dict[str, Any]:
@@ -55,11 +62,22 @@ def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[st
     if e + r <= 0:
         raise ConfigError(f"mix.ratios.{ratio['name']}", "ego2robot + robot must be positive")
     shares = {"ego2robot": e / (e + r), "robot": r / (e + r)}
-    for group, rows in (("ego2robot", ego_rows), ("robot", robot_rows)):
-        if shares[group] > 0 and not rows:
-            raise ConfigError(f"mix.ratios.{ratio['name']}", f"share {shares[group]:.3f} for the {group} group, "
-                              "which has no dataset (nothing exported, or no mix.robot_datasets)")  # fmt: skip
     rule = mix["within_group_weighting"]
+    groups = {"ego2robot": ego_rows, "robot": robot_rows}
+    # A group with nothing in it (no frame exported, no robot data declared) cannot take its
+    # share: the other group takes all of it and the manifest says so, rather than failing
+    # the run of a source that yielded no data.
+    empty = [g for g, rows in groups.items() if shares[g] > 0 and _group_size(rows, rule) <= 0]
+    warnings = []
+    if len(empty) == 2 or (empty and shares[next(g for g in groups if g not in empty)] <= 0):
+        raise ConfigError(f"mix.ratios.{ratio['name']}", f"no data to draw from: the {', '.join(empty)} group(s) "
+                          "hold nothing (nothing exported, or no mix.robot_datasets)")  # fmt: skip
+    if empty:
+        (gone,) = empty
+        other = "robot" if gone == "ego2robot" else "ego2robot"
+        warnings.append(f"the {gone} group holds nothing ({len(groups[gone])} dataset(s), zero {rule}); "
+                        f"its share {shares[gone]:.3f} goes to the {other} group, so the ratio is not met")  # fmt: skip
+        shares = {gone: 0.0, other: 1.0}
     total = int(mix["total_frames"])
     out_rows = []
     for group, rows in (("ego2robot", ego_rows), ("robot", robot_rows)):
@@ -71,7 +89,7 @@ def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[st
             out_rows.append(entry)
     return {"name": ratio["name"], "ratio": {"ego2robot": e, "robot": r}, "shares": shares,
             "within_group_weighting": rule, "total_frames": total, "datasets": out_rows,
-            "weight_sum": sum(x["weight"] for x in out_rows)}  # fmt: skip
+            "weight_sum": sum(x["weight"] for x in out_rows), "ratio_met": not warnings, "warnings": warnings}  # fmt: skip
 
 
 def summary_markdown(m: dict[str, Any]) -> str:
@@ -79,6 +97,7 @@ def summary_markdown(m: dict[str, Any]) -> str:
     lines = [f"# Mix {m['name']}: Ego2R : robot = {m['ratio']['ego2robot']:g} : {m['ratio']['robot']:g}", "",
              f"Ego2R share {m['shares']['ego2robot']:.4f}, robot share {m['shares']['robot']:.4f}; weights within a "
              f"group by {m['within_group_weighting']}; {m['total_frames']:,} frames per configuration.", "",
+             *(f"**Warning:** {w}." for w in m.get("warnings", [])),
              "| dataset | group | hours | weight | expected frames |", "|---|---|---|---|---|"]  # fmt: skip
     for d in m["datasets"]:
         lines.append(f"| {d['name']} | {d['group']} | {d['hours']:.4g} | {d['weight']:.6f} | {d['expected_frames']:,.0f} |")

@@ -120,6 +120,13 @@ def curation_figure(report: dict[str, Any]) -> np.ndarray:
     return _figure_to_array(fig)
 
 
+def notice(text: str, size: tuple[int, int] = (120, 480)) -> np.ndarray:
+    """A plain figure that only says ``text`` (for a dataset with nothing to draw)."""
+    image = np.full((*size, 3), 245, np.uint8)
+    cv2.putText(image, text, (12, size[0] // 2), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (60, 60, 60), 1, cv2.LINE_AA)
+    return image
+
+
 def save_png(path: str | Path, image: np.ndarray) -> None:
     """Write an RGB image as PNG, atomically."""
     ok, png = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))

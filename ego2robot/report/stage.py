@@ -33,6 +33,11 @@ def run_report(items: list[dict[str, str]], curate_report: str | Path, out: dict
             position = np.where(arrays["valid"][:, None], arrays["position"], np.nan)
             tracks[meta.episode][hand] = {"position": position, "width": np.where(arrays["valid"], arrays["width"], np.nan)}
         bases[meta.episode] = json.loads(Path(item["base"]).read_text())
+    figures.save_png(out["curation"], figures.curation_figure(json.loads(Path(curate_report).read_text())))
+    if not items:  # a source that yielded no episode (e.g. no hand in any video)
+        for key in ("sheet", "trajectory", "base"):
+            figures.save_png(out[key], figures.notice("no episode in this dataset"))
+        return
     first = items[0]
     meta = episode_io.read_meta(first["episode"])
     picks = np.unique(np.linspace(0, meta.num_frames - 1, SHEET_ROWS).round().astype(int)).tolist()
@@ -45,4 +50,3 @@ def run_report(items: list[dict[str, str]], curate_report: str | Path, out: dict
     figures.save_png(out["sheet"], sheet)
     figures.save_png(out["trajectory"], figures.trajectory_figure(tracks, fps))
     figures.save_png(out["base"], figures.base_figure(bases, tracks))
-    figures.save_png(out["curation"], figures.curation_figure(json.loads(Path(curate_report).read_text())))
