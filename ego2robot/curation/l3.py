@@ -16,7 +16,6 @@ client's retries fails the job with one line, so a rerun audits it once the endp
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -42,12 +41,6 @@ def sample_indices(num_frames: int, fps: float, sample_fps: float) -> np.ndarray
     duration = num_frames / fps
     times = np.arange(0.0, duration, 1.0 / sample_fps)
     return np.unique(np.minimum(np.round(times * fps).astype(int), num_frames - 1))
-
-
-def sample_frames(frames: Iterable[np.ndarray], indices: np.ndarray, max_side_px: int) -> list[np.ndarray]:
-    """The frames at ``indices`` (sorted) of a frame iterator, downscaled."""
-    wanted = set(int(i) for i in indices)
-    return [downscale(frame, max_side_px) for t, frame in enumerate(frames) if t in wanted]
 
 
 def _as_bool(value: Any) -> bool:
@@ -102,7 +95,7 @@ def audit_video(video_path: str | Path, description: str, fps: float, num_frames
     from ego2robot.vlm.client import ChatClient, VLMSettings
 
     indices = sample_indices(num_frames, fps, float(l3["sample_fps"]))
-    images = sample_frames(video.iter_frames(video_path), indices, int(vlm["max_image_side_px"]))
+    images = [downscale(f, int(vlm["max_image_side_px"])) for f in video.iter_frames_at(video_path, indices)]
     client = client or ChatClient(VLMSettings.from_params(vlm))
     answer = client.ask(audit_prompt(l3["prompt"], description), images, parse_audit)
     status = CONSISTENT if answer["is_consistent"] else INCONSISTENT

@@ -209,8 +209,18 @@ def report_markdown(title: str, rep: dict[str, Any]) -> str:
 # --- I/O -----------------------------------------------------------------------------------
 
 
-def read_motion(episode_dir: str | Path, robot_dir: str | Path) -> tuple[episode_io.EpisodeMeta, StateAction, np.ndarray]:
-    """(meta, full-rate state/action, T_world_cam) of one rendered episode."""
+@dataclass
+class RenderedEpisode:
+    """What the render stage reached for one episode, with its camera."""
+
+    meta: episode_io.EpisodeMeta
+    tcp_world: np.ndarray  # (T, 2, 4, 4)
+    gripper_width: np.ndarray  # (T, 2)
+    T_world_cam: np.ndarray  # (T, 4, 4)
+
+
+def read_rendered(episode_dir: str | Path, robot_dir: str | Path) -> RenderedEpisode:
+    """The episode's meta and camera and the render stage's reached TCP poses, checked."""
     episode_dir, robot_dir = Path(episode_dir), Path(robot_dir)
     meta = episode_io.read_meta(episode_dir)
     T_world_cam = tables.camera_poses(tables.read_table(episode_dir / "camera.parquet", tables.CAMERA_SCHEMA))
@@ -221,11 +231,13 @@ def read_motion(episode_dir: str | Path, robot_dir: str | Path) -> tuple[episode
     n = meta.num_frames
     if joints["tcp_world"].shape != (n, 2, 4, 4) or T_world_cam.shape != (n, 4, 4):
         raise InputError(robot_dir / "joints.npz", f"tcp_world is {joints['tcp_world'].shape}, the episode has {n} frames")
-    return meta, state_action(joints["tcp_world"], joints["gripper_width"], T_world_cam), T_world_cam
+    return RenderedEpisode(meta, joints["tcp_world"], joints["gripper_width"], T_world_cam)
 
 
 def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_file: str | Path | None) -> EpisodeInput:
-    meta, motion, _ = read_motion(episode_dir, robot_dir)
+    rendered = read_rendered(episode_dir, robot_dir)
+    meta = rendered.meta
+    motion = state_action(rendered.tcp_world, rendered.gripper_width, rendered.T_world_cam)
     table = tables.read_table(Path(robot_dir) / "frames.parquet", tables.RENDER_FRAMES_SCHEMA)
     facts = {name: table.column(name).to_numpy() for name in table.column_names}
     if len(facts["frame"]) != meta.num_frames:

@@ -33,25 +33,21 @@ def dataset_entry(info: dict[str, Any], location: str) -> dict[str, Any]:
             "hours": frames / fps / 3600.0 if fps > 0 else 0.0, "episodes": int(info["total_episodes"])}  # fmt: skip
 
 
-def _within(rows: list[dict[str, Any]], rule: str) -> list[float]:
+def _sizes(rows: list[dict[str, Any]], rule: str) -> list[float]:
+    """Each dataset's size under ``mix.within_group_weighting``."""
     if rule == "uniform":
-        sizes = [1.0] * len(rows)
-    elif rule in ("hours", "frames"):
-        if any(rule not in r or r[rule] is None for r in rows):
-            missing = [r["name"] for r in rows if r.get(rule) is None]
-            raise ConfigError("mix.within_group_weighting", f"{rule!r} needs {rule} for every dataset; missing for {missing}")
-        sizes = [float(r[rule]) for r in rows]
-    else:
+        return [1.0] * len(rows)
+    if rule not in ("hours", "frames"):
         raise ConfigError("mix.within_group_weighting", f"{rule!r} is not hours, frames or uniform")
+    missing = [r["name"] for r in rows if r.get(rule) is None]
+    if missing:
+        raise ConfigError("mix.within_group_weighting", f"{rule!r} needs {rule} for every dataset; missing for {missing}")
+    return [float(r[rule]) for r in rows]
+
+
+def _within(sizes: list[float]) -> list[float]:
     total = sum(sizes)
     return [s / total if total > 0 else 0.0 for s in sizes]
-
-
-def _group_size(rows: list[dict[str, Any]], rule: str) -> float:
-    """How much a group holds (0 when it is empty: nothing exported, no robot data declared)."""
-    if rule == "uniform":
-        return float(len(rows))
-    return sum(float(r.get(rule) or 0.0) for r in rows)
 
 
 def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[str, Any]) -> dict[str, Any]:
@@ -67,7 +63,8 @@ def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[st
     # A group with nothing in it (no frame exported, no robot data declared) cannot take its
     # share: the other group takes all of it and the manifest says so, rather than failing
     # the run of a source that yielded no data.
-    empty = [g for g, rows in groups.items() if shares[g] > 0 and _group_size(rows, rule) <= 0]
+    sizes = {g: _sizes(rows, rule) for g, rows in groups.items()}
+    empty = [g for g in groups if shares[g] > 0 and sum(sizes[g]) <= 0]
     warnings = []
     if len(empty) == 2 or (empty and shares[next(g for g in groups if g not in empty)] <= 0):
         raise ConfigError(f"mix.ratios.{ratio['name']}", f"no data to draw from: the {', '.join(empty)} group(s) "
@@ -80,8 +77,8 @@ def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[st
         shares = {gone: 0.0, other: 1.0}
     total = int(mix["total_frames"])
     out_rows = []
-    for group, rows in (("ego2robot", ego_rows), ("robot", robot_rows)):
-        for row, w in zip(rows, _within(rows, rule)):
+    for group, rows in groups.items():
+        for row, w in zip(rows, _within(sizes[group])):
             weight = shares[group] * w
             entry = {**row, "weight": weight, "expected_frames": weight * total}
             if row.get("frames"):

@@ -23,6 +23,7 @@ and the instruction as the LeRobot task.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 from pathlib import Path
@@ -30,12 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from ego2robot.curation.stage import read_audit, read_curated, read_motion
+from ego2robot.curation.stage import RenderedEpisode, read_audit, read_curated, read_rendered
 from ego2robot.errors import InputError
 from ego2robot.export import speed
 from ego2robot.export.lerobot_format import ExportEpisode, FeatureSpec, VideoSettings, write_dataset
 from ego2robot.export.state_action import state_action
-from ego2robot.io import episode as episode_io
 from ego2robot.io import video
 
 log = logging.getLogger(__name__)
@@ -57,30 +57,15 @@ def embodiment(prefix: str, morphology: str) -> str:
     return f"{prefix}_{morphology}"
 
 
-def _frames_at(video_file: Path, indices: np.ndarray):
-    wanted = set(int(i) for i in indices)
-    last = int(indices.max())
-
-    def frames():
-        for t, frame in enumerate(video.iter_frames(video_file)):
-            if t in wanted:
-                yield frame
-            if t >= last:
-                break
-
-    return frames
-
-
-def episode_pieces(episode_dir: Path, robot_dir: Path, curated: np.ndarray, factor: float, mode: str,
+def episode_pieces(rendered: RenderedEpisode, robot_dir: Path, curated: np.ndarray, factor: float, mode: str,
                    emb: str, audit: dict[str, Any]) -> list[ExportEpisode]:  # fmt: skip
     """The exported episodes of one source episode (one per curated stretch)."""
-    meta, _, T_world_cam = read_motion(episode_dir, robot_dir)
-    joints = episode_io.read_npz(robot_dir / "joints.npz")
+    meta, T_world_cam = rendered.meta, rendered.T_world_cam
     K = np.asarray(meta.K, float)
     intrinsics = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]], np.float32)
     out = []
     for picks in speed.split_at_gaps(speed.select_frames(curated, factor, mode), curated):
-        motion = state_action(joints["tcp_world"][picks], joints["gripper_width"][picks], T_world_cam[picks])
+        motion = state_action(rendered.tcp_world[picks], rendered.gripper_width[picks], T_world_cam[picks])
         n = len(picks)
         data = {
             "observation.state": motion.state.astype(np.float32),
@@ -92,7 +77,8 @@ def episode_pieces(episode_dir: Path, robot_dir: Path, curated: np.ndarray, fact
         }
         meta_row = {"source": meta.source, "source_episode": meta.episode, "source_start_frame": int(picks[0]),
                     "source_end_frame": int(picks[-1]) + 1, "l3_status": str(audit.get("status", "unaudited"))}  # fmt: skip
-        out.append(ExportEpisode(_frames_at(robot_dir / "composite.mp4", picks), data, meta.instruction, meta_row))
+        frames = functools.partial(video.iter_frames_at, robot_dir / "composite.mp4", picks)
+        out.append(ExportEpisode(frames, data, meta.instruction, meta_row))
     return out
 
 
@@ -107,7 +93,8 @@ def run_export(items: list[tuple[str, str, str | None]], curate_dir: str | Path,
     curated_frames, audits = 0, {}
     for episode_dir, robot_dir, audit_file in items:
         episode_dir, robot_dir = Path(episode_dir), Path(robot_dir)
-        meta = episode_io.read_meta(episode_dir)
+        rendered = read_rendered(episode_dir, robot_dir)
+        meta = rendered.meta
         mask = curated.get(meta.episode)
         if mask is None:
             raise InputError(Path(curate_dir) / "frames.parquet", f"has no rows for episode {meta.episode!r}")
@@ -121,7 +108,7 @@ def run_export(items: list[tuple[str, str, str | None]], curate_dir: str | Path,
         if not mask.any():
             continue
         curated_frames += int(mask.sum())
-        pieces += episode_pieces(episode_dir, robot_dir, mask, factor, mode, emb, audit)
+        pieces += episode_pieces(rendered, robot_dir, mask, factor, mode, emb, audit)
     fps_out = speed.export_fps(fps or 1.0, factor)
     width, height = size or (2, 2)
     unaudited = sorted(e for e, s in audits.items() if s == "unaudited")

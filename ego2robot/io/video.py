@@ -214,6 +214,19 @@ def iter_frames(path: str | Path) -> Iterator[np.ndarray]:
             raise InputError(path, f"video is corrupt or truncated ({exc})") from exc
 
 
+def iter_frames_at(path: str | Path, indices: Iterable[int]) -> Iterator[np.ndarray]:
+    """The frames at ``indices`` (in frame order), decoding no further than the last one."""
+    wanted = set(int(i) for i in indices)
+    if not wanted:
+        return
+    last = max(wanted)
+    for t, frame in enumerate(iter_frames(path)):
+        if t in wanted:
+            yield frame
+        if t >= last:
+            return
+
+
 def read_frames(path: str | Path) -> np.ndarray:
     """All frames of a (short) video as one (T, H, W, 3) array; see :func:`iter_frames`."""
     frames = list(iter_frames(path))

@@ -134,14 +134,9 @@ def eef_of_hands(robot: Robot, instances: list[Instance], motions: list[Instance
     width = np.full((n, len(tables.HANDS)), np.nan)
     data = mujoco.MjData(robot.model)
     for inst, motion in zip(instances, motions):
+        hand_columns = [tables.HANDS.index(side) for side in inst.sides]
         for t in range(n):
-            data.qpos[:] = motion.qpos[t]
-            mujoco.mj_kinematics(robot.model, data)
-            for arm_index, side in zip(inst.arms, inst.sides):
-                site = data.site(robot.arms[arm_index].tcp)
-                T = np.eye(4)
-                T[:3, :3], T[:3, 3] = site.xmat.reshape(3, 3), site.xpos
-                tcp_world[t, tables.HANDS.index(side)] = inst.T_world_base @ T
+            tcp_world[t, hand_columns] = inst.T_world_base @ np.stack(ik_lib.forward_tcp(robot, motion.qpos[t], inst.arms, data))
         for arm_index, side in zip(inst.arms, inst.sides):
             width[:, tables.HANDS.index(side)] = achieved_width(robot.arms[arm_index], motion.qpos)
     return tcp_world, width

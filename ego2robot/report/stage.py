@@ -41,12 +41,13 @@ def run_report(items: list[dict[str, str]], curate_report: str | Path, out: dict
     first = items[0]
     meta = episode_io.read_meta(first["episode"])
     picks = np.unique(np.linspace(0, meta.num_frames - 1, SHEET_ROWS).round().astype(int)).tolist()
-    source = video.read_frames(Path(first["episode"]) / "rgb.mp4")
-    composite = video.read_frames(first["composite"])
+    # Only the sampled frames are decoded (an episode's whole video need not fit in memory).
+    source = list(video.iter_frames_at(Path(first["episode"]) / "rgb.mp4", picks))
+    composite = list(video.iter_frames_at(first["composite"], picks))
     masks = visual_io.read_masks(first["masks"])
     inpainted = visual_io.read_inpainted(first["inpaint"])
-    sheet = figures.contact_sheet([source[t] for t in picks], [masks[t] for t in picks],
-                                  [inpainted.apply(t, source[t]) for t in picks], [composite[t] for t in picks], picks)  # fmt: skip
+    sheet = figures.contact_sheet(source, [masks[t] for t in picks],
+                                  [inpainted.apply(t, f) for t, f in zip(picks, source)], composite, picks)  # fmt: skip
     figures.save_png(out["sheet"], sheet)
     figures.save_png(out["trajectory"], figures.trajectory_figure(tracks, fps))
     figures.save_png(out["base"], figures.base_figure(bases, tracks))

@@ -156,9 +156,10 @@ class TcpIK:
         return IKResult(self.configuration.q.copy(), pos, rot, done, converged)
 
 
-def forward_tcp(robot: Robot, qpos: np.ndarray, arms: list[int] | None = None) -> list[np.ndarray]:
-    """World 4×4 TCP pose of every arm (or of ``arms``) at ``qpos``."""
-    data = mujoco.MjData(robot.model)
+def forward_tcp(robot: Robot, qpos: np.ndarray, arms: list[int] | None = None,
+                data: mujoco.MjData | None = None) -> list[np.ndarray]:  # fmt: skip
+    """World 4×4 TCP pose of every arm (or of ``arms``) at ``qpos`` (``data``: scratch to reuse)."""
+    data = mujoco.MjData(robot.model) if data is None else data
     data.qpos[:] = qpos
     mujoco.mj_kinematics(robot.model, data)
     out = []
