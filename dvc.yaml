@@ -9,6 +9,7 @@ stages:
   ingest:
     cmd: snakemake --cores all --workflow-profile workflow/profiles/default ingest
     params:
+      - workflow
       - sources
       - hands
       - segment
@@ -33,6 +34,7 @@ stages:
   action:
     cmd: snakemake --cores all --workflow-profile workflow/profiles/default action
     params:
+      - workflow
       - action
     deps:
       - ego2robot/action
@@ -60,6 +62,7 @@ stages:
   visual:
     cmd: snakemake --cores all --workflow-profile workflow/profiles/default visual
     params:
+      - workflow
       - masks
       - inpaint
       - depth
@@ -82,6 +85,7 @@ stages:
   robot:
     cmd: snakemake --cores all --workflow-profile workflow/profiles/default render
     params:
+      - workflow
       - base_search
       - ik
       - render
@@ -106,6 +110,7 @@ stages:
   curate:
     cmd: snakemake --cores all --workflow-profile workflow/profiles/default curate
     params:
+      - workflow
       - curation
       - vlm
     deps:
@@ -123,6 +128,7 @@ stages:
   export:
     cmd: snakemake --cores all --workflow-profile workflow/profiles/default export_datasets
     params:
+      - workflow
       - export
       - sources
     deps:
@@ -152,6 +158,8 @@ stages:
   # The figures of Snakemake's report (`snakemake --report report.html` embeds them).
   report:
     cmd: snakemake --cores all --workflow-profile workflow/profiles/default report_figures
+    params:
+      - workflow
     deps:
       - ego2robot/report
       - workflow/rules/report.smk

@@ -8,6 +8,11 @@
 # Overlay files (snakemake --configfile my.yaml) override single keys.
 
 # ---------------------------------------------------------------------------------------
+# How the work is cut into jobs.
+workflow:
+  episodes_per_job: 1        # episodes per job of the per-episode stages: 1 = one job per (source, episode[, morphology]); a shard of N Path A episodes per job for sources of 100k+ episodes (docs/scale.md)
+
+# ---------------------------------------------------------------------------------------
 # Inputs. One entry per dataset; `adapter` picks the reader. Speed alignment (applied at
 # export) lives here and only here.
 sources:

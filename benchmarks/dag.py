@@ -1,15 +1,20 @@
 """How long Snakemake takes to plan the workflow, and how much memory, as the source grows.
 
 For each size, a copy of the repository gets a synthetic source listing that many episodes
-(listing only: ``snakemake -n`` builds the DAG of every job without running any) and all 15
-morphologies; the dry run's wall time and peak memory (its process tree's max RSS, from
-``resource.getrusage``) are printed, one line per size, the last line for the largest:
+(listing only: ``snakemake -n`` builds the DAG of every job without running any), all 15
+morphologies and ``workflow.episodes_per_job`` = ``--episodes-per-job`` (default 1000: a
+shard of EgoDex-sized episodes is about 2.5 hours of video); the dry run's wall time and
+peak memory (its process tree's max RSS, from ``resource.getrusage``) are printed, one line
+per size, and the last line repeats the largest:
 
-    dag episodes=<n> jobs=<jobs> seconds=<s> peak_gb=<g>
+    dag episodes=<n> seconds=<s> peak_gb=<g> jobs=<jobs> episodes_per_job=<k>
+    ...
+    dag episodes=<largest> seconds=<s> peak_gb=<g>
 
 A size whose plan does not finish within ``--timeout-s`` prints ``seconds>timeout``.
+``--episodes-per-job 1`` is the unsharded baseline (one job per episode and morphology).
 
-    python benchmarks/dag.py [--sizes 100 1000 10000 100000 338000] [--timeout-s 600]
+    python benchmarks/dag.py [--sizes 1000 10000 100000 338000] [--episodes-per-job 1000]
 """
 
 from __future__ import annotations
@@ -29,10 +34,10 @@ sys.path.insert(0, str(REPO))
 from tests.helpers import copy_repo, set_params  # noqa: E402
 
 
-def plan(repo: Path, episodes: int, timeout_s: float) -> tuple[float | None, float, int]:
+def plan(repo: Path, episodes: int, episodes_per_job: int, timeout_s: float) -> tuple[float | None, float, int]:
     """(seconds or None on timeout, peak GB of the dry run, jobs planned)."""
     set_params(repo, {"sources": {"synthetic": {"episodes": {"right": episodes, "left": 0, "bimanual": 0}}},
-                      "robots": {"use": "all15"}})  # fmt: skip
+                      "robots": {"use": "all15"}, "workflow": {"episodes_per_job": episodes_per_job}})  # fmt: skip
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     start = time.perf_counter()
     try:
@@ -48,17 +53,21 @@ def plan(repo: Path, episodes: int, timeout_s: float) -> tuple[float | None, flo
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[100, 1000, 10000, 100000, 338000])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000, 100000, 338000])
+    parser.add_argument("--episodes-per-job", type=int, default=1000)
     parser.add_argument("--timeout-s", type=float, default=600.0)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         repo = copy_repo(Path(tmp) / "repo")
+        last = ""
         for n in args.sizes:
-            seconds, peak_gb, jobs = plan(repo, n, args.timeout_s)
+            seconds, peak_gb, jobs = plan(repo, n, args.episodes_per_job, args.timeout_s)
             shown = f"seconds={seconds:.1f}" if seconds is not None else f"seconds>{args.timeout_s:.0f}"
-            print(f"dag episodes={n} jobs={jobs} {shown} peak_gb={peak_gb:.2f}", flush=True)
+            last = f"dag episodes={n} {shown} peak_gb={peak_gb:.2f}"
+            print(f"{last} jobs={jobs} episodes_per_job={args.episodes_per_job}", flush=True)
             if seconds is None:
                 break
+        print(last)
 
 
 if __name__ == "__main__":

@@ -5,29 +5,134 @@ It routes logging to the rule's ``log:`` file, and turns an :class:`Ego2RobotErr
 line (``ERROR <file or key>: <problem>``) in the log and on stderr plus a non-zero exit, so
 that job fails, Snakemake's ``--keep-going`` carries on with the others, and atomic writes
 guarantee nothing half-written stays behind.
+
+A rule's jobs are one per episode, or one per shard of episodes (``workflow.episodes_per_job``
+in params.yaml). A shard job carries ``params.unit`` (its episode ids and the per-episode
+file patterns); :func:`run_job` then runs the same step once per episode on an
+:class:`EpisodeJob` view shaped like Snakemake's job object, and writes the shard's marker
+last. A per-dataset job in shard mode carries ``params.dataset_unit`` instead, from which
+the view's per-episode input lists are rebuilt. The step functions never know which it was.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ego2robot import sources
 from ego2robot.errors import Ego2RobotError
+from ego2robot.io.atomic import write_text_atomic
 
 log = logging.getLogger("ego2robot")
 
 
+def shard_episodes(episodes: list[str], episodes_per_job: int) -> dict[str, list[str]]:
+    """Consecutive shards of ``episodes_per_job`` episodes: ``shard-00000`` → its ids.
+
+    Shards follow the listing's order, so appending episodes to a source changes only its
+    last shard and adds new ones (an episode inserted earlier moves every later shard)."""
+    if episodes_per_job < 1:
+        raise ValueError(f"episodes_per_job must be >= 1, got {episodes_per_job}")
+    return {f"shard-{i // episodes_per_job:05d}": episodes[i : i + episodes_per_job]
+            for i in range(0, len(episodes), episodes_per_job)}  # fmt: skip
+
+
+class Names(dict):
+    """A dict read by attribute too, like Snakemake's named lists (``job.input.episode``)."""
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+
+@dataclass
+class EpisodeJob:
+    """One episode's share of a shard job: what a step function reads of a Snakemake job."""
+
+    input: Names
+    output: Names
+    wildcards: Names
+    params: Any
+    log: list[str]
+
+
+def _named(items: Any) -> dict[str, Any]:
+    return {name: items[name] for name in items.keys()}
+
+
+def episode_jobs(smk: Any) -> list[EpisodeJob]:
+    """The per-episode views of a shard job (its ``params.unit``): inputs and outputs are
+    the unit's patterns formatted for each episode, other inputs pass through."""
+    unit = smk.params.unit
+    source, morphology = smk.wildcards.source, getattr(smk.wildcards, "morphology", None)
+    others = {k: v for k, v in _named(smk.input).items() if k not in unit["inputs"]}
+    jobs = []
+    for episode in unit["episodes"]:
+        names = {"source": source, "episode": episode, "morphology": morphology}
+        jobs.append(EpisodeJob(
+            input=Names(others, **{k: p.format(**names) for k, p in unit["inputs"].items()}),
+            output=Names({k: p.format(**names) for k, p in unit["outputs"].items()}),
+            wildcards=Names({k: v for k, v in names.items() if v is not None}),
+            params=smk.params, log=list(smk.log),
+        ))  # fmt: skip
+    return jobs
+
+
+def dataset_job(smk: Any) -> EpisodeJob:
+    """A per-dataset job in shard mode (``params.dataset_unit``): its per-episode input
+    lists rebuilt from the patterns and the source's episode ids."""
+    unit = smk.params.dataset_unit
+    names = {"source": smk.wildcards.source, "morphology": smk.wildcards.morphology}
+    inputs = {k: v for k, v in _named(smk.input).items() if k != "shards"}
+    for key, pattern in unit["patterns"].items():
+        inputs[key] = [pattern.format(episode=e, **names) for e in unit["episodes"]]
+    return EpisodeJob(Names(inputs), Names(_named(smk.output)), Names(_named(smk.wildcards)), smk.params, list(smk.log))
+
+
+def write_shard_marker(marker: str | Path, jobs: list[EpisodeJob]) -> None:
+    """The shard's marker, written last: its episodes and the SHA-256 of every file they
+    wrote, so a rerun that changes any of them changes the marker's bytes too (Snakemake
+    compares checksums of small files before it reruns what depends on them)."""
+    files = {}
+    for job in jobs:
+        for path in job.output.values():
+            target = Path(path)
+            for file in sorted(target.rglob("*")) if target.is_dir() else [target]:
+                if file.is_file():
+                    files[str(file)] = hashlib.sha256(file.read_bytes()).hexdigest()
+    record = {"episodes": [job.wildcards.episode for job in jobs], "files": files}
+    write_text_atomic(marker, json.dumps(record, indent=1) + "\n")
+
+
 def run_job(smk: Any, function: Callable[[Any], None]) -> None:
-    """Run ``function(smk)`` for a Snakemake job with logging and one-line errors."""
+    """Run ``function`` for a Snakemake job with logging and one-line errors: once on the
+    job itself, or once per episode of a shard job (then the shard's marker)."""
     handlers: list[logging.Handler] = [logging.StreamHandler(sys.stderr)]
     if smk.log:
         handlers.append(logging.FileHandler(str(smk.log[0]), mode="w"))
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s", handlers=handlers, force=True)
+    params = smk.params.keys() if hasattr(smk.params, "keys") else []
     try:
-        function(smk)
+        if "unit" in params:
+            jobs = episode_jobs(smk)
+            for number, job in enumerate(jobs, 1):
+                log.info("episode %d/%d of the shard: %s", number, len(jobs), job.wildcards.episode)
+                for path in job.output.values():
+                    Path(path).parent.mkdir(parents=True, exist_ok=True)
+                function(job)
+            write_shard_marker(smk.output.shard, jobs)
+        elif "dataset_unit" in params:
+            function(dataset_job(smk))
+        else:
+            function(smk)
     except Ego2RobotError as exc:
         log.error("%s", exc)
         raise SystemExit(1) from None
@@ -38,8 +143,8 @@ def ingest_episode(smk: Any) -> None:
     source, episode = smk.wildcards.source, smk.wildcards.episode
     cfg = smk.params.source
     log.info("ingest %s/%s with adapter %s", source, episode, cfg["adapter"])
-    sources.adapter(cfg["adapter"], source).ingest(cfg, source, episode, smk.output[0])
-    log.info("wrote %s", smk.output[0])
+    sources.adapter(cfg["adapter"], source).ingest(cfg, source, episode, smk.output.episode)
+    log.info("wrote %s", smk.output.episode)
 
 
 def action_episode(smk: Any) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -9,7 +10,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pyarrow.parquet as pq
 import yaml
+
+from ego2robot.io import video
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -109,3 +114,38 @@ def jobs_run(repo: Path, since: float) -> set[tuple[str, str]]:
                     wildcards = w.group(1).strip()
             jobs.add((m.group(1), wildcards))
     return jobs
+
+
+def _tables(root):
+    return sorted(p.relative_to(root) for p in (root / "data").rglob("*.parquet"))
+
+
+def _nan_free(value):
+    if isinstance(value, float) and value != value:
+        return "NaN"
+    if isinstance(value, list):
+        return [_nan_free(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _nan_free(v) for k, v in value.items()}
+    return value
+
+
+def _same_table(x, y) -> bool:
+    """Equal schemas and values, NaN equal to NaN (pyarrow's ``equals`` says NaN != NaN)."""
+    return x.schema == y.schema and _nan_free(x.to_pylist()) == _nan_free(y.to_pylist())
+
+
+def assert_same_outputs(a: Path, b: Path) -> None:
+    """Two runs' outputs are the same: every Parquet table and JSON file under ``data/`` of
+    ``a`` equal in ``b``, every video decoding to the same frames (shard markers, which only
+    a sharded run writes, left out)."""
+    names = _tables(a)
+    assert names and names == _tables(b)
+    for name in names:
+        assert _same_table(pq.read_table(a / name), pq.read_table(b / name)), name
+    for name in sorted(p.relative_to(a) for p in (a / "data").rglob("*.json") if "_shards" not in p.parts):
+        assert json.loads((a / name).read_text()) == json.loads((b / name).read_text()), name
+    videos = sorted(p.relative_to(a) for p in (a / "data").rglob("*.mp4"))
+    assert videos
+    for name in videos:
+        assert np.array_equal(video.read_frames(a / name), video.read_frames(b / name)), name

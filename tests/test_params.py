@@ -12,7 +12,7 @@ from ego2robot import config
 from ego2robot.errors import ConfigError
 from tests.helpers import REPO
 
-SECTIONS = ["sources", "robots", "hands", "segment", "vlm", "action", "masks", "inpaint", "depth",
+SECTIONS = ["workflow", "sources", "robots", "hands", "segment", "vlm", "action", "masks", "inpaint", "depth",
             "base_search", "ik", "render", "composite", "curation", "export", "mix"]
 
 
@@ -33,6 +33,7 @@ def test_default_params_are_valid_and_grouped_by_stage(params):
         (["sources", "synthetic", "fps"], -1, r"sources\.synthetic\.fps"),
         (["sources", "synthetic", "adapter"], "dropbox", r"sources\.synthetic\.adapter"),
         (["robots", "use"], "all16", r"robots\.use"),
+        (["workflow", "episodes_per_job"], 0, r"workflow\.episodes_per_job: 0 is less than the minimum"),
     ],
 )
 def test_bad_values_name_the_key(params, path, value, message):

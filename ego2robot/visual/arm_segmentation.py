@@ -51,6 +51,7 @@ BONES: tuple[tuple[int, int], ...] = (
     (5, 9), (9, 13), (13, 17),
 )  # fmt: skip
 WRIST = 0
+GRABCUT_RNG_SEED = 0  # OpenCV RNG seed before each GrabCut (see grabcut)
 
 
 @dataclass(frozen=True)
@@ -319,6 +320,10 @@ def grabcut(frame: np.ndarray, labels: np.ndarray, iterations: int) -> np.ndarra
         return out
     bgd, fgd = np.zeros((1, 65)), np.zeros((1, 65))
     image = cv2.cvtColor(np.ascontiguousarray(frame[y0:y1, x0:x1]), cv2.COLOR_RGB2BGR)
+    # GrabCut seeds its colour models by k-means from OpenCV's per-thread RNG, whose state
+    # would otherwise carry over from every earlier call in the process: reseed, so a
+    # frame's mask depends on the frame alone (not on which episodes this process ran before).
+    cv2.setRNGSeed(GRABCUT_RNG_SEED)
     cv2.grabCut(image, crop, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
     out = np.zeros(labels.shape, bool)
     out[y0:y1, x0:x1] = (crop == cv2.GC_FGD) | (crop == cv2.GC_PR_FGD)

@@ -25,26 +25,37 @@ rule reach_map:
         "../scripts/reach_map.py"
 
 
+BASE_UNIT = JobUnit(
+    "base",
+    "robot",
+    {
+        "episode": EPISODE_DIR,
+        "gripper": GRIPPER,
+        "reach_map": "data/reach/{morphology}/reach_map.npz",
+        "robot": "robots/{morphology}.yaml",
+    },
+    {"base": BASE},
+)
+
+
 rule base_episode:
     input:
+        **BASE_UNIT.inputs,
         code=code_files("base_search", "robots", "action", "io"),
-        episode="data/episodes/{source}/{episode}",
-        gripper="data/action/{source}/{episode}/gripper.parquet",
-        reach_map="data/reach/{morphology}/reach_map.npz",
-        robot="robots/{morphology}.yaml",
     output:
-        base="data/robot/{source}/{episode}/{morphology}/base.json",
+        **BASE_UNIT.outputs,
     log:
-        "logs/base/{source}/{episode}/{morphology}.log",
+        BASE_UNIT.path("logs/base/{source}/{episode}/{morphology}.log"),
     benchmark:
-        "logs/benchmarks/base/{source}/{episode}/{morphology}.tsv"
+        BASE_UNIT.path("logs/benchmarks/base/{source}/{episode}/{morphology}.tsv")
     conda:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
         mem_mb=2000,
-        runtime=30,
+        runtime=30 * EPISODES_PER_JOB,
     params:
+        **BASE_UNIT.params,
         base_search=PARAMS["base_search"],
         ik=PARAMS["ik"],
     script:
@@ -58,6 +69,4 @@ rule reach:
 
 rule base:
     input:
-        episode_morphology_targets(
-            "data/robot/{source}/{episode}/{morphology}/base.json"
-        ),
+        episode_morphology_targets(BASE),

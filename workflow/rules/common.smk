@@ -7,6 +7,7 @@ from snakemake.utils import min_version, validate
 
 from ego2robot import config as e2r_config
 from ego2robot import sources as e2r_sources
+from ego2robot import workflow as e2r_workflow
 
 min_version("9.0")
 
@@ -23,6 +24,15 @@ PATH_B = {n: c for n, c in SOURCES.items() if e2r_sources.is_path_b(c)}
 EPISODES = {name: e2r_sources.list_episodes(name, cfg) for name, cfg in PATH_A.items()}
 VIDEOS = {name: e2r_sources.list_videos(name, cfg) for name, cfg in PATH_B.items()}
 MIX_NAMES = [ratio["name"] for ratio in PARAMS["mix"]["ratios"]]
+# The job unit (params.yaml workflow.episodes_per_job): 1 = one job per episode, whose
+# outputs are the episode's own files; N > 1 = one job per shard of N episodes of a Path A
+# source (Path B episodes stay one per shard), whose output is the shard's marker file.
+EPISODES_PER_JOB = PARAMS["workflow"]["episodes_per_job"]
+SHARDED = EPISODES_PER_JOB > 1
+SHARDS = {
+    name: e2r_workflow.shard_episodes(names, EPISODES_PER_JOB)
+    for name, names in EPISODES.items()
+}
 # The vlm keys an L3 audit reads (not sample_fps, which is A.2 segmentation's).
 VLM_AUDIT_PARAMS = {k: v for k, v in PARAMS["vlm"].items() if k != "sample_fps"}
 
@@ -36,6 +46,7 @@ wildcard_constraints:
     episode=r"[A-Za-z0-9][A-Za-z0-9._-]*",
     video=r"[A-Za-z0-9][A-Za-z0-9._-]*",
     morphology="|".join(re.escape(name) for name in MORPHOLOGIES) or "(?!)",
+    shard=r"[A-Za-z0-9][A-Za-z0-9._-]*",
 
 
 def path_b_episodes():
@@ -69,6 +80,19 @@ def code_files(*parts):
     return files
 
 
+# Per-episode files: the contract between the stages (docs/data-format.md).
+EPISODE_DIR = "data/episodes/{source}/{episode}"
+GRIPPER = "data/action/{source}/{episode}/gripper.parquet"
+MASKS = "data/visual/{source}/{episode}/masks.npz"
+INPAINT = "data/visual/{source}/{episode}/inpaint.npz"
+DEPTH = "data/visual/{source}/{episode}/depth.npz"
+BASE = "data/robot/{source}/{episode}/{morphology}/base.json"
+COMPOSITE = "data/robot/{source}/{episode}/{morphology}/composite.mp4"
+JOINTS = "data/robot/{source}/{episode}/{morphology}/joints.npz"
+FRAMES = "data/robot/{source}/{episode}/{morphology}/frames.parquet"
+AUDIT = "data/curate/{source}/{morphology}/l3/{episode}.json"
+
+
 def source_episodes(source):
     """Episode ids of one source (Path B: from its segment checkpoints)."""
     if source in PATH_B:
@@ -76,66 +100,181 @@ def source_episodes(source):
     return EPISODES[source]
 
 
-def dataset_inputs(videos):
-    """An input function for a per-dataset job (source × morphology): per episode, aligned
-    lists of the episode folder, the render stage's frames.parquet and joints.npz, the L3
-    audit record, and with ``videos`` the composited video."""
+def source_shards(source):
+    """Shard ids of one source: its shards of ``EPISODES_PER_JOB`` episodes (Path A) or its
+    episode ids (Path B, one episode per shard)."""
+    if source in PATH_B:
+        return path_b_episodes()[source]
+    return list(SHARDS[source])
+
+
+def shard_members(source, shard):
+    """The episode ids of one shard."""
+    return [shard] if source in PATH_B else SHARDS[source][shard]
+
+
+_PRODUCERS = {}  # per-episode file pattern → the JobUnit whose jobs write it
+
+
+class JobUnit:
+    """What one per-episode rule's jobs are: one episode, or one shard of episodes.
+
+    Built from the rule's per-episode ``inputs`` and ``outputs`` patterns (``{source}``,
+    ``{episode}``, and ``{morphology}`` for per-morphology stages). With one episode per job,
+    ``inputs``/``outputs``/``path()`` return the patterns as they are and ``params`` is
+    empty: the rule is the plain per-episode rule. With shards, the rule's wildcard is
+    ``{shard}``; its output is the shard's marker (``data/<folder>/_shards/...``, written
+    last, listing the episodes and the checksums of their files); an input written by
+    another unit's jobs becomes that unit's marker of the same shard; and ``params.unit``
+    carries the episode ids and the patterns, from which ``ego2robot.workflow.run_job``
+    runs the same step once per episode.
+    """
+
+    def __init__(self, stage, folder, inputs, outputs, sources=None):
+        self.stage = stage
+        # The sources whose episodes these jobs write (None = all).
+        self.sources = sources
+        self.episode_inputs = {k: v for k, v in inputs.items() if "{episode}" in v}
+        self.other_inputs = {k: v for k, v in inputs.items() if "{episode}" not in v}
+        self.episode_outputs = outputs
+        per_morphology = any("{morphology}" in v for v in outputs.values())
+        shard = "{shard}/{morphology}" if per_morphology else "{shard}"
+        self.marker = f"data/{folder}/_shards/{{source}}/{shard}/{stage}.json"
+        for pattern in outputs.values():
+            _PRODUCERS[str(pattern)] = self
+
+    def writes_for(self, source):
+        return self.sources is None or source in self.sources
+
+    def path(self, pattern):
+        """A log or benchmark path of the job."""
+        return pattern.replace("{episode}", "{shard}") if SHARDED else pattern
+
+    @property
+    def inputs(self):
+        if not SHARDED:
+            return {**self.other_inputs, **self.episode_inputs}
+        return {
+            **self.other_inputs,
+            **{k: _shard_input(v) for k, v in self.episode_inputs.items()},
+        }
+
+    @property
+    def outputs(self):
+        return {"shard": self.marker} if SHARDED else self.episode_outputs
+
+    @property
+    def params(self):
+        if not SHARDED:
+            return {}
+        inputs = {k: str(v) for k, v in self.episode_inputs.items()}
+        outputs = {k: str(v) for k, v in self.episode_outputs.items()}
+
+        def unit(wildcards):
+            episodes = shard_members(wildcards.source, wildcards.shard)
+            return {"episodes": episodes, "inputs": inputs, "outputs": outputs}
+
+        return {"unit": unit}
+
+
+def _format(pattern, source, episode, morphology=None):
+    return str(pattern).format(source=source, episode=episode, morphology=morphology)
+
+
+def _shard_input(pattern):
+    """Shard mode: an input function for the file ``pattern`` names (its producer's marker
+    of the job's shard, or the episode's own file where no unit job writes it)."""
+    producer = _PRODUCERS[str(pattern)]
+
+    def shard_input(wildcards):
+        morphology = wildcards.get("morphology")
+        if producer.writes_for(wildcards.source):
+            return producer.marker.format(
+                source=wildcards.source, shard=wildcards.shard, morphology=morphology
+            )
+        return _format(pattern, wildcards.source, wildcards.shard, morphology)
+
+    return shard_input
+
+
+def _unit_targets(pattern, source, morphology=None):
+    """``pattern`` for every episode of ``source`` (shard mode: the producers' markers)."""
+    if not SHARDED:
+        return [
+            _format(pattern, source, e, morphology) for e in source_episodes(source)
+        ]
+    producer = _PRODUCERS[str(pattern)]
+    if not producer.writes_for(source):
+        return [
+            _format(pattern, source, e, morphology) for e in source_episodes(source)
+        ]
+    marker = producer.marker
+    return [
+        marker.format(source=source, shard=shard, morphology=morphology)
+        for shard in source_shards(source)
+    ]
+
+
+def dataset_unit(**patterns):
+    """Inputs and params of a per-dataset job (source × morphology) over the per-episode
+    files ``patterns`` name: one input list per name, aligned by episode (shard mode: the
+    markers of every shard as inputs, and ``params.dataset_unit`` with the episode ids and
+    the patterns, from which ``ego2robot.workflow.run_job`` rebuilds the lists)."""
 
     def inputs(wildcards):
         s, m = wildcards.source, wildcards.morphology
-        names = source_episodes(s)
-        out = {
-            "episodes": [f"data/episodes/{s}/{e}" for e in names],
-            "frames": [f"data/robot/{s}/{e}/{m}/frames.parquet" for e in names],
-            "joints": [f"data/robot/{s}/{e}/{m}/joints.npz" for e in names],
-            "audits": [f"data/curate/{s}/{m}/l3/{e}.json" for e in names],
-        }
-        if videos:
-            out["videos"] = [f"data/robot/{s}/{e}/{m}/composite.mp4" for e in names]
-        return out
+        if not SHARDED:
+            return {name: _unit_targets(p, s, m) for name, p in patterns.items()}
+        markers = []
+        for p in patterns.values():
+            markers += [t for t in _unit_targets(p, s, m) if t not in markers]
+        return {"shards": markers}
 
-    return inputs
+    def params(wildcards):
+        return {"episodes": source_episodes(wildcards.source), "patterns": patterns}
+
+    return inputs, ({"dataset_unit": params} if SHARDED else {})
 
 
-def report_inputs(wildcards):
-    """Per episode of a dataset: what its report figures read."""
-    s, m = wildcards.source, wildcards.morphology
-    names = source_episodes(s)
-    return {
-        "episodes": [f"data/episodes/{s}/{e}" for e in names],
-        "masks": [f"data/visual/{s}/{e}/masks.npz" for e in names],
-        "inpaint": [f"data/visual/{s}/{e}/inpaint.npz" for e in names],
-        "videos": [f"data/robot/{s}/{e}/{m}/composite.mp4" for e in names],
-        "gripper": [f"data/action/{s}/{e}/gripper.parquet" for e in names],
-        "base": [f"data/robot/{s}/{e}/{m}/base.json" for e in names],
-        "report": f"data/curate/{s}/{m}/report.json",
-    }
+DATASET_FILES = {
+    "episodes": EPISODE_DIR,
+    "frames": FRAMES,
+    "joints": JOINTS,
+    "audits": AUDIT,
+}
+DATASET_INPUTS, DATASET_PARAMS = dataset_unit(**DATASET_FILES)
+DATASET_VIDEO_INPUTS, DATASET_VIDEO_PARAMS = dataset_unit(
+    **DATASET_FILES, videos=COMPOSITE
+)
+REPORT_INPUTS, REPORT_PARAMS = dataset_unit(
+    episodes=EPISODE_DIR,
+    masks=MASKS,
+    inpaint=INPAINT,
+    videos=COMPOSITE,
+    gripper=GRIPPER,
+    base=BASE,
+)
 
 
 def episode_targets(pattern):
-    """An input function: ``pattern`` formatted for every (source, episode) of the enabled
-    sources, Path B episodes included."""
+    """An input function: ``pattern`` for every (source, episode) of the enabled sources,
+    Path B episodes included (shard mode: the markers of the jobs that write them)."""
 
     def targets(wildcards):
-        episodes = {**EPISODES, **path_b_episodes()}
-        return [
-            pattern.format(source=source, episode=episode)
-            for source, names in episodes.items()
-            for episode in names
-        ]
+        return [t for source in SOURCES for t in _unit_targets(pattern, source)]
 
     return targets
 
 
 def episode_morphology_targets(pattern):
-    """An input function: ``pattern`` formatted for every (source, episode, morphology)."""
-    per_episode = episode_targets(pattern.replace("{morphology}", "{{morphology}}"))
+    """An input function: ``pattern`` for every (source, episode, morphology)."""
 
     def targets(wildcards):
         return [
-            target.replace("{morphology}", morphology)
-            for morphology in MORPHOLOGIES
-            for target in per_episode(wildcards)
+            t
+            for m in MORPHOLOGIES
+            for s in SOURCES
+            for t in _unit_targets(pattern, s, m)
         ]
 
     return targets

@@ -1,25 +1,29 @@
 # Quality curation (§3.3, App. A.5): the L3 VLM audit per (source, episode, morphology), then
 # L1 + L2 + the L3 decisions per dataset (source × morphology), with its report.
 
+AUDIT_UNIT = JobUnit(
+    "audit", "curate", {"episode": EPISODE_DIR, "video": COMPOSITE}, {"audit": AUDIT}
+)
+
 
 rule audit_episode:
     input:
+        **AUDIT_UNIT.inputs,
         code=code_files("curation/l3.py", "vlm", "io"),
-        episode="data/episodes/{source}/{episode}",
-        video="data/robot/{source}/{episode}/{morphology}/composite.mp4",
     output:
-        audit="data/curate/{source}/{morphology}/l3/{episode}.json",
+        **AUDIT_UNIT.outputs,
     log:
-        "logs/audit/{source}/{morphology}/{episode}.log",
+        AUDIT_UNIT.path("logs/audit/{source}/{morphology}/{episode}.log"),
     benchmark:
-        "logs/benchmarks/audit/{source}/{morphology}/{episode}.tsv"
+        AUDIT_UNIT.path("logs/benchmarks/audit/{source}/{morphology}/{episode}.tsv")
     conda:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
         mem_mb=1000,
-        runtime=30,
+        runtime=30 * EPISODES_PER_JOB,
     params:
+        **AUDIT_UNIT.params,
         l3=PARAMS["curation"]["l3"],
         vlm=VLM_AUDIT_PARAMS,
     script:
@@ -28,7 +32,7 @@ rule audit_episode:
 
 rule curate_dataset:
     input:
-        unpack(dataset_inputs(videos=False)),
+        unpack(DATASET_INPUTS),
         code=code_files("curation", "export/state_action.py", "io"),
     output:
         frames="data/curate/{source}/{morphology}/frames.parquet",
@@ -45,6 +49,7 @@ rule curate_dataset:
         mem_mb=2000,
         runtime=30,
     params:
+        **DATASET_PARAMS,
         curation=PARAMS["curation"],
     script:
         "../scripts/curate.py"

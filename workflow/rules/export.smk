@@ -4,7 +4,7 @@
 
 rule export_dataset:
     input:
-        unpack(dataset_inputs(videos=True)),
+        unpack(DATASET_VIDEO_INPUTS),
         code=code_files("export", "curation/stage.py", "io"),
         curated="data/curate/{source}/{morphology}/frames.parquet",
     output:
@@ -20,6 +20,7 @@ rule export_dataset:
         mem_mb=3000,
         runtime=60,
     params:
+        **DATASET_VIDEO_PARAMS,
         export=PARAMS["export"],
         source=source_params,
     script:

@@ -1,16 +1,20 @@
 # Path A ingest: one job per (source, episode) turns a dataset's files into the standard
 # episode folder (episode.json, rgb.mp4, camera.parquet, hands.parquet[, gt/]).
 
+INGEST = JobUnit(
+    "ingest", "episodes", {}, {"episode": directory(EPISODE_DIR)}, sources=PATH_A
+)
+
 
 rule ingest_episode:
     input:
         code=code_files("sources", "sim", "io", "geometry"),
     output:
-        directory("data/episodes/{source}/{episode}"),
+        **INGEST.outputs,
     log:
-        "logs/ingest/{source}/{episode}.log",
+        INGEST.path("logs/ingest/{source}/{episode}.log"),
     benchmark:
-        "logs/benchmarks/ingest/{source}/{episode}.tsv"
+        INGEST.path("logs/benchmarks/ingest/{source}/{episode}.tsv")
     wildcard_constraints:
         source=_names(PATH_A),
     conda:
@@ -18,8 +22,9 @@ rule ingest_episode:
     threads: 1
     resources:
         mem_mb=3000,
-        runtime=30,
+        runtime=30 * EPISODES_PER_JOB,
     params:
+        **INGEST.params,
         source=source_params,
     script:
         "../scripts/ingest.py"
@@ -27,4 +32,4 @@ rule ingest_episode:
 
 rule ingest:
     input:
-        episode_targets("data/episodes/{source}/{episode}"),
+        episode_targets(EPISODE_DIR),

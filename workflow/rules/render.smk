@@ -2,32 +2,40 @@
 # gripper trajectory from the searched base, the robot rendered from the episode's camera
 # and composited (Eq. 9) into the inpainted video, with the per-frame facts L1 needs.
 
+RENDER_UNIT = JobUnit(
+    "render",
+    "robot",
+    {
+        "episode": EPISODE_DIR,
+        "gripper": GRIPPER,
+        "base": BASE,
+        "masks": MASKS,
+        "inpaint": INPAINT,
+        "depth": DEPTH,
+        "robot": "robots/{morphology}.yaml",
+    },
+    {"video": COMPOSITE, "joints": JOINTS, "frames": FRAMES},
+)
+
 
 rule render_episode:
     input:
+        **RENDER_UNIT.inputs,
         code=code_files("render", "robots", "visual/composite.py", "io"),
-        episode="data/episodes/{source}/{episode}",
-        gripper="data/action/{source}/{episode}/gripper.parquet",
-        base="data/robot/{source}/{episode}/{morphology}/base.json",
-        masks="data/visual/{source}/{episode}/masks.npz",
-        inpaint="data/visual/{source}/{episode}/inpaint.npz",
-        depth="data/visual/{source}/{episode}/depth.npz",
-        robot="robots/{morphology}.yaml",
     output:
-        video="data/robot/{source}/{episode}/{morphology}/composite.mp4",
-        joints="data/robot/{source}/{episode}/{morphology}/joints.npz",
-        frames="data/robot/{source}/{episode}/{morphology}/frames.parquet",
+        **RENDER_UNIT.outputs,
     log:
-        "logs/render/{source}/{episode}/{morphology}.log",
+        RENDER_UNIT.path("logs/render/{source}/{episode}/{morphology}.log"),
     benchmark:
-        "logs/benchmarks/render/{source}/{episode}/{morphology}.tsv"
+        RENDER_UNIT.path("logs/benchmarks/render/{source}/{episode}/{morphology}.tsv")
     conda:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
         mem_mb=episode_mem_mb(copies=1),
-        runtime=30,
+        runtime=30 * EPISODES_PER_JOB,
     params:
+        **RENDER_UNIT.params,
         ik=PARAMS["ik"],
         render=PARAMS["render"],
         composite=PARAMS["composite"],
@@ -37,6 +45,4 @@ rule render_episode:
 
 rule render:
     input:
-        episode_morphology_targets(
-            "data/robot/{source}/{episode}/{morphology}/composite.mp4"
-        ),
+        episode_morphology_targets(COMPOSITE),

@@ -8,8 +8,9 @@ report: "../report/workflow.rst"
 
 rule report_dataset:
     input:
-        unpack(report_inputs),
+        unpack(REPORT_INPUTS),
         code=code_files("report"),
+        report="data/curate/{source}/{morphology}/report.json",
     output:
         sheet=report(
             "data/report/{source}/{morphology}/contact_sheet.png",
@@ -65,6 +66,8 @@ rule report_dataset:
     resources:
         mem_mb=2000,
         runtime=10,
+    params:
+        **REPORT_PARAMS,
     script:
         "../scripts/report.py"
 

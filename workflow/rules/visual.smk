@@ -1,24 +1,36 @@
 # Visual alignment of one episode (§3.2, App. A.4): person masks, hand removal and scene
 # depth, each one job per (source, episode).
 
+MASKS_UNIT = JobUnit("masks", "visual", {"episode": EPISODE_DIR}, {"masks": MASKS})
+INPAINT_UNIT = JobUnit(
+    "inpaint", "visual", {"episode": EPISODE_DIR, "masks": MASKS}, {"inpaint": INPAINT}
+)
+DEPTH_UNIT = JobUnit(
+    "depth",
+    "visual",
+    {"episode": EPISODE_DIR, "gripper": GRIPPER, "masks": MASKS},
+    {"depth": DEPTH},
+)
+
 
 rule masks_episode:
     input:
+        **MASKS_UNIT.inputs,
         code=code_files("visual", "io", "plugins.py"),
-        episode="data/episodes/{source}/{episode}",
     output:
-        masks="data/visual/{source}/{episode}/masks.npz",
+        **MASKS_UNIT.outputs,
     log:
-        "logs/masks/{source}/{episode}.log",
+        MASKS_UNIT.path("logs/masks/{source}/{episode}.log"),
     benchmark:
-        "logs/benchmarks/masks/{source}/{episode}.tsv"
+        MASKS_UNIT.path("logs/benchmarks/masks/{source}/{episode}.tsv")
     conda:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
         mem_mb=episode_mem_mb(copies=2),
-        runtime=30,
+        runtime=30 * EPISODES_PER_JOB,
     params:
+        **MASKS_UNIT.params,
         masks=PARAMS["masks"],
     script:
         "../scripts/masks.py"
@@ -26,22 +38,22 @@ rule masks_episode:
 
 rule inpaint_episode:
     input:
+        **INPAINT_UNIT.inputs,
         code=code_files("visual", "io", "plugins.py"),
-        episode="data/episodes/{source}/{episode}",
-        masks="data/visual/{source}/{episode}/masks.npz",
     output:
-        inpaint="data/visual/{source}/{episode}/inpaint.npz",
+        **INPAINT_UNIT.outputs,
     log:
-        "logs/inpaint/{source}/{episode}.log",
+        INPAINT_UNIT.path("logs/inpaint/{source}/{episode}.log"),
     benchmark:
-        "logs/benchmarks/inpaint/{source}/{episode}.tsv"
+        INPAINT_UNIT.path("logs/benchmarks/inpaint/{source}/{episode}.tsv")
     conda:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
         mem_mb=episode_mem_mb(copies=3),
-        runtime=30,
+        runtime=30 * EPISODES_PER_JOB,
     params:
+        **INPAINT_UNIT.params,
         inpaint=PARAMS["inpaint"],
     script:
         "../scripts/inpaint.py"
@@ -49,23 +61,22 @@ rule inpaint_episode:
 
 rule depth_episode:
     input:
+        **DEPTH_UNIT.inputs,
         code=code_files("visual", "io", "plugins.py"),
-        episode="data/episodes/{source}/{episode}",
-        gripper="data/action/{source}/{episode}/gripper.parquet",
-        masks="data/visual/{source}/{episode}/masks.npz",
     output:
-        depth="data/visual/{source}/{episode}/depth.npz",
+        **DEPTH_UNIT.outputs,
     log:
-        "logs/depth/{source}/{episode}.log",
+        DEPTH_UNIT.path("logs/depth/{source}/{episode}.log"),
     benchmark:
-        "logs/benchmarks/depth/{source}/{episode}.tsv"
+        DEPTH_UNIT.path("logs/benchmarks/depth/{source}/{episode}.tsv")
     conda:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
         mem_mb=episode_mem_mb(copies=1),
-        runtime=30,
+        runtime=30 * EPISODES_PER_JOB,
     params:
+        **DEPTH_UNIT.params,
         depth=PARAMS["depth"],
     script:
         "../scripts/depth.py"
@@ -73,6 +84,6 @@ rule depth_episode:
 
 rule visual:
     input:
-        episode_targets("data/visual/{source}/{episode}/masks.npz"),
-        episode_targets("data/visual/{source}/{episode}/inpaint.npz"),
-        episode_targets("data/visual/{source}/{episode}/depth.npz"),
+        episode_targets(MASKS),
+        episode_targets(INPAINT),
+        episode_targets(DEPTH),

@@ -9,7 +9,7 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 description: Ego2Robot workflow parameters (params.yaml)
 type: object
 additionalProperties: false
-required: [sources, robots, hands, segment, vlm, action, masks, inpaint, depth, base_search,
+required: [workflow, sources, robots, hands, segment, vlm, action, masks, inpaint, depth, base_search,
            ik, render, composite, curation, export, mix]
 
 definitions:
@@ -195,6 +195,16 @@ definitions:
             keypoints_frame: {not: {description: egoverse-only key}}
 
 properties:
+
+  workflow:
+    description: how the work is cut into jobs
+    type: object
+    additionalProperties: false
+    required: [episodes_per_job]
+    properties:
+      episodes_per_job:
+        description: episodes per job of the per-episode stages (1 = one job per episode)
+        $ref: "#/definitions/count"
 
   sources:
     description: datasets, by name; each a source object
