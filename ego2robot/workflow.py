@@ -27,7 +27,7 @@ from typing import Any
 
 from ego2robot import sources
 from ego2robot.errors import Ego2RobotError
-from ego2robot.io.atomic import write_text_atomic
+from ego2robot.io.atomic import remove_stale_temporaries, write_text_atomic
 
 log = logging.getLogger("ego2robot")
 
@@ -112,21 +112,34 @@ def write_shard_marker(marker: str | Path, jobs: list[EpisodeJob]) -> None:
     write_text_atomic(marker, json.dumps(record, indent=1) + "\n")
 
 
+def _remove_stale(outputs: list[str]) -> None:
+    """A killed earlier run of this job may have left temporaries beside its outputs."""
+    for path in outputs:
+        for stale in remove_stale_temporaries(path):
+            log.info("removed %s, left by an interrupted run", stale)
+
+
 def run_job(smk: Any, function: Callable[[Any], None]) -> None:
     """Run ``function`` for a Snakemake job with logging and one-line errors: once on the
-    job itself, or once per episode of a shard job (then the shard's marker)."""
+    job itself, or once per episode of a shard job (then the shard's marker).
+
+    An :class:`Ego2RobotError` (bad input, bad params, a VLM that stays down) or an
+    ``OSError`` (a write that fails: disk full, quota) becomes one ``ERROR`` line and exit
+    status 1; anything else is a bug and keeps its traceback."""
     handlers: list[logging.Handler] = [logging.StreamHandler(sys.stderr)]
     if smk.log:
         handlers.append(logging.FileHandler(str(smk.log[0]), mode="w"))
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s", handlers=handlers, force=True)
     params = smk.params.keys() if hasattr(smk.params, "keys") else []
     try:
+        _remove_stale(list(smk.output))
         if "unit" in params:
             jobs = episode_jobs(smk)
             for number, job in enumerate(jobs, 1):
                 log.info("episode %d/%d of the shard: %s", number, len(jobs), job.wildcards.episode)
                 for path in job.output.values():
                     Path(path).parent.mkdir(parents=True, exist_ok=True)
+                _remove_stale(list(job.output.values()))
                 function(job)
             write_shard_marker(smk.output.shard, jobs)
         elif "dataset_unit" in params:
@@ -135,6 +148,11 @@ def run_job(smk: Any, function: Callable[[Any], None]) -> None:
             function(smk)
     except Ego2RobotError as exc:
         log.error("%s", exc)
+        raise SystemExit(1) from None
+    except OSError as exc:  # a full disk, a quota, a file-size limit, a vanished mount
+        # write() errors carry no file name: name the job's outputs instead.
+        where = exc.filename or "writing " + ", ".join(str(path) for path in smk.output)
+        log.error("%s: %s", where, exc.strerror or exc)
         raise SystemExit(1) from None
 
 

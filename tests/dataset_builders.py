@@ -134,3 +134,38 @@ def build_egoverse_lerobot(root: Path, ep, index: int = 0) -> Path:
     video.parent.mkdir(parents=True, exist_ok=True)
     write_video(video, iter(ep.rendered.rgb), ep.meta.fps)
     return root
+
+
+def build_folder_episode(root: Path, name: str, ep, *, frames: int | None = None, K=None, keypoints_shift=None,
+                         bad_keypoints: float | None = None, valid: bool = True, meta_frames: int | None = None,
+                         truncate_video: bool = False) -> Path:
+    """One episode folder of the folder adapter (the episode contract) from a synthetic
+    episode, optionally damaged: cut to ``frames`` frames, other intrinsics ``K``, keypoints
+    shifted by ``keypoints_shift`` (m, camera frame) or set to ``bad_keypoints`` (NaN/inf)
+    on frames 3–5, no valid hand row, ``num_frames`` in episode.json = ``meta_frames``, or the
+    video cut in half."""
+    from dataclasses import replace
+
+    from ego2robot.io import episode as episode_io
+    from ego2robot.io import tables
+
+    n = ep.meta.num_frames if frames is None else frames
+    folder = root / name
+    folder.mkdir(parents=True, exist_ok=True)
+    write_video(folder / "rgb.mp4", iter(ep.rendered.rgb[:n]), ep.meta.fps)
+    if truncate_video:
+        data = (folder / "rgb.mp4").read_bytes()
+        (folder / "rgb.mp4").write_bytes(data[: len(data) // 2])
+    tables.write_table(folder / "camera.parquet", tables.camera_table(ep.animation.T_world_cam[:n], ep.meta.fps))
+    keypoints = {side: kp[:n].copy() for side, kp in ep.keypoints_cam.items()}
+    for kp in keypoints.values():
+        if keypoints_shift is not None:
+            kp += np.asarray(keypoints_shift)
+        if bad_keypoints is not None:
+            kp[3:6] = bad_keypoints
+    tables.write_table(folder / "hands.parquet",
+                       tables.hands_table(keypoints, {side: np.full(n, valid) for side in keypoints}))  # fmt: skip
+    meta = replace(ep.meta, episode=name, num_frames=n if meta_frames is None else meta_frames,
+                   K=np.asarray(ep.meta.K if K is None else K).tolist(), has_ground_truth=False)  # fmt: skip
+    (folder / "episode.json").write_text(json.dumps(episode_io.asdict(meta), indent=2))
+    return folder

@@ -154,6 +154,15 @@ def test_change_signals_are_the_documented_differences():
     assert residual[10, 0] == 5.0 and np.allclose(np.delete(residual[:, 0], 10), 0.0)
 
 
+@pytest.mark.parametrize("length", [1, 2, 5, 8])
+def test_change_signals_of_episodes_shorter_than_the_window(length):
+    x = np.arange(float(length))[:, None]
+    for signal in ("residual", "acceleration", "jerk"):
+        out = l2.change_signal(x, signal, 9)
+        assert out.shape == x.shape
+    assert np.isfinite(l2.change_signal(x, "residual", 9)).all()  # no invalid frame in any window
+
+
 def test_change_signals_do_not_bridge_invalid_frames():
     x = np.arange(20.0)[:, None]
     x[10] = np.nan

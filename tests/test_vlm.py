@@ -4,9 +4,6 @@ robust parsing of A.2 subtask answers."""
 from __future__ import annotations
 
 import json
-import threading
-import time
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import numpy as np
 import pytest
@@ -14,50 +11,11 @@ import pytest
 from ego2robot import config
 from ego2robot.errors import ConfigError, VLMError
 from ego2robot.vlm.client import AnswerRejected, ChatClient, VLMSettings, fill_prompt
+from tests.vlm_server import Script, serve_script
 from ego2robot.vlm.subtasks import Subtask, extract_json_array, merge_clips, parse_time, presplit, subtasks_from_answer
 
 PARAMS = config.load_params()
 GOOD = '[{"description": "pick up the cube", "start_time": 0.5, "end_time": 4.0}, {"description": "place it on the plate", "start_time": 4.0, "end_time": 9.5}]'
-
-
-class Script:
-    """What the server does per request, in order: ("ok", text) | ("status", code) | ("slow", s, text) | ("garbage",)."""
-
-    def __init__(self, steps):
-        self.steps = list(steps)
-        self.requests: list[dict] = []
-        self.headers: list[dict] = []
-
-
-def _server(script: Script):
-    class Handler(BaseHTTPRequestHandler):
-        def log_message(self, *args):  # keep test output clean
-            pass
-
-        def do_POST(self):  # noqa: N802 (http.server's naming)
-            body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
-            script.requests.append(body)
-            script.headers.append(dict(self.headers))
-            step = script.steps.pop(0) if script.steps else ("status", 500)
-            if step[0] == "status":
-                self.send_response(step[1])
-                self.end_headers()
-                self.wfile.write(b"server error")
-                return
-            if step[0] == "slow":
-                time.sleep(step[1])
-                step = ("ok", step[2])
-            payload = b"<html>not json" if step[0] == "garbage" else json.dumps(
-                {"choices": [{"message": {"role": "assistant", "content": step[1]}}]}).encode()
-            self.send_response(200)
-            self.send_header("Content-Type", "application/json")
-            self.send_header("Content-Length", str(len(payload)))
-            self.end_headers()
-            self.wfile.write(payload)
-
-    server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    return server
 
 
 @pytest.fixture()
@@ -66,7 +24,7 @@ def serve():
 
     def start(*steps, timeout_s=2.0, retries=3):
         script = Script(steps)
-        server = _server(script)
+        server = serve_script(script)
         servers.append(server)
         settings = VLMSettings(f"http://127.0.0.1:{server.server_port}/v1", "test-model", "E2R_TEST_VLM_KEY",
                                timeout_s, retries, 0.01)  # fmt: skip

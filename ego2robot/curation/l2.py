@@ -64,7 +64,10 @@ def change_signal(x: np.ndarray, signal: str, window: int) -> np.ndarray:
         for d in range(x.shape[1]):
             finite = np.isfinite(x[:, d])
             # A window that reaches an invalid frame gives no residual (NaN).
-            clean = np.convolve(~finite, np.ones(size), mode="same") == 0
+            # (A centred "full" slice, not mode="same": that one is longer than x when x is
+            # shorter than the window.)
+            start = (size - 1) // 2
+            clean = np.convolve(~finite, np.ones(size), mode="full")[start : start + len(x)] == 0
             median = median_filter(np.where(finite, x[:, d], 0.0), size=size, mode="nearest")
             out[clean, d] = x[clean, d] - median[clean]
         return out

@@ -7,6 +7,7 @@ is complete; ``os.replace`` is atomic on POSIX file systems when both names shar
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import shutil
 import uuid
@@ -57,6 +58,24 @@ def atomic_dir(final: str | Path) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def remove_stale_temporaries(final: str | Path) -> list[Path]:
+    """Delete the temporary siblings an earlier, killed writer of ``final`` left behind
+    (SIGKILL and power loss skip the clean-up above); returns what was removed.
+
+    Call it only where no other writer of ``final`` can be running: Snakemake never runs two
+    jobs with the same output at once, so a job may call it for its own outputs."""
+    final = Path(final)
+    if not final.parent.is_dir():
+        return []
+    stale = sorted(final.parent.glob(f".{glob.escape(final.name)}.tmp-*"))
+    for path in stale:
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+    return stale
 
 
 def write_text_atomic(final: str | Path, text: str) -> None:

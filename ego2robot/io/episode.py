@@ -28,6 +28,12 @@ SCHEMA_VERSION = 1
 EPISODE_FILES = ("episode.json", "rgb.mp4", "camera.parquet", "hands.parquet")
 
 
+# Plausible pinhole fields of view (degrees): narrower is a telephoto no egocentric camera
+# uses, wider is past what a pinhole model can describe (fisheye footage must be undistorted).
+MIN_FOV_DEG = 5.0
+MAX_FOV_DEG = 170.0
+
+
 @dataclass
 class EpisodeMeta:
     """``episode.json``: what every later stage needs to know about an episode.
@@ -67,6 +73,14 @@ class EpisodeMeta:
         K = self.intrinsics
         if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
             raise InputError(path, f"intrinsics K must be a finite 3x3 with fx, fy > 0, got {self.K}")
+        fov_x = np.degrees(2 * np.arctan2(self.width / 2, K[0, 0]))
+        fov_y = np.degrees(2 * np.arctan2(self.height / 2, K[1, 1]))
+        if not (MIN_FOV_DEG <= min(fov_x, fov_y) and max(fov_x, fov_y) <= MAX_FOV_DEG):
+            raise InputError(path, f"intrinsics K give a {fov_x:.3g}° x {fov_y:.3g}° field of view for "
+                             f"{self.width}x{self.height} pixels, outside [{MIN_FOV_DEG}, {MAX_FOV_DEG}]°: K = {self.K}")  # fmt: skip
+        cx, cy = K[0, 2], K[1, 2]
+        if not (-0.5 * self.width <= cx <= 1.5 * self.width and -0.5 * self.height <= cy <= 1.5 * self.height):
+            raise InputError(path, f"principal point ({cx:.4g}, {cy:.4g}) lies far outside the {self.width}x{self.height} image")
         unknown = set(self.hands) - {"left", "right"}
         if unknown:
             raise InputError(path, f"hands must be 'left'/'right', got {sorted(unknown)}")
