@@ -67,6 +67,23 @@ def test_npz_reader_refuses_pickles(tmp_path):
         episode_io.read_npz(path)
 
 
+def test_npz_reader_refuses_arrays_a_tiny_file_claims_are_huge(tmp_path):
+    import io
+    import zipfile
+
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": (10**11,)})
+    path = tmp_path / "claims.npz"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("depth.npy", header.getvalue())  # 800 GB declared, no data
+    assert path.stat().st_size < 1000
+    with pytest.raises(InputError, match=r"claims\.npz: 'depth\.npy' of shape \(100000000000,\) takes the arrays past"):
+        episode_io.read_npz(path)
+    with pytest.raises(InputError, match="not a readable .npz"):
+        (tmp_path / "junk.npz").write_bytes(b"PK not a zip")
+        episode_io.read_npz(tmp_path / "junk.npz")
+
+
 def test_hands_table_round_trip():
     kp = {"right": np.random.default_rng(1).normal(size=(5, 21, 3))}
     valid = {"right": np.array([1, 1, 0, 1, 1], bool)}

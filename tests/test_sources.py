@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 
 import numpy as np
@@ -168,3 +169,33 @@ def test_folder_rejects_frame_count_mismatch(episode, tmp_path):
     cfg = {"adapter": "folder", "path": str(tmp_path / "mine"), "enabled": True, "speed_factor": 1.0}
     with pytest.raises(InputError, match="rgb.mp4: has 15 frames, episode.json says 16"):
         adapter("folder").ingest(cfg, "src", "take", tmp_path / "out")
+
+
+@pytest.mark.parametrize("name", ["../../etc/passwd", "..", "has space", "quote'\"", "$(touch pwned)", "a;b`c`", "-rf"])
+def test_ids_from_file_names_are_safe_path_components(name):
+    from ego2robot.sources.common import safe_id
+
+    episode = safe_id("task", name)
+    assert re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", episode), episode  # no "/", no leading "." or "-"
+    assert safe_id("task", name) == episode  # stable
+    assert safe_id("task", name + "x") != episode  # distinct names stay distinct
+
+
+def test_an_episode_id_that_climbs_out_is_rejected_and_nothing_is_written(episode, tmp_path):
+    root = tmp_path / "mine"
+    synthetic.write_episode(episode, root / "take-01")
+    cfg = {"adapter": "folder", "path": str(root), "enabled": True, "speed_factor": 1.0}
+    for evil in ("../take-01", "../../x", "$(touch pwned)"):
+        with pytest.raises(InputError, match="episode folder not found"):
+            adapter("folder").ingest(cfg, "mine", evil, tmp_path / "out" / "x")
+    assert not (tmp_path / "out").exists() and not list(tmp_path.rglob("pwned"))
+
+
+def test_a_target_with_shell_syntax_matches_no_rule_and_runs_nothing(tmp_path):
+    from tests.helpers import copy_repo, snakemake
+
+    repo = copy_repo(tmp_path / "repo")
+    for target in ("data/action/synthetic/$(touch pwned)/gripper.parquet", "data/action/synthetic/../../x/gripper.parquet"):
+        result = snakemake(repo, "-n", "--cores", "1", target, check=False)
+        assert result.returncode != 0 and "MissingRuleException" in result.stdout + result.stderr
+    assert not list(tmp_path.rglob("pwned"))

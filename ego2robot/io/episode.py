@@ -15,6 +15,7 @@ came from.
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +32,9 @@ EPISODE_FILES = ("episode.json", "rgb.mp4", "camera.parquet", "hands.parquet")
 # Plausible pinhole fields of view (degrees): narrower is a telephoto no egocentric camera
 # uses, wider is past what a pinhole model can describe (fisheye footage must be undistorted).
 MIN_FOV_DEG = 5.0
+# The most an .npz's arrays may make read_npz allocate (a 10-minute 1080p episode's masks
+# and depth stay well under it).
+MAX_NPZ_BYTES = 16 << 30
 MAX_FOV_DEG = 170.0
 
 
@@ -115,15 +119,33 @@ def write_npz(path: str | Path, **arrays: np.ndarray) -> None:
             np.savez_compressed(handle, **arrays)
 
 
-def read_npz(path: str | Path) -> dict[str, np.ndarray]:
-    """Read an ``.npz`` written by :func:`write_npz`; object arrays (pickles) are refused."""
+def _check_npz_sizes(path: Path, max_bytes: int) -> None:
+    """Refuse an ``.npz`` whose members' headers declare more than ``max_bytes`` in all,
+    before any of them is read (a tiny file can claim a terabyte)."""
+    total = 0
+    with zipfile.ZipFile(path) as archive:
+        for member in archive.infolist():
+            with archive.open(member) as handle:
+                version = np.lib.format.read_magic(handle)
+                read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape, _, dtype = read_header(handle)
+            total += int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+            if total > max_bytes:
+                raise InputError(path, f"'{member.filename}' of shape {tuple(shape)} takes the arrays past the "
+                                       f"{max_bytes >> 30} GiB limit")  # fmt: skip
+
+
+def read_npz(path: str | Path, max_bytes: int = MAX_NPZ_BYTES) -> dict[str, np.ndarray]:
+    """Read an ``.npz`` written by :func:`write_npz`; object arrays (pickles) are refused, and
+    so are files whose arrays would take more than ``max_bytes`` of memory."""
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "file not found")
     try:
+        _check_npz_sizes(path, max_bytes)
         with np.load(path, allow_pickle=False) as data:
             return {key: data[key] for key in data.files}
     except ValueError as exc:
         raise InputError(path, f"refused: holds pickled objects or is corrupt ({exc})") from exc
-    except (OSError, EOFError) as exc:
+    except (OSError, EOFError, zipfile.BadZipFile) as exc:
         raise InputError(path, f"not a readable .npz ({exc})") from exc
