@@ -42,7 +42,7 @@ def copy_repo(dest: Path) -> Path:
         cwd=REPO, check=True, capture_output=True, text=True,
     ).stdout.split("\0")
     for name in filter(None, listing):
-        if name.split("/")[0] in ("data", "logs"):  # outputs of local runs
+        if name.split("/")[0] in ("data", "logs") and not name.startswith("data/raw/"):  # outputs of local runs
             continue
         src = REPO / name
         if src.is_file():

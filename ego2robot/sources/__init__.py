@@ -1,13 +1,15 @@
 """Dataset adapters: each turns one source's files into standard episode folders.
 
-An adapter module provides ``list_episodes(cfg) -> list[str]`` and
-``ingest(cfg, source, episode, out_dir)``. ``cfg`` is the source's entry of
+An adapter module provides ``list_episodes(cfg) -> list[str]``,
+``ingest(cfg, source, episode, out_dir)`` and, for sources read from files,
+``episode_files(cfg) -> {episode: [files ingest reads]}``. ``cfg`` is the source's entry of
 ``params.yaml``'s ``sources`` section.
 """
 
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -47,3 +49,11 @@ def list_videos(source: str, cfg: dict[str, Any]) -> list[str]:
 def list_episodes(source: str, cfg: dict[str, Any]) -> list[str]:
     """Episode ids of one enabled source."""
     return adapter(cfg["adapter"], source).list_episodes(cfg)
+
+
+def episode_files(source: str, cfg: dict[str, Any]) -> dict[str, list[Path]]:
+    """Per episode of a Path A source, the dataset files its ingest reads, from one listing
+    of the source: the ingest jobs' inputs, so that a changed file reruns exactly the
+    episodes it feeds (empty for the generated synthetic source, which depends on params)."""
+    module = adapter(cfg["adapter"], source)
+    return module.episode_files(cfg) if hasattr(module, "episode_files") else {}

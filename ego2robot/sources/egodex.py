@@ -52,6 +52,10 @@ def list_episodes(cfg: dict[str, Any]) -> list[str]:
     return list(_files(cfg))
 
 
+def episode_files(cfg: dict[str, Any]) -> dict[str, list[Path]]:
+    return {episode: [p for p in (h5, h5.with_suffix(".mp4")) if p.exists()] for episode, h5 in _files(cfg).items()}
+
+
 def _dataset(h5: h5py.File, path: Path, key: str, expected: tuple[int | None, ...]) -> np.ndarray:
     if key not in h5:
         raise InputError(path, f"missing key '{key}'")

@@ -61,6 +61,19 @@ def list_episodes(cfg: dict[str, Any]) -> list[str]:
     return list(_episodes(cfg))
 
 
+def episode_files(cfg: dict[str, Any]) -> dict[str, list[Path]]:
+    """Zarr: every file of the store (a chunk edited in place leaves the folder's time
+    alone); LeRobot v2: the episode's table and its video(s)."""
+    out = {}
+    for episode, (kind, path) in _episodes(cfg).items():
+        if kind == "zarr":
+            out[episode] = sorted(p for p in path.rglob("*") if p.is_file())
+        else:
+            index = path.stem.split("_")[-1]
+            out[episode] = [path, *sorted(_root(cfg).glob(f"videos/*/*/episode_{index}.mp4"))]
+    return out
+
+
 def head_pose_matrices(path: Path, pose: np.ndarray) -> np.ndarray:
     """(T, 4, 4) from (T, 4, 4) or (T, 7) ``[x, y, z, qx, qy, qz, qw]`` head poses."""
     if pose.ndim == 3 and pose.shape[1:] == (4, 4):

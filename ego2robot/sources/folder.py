@@ -34,6 +34,11 @@ def list_episodes(cfg: dict[str, Any]) -> list[str]:
     return list(_folders(cfg))
 
 
+def episode_files(cfg: dict[str, Any]) -> dict[str, list[Path]]:
+    return {episode: [folder / name for name in episode_io.EPISODE_FILES if (folder / name).is_file()]
+            for episode, folder in _folders(cfg).items()}  # fmt: skip
+
+
 def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) -> None:
     folders = _folders(cfg)
     if episode not in folders:

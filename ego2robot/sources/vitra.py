@@ -40,6 +40,12 @@ def list_episodes(cfg: dict[str, Any]) -> list[str]:
     return list(_files(cfg))
 
 
+def episode_files(cfg: dict[str, Any]) -> dict[str, list[Path]]:
+    # The annotation only: which video it cuts is written inside it (reading every pickle
+    # to plan would cost more than it saves), and a shared source video is rarely edited.
+    return {episode: [annotation] for episode, annotation in _files(cfg).items()}
+
+
 def _array(info: dict, path: Path, key: str, expected: tuple[int | None, ...]) -> np.ndarray:
     node: Any = info
     for part in key.split("/"):

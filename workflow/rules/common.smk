@@ -280,6 +280,20 @@ def episode_morphology_targets(pattern):
     return targets
 
 
+_RAW_FILES = {}  # source → {episode: [dataset files]}, listed once per planning
+
+
+def raw_files(wildcards):
+    """The dataset files an ingest job reads (every episode of its shard): a changed raw
+    file reruns exactly the episodes it feeds."""
+    source = wildcards.source
+    if source not in _RAW_FILES:
+        _RAW_FILES[source] = e2r_sources.episode_files(source, PATH_A[source])
+    files = _RAW_FILES[source]
+    names = shard_members(source, wildcards.shard) if SHARDED else [wildcards.episode]
+    return [str(path) for name in names for path in files.get(name, [])]
+
+
 def video_input(wildcards):
     """The raw video file of a Path B job."""
     return str(

@@ -9,6 +9,7 @@ INGEST = JobUnit(
 rule ingest_episode:
     input:
         code=code_files("sources", "sim", "io", "geometry"),
+        raw=raw_files,
     output:
         **INGEST.outputs,
     log:
