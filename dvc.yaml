@@ -1,13 +1,16 @@
 # One DVC stage per pipeline stage. Each `cmd` runs Snakemake for that stage's aggregate
 # target, so parallelism lives inside Snakemake; `params:` are the params.yaml sections the
 # stage reads; `deps:` its code and upstream outputs; `outs:` its data/ folder with
-# `persist: true` (otherwise DVC deletes the folder first and every job reruns).
+# `persist: true` (otherwise DVC deletes the folder first and every job reruns). After the
+# Snakemake run, `ego2robot finish-stage` exports the stage's Snakemake records into its
+# folder (restored outputs stay up to date after `dvc pull`) and writes its `metrics:` /
+# `plots:` files under metrics/ (git-tracked, `cache: false`; docs/versioning.md).
 stages:
   # Path A ingest and Path B (hands → segment checkpoint → episodes) both end in
   # data/episodes, so they are one DVC stage; Path B's intermediates (data/hands,
   # data/segments) exist only with a video source and are not DVC outputs.
   ingest:
-    cmd: snakemake --cores all --workflow-profile workflow/profiles/default ingest
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default ingest && ego2robot finish-stage ingest
     params:
       - workflow
       - sources
@@ -28,11 +31,16 @@ stages:
       - workflow/scripts/hands.py
       - workflow/scripts/segment.py
       - workflow/scripts/episode_from_segment.py
+      # Raw datasets tracked with `dvc add data/raw/<name>` (data/raw/README.md).
+      - data/raw
     outs:
       - data/episodes:
           persist: true
+    metrics:
+      - metrics/ingest.json:
+          cache: false
   action:
-    cmd: snakemake --cores all --workflow-profile workflow/profiles/default action
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default action && ego2robot finish-stage action
     params:
       - workflow
       - action
@@ -47,7 +55,7 @@ stages:
       - data/action:
           persist: true
   reach:
-    cmd: snakemake --cores all --workflow-profile workflow/profiles/default reach
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default reach && ego2robot finish-stage reach
     params:
       - base_search.reach_map
     deps:
@@ -60,7 +68,7 @@ stages:
       - data/reach:
           persist: true
   visual:
-    cmd: snakemake --cores all --workflow-profile workflow/profiles/default visual
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default visual && ego2robot finish-stage visual
     params:
       - workflow
       - masks
@@ -79,11 +87,14 @@ stages:
     outs:
       - data/visual:
           persist: true
+    metrics:
+      - metrics/visual.json:
+          cache: false
   # Base search and rendering share data/robot/{source}/{episode}/{morphology}/ (DVC
   # outputs cannot nest), so they are one DVC stage; Snakemake inside reruns only the
   # rules whose params or inputs changed (a render knob does not redo the base search).
   robot:
-    cmd: snakemake --cores all --workflow-profile workflow/profiles/default render
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default render && ego2robot finish-stage robot
     params:
       - workflow
       - base_search
@@ -106,9 +117,12 @@ stages:
     outs:
       - data/robot:
           persist: true
+    metrics:
+      - metrics/robot.json:
+          cache: false
   # L3 audits, L1 + L2 per dataset, and the reports (data/curate).
   curate:
-    cmd: snakemake --cores all --workflow-profile workflow/profiles/default curate
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default curate && ego2robot finish-stage curate
     params:
       - workflow
       - curation
@@ -125,8 +139,17 @@ stages:
     outs:
       - data/curate:
           persist: true
+    metrics:
+      - metrics/curate.json:
+          cache: false
+    plots:
+      - metrics/plots/curate_kept_vs_max_invalid_ratio.csv:
+          cache: false
+          x: max_invalid_ratio
+          y: kept_episodes
+          title: Episodes kept vs curation.l2.max_invalid_ratio
   export:
-    cmd: snakemake --cores all --workflow-profile workflow/profiles/default export_datasets
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default export_datasets && ego2robot finish-stage export
     params:
       - workflow
       - export
@@ -142,8 +165,11 @@ stages:
     outs:
       - data/export:
           persist: true
+    metrics:
+      - metrics/export.json:
+          cache: false
   manifests:
-    cmd: snakemake --cores all --workflow-profile workflow/profiles/default manifests
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default manifests && ego2robot finish-stage manifests
     params:
       - mix
     deps:
@@ -157,7 +183,7 @@ stages:
           persist: true
   # The figures of Snakemake's report (`snakemake --report report.html` embeds them).
   report:
-    cmd: snakemake --cores all --workflow-profile workflow/profiles/default report_figures
+    cmd: snakemake --cores all --workflow-profile workflow/profiles/default report_figures && ego2robot finish-stage report
     params:
       - workflow
     deps:

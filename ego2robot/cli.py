@@ -5,6 +5,7 @@ Examples::
     ego2robot check-params --params params.yaml --configfile my_sources.yaml
     ego2robot episodes --source synthetic
     ego2robot ingest --source synthetic --episode right-000 --out data/episodes/synthetic/right-000
+    ego2robot finish-stage curate   # a DVC stage's last step: Snakemake records + metrics
 """
 
 from __future__ import annotations
@@ -49,6 +50,18 @@ def _robots(args: argparse.Namespace, params: dict) -> None:
         print(gallery.gallery(names, args.out))
 
 
+def _finish_stage(stage: str) -> None:
+    from ego2robot.versioning import metrics, records
+
+    stages = records.stage_out_dirs()
+    if stage not in stages:
+        raise Ego2RobotError(f"dvc.yaml: no stage '{stage}' (have {sorted(stages)})")
+    for folder in stages[stage]:
+        print(f"{folder}: {records.export_records(folder)} Snakemake records exported")
+    for path in metrics.write_stage_metrics(stage):
+        print(f"wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ego2robot", description=__doc__.splitlines()[0])
     parser.add_argument("--params", default=str(config.REPO_ROOT / "params.yaml"), help="params file")
@@ -67,6 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("names", nargs="*", help="morphologies (default: all15)")
     gallery = commands.add_parser("gallery", help="render every morphology at home into one PNG")
     gallery.add_argument("--out", default="docs/robots.png")
+    finish = commands.add_parser("finish-stage", help="after a DVC stage's Snakemake run: export its Snakemake "
+                                 "records into its folders and write metrics/<stage>.json (docs/versioning.md)")
+    finish.add_argument("stage", help="a stage of dvc.yaml")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     try:
@@ -78,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(sources.list_episodes(args.source, _source_cfg(params, args.source))))
         elif args.command in ("build-robots", "robot-facts", "gallery"):
             _robots(args, params)
+        elif args.command == "finish-stage":
+            _finish_stage(args.stage)
         elif args.command == "ingest":
             cfg = _source_cfg(params, args.source)
             sources.adapter(cfg["adapter"], args.source).ingest(cfg, args.source, args.episode, args.out)

@@ -8,12 +8,21 @@ from snakemake.utils import min_version, validate
 from ego2robot import config as e2r_config
 from ego2robot import sources as e2r_sources
 from ego2robot import workflow as e2r_workflow
+from ego2robot.versioning import records as e2r_records
 
 min_version("9.0")
 
 # Our validator first: its message is one line naming the dotted key.
 PARAMS = e2r_config.resolve(config)
 validate(config, schema="../schemas/params.schema.yaml")
+
+# Outputs DVC restored (a fresh clone after `dvc pull`, a queued experiment's workspace) get
+# back the Snakemake records their stage exported, so they count as up to date and a changed
+# threshold still reruns exactly its jobs (docs/versioning.md).
+if workflow.is_main_process:
+    e2r_records.import_records(
+        [d for dirs in e2r_records.stage_out_dirs().values() for d in dirs]
+    )
 
 SOURCES = e2r_config.enabled_sources(PARAMS)
 MORPHOLOGIES = e2r_config.morphologies(PARAMS)
