@@ -15,7 +15,7 @@ import yaml
 from ego2robot.curation.stage import read_curated
 from ego2robot.export import speed
 from ego2robot.io import video
-from tests.helpers import REPO, copy_repo, snakemake
+from tests.helpers import REPO, assert_same_outputs, copy_repo, snakemake
 from tests.lerobot_load import command_env
 
 LEROBOT_PYTHON = REPO / ".venv-lerobot" / "bin" / "python"
@@ -113,3 +113,12 @@ def test_three_manifests_follow_their_ratios(demo):
         assert ego == pytest.approx(ratio["ego2robot"] / (ratio["ego2robot"] + ratio["robot"]))
         assert sum(d["group"] == "ego2robot" for d in m["datasets"]) == 15
         assert (demo / "data/manifests" / f"{ratio['name']}.md").read_text().startswith("# Mix")
+
+
+@pytest.mark.slow
+def test_the_demo_run_twice_gives_identical_outputs(demo, tmp_path):
+    """Determinism: a second demo in a fresh copy writes equal Parquet tables and JSON files
+    and videos that decode to the same frames (every random draw is seeded)."""
+    again = copy_repo(tmp_path / "again")
+    snakemake(again, "--cores", "2", "--workflow-profile", "workflow/profiles/default")
+    assert_same_outputs(demo, again)

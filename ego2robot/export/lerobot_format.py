@@ -376,6 +376,8 @@ def _encode_episode(path: Path, frames: Iterable[np.ndarray], rate: Fraction, wi
         os.environ.setdefault("SVT_LOG", "1")  # errors only: SVT-AV1 prints a banner per encoder
     elif settings.preset is not None:
         options["preset"] = str(settings.preset)
+    if encoder == "libx264":
+        options["x264-params"] = "no-mbtree=1"  # see ego2robot.io.video._encode: deterministic output
     hist = np.zeros(3 * 256, dtype=np.int64)
     offsets = np.array([0, 256, 512], dtype=np.intp)
     count = 0

@@ -76,8 +76,13 @@ def _encode(path: Path, frames: Iterable[np.ndarray], fps: float, crf: int, code
                 stream.width, stream.height = width, height
                 stream.pix_fmt = "yuv420p"
                 stream.time_base = 1 / fps_fraction(fps)
-                # One encoder thread: x264's output depends on its thread count.
-                stream.options = {"crf": str(crf), "preset": "medium", "threads": "1"}
+                # One encoder thread (x264's output depends on its thread count) and no
+                # macroblock-tree rate control: with mbtree on, this x264 build was measured to
+                # write different bitstreams for the same frames from the third encode of a
+                # process on, and under load (benchmarks/encode_determinism.py). Files grow
+                # ~14 % at the same CRF; encodes are then identical every time.
+                stream.codec_context.thread_count = 1
+                stream.options = {"crf": str(crf), "preset": "medium", "threads": "1", "x264-params": "no-mbtree=1"}
             video_frame = yuv420p_frame(frame)
             video_frame.pts = count
             for packet in stream.encode(video_frame):
@@ -117,10 +122,11 @@ def write_video(
     encoding has finished.
 
     The encoder runs in a fresh child process (``python -m ego2robot.io.video``) fed raw
-    frames through a pipe: in a process that has rendered with MuJoCo (Mesa's llvmpipe),
-    x264 was measured to encode the same frames differently from run to run, while a process
-    that never rendered encodes them identically every time. Outputs are deterministic that
-    way, at the cost of one process start per video.
+    frames through a pipe, with macroblock-tree rate control off (:func:`_encode`): x264's
+    bitstream was measured to change from run to run for the same frames with mbtree on
+    (after a process's first encodes, in processes that rendered with Mesa's llvmpipe, and
+    under load; ``benchmarks/encode_determinism.py``). With it off, outputs are identical
+    every time; the child keeps the encoder's memory apart from the renderer's.
     """
     path = Path(path)
     checked = _checked(frames)
