@@ -173,6 +173,8 @@ def test_stages_write_metrics_and_records(reproduced):
     assert rows[0] == "max_invalid_ratio,kept_episodes,kept_frames" and len(rows) == 1 + len(metrics.THRESHOLD_GRID)
     shown = dvc(reproduced, "metrics", "show", "--json").stdout
     assert "kept" in shown and "mask_iou_median" in shown
+    # Cached by link, not copied: the video in the workspace is the cache's file.
+    assert (reproduced / "data/robot/synthetic/right-000/arx_l5/composite.mp4").stat().st_nlink >= 2
     for stage, dirs in records.stage_out_dirs(reproduced / "dvc.yaml").items():
         for folder in dirs:
             exported_records = json.loads((reproduced / folder / records.RECORDS_FILE).read_text())
