@@ -70,6 +70,17 @@ def set_params(repo: Path, updates: dict) -> None:
     path.write_text(yaml.safe_dump(params, sort_keys=False))
 
 
+def edit_param(repo: Path, dotted: str, value) -> None:
+    """Set one ``params.yaml`` key (``curation.l2.max_invalid_ratio``) in ``repo``."""
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    node = params
+    *path, last = dotted.split(".")
+    for key in path:
+        node = node[key]
+    node[last] = value
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+
+
 def snakemake(repo: Path, *args: str, check: bool = True, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """Run Snakemake in ``repo`` (with extra environment ``env``); output is captured as text."""
     result = subprocess.run(

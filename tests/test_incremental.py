@@ -10,7 +10,7 @@ import time
 import pytest
 import yaml
 
-from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, jobs_run, set_params, snakemake
+from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, edit_param, jobs_run, set_params, snakemake
 
 DATASET = "source=synthetic, morphology=arx_l5"
 EPISODE = "source=synthetic, episode=right-000"
@@ -18,16 +18,6 @@ EPISODE_ROBOT = "source=synthetic, episode=right-000, morphology=arx_l5"
 # The curation's report figure follows the curation it draws.
 CURATION_AND_EXPORT = {("curate_dataset", DATASET), ("export_dataset", DATASET), ("manifests", ""),
                        ("report_dataset", DATASET)}  # fmt: skip
-
-
-def _edit_params(repo, dotted: str, value) -> None:
-    params = yaml.safe_load((repo / "params.yaml").read_text())
-    node = params
-    *path, last = dotted.split(".")
-    for key in path:
-        node = node[key]
-    node[last] = value
-    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
 
 
 @pytest.mark.slow
@@ -46,7 +36,7 @@ def test_reruns_are_exactly_the_affected_jobs(tmp_path):
 
     # One curation threshold under dvc repro: exactly curation, export and the manifests.
     # (The robot covers 3–4 % of this small image: 0.04 removes its first frames.)
-    _edit_params(repo, "curation.l1.max_robot_mask_fraction", 0.04)
+    edit_param(repo, "curation.l1.max_robot_mask_fraction", 0.04)
     start = time.time()
     dvc(repo, "repro")
     assert jobs_run(repo, start) == CURATION_AND_EXPORT
@@ -54,7 +44,7 @@ def test_reruns_are_exactly_the_affected_jobs(tmp_path):
     assert lock["stages"]["curate"]["params"]["params.yaml"]["curation"]["l1"]["max_robot_mask_fraction"] == 0.04
 
     # The same kind of edit with plain Snakemake reruns the same jobs.
-    _edit_params(repo, "curation.l1.max_robot_mask_fraction", 0.035)
+    edit_param(repo, "curation.l1.max_robot_mask_fraction", 0.035)
     start = time.time()
     snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default")
     assert jobs_run(repo, start) == CURATION_AND_EXPORT

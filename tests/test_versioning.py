@@ -10,10 +10,9 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 
 from ego2robot.versioning import metrics, records
-from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, jobs_run, set_params, snakemake
+from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, edit_param, jobs_run, set_params, snakemake
 
 PROFILE = ("--workflow-profile", "workflow/profiles/default")
 DATASET = "source=synthetic, morphology=arx_l5"
@@ -138,16 +137,6 @@ def _small_repo(tmp_path: Path) -> Path:
     return repo
 
 
-def _edit(repo: Path, dotted: str, value) -> None:
-    params = yaml.safe_load((repo / "params.yaml").read_text())
-    node = params
-    *path, last = dotted.split(".")
-    for key in path:
-        node = node[key]
-    node[last] = value
-    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-
-
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory):
     """A small config run with ``dvc repro`` and committed (dvc.lock, metrics)."""
@@ -199,7 +188,7 @@ def test_push_fresh_clone_pull_has_nothing_to_do(reproduced, tmp_path):
     assert "Nothing to be done" in run.stdout + run.stderr and jobs_run(clone, start) == set()
 
     # The records came along: a threshold edit in the clone reruns exactly its jobs.
-    _edit(clone, "curation.l1.max_robot_mask_fraction", 0.04)
+    edit_param(clone, "curation.l1.max_robot_mask_fraction", 0.04)
     start = time.time()
     snakemake(clone, "--cores", "2", *PROFILE)
     assert jobs_run(clone, start) == CURATION_AND_EXPORT
