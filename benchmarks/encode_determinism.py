@@ -16,10 +16,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-import av
 import numpy as np
 
-from ego2robot.io.video import yuv420p_frame
+from ego2robot.io.video import X264_PARAMS, _encode
 
 
 def frames(n: int = 120, h: int = 240, w: int = 320) -> np.ndarray:
@@ -34,23 +33,13 @@ def frames(n: int = 120, h: int = 240, w: int = 320) -> np.ndarray:
     return out
 
 
-def encode(path: Path, video: np.ndarray, params: str | None) -> str:
-    with av.open(str(path), mode="w", format="mp4") as container:
-        stream = container.add_stream("libx264", rate=30)
-        stream.width, stream.height, stream.pix_fmt = video.shape[2], video.shape[1], "yuv420p"
-        stream.codec_context.thread_count = 1
-        stream.options = {"crf": "17", "preset": "medium", "threads": "1", **({"x264-params": params} if params else {})}
-        for i, frame in enumerate(video):
-            vf = yuv420p_frame(frame)
-            vf.pts = i
-            for packet in stream.encode(vf):
-                container.mux(packet)
-        for packet in stream.encode():
-            container.mux(packet)
+def encode(path: Path, video: np.ndarray, params: str) -> str:
+    """The pipeline's own encoder (one thread, CRF 17, preset medium) with ``params``."""
+    _encode(path, iter(video), 30.0, 17, "libx264", x264_params=params)
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def worker(encodes: int, params: str | None, work: Path) -> None:
+def worker(encodes: int, params: str, work: Path) -> None:
     video = frames()
     for i in range(encodes):
         print(encode(work / f"{i}.mp4", video, params))
@@ -63,10 +52,10 @@ def main() -> None:
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
-        worker(args.encodes, None if args.worker[0] == "-" else args.worker[0], Path(args.worker[1]))
+        worker(args.encodes, "" if args.worker[0] == "-" else args.worker[0], Path(args.worker[1]))
         return
     distinct = {}
-    for name, params in (("default", "-"), ("ours", "no-mbtree=1")):
+    for name, params in (("default", "-"), ("ours", X264_PARAMS)):
         with tempfile.TemporaryDirectory() as tmp:
             procs = []
             for k in range(args.processes):

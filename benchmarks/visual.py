@@ -29,15 +29,11 @@ import numpy as np
 from ego2robot import config
 from ego2robot.io import tables, video
 from ego2robot.sources import synthetic
+from ego2robot.visual.arm_segmentation import mask_iou
 from ego2robot.visual.inpaint import inpaint_spatial, inpaint_video, psnr
 from ego2robot.visual.stage import segment_episode
 
 PARAMS = config.load_params()
-
-
-def iou(a: np.ndarray, b: np.ndarray) -> float:
-    union = np.logical_or(a, b).sum()
-    return float(np.logical_and(a, b).sum() / union) if union else 1.0
 
 
 def evaluate(episode: str, stride: int, work: Path) -> dict[str, list[float]]:
@@ -60,7 +56,7 @@ def evaluate(episode: str, stride: int, work: Path) -> dict[str, list[float]]:
     for t in range(0, len(frames), stride):
         if not gt[t].any():
             continue
-        out["iou"].append(iou(masks[t], gt[t]))
+        out["iou"].append(mask_iou(masks[t], gt[t]))
         out["psnr"].append(psnr(ours.frames[t], plate[t], gt[t]))
         out["baseline"].append(psnr(inpaint_spatial(frames[t], ours.regions[t]), plate[t], gt[t]))
         out["psnr_gt"].append(psnr(oracle.frames[t], plate[t], gt[t]))

@@ -202,10 +202,10 @@ def _exp_metrics(repo: Path) -> dict[str, dict]:
             for rev in exp.get("revs", []):
                 data = rev.get("data") or {}
                 params = data["params"]["params.yaml"]["data"]
-                kept = data["metrics"]["metrics/curate.json"]["data"]["synthetic"]["arx_l5"]["episodes"]["kept"]
-                frames = data["metrics"]["metrics/curate.json"]["data"]["synthetic"]["arx_l5"]["frames"]["kept"]
-                out[rev.get("name") or exp.get("name")] = {
-                    "ratio": params["curation"]["l2"]["max_invalid_ratio"], "kept": kept, "frames": frames}
+                curated = data["metrics"]["metrics/curate.json"]["data"]["synthetic"]["arx_l5"]
+                out[rev.get("name") or exp.get("name")] = {"ratio": params["curation"]["l2"]["max_invalid_ratio"],
+                                                           "kept": curated["episodes"]["kept"],
+                                                           "frames": curated["frames"]["kept"]}  # fmt: skip
     return out
 
 

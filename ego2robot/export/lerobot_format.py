@@ -70,7 +70,7 @@ import pyarrow.parquet as pq
 
 from ego2robot.errors import ConfigError, InputError, ShapeError
 from ego2robot.io.atomic import atomic_dir
-from ego2robot.io.video import fps_fraction, yuv420p_frame
+from ego2robot.io.video import X264_PARAMS, fps_fraction, yuv420p_frame
 from ego2robot.progress import progress
 
 CODEBASE_VERSION = "v3.0"
@@ -377,7 +377,7 @@ def _encode_episode(path: Path, frames: Iterable[np.ndarray], rate: Fraction, wi
     elif settings.preset is not None:
         options["preset"] = str(settings.preset)
     if encoder == "libx264":
-        options["x264-params"] = "no-mbtree=1"  # see ego2robot.io.video._encode: deterministic output
+        options["x264-params"] = X264_PARAMS  # deterministic output (ego2robot.io.video)
     hist = np.zeros(3 * 256, dtype=np.int64)
     offsets = np.array([0, 256, 512], dtype=np.intp)
     count = 0

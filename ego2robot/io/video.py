@@ -64,8 +64,17 @@ class VideoInfo:
     num_frames: int
 
 
-def _encode(path: Path, frames: Iterable[np.ndarray], fps: float, crf: int, codec: str) -> int:
-    """Encode in this process (see :func:`write_video` for why it usually runs in a fresh one)."""
+# No macroblock-tree rate control: with mbtree on, this x264 build was measured to write
+# different bitstreams for the same frames from the third encode of a process on, and under
+# load (benchmarks/encode_determinism.py). Files grow ~14 % at the same CRF; encodes are
+# then identical every time. Every H.264 writer of the project uses it.
+X264_PARAMS = "no-mbtree=1"
+
+
+def _encode(path: Path, frames: Iterable[np.ndarray], fps: float, crf: int, codec: str,
+            x264_params: str = X264_PARAMS) -> int:  # fmt: skip
+    """Encode in this process (see :func:`write_video` for why it usually runs in a fresh one);
+    ``x264_params`` other than the default only for benchmarks/encode_determinism.py."""
     count = 0
     with av.open(str(path), mode="w", format="mp4") as container:
         stream = None
@@ -76,13 +85,11 @@ def _encode(path: Path, frames: Iterable[np.ndarray], fps: float, crf: int, code
                 stream.width, stream.height = width, height
                 stream.pix_fmt = "yuv420p"
                 stream.time_base = 1 / fps_fraction(fps)
-                # One encoder thread (x264's output depends on its thread count) and no
-                # macroblock-tree rate control: with mbtree on, this x264 build was measured to
-                # write different bitstreams for the same frames from the third encode of a
-                # process on, and under load (benchmarks/encode_determinism.py). Files grow
-                # ~14 % at the same CRF; encodes are then identical every time.
-                stream.codec_context.thread_count = 1
-                stream.options = {"crf": str(crf), "preset": "medium", "threads": "1", "x264-params": "no-mbtree=1"}
+                # One encoder thread: x264's output depends on its thread count.
+                options = {"crf": str(crf), "preset": "medium", "threads": "1"}
+                if x264_params:
+                    options["x264-params"] = x264_params
+                stream.options = options
             video_frame = yuv420p_frame(frame)
             video_frame.pts = count
             for packet in stream.encode(video_frame):
@@ -222,7 +229,7 @@ def iter_frames(path: str | Path) -> Iterator[np.ndarray]:
 
 def iter_frames_at(path: str | Path, indices: Iterable[int]) -> Iterator[np.ndarray]:
     """The frames at ``indices`` (in frame order), decoding no further than the last one."""
-    wanted = set(int(i) for i in indices)
+    wanted = {int(i) for i in indices}
     if not wanted:
         return
     last = max(wanted)

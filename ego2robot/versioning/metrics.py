@@ -43,12 +43,6 @@ def ingest_metrics(episodes: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
     return out
 
 
-def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
-    """|P ∩ G| / |P ∪ G| of two boolean masks (1 when both are empty)."""
-    union = np.logical_or(predicted, truth).sum()
-    return float(np.logical_and(predicted, truth).sum() / union) if union else 1.0
-
-
 def visual_metrics(per_episode: dict[str, dict[str, list[float]]]) -> dict[str, Any]:
     """Per source: median over frames (with a visible GT arm) of mask IoU and of the
     inpainting PSNR inside the GT mask against the clean plate; ``per_episode`` maps
@@ -134,6 +128,7 @@ def _episode_visual_quality(folder: Path, visual: Path) -> dict[str, list[float]
     from ego2robot.io import video
     from ego2robot.io.visual import read_inpainted, read_masks
     from ego2robot.sources.synthetic import read_ground_truth
+    from ego2robot.visual.arm_segmentation import mask_iou
     from ego2robot.visual.inpaint import psnr
 
     gt = read_ground_truth(folder)

@@ -87,7 +87,7 @@ def export_records(stage_dir: str | Path, root: str | Path = ".") -> int:
     records = collect_records(stage_dir, root)
     target = Path(root) / stage_dir / RECORDS_FILE
     write_text_atomic(target, json.dumps(records, indent=0, sort_keys=True) + "\n")
-    _remember(Path(root), Path(stage_dir), target)
+    _remember(Path(root), stage_dir, target)
     return len(records)
 
 
@@ -96,8 +96,12 @@ def _stamp(file: Path) -> str:
     return f"{st.st_size}:{st.st_mtime_ns}"
 
 
-def _remember(root: Path, stage_dir: Path, records_file: Path) -> None:
-    marker = root / IMPORTED_DIR / (stage_dir.as_posix().replace("/", "__") + ".stamp")
+def _marker(root: Path, stage_dir: str | Path) -> Path:
+    return root / IMPORTED_DIR / (Path(stage_dir).as_posix().replace("/", "__") + ".stamp")
+
+
+def _remember(root: Path, stage_dir: str | Path, records_file: Path) -> None:
+    marker = _marker(root, stage_dir)
     marker.parent.mkdir(parents=True, exist_ok=True)
     marker.write_text(_stamp(records_file))
 
@@ -115,7 +119,7 @@ def import_records(stage_dirs: list[str], root: str | Path = ".", now: float | N
         records_file = root / stage_dir / RECORDS_FILE
         if not records_file.is_file():
             continue
-        marker = root / IMPORTED_DIR / (Path(stage_dir).as_posix().replace("/", "__") + ".stamp")
+        marker = _marker(root, stage_dir)
         if marker.is_file() and marker.read_text() == _stamp(records_file):
             continue
         try:
@@ -131,7 +135,7 @@ def import_records(stage_dirs: list[str], root: str | Path = ".", now: float | N
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(json.dumps(record))
             restored.append(root / output)
-        _remember(root, Path(stage_dir), records_file)
+        _remember(root, stage_dir, records_file)
     for output in restored:
         carrier = output / ".snakemake_timestamp" if output.is_dir() else output
         if output.is_dir() and not carrier.exists():

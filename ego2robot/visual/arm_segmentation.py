@@ -71,6 +71,13 @@ class BuiltinSegmenterSettings:
     passes: int = 2  # colour-model passes (the second learns from the first's masks)
 
 
+def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
+    """|P ∩ G| / |P ∪ G| of two boolean masks (1 when both are empty): how well a person
+    mask matches the ground truth (benchmarks/visual.py, ``metrics/visual.json``)."""
+    union = np.logical_or(predicted, truth).sum()
+    return float(np.logical_and(predicted, truth).sum() / union) if union else 1.0
+
+
 def resolve_settings(settings: dict[str, Any] | None) -> BuiltinSegmenterSettings:
     """Defaults overridden by name from ``settings``; an unknown key is a ConfigError."""
     defaults = BuiltinSegmenterSettings()
