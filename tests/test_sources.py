@@ -137,6 +137,19 @@ def test_egoverse_lerobot_v2(episode, tmp_path):
     assert meta.instruction == "stack the cube" and meta.provenance["layout"] == "lerobot"
 
 
+def test_egoverse_lerobot_episode_files_are_what_ingest_reads(episode, tmp_path):
+    root = tmp_path / "egoverse"
+    for index in (0, 1):
+        build.build_egoverse_lerobot(root, episode, index=index)
+    cfg = {"adapter": "egoverse", "path": str(root), "enabled": True, "speed_factor": 0.45}
+    files = adapter("egoverse").episode_files(cfg)
+    assert sorted(files) == sorted(adapter("egoverse").list_episodes(cfg))
+    for index, name in enumerate(sorted(files)):
+        assert sorted(p.relative_to(root).as_posix() for p in files[name]) == [
+            f"data/chunk-000/episode_{index:06d}.parquet", "meta/info.json", "meta/tasks.jsonl",
+            f"videos/chunk-000/observation.images.front_1/episode_{index:06d}.mp4"]
+
+
 def test_egoverse_missing_key(episode, tmp_path):
     store = build.build_egoverse_zarr(tmp_path / "egoverse", episode)
     shutil.rmtree(store / "obs_head_pose")

@@ -63,14 +63,22 @@ def list_episodes(cfg: dict[str, Any]) -> list[str]:
 
 def episode_files(cfg: dict[str, Any]) -> dict[str, list[Path]]:
     """Zarr: every file of the store (a chunk edited in place leaves the folder's time
-    alone); LeRobot v2: the episode's table and its video(s)."""
+    alone); LeRobot v2: the episode's table, its video(s) and the dataset's ``meta/``
+    files ingest reads (intrinsics, tasks). The videos are listed in one walk, not one per
+    episode."""
+    root = _root(cfg)
+    episodes = _episodes(cfg)
+    videos: dict[str, list[Path]] = {}
+    if any(kind == "lerobot" for kind, _ in episodes.values()):
+        for video in sorted(root.glob("videos/*/*/episode_*.mp4")):
+            videos.setdefault(video.stem, []).append(video)
+    meta = [p for p in (root / "meta" / "info.json", root / "meta" / "tasks.jsonl") if p.is_file()]
     out = {}
-    for episode, (kind, path) in _episodes(cfg).items():
+    for episode, (kind, path) in episodes.items():
         if kind == "zarr":
             out[episode] = sorted(p for p in path.rglob("*") if p.is_file())
         else:
-            index = path.stem.split("_")[-1]
-            out[episode] = [path, *sorted(_root(cfg).glob(f"videos/*/*/episode_{index}.mp4"))]
+            out[episode] = [path, *videos.get(path.stem, []), *meta]
     return out
 
 
