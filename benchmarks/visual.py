@@ -10,6 +10,11 @@ H.264 like the pipeline's own ``rgb.mp4``):
   The inpainter is given the built-in masks (the pipeline as it runs) and, separately, the
   GT masks (the inpainter alone). Also printed: the share of GT-mask pixels that no frame
   ever showed (filled spatially by necessity) and the PSNR over the pixels some frame saw.
+- bound: what copying from other frames can reach at best on this rig. Each GT-mask pixel is
+  carried with the exact camera poses and GT depth into every other frame; it is visible
+  there if it lands in the image, outside that frame's person, on that frame's visible
+  surface. The oracle fill takes the clean plate on every visible pixel and ``cv2.inpaint``
+  for the rest.
 
 The last two lines: ``masks iou_median=<x>`` and
 ``inpaint psnr_median=<x> baseline_psnr_median=<y>`` (pipeline masks).
@@ -27,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ego2robot import config
+from ego2robot.geometry.camera import invert_transform, transform_points
 from ego2robot.io import tables, video
 from ego2robot.sources import synthetic
 from ego2robot.visual.arm_segmentation import mask_iou
@@ -34,6 +40,31 @@ from ego2robot.visual.inpaint import inpaint_spatial, inpaint_video, psnr
 from ego2robot.visual.stage import segment_episode
 
 PARAMS = config.load_params()
+
+
+def never_visible(ep: synthetic.SyntheticEpisode, t: int) -> np.ndarray:
+    """(H, W) bool: GT person pixels of frame ``t`` whose background no other frame shows."""
+    depth, person, K = ep.rendered.depth_clean, ep.rendered.arm_mask, np.asarray(ep.meta.K)
+    T_world_cam = ep.animation.T_world_cam
+    height, width = person.shape[1:]
+    v, u = np.nonzero(person[t])
+    z = depth[t, v, u]
+    rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(z)], axis=1)
+    world = transform_points(T_world_cam[t], rays * z[:, None])
+    visible = np.zeros(len(z), bool)
+    for s in range(len(depth)):
+        if s == t:
+            continue
+        cam = transform_points(invert_transform(T_world_cam[s]), world)
+        pix = np.round(cam[:, :2] / np.maximum(cam[:, 2:], 1e-6) * [K[0, 0], K[1, 1]] + K[:2, 2]).astype(int)
+        inside = (cam[:, 2] > 0) & (pix[:, 0] >= 0) & (pix[:, 0] < width) & (pix[:, 1] >= 0) & (pix[:, 1] < height)
+        idx = np.flatnonzero(inside)
+        surface = depth[s, pix[idx, 1], pix[idx, 0]]
+        unblocked = np.abs(cam[idx, 2] - surface) < np.maximum(0.005, 0.01 * surface)
+        visible[idx[unblocked & ~person[s, pix[idx, 1], pix[idx, 0]]]] = True
+    out = np.zeros_like(person[t])
+    out[v[~visible], u[~visible]] = True
+    return out
 
 
 def evaluate(episode: str, stride: int, work: Path) -> dict[str, list[float]]:
@@ -52,7 +83,8 @@ def evaluate(episode: str, stride: int, work: Path) -> dict[str, list[float]]:
     ours = inpaint_video(frames, masks, settings)
     seconds_inpaint = (time.perf_counter() - start) / len(frames)
     oracle = inpaint_video(frames, gt, settings)
-    out: dict[str, list[float]] = {k: [] for k in ("iou", "psnr", "baseline", "psnr_gt", "baseline_gt", "seen_gt")}
+    keys = ("iou", "psnr", "baseline", "psnr_gt", "baseline_gt", "seen_gt", "bound", "never")
+    out: dict[str, list[float]] = {k: [] for k in keys}
     for t in range(0, len(frames), stride):
         if not gt[t].any():
             continue
@@ -64,10 +96,15 @@ def evaluate(episode: str, stride: int, work: Path) -> dict[str, list[float]]:
         seen = gt[t] & ~oracle.unseen[t]
         if seen.sum() >= 50:
             out["seen_gt"].append(psnr(oracle.frames[t], plate[t], seen))
+        never = never_visible(ep, t)
+        copied = np.where(gt[t][..., None] & ~never[..., None], plate[t], frames[t])
+        out["bound"].append(psnr(inpaint_spatial(copied, never), plate[t], gt[t]))
+        out["never"].append(float(never.sum() / gt[t].sum()))
     unseen = float((oracle.unseen & gt).sum() / max(gt.sum(), 1))
     print(f"{episode:<14} {np.median(out['iou']):>6.3f} {np.median(out['psnr']):>7.2f} {np.median(out['baseline']):>7.2f}"
           f" {np.median(out['psnr_gt']):>7.2f} {np.median(out['baseline_gt']):>7.2f} {np.median(out['seen_gt']):>7.2f}"
-          f" {100 * unseen:>7.1f} {seconds_masks:>6.2f} {seconds_inpaint:>6.2f}")  # fmt: skip
+          f" {100 * unseen:>7.1f} {100 * np.mean(out['never']):>6.1f} {np.median(out['bound']):>6.2f}"
+          f" {seconds_masks:>6.2f} {seconds_inpaint:>6.2f}")  # fmt: skip
     return out
 
 
@@ -77,7 +114,7 @@ def main() -> None:
     parser.add_argument("--stride", type=int, default=2, help="evaluate every n-th frame")
     args = parser.parse_args()
     print(f"{'episode':<14} {'IoU':>6} {'PSNR':>7} {'cv2':>7} {'PSNRgt':>7} {'cv2gt':>7} {'seen':>7} {'unseen%':>7}"
-          f" {'s/f m':>6} {'s/f i':>6}")  # fmt: skip
+          f" {'never%':>6} {'bound':>6} {'s/f m':>6} {'s/f i':>6}")  # fmt: skip
     totals: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for episode in args.episodes:
@@ -85,6 +122,8 @@ def main() -> None:
                 totals.setdefault(key, []).extend(values)
     print(f"all frames: PSNR with GT masks {np.median(totals['psnr_gt']):.2f} dB (cv2.inpaint {np.median(totals['baseline_gt']):.2f});"
           f" on pixels some frame saw {np.median(totals['seen_gt']):.2f} dB")  # fmt: skip
+    print(f"bound: {100 * np.mean(totals['never']):.1f} % of GT arm pixels are visible in no other frame (exact poses"
+          f" and depth); copying every visible one exactly gives {np.median(totals['bound']):.2f} dB")  # fmt: skip
     print(f"masks iou_median={np.median(totals['iou']):.3f}")
     print(f"inpaint psnr_median={np.median(totals['psnr']):.2f} baseline_psnr_median={np.median(totals['baseline']):.2f}")
 

@@ -69,6 +69,28 @@ def test_a_static_camera_fills_from_the_frame_the_occluder_left(tmp_path):
     assert np.abs(result.frames[5][inside].astype(int) - texture[inside]).mean() < 1.0
 
 
+def test_a_narrower_source_margin_copies_more_of_the_background():
+    import cv2
+
+    rng = np.random.default_rng(2)
+    texture = cv2.GaussianBlur(rng.uniform(0, 255, (96, 128, 3)), (0, 0), 2.0)
+    texture = cv2.normalize(texture, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    frames = np.repeat(texture[None], 5, axis=0)
+    masks = np.zeros((5, 96, 128), bool)
+    for t in range(5):  # a block sliding 3 px per frame: frames 0 and 4 flank frame 2
+        masks[t, 20:60, 40 + 3 * t : 64 + 3 * t] = True
+        frames[t][masks[t]] = 0
+    unseen_columns = {}
+    for margin in (1, 4):
+        result = inpaint_video(frames, masks, {"mask_dilation_px": 1, "source_margin_px": margin, "min_offset_frames": 2,
+                                               "max_offset_frames": 2})  # fmt: skip
+        unseen_columns[margin] = int(result.unseen[2, 40].sum())
+        copied = masks[2] & ~result.unseen[2]
+        assert np.abs(result.frames[2][copied].astype(int) - texture[copied]).mean() < 1.0  # copies, not guesses
+    # Each side's margin widens the never-seen band by the margin's difference.
+    assert unseen_columns[4] - unseen_columns[1] == 2 * (4 - 1)
+
+
 def test_inpaint_file_round_trip(tmp_path):
     rng = np.random.default_rng(1)
     frames = rng.integers(0, 255, (3, 6, 10, 3), dtype=np.uint8)

@@ -8,7 +8,10 @@ The built-in is a temporally consistent video inpainter for a moving head camera
    homography fitted (RANSAC) to Lucas–Kanade tracks of corners outside both fill regions.
    A homography is exact for a rotating camera and close for the small head translations
    of egocentric video relative to a tabletop at arm's length.
-3. Frame s, warped into t, contributes wherever its own pixels were not in its fill region.
+3. Frame s, warped into t, contributes wherever its own pixels are more than
+   ``source_margin_px`` from its arm mask. That margin is smaller than the fill region's
+   growth: the fill region must swallow the mask's blended edge in t, but in s only the
+   edge itself is spoilt, and a narrower margin lets more of the background be copied.
    Every fill pixel takes the per-channel median of the first ``samples_per_pixel`` frames
    that saw its background (nearest in time first), so codec noise and small registration
    errors average out and neighbouring frames get the same fill (no flicker).
@@ -43,6 +46,7 @@ class BuiltinInpainterSettings:
     max_offset_frames: int = 90  # farthest source frame considered, either side
     max_sources: int = 16  # source frames warped per target frame, nearest first
     samples_per_pixel: int = 3  # frames whose background is median-combined per pixel
+    source_margin_px: int = 2  # a source pixel this close to its own frame's arm mask is not used
     min_offset_frames: int = 2  # nearer frames mostly show the arm where it is now
     max_corners: int = 400  # corners tracked per frame pair
     corner_margin_px: int = 6  # corners this close to a fill region are skipped (occluder edges move with it)
@@ -185,6 +189,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     if masks.shape != frames.shape[:3]:
         raise ShapeError("masks", str(frames.shape[:3]), masks.shape)
     regions = fill_regions(masks, s.mask_dilation_px)
+    occluded = fill_regions(masks, s.source_margin_px)
     num_frames, height, width = regions.shape
     gray = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames])
     registration = _Registration(gray, regions, s)
@@ -202,7 +207,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
             if H is None:
                 continue
             warped = cv2.warpPerspective(frames[source], H, (width, height), flags=cv2.INTER_LINEAR)
-            seen = cv2.warpPerspective((~regions[source]).astype(np.uint8), H, (width, height), flags=cv2.INTER_NEAREST)
+            seen = cv2.warpPerspective((~occluded[source]).astype(np.uint8), H, (width, height), flags=cv2.INTER_NEAREST)
             # Shrink what counts as seen by a pixel: bilinear samples at its edge mix in
             # the arm and the black outside the image.
             seen = cv2.erode(seen, np.ones((3, 3), np.uint8))[ys, xs] > 0
