@@ -46,3 +46,47 @@ def test_render_masks_and_depth():
     assert abs(np.median(frame.depth[frame.gripper_mask]) - tcp_cam[2]) < 0.08
     # robot pixels carry the randomised colour (shaded), background does not
     assert frame.rgb[frame.robot_mask][:, 1].mean() > frame.rgb[frame.robot_mask][:, 0].mean()
+
+
+def test_two_passes_give_what_mujocos_renderer_gives_in_three_and_depth_equals_mj_ray():
+    import mujoco
+
+    from ego2robot.render.camera import pixel_rays
+    from ego2robot.robots.mjcf import VISUAL_GROUP
+
+    robot = load_robot("panda")
+    scene = RobotScene(robot, {"robot/": np.eye(4)}, 160, 120, RENDER, colour=np.array([0.7, 0.4, 0.2]))
+    q = robot.home_qpos()
+    camera = np.eye(4)
+    camera[:3, 3] = [1.1, -0.5, 0.9]
+    camera[:3, :3] = look_at_rotation(np.array([0.3, 0.0, 0.4]) - camera[:3, 3])
+    K = np.array([[150.0, 0, 83.2], [0, 148.0, 57.9], [0, 0, 1]])
+    frame = scene.render(q, K, camera)
+    with mujoco.Renderer(scene.model, 120, 160) as reference:  # one render per buffer
+        reference.update_scene(scene.data, camera="view", scene_option=scene.option)
+        rgb = reference.render()
+        reference.enable_depth_rendering()
+        depth = reference.render()
+        reference.enable_segmentation_rendering()
+        label = scene.geom_class[reference.render()[..., 0] + 1]
+    assert np.array_equal(frame.rgb, rgb)
+    assert np.array_equal(frame.robot_mask, label > 0) and np.array_equal(frame.gripper_mask, label == 2)
+    assert np.abs(frame.depth - depth)[frame.robot_mask].max() < 1e-4
+    # The depth of a robot pixel is the distance to the first robot surface along its ray.
+    # MuJoCo draws curved primitives as facets (sag up to ~0.4 mm) while mj_ray hits the
+    # exact surface, and a silhouette pixel's centre ray may pass the edge it was drawn
+    # with, so the bound is on most pixels, not every one.
+    groups = np.zeros(6, np.uint8)
+    groups[VISUAL_GROUP] = 1
+    ys, xs = np.nonzero(frame.robot_mask)
+    pick = np.linspace(0, len(ys) - 1, 60).astype(int)
+    rays = pixel_rays(K, camera, np.stack([xs[pick], ys[pick]], axis=1).astype(float))
+    geom = np.zeros(1, np.int32)
+    errors = []
+    for y, x, ray in zip(ys[pick], xs[pick], rays):
+        distance = mujoco.mj_ray(scene.model, scene.data, camera[:3, 3], ray, groups, 1, -1, geom)
+        if distance > 0:
+            errors.append(abs(frame.depth[y, x] / (ray @ camera[:3, 2]) - distance))
+    scene.close()
+    assert len(errors) >= 50
+    assert np.median(errors) < 0.0005 and np.percentile(errors, 75) < 0.001

@@ -1,11 +1,16 @@
-"""Rendering the robot from the episode's camera: RGB, depth and masks in three passes.
+"""Rendering the robot from the episode's camera: RGB, depth and masks in two passes.
 
 A :class:`RobotScene` holds one MuJoCo model with the robot instance(s) bolted at their
 world base poses and a camera that :func:`ego2robot.render.camera.set_camera` points like
-the source camera each frame. One scene update per frame serves three renders — RGB,
-depth, segmentation — with sites and collision geoms hidden. The segmentation splits the
-robot's pixels into the gripper (geoms in the subtree of each ``gripper`` body, i.e. the
-flange and fingers) and the arm body, which Eq. 9 treats differently.
+the source camera each frame. One scene update per frame serves two renders, with sites
+and collision geoms hidden: a shaded pass whose colour and depth buffers are both read
+back (``mujoco.Renderer`` renders once per buffer), and a segmentation pass. The
+segmentation splits the robot's pixels into the gripper (geoms in the subtree of each
+``gripper`` body, i.e. the flange and fingers) and the arm body, which Eq. 9 treats
+differently.
+
+Depth comes from the depth buffer, which MuJoCo fills with reversed Z (see
+:func:`linear_depth`).
 
 Colour randomisation (App. A.6): one HSV colour per (source, episode, morphology), drawn
 deterministically — H ~ U(0, 1), S ~ U(0.3, 1), V ~ U(0.4, 1) — and applied to every link.
@@ -90,10 +95,25 @@ class RobotScene:
         for flag in (mujoco.mjtVisFlag.mjVIS_TENDON, mujoco.mjtVisFlag.mjVIS_SKIN, mujoco.mjtVisFlag.mjVIS_FLEXVERT,
                      mujoco.mjtVisFlag.mjVIS_FLEXEDGE, mujoco.mjtVisFlag.mjVIS_FLEXFACE, mujoco.mjtVisFlag.mjVIS_FLEXSKIN):
             self.option.flags[flag] = 0  # fmt: skip
-        self.renderer = mujoco.Renderer(m, height, width)
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self.camera.fixedcamid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "view")
+        self.scene = mujoco.MjvScene(m, maxgeom=10000)
+        self.rect = mujoco.MjrRect(0, 0, width, height)
+        self.gl = mujoco.GLContext(width, height)
+        self.gl.make_current()
+        self.context = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
+        self.context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # reversed Z: 0 is far
+        extent = m.stat.extent
+        self.znear, self.zfar = m.vis.map.znear * extent, m.vis.map.zfar * extent
 
     def close(self) -> None:
-        self.renderer.close()
+        if self.context is not None:
+            self.gl.make_current()
+            self.context.free()
+            self.gl.free()
+            self.context = None
 
     def render(self, qpos: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray) -> Frame:
         """One frame with the robot at ``qpos`` (the scene's joint vector)."""
@@ -101,14 +121,55 @@ class RobotScene:
         self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
-        r = self.renderer
-        r.update_scene(self.data, camera="view", scene_option=self.option)
-        rgb = r.render()  # each call returns a new array
-        r.enable_depth_rendering()
-        depth = r.render()
-        r.disable_depth_rendering()
-        r.enable_segmentation_rendering()
-        seg = r.render()
-        r.disable_segmentation_rendering()
-        label = self.geom_class[seg[..., 0] + 1]
+        mujoco.mjv_updateScene(self.model, self.data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
+                               self.scene)  # fmt: skip
+        self.gl.make_current()
+        rgb = np.empty((self.height, self.width, 3), np.uint8)
+        window_depth = np.empty((self.height, self.width), np.float32)
+        ids = np.empty((self.height, self.width, 3), np.uint8)
+        flags = self.scene.flags
+        segment, idcolour = mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_IDCOLOR
+        flags[segment] = flags[idcolour] = 0
+        mujoco.mjr_render(self.rect, self.scene, self.context)
+        mujoco.mjr_readPixels(rgb, window_depth, self.rect, self.context)
+        flags[segment] = flags[idcolour] = 1
+        mujoco.mjr_render(self.rect, self.scene, self.context)
+        mujoco.mjr_readPixels(ids, None, self.rect, self.context)
+        flags[segment] = flags[idcolour] = 0
+        # OpenGL's rows run bottom-up.
+        rgb, window_depth, ids = rgb[::-1].copy(), window_depth[::-1], ids[::-1]
+        depth = linear_depth(window_depth, self.znear, self.zfar)
+        label = self._segment_classes()[_segment_ids(ids)]
         return Frame(rgb, depth, label > 0, label == 2)
+
+    def _segment_classes(self) -> np.ndarray:
+        """Class (0 nothing, 1 arm body, 2 gripper) per segmentation id of the current scene;
+        id 0 is the background, id k + 1 the scene's k-th geom."""
+        classes = np.zeros(self.scene.ngeom + 1, np.uint8)
+        for k in range(self.scene.ngeom):
+            geom = self.scene.geoms[k]
+            if geom.segid >= 0 and geom.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                classes[geom.segid + 1] = self.geom_class[geom.objid + 1]
+        return classes
+
+
+def _segment_ids(ids: np.ndarray) -> np.ndarray:
+    """(H, W) segmentation id from the ID-colour pass's RGB (24-bit little-endian)."""
+    ids = ids.astype(np.int32)
+    return ids[..., 0] | (ids[..., 1] << 8) | (ids[..., 2] << 16)
+
+
+def linear_depth(window_depth: np.ndarray, znear: float, zfar: float) -> np.ndarray:
+    """Eye-space distance along the optical axis (m) from MuJoCo's reversed-Z depth buffer.
+
+    MuJoCo's offscreen buffer stores w = 1 at the near plane n and w = 0 at the far plane f
+    (reversed Z, ``mjDEPTH_ZEROFAR``), hyperbolic in between: w = n (f − z) / (z (f − n))
+    for a surface at distance z. Solving for z,
+
+        z = f n / (n + w (f − n)),
+
+    evaluated in float64 (float32 loses millimetres at arm's length). Pixels where nothing
+    was drawn (w = 0) come out at ``zfar``.
+    """
+    n, f = float(np.float32(znear)), float(np.float32(zfar))
+    return (f * n / (n + window_depth.astype(np.float64) * (f - n))).astype(np.float32)
