@@ -32,8 +32,9 @@ from pathlib import Path
 import numpy as np
 
 from ego2robot import config
-from ego2robot.geometry.camera import invert_transform, transform_points
+from ego2robot.geometry.camera import invert_transform, project, transform_points
 from ego2robot.io import tables, video
+from ego2robot.render.camera import pixel_rays
 from ego2robot.sources import synthetic
 from ego2robot.visual.arm_segmentation import mask_iou
 from ego2robot.visual.inpaint import inpaint_spatial, inpaint_video, psnr
@@ -48,16 +49,17 @@ def never_visible(ep: synthetic.SyntheticEpisode, t: int) -> np.ndarray:
     T_world_cam = ep.animation.T_world_cam
     height, width = person.shape[1:]
     v, u = np.nonzero(person[t])
-    z = depth[t, v, u]
-    rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(z)], axis=1)
-    world = transform_points(T_world_cam[t], rays * z[:, None])
-    visible = np.zeros(len(z), bool)
+    rays = pixel_rays(K, T_world_cam[t], np.stack([u, v], axis=1).astype(float))
+    distance = depth[t, v, u] / (rays @ T_world_cam[t][:3, 2])  # z-depth → distance along each ray
+    world = T_world_cam[t][:3, 3] + rays * distance[:, None]
+    visible = np.zeros(len(u), bool)
     for s in range(len(depth)):
         if s == t:
             continue
         cam = transform_points(invert_transform(T_world_cam[s]), world)
-        pix = np.round(cam[:, :2] / np.maximum(cam[:, 2:], 1e-6) * [K[0, 0], K[1, 1]] + K[:2, 2]).astype(int)
-        inside = (cam[:, 2] > 0) & (pix[:, 0] >= 0) & (pix[:, 0] < width) & (pix[:, 1] >= 0) & (pix[:, 1] < height)
+        with np.errstate(invalid="ignore"):  # behind the camera project() gives NaN: outside
+            pix = np.round(np.nan_to_num(project(cam, K), nan=-1.0, posinf=-1.0, neginf=-1.0)).astype(int)
+        inside = (pix[:, 0] >= 0) & (pix[:, 0] < width) & (pix[:, 1] >= 0) & (pix[:, 1] < height)
         idx = np.flatnonzero(inside)
         surface = depth[s, pix[idx, 1], pix[idx, 0]]
         unblocked = np.abs(cam[idx, 2] - surface) < np.maximum(0.005, 0.01 * surface)

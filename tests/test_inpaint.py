@@ -52,12 +52,16 @@ def test_unknown_setting_is_named():
         inpaint_video(frames, np.zeros((2, 8, 8), bool), {"dilation": 3})
 
 
-def test_a_static_camera_fills_from_the_frame_the_occluder_left(tmp_path):
+def _smooth_texture(seed: int, shape: tuple[int, int, int] = (96, 128, 3)) -> np.ndarray:
+    """Blurred random colours spread to 0…255: corners for the tracker, no flat areas."""
     import cv2
 
-    rng = np.random.default_rng(0)
-    texture = cv2.GaussianBlur(rng.uniform(0, 255, (96, 128, 3)), (0, 0), 2.0)
-    texture = cv2.normalize(texture, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    texture = cv2.GaussianBlur(np.random.default_rng(seed).uniform(0, 255, shape), (0, 0), 2.0)
+    return cv2.normalize(texture, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+
+
+def test_a_static_camera_fills_from_the_frame_the_occluder_left(tmp_path):
+    texture = _smooth_texture(0)
     frames = np.repeat(texture[None], 10, axis=0)
     masks = np.zeros((10, 96, 128), bool)
     for t in range(10):  # a white block sliding right over a smooth random texture
@@ -70,11 +74,7 @@ def test_a_static_camera_fills_from_the_frame_the_occluder_left(tmp_path):
 
 
 def test_a_narrower_source_margin_copies_more_of_the_background():
-    import cv2
-
-    rng = np.random.default_rng(2)
-    texture = cv2.GaussianBlur(rng.uniform(0, 255, (96, 128, 3)), (0, 0), 2.0)
-    texture = cv2.normalize(texture, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    texture = _smooth_texture(2)
     frames = np.repeat(texture[None], 5, axis=0)
     masks = np.zeros((5, 96, 128), bool)
     for t in range(5):  # a block sliding 3 px per frame: frames 0 and 4 flank frame 2
@@ -82,8 +82,8 @@ def test_a_narrower_source_margin_copies_more_of_the_background():
         frames[t][masks[t]] = 0
     unseen_columns = {}
     for margin in (1, 4):
-        result = inpaint_video(frames, masks, {"mask_dilation_px": 1, "source_margin_px": margin, "min_offset_frames": 2,
-                                               "max_offset_frames": 2})  # fmt: skip
+        settings = {"mask_dilation_px": 1, "source_margin_px": margin, "min_offset_frames": 2, "max_offset_frames": 2}
+        result = inpaint_video(frames, masks, settings)
         unseen_columns[margin] = int(result.unseen[2, 40].sum())
         copied = masks[2] & ~result.unseen[2]
         assert np.abs(result.frames[2][copied].astype(int) - texture[copied]).mean() < 1.0  # copies, not guesses
