@@ -117,6 +117,8 @@ class RobotScene:
 
     def render(self, qpos: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray) -> Frame:
         """One frame with the robot at ``qpos`` (the scene's joint vector)."""
+        if self.context is None:
+            raise RuntimeError("RobotScene.render called after close()")
         set_camera(self.model, 0, K, T_world_cam, self.width, self.height)
         self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
