@@ -172,7 +172,18 @@ masks:
 inpaint:
   method: builtin            # inpainter plug-in name (entry point); builtin = CPU, offline; propainter = the paper's
   settings:                  # per-plug-in settings, keyed by plug-in name; the named one is used
-    builtin: {}                # settings of the built-in implementation (none yet)
+    builtin:                 # settings of the built-in CPU inpainter (ego2robot.visual.inpaint)
+      mask_dilation_px: 4      # fill region = arm mask grown by this many pixels (swallows the mask's blended edge)
+      max_offset_frames: 90    # farthest source frame considered, frames either side of the target
+      min_offset_frames: 2     # nearest source frame considered, frames either side (nearer ones mostly show the arm where it is now)
+      max_sources: 16          # at most this many source frames warped per target frame (more in range: geometrically spaced, densest near it)
+      samples_per_pixel: 3     # source frames whose background is median-combined per fill pixel
+      source_margin_px: 2      # a source pixel within this many pixels of its own frame's arm mask is not used
+      max_corners: 400         # at most this many Shi–Tomasi corners per frame, tracked into the other frame of a pair
+      corner_margin_px: 6      # corners within this many pixels of a fill region are skipped (occluder edges move with it)
+      ransac_px: 1.5           # RANSAC reprojection threshold of the homography, pixels
+      min_inliers: 25          # homographies with fewer inlier tracks than this are not trusted
+      spatial_radius_px: 5     # cv2.inpaint (Telea) neighbourhood radius, pixels, for pixels no frame saw
     propainter:              # A.4 Hand removal (ProPainter settings)
       fp16: true             # A.4 Hand removal: half precision
       neighbor_length: 10    # A.4 Hand removal: local neighbour frames

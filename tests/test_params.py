@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import re
 
 import pytest
@@ -10,6 +11,8 @@ import yaml
 
 from ego2robot import config
 from ego2robot.errors import ConfigError
+from ego2robot.visual.arm_segmentation import BuiltinSegmenterSettings
+from ego2robot.visual.inpaint import BuiltinInpainterSettings
 from tests.helpers import REPO
 
 SECTIONS = ["workflow", "sources", "robots", "hands", "segment", "vlm", "action", "masks", "inpaint", "depth",
@@ -34,6 +37,10 @@ def test_default_params_are_valid_and_grouped_by_stage(params):
         (["sources", "synthetic", "adapter"], "dropbox", r"sources\.synthetic\.adapter"),
         (["robots", "use"], "all16", r"robots\.use"),
         (["workflow", "episodes_per_job"], 0, r"workflow\.episodes_per_job: 0 is less than the minimum"),
+        (["masks", "settings", "builtin", "grabcut_iters"], 3, r"masks\.settings\.builtin\.grabcut_iters: unknown"),
+        (["masks", "settings", "builtin", "passes"], 0, r"masks\.settings\.builtin\.passes: 0 is less than"),
+        (["inpaint", "settings", "builtin", "max_corners"], 1.5, r"inpaint\.settings\.builtin\.max_corners: 1\.5 is not"),
+        (["inpaint", "settings", "builtin", "ransac_px"], 0, r"inpaint\.settings\.builtin\.ransac_px: 0 is less than"),
     ],
 )
 def test_bad_values_name_the_key(params, path, value, message):
@@ -46,11 +53,16 @@ def test_bad_values_name_the_key(params, path, value, message):
         config.validate(bad)
 
 
+# Keys whose value equals one of the paper's numbers by coincidence (our own choices).
+NOT_PAPER_CONSTANTS = {"max_corners"}  # inpaint.settings.builtin: 400 corners, not A.4's 400-frame chunks
+
+
 def test_paper_constants_carry_their_section():
     """Lines holding the paper's distinctive numbers name a paper section in a comment."""
     text = (REPO / "params.yaml").read_text()
     for number in ["0.003", "0.00325", "1.08", "0.65", "0.08", "400", "0.9", "511", "2404", "3650"]:
         lines = [line for line in text.splitlines() if re.search(rf"(?<![\d.]){re.escape(number)}(?![\d])", line.split("#")[0])]
+        lines = [line for line in lines if line.split(":")[0].strip() not in NOT_PAPER_CONSTANTS]
         assert lines, number
         for line in lines:
             assert re.search(r"#.*(§\s?\d|A\.\d|App\. C|Table|[Pp]aper)", line), line
@@ -69,3 +81,17 @@ def test_interpolation_is_resolved(tmp_path):
     overlay.write_text("sources:\n  synthetic:\n    height: ${sources.synthetic.width}\n")
     merged = config.load_params(REPO / "params.yaml", [overlay])
     assert merged["sources"]["synthetic"]["height"] == merged["sources"]["synthetic"]["width"]
+
+
+@pytest.mark.parametrize(
+    ("section", "defaults"),
+    [("masks", BuiltinSegmenterSettings()), ("inpaint", BuiltinInpainterSettings())],
+    ids=["segmenter", "inpainter"],
+)
+def test_builtin_settings_list_every_knob_at_its_code_default(params, section, defaults):
+    """params.yaml lists the built-in plug-in's knobs; the dataclass keeps the same defaults
+    for direct library use, so the two must not drift (same keys, values and types)."""
+    shipped = params[section]["settings"]["builtin"]
+    expected = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(defaults).items()}
+    assert shipped == expected
+    assert {k: type(v) for k, v in shipped.items()} == {k: type(v) for k, v in expected.items()}

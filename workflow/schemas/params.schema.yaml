@@ -5,7 +5,8 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 # (Snakemake 9 validates with the 2020-12 validator): no tuple-form `items`, and no boolean
 # subschemas (Snakemake's default-filling validator cannot descend into them).
 # Free-form objects exist in one place only: a plug-in's settings (plug-in-defined keys,
-# checked by the plug-in when it loads).
+# checked by the plug-in when it loads); the built-in segmenter's and inpainter's settings
+# and ProPainter's are spelt out below.
 description: Ego2Robot workflow parameters (params.yaml)
 type: object
 additionalProperties: false
@@ -369,7 +370,34 @@ properties:
                postprocess]
     properties:
       segmenter: {$ref: "#/definitions/plugin_name"}
-      settings: {$ref: "#/definitions/plugin_settings"}
+      settings:
+        allOf:
+          - $ref: "#/definitions/plugin_settings"
+          - properties:
+              builtin:  # ego2robot.visual.arm_segmentation.BuiltinSegmenterSettings
+                type: object
+                additionalProperties: false
+                required: [max_side_px, bone_radius_m, wrist_radius_m, entry_halfwidth,
+                           background_offsets, motion_weak, motion_strong, colour_bins, colour_prob,
+                           grabcut_iterations, passes]
+                properties:
+                  max_side_px: {$ref: "#/definitions/count"}
+                  bone_radius_m: {$ref: "#/definitions/positive_number"}
+                  wrist_radius_m: {$ref: "#/definitions/positive_number"}
+                  entry_halfwidth: {$ref: "#/definitions/positive_number"}
+                  background_offsets:
+                    type: array
+                    minItems: 1
+                    items: {$ref: "#/definitions/count"}
+                  motion_weak: {$ref: "#/definitions/positive_number"}
+                  motion_strong: {$ref: "#/definitions/positive_number"}
+                  colour_bins: {$ref: "#/definitions/count"}
+                  colour_prob:
+                    type: number
+                    exclusiveMinimum: 0
+                    maximum: 1
+                  grabcut_iterations: {$ref: "#/definitions/count"}
+                  passes: {$ref: "#/definitions/count"}
       text_prompt: {$ref: "#/definitions/nonempty_string"}
       anchor: {enum: [first, middle, last]}
       chunk_frames: {$ref: "#/definitions/count"}
@@ -396,6 +424,24 @@ properties:
         allOf:
           - $ref: "#/definitions/plugin_settings"
           - properties:
+              builtin:  # ego2robot.visual.inpaint.BuiltinInpainterSettings
+                type: object
+                additionalProperties: false
+                required: [mask_dilation_px, max_offset_frames, min_offset_frames, max_sources,
+                           samples_per_pixel, source_margin_px, max_corners, corner_margin_px,
+                           ransac_px, min_inliers, spatial_radius_px]
+                properties:
+                  mask_dilation_px: {$ref: "#/definitions/nonnegative_int"}
+                  max_offset_frames: {$ref: "#/definitions/count"}
+                  min_offset_frames: {$ref: "#/definitions/count"}
+                  max_sources: {$ref: "#/definitions/count"}
+                  samples_per_pixel: {$ref: "#/definitions/count"}
+                  source_margin_px: {$ref: "#/definitions/nonnegative_int"}
+                  max_corners: {$ref: "#/definitions/count"}
+                  corner_margin_px: {$ref: "#/definitions/nonnegative_int"}
+                  ransac_px: {$ref: "#/definitions/positive_number"}
+                  min_inliers: {$ref: "#/definitions/count"}
+                  spatial_radius_px: {$ref: "#/definitions/nonnegative_int"}
               propainter:
                 type: object
                 additionalProperties: false
