@@ -71,48 +71,48 @@ def bench_robot(name: str, ep, work: Path) -> np.ndarray:
     T_base_world = np.linalg.inv(inst.T_world_base)
     targets = [T_base_world @ base_stage.world_tcp(hands[s]) for s in inst.sides]
     W, H = ep.meta.width, ep.meta.height
-    scene = RobotScene(robot, {inst.prefix: inst.T_world_base}, W, H, PARAMS["render"], np.array([0.8, 0.3, 0.2]))
-    bare = mujoco.Renderer(scene.model, H, W)
-    bare_data = mujoco.MjData(scene.model)
     plane = support_plane(work / "gripper.parquet", np.array([0.0, 0.0, 1.0]))
     scene_depth = SceneDepth("plane", normal=plane[0], offset=plane[1])
     K, comp = ep.meta.intrinsics, PARAMS["composite"]
     q = robot.home_qpos()
     ratios = []
-    for t in range(ep.meta.num_frames):
-        T_cam = ep.animation.T_world_cam[t]
-        frame_targets = [T[t] for T in targets]
-        if not all(np.isfinite(T).all() for T in frame_targets):
-            continue
-        start = time.perf_counter()
-        if not ratios:  # as the render stage does: the first frame from random restarts
-            q = ik.solve_with_restarts(solver, frame_targets, q, PARAMS["ik"]["tracking_start_iterations"],
-                                       np.random.default_rng(0))[0].qpos  # fmt: skip
-        else:
-            q = solver.solve(frame_targets, q).qpos
-        rendered = scene.render(q, K, T_cam)
-        D_scene = scene_depth.under(t, K, T_cam, rendered.gripper_mask)
-        composite_depth_aware(ep.rendered.clean_plate[t], rendered.rgb, rendered.robot_mask, rendered.gripper_mask,
-                              D_scene, rendered.depth, ep.rendered.arm_mask[t], comp["hand_mask_dilation_kernel_px"],
-                              comp["hand_mask_dilation_iterations"], comp["depth_margin_m"])  # fmt: skip
-        pipeline = time.perf_counter() - start
-        start = time.perf_counter()
-        set_camera(scene.model, 0, K, T_cam, W, H)
-        bare_data.qpos[:] = q
-        mujoco.mj_kinematics(scene.model, bare_data)
-        mujoco.mj_camlight(scene.model, bare_data)  # the camera's pose: without it nothing is in view
-        bare.update_scene(bare_data, camera="view")
-        bare.render()
-        bare.enable_depth_rendering()
-        bare.render()
-        bare.disable_depth_rendering()
-        bare.enable_segmentation_rendering()
-        bare.render()
-        bare.disable_segmentation_rendering()
-        baseline = time.perf_counter() - start
-        ratios.append(pipeline / baseline)
-    bare.close()
-    scene.close()
+    colour = np.array([0.8, 0.3, 0.2])
+    with (RobotScene(robot, {inst.prefix: inst.T_world_base}, W, H, PARAMS["render"], colour) as scene,
+          mujoco.Renderer(scene.model, H, W) as bare):
+        bare_data = mujoco.MjData(scene.model)
+        for t in range(ep.meta.num_frames):
+            T_cam = ep.animation.T_world_cam[t]
+            frame_targets = [T[t] for T in targets]
+            if not all(np.isfinite(T).all() for T in frame_targets):
+                continue
+            start = time.perf_counter()
+            if not ratios:  # as the render stage does: the first frame from random restarts
+                q = ik.solve_with_restarts(solver, frame_targets, q, PARAMS["ik"]["tracking_start_iterations"],
+                                           np.random.default_rng(0))[0].qpos  # fmt: skip
+            else:
+                q = solver.solve(frame_targets, q).qpos
+            rendered = scene.render(q, K, T_cam)
+            D_scene = scene_depth.under(t, K, T_cam, rendered.gripper_mask)
+            composite_depth_aware(ep.rendered.clean_plate[t], rendered.rgb, rendered.robot_mask, rendered.gripper_mask,
+                                  D_scene, rendered.depth, ep.rendered.arm_mask[t],
+                                  comp["hand_mask_dilation_kernel_px"], comp["hand_mask_dilation_iterations"],
+                                  comp["depth_margin_m"])  # fmt: skip
+            pipeline = time.perf_counter() - start
+            start = time.perf_counter()
+            set_camera(scene.model, 0, K, T_cam, W, H)
+            bare_data.qpos[:] = q
+            mujoco.mj_kinematics(scene.model, bare_data)
+            mujoco.mj_camlight(scene.model, bare_data)  # the camera's pose: without it nothing is in view
+            bare.update_scene(bare_data, camera="view")
+            bare.render()
+            bare.enable_depth_rendering()
+            bare.render()
+            bare.disable_depth_rendering()
+            bare.enable_segmentation_rendering()
+            bare.render()
+            bare.disable_segmentation_rendering()
+            baseline = time.perf_counter() - start
+            ratios.append(pipeline / baseline)
     return np.array(ratios)
 
 

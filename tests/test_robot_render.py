@@ -5,6 +5,7 @@ from __future__ import annotations
 import colorsys
 
 import numpy as np
+import pytest
 
 from ego2robot import config
 from ego2robot.geometry.camera import invert_transform, look_at_rotation, project, transform_points
@@ -27,15 +28,14 @@ def test_colour_is_deterministic_and_in_the_hsv_ranges():
 def test_render_masks_and_depth():
     robot = load_robot("panda")
     base = np.eye(4)
-    scene = RobotScene(robot, {"robot/": base}, 160, 120, RENDER, colour=np.array([0.2, 0.8, 0.3]))
     q = robot.home_qpos()
     tcp = ik.forward_tcp(robot, q)[0]
     camera = np.eye(4)
     camera[:3, 3] = tcp[:3, 3] + [1.2, 0.6, 0.4]
     camera[:3, :3] = look_at_rotation(np.array([0.3, 0.0, 0.5]) - camera[:3, 3])
     K = np.array([[140.0, 0, 79.5], [0, 140.0, 59.5], [0, 0, 1]])
-    frame = scene.render(q, K, camera)
-    scene.close()
+    with RobotScene(robot, {"robot/": base}, 160, 120, RENDER, colour=np.array([0.2, 0.8, 0.3])) as scene:
+        frame = scene.render(q, K, camera)
     assert frame.robot_mask.mean() > 0.02 and (frame.gripper_mask <= frame.robot_mask).all()
     assert frame.gripper_mask.any() and (frame.robot_mask & ~frame.gripper_mask).any()
     # the gripper pixels surround the projected TCP, at about its depth
@@ -55,20 +55,20 @@ def test_two_passes_give_what_mujocos_renderer_gives_in_three_and_depth_equals_m
     from ego2robot.robots.mjcf import VISUAL_GROUP
 
     robot = load_robot("panda")
-    scene = RobotScene(robot, {"robot/": np.eye(4)}, 160, 120, RENDER, colour=np.array([0.7, 0.4, 0.2]))
     q = robot.home_qpos()
     camera = np.eye(4)
     camera[:3, 3] = [1.1, -0.5, 0.9]
     camera[:3, :3] = look_at_rotation(np.array([0.3, 0.0, 0.4]) - camera[:3, 3])
     K = np.array([[150.0, 0, 83.2], [0, 148.0, 57.9], [0, 0, 1]])
-    frame = scene.render(q, K, camera)
-    with mujoco.Renderer(scene.model, 120, 160) as reference:  # one render per buffer
-        reference.update_scene(scene.data, camera="view", scene_option=scene.option)
-        rgb = reference.render()
-        reference.enable_depth_rendering()
-        depth = reference.render()
-        reference.enable_segmentation_rendering()
-        label = scene.geom_class[reference.render()[..., 0] + 1]
+    with RobotScene(robot, {"robot/": np.eye(4)}, 160, 120, RENDER, colour=np.array([0.7, 0.4, 0.2])) as scene:
+        frame = scene.render(q, K, camera)
+        with mujoco.Renderer(scene.model, 120, 160) as reference:  # one render per buffer
+            reference.update_scene(scene.data, camera="view", scene_option=scene.option)
+            rgb = reference.render()
+            reference.enable_depth_rendering()
+            depth = reference.render()
+            reference.enable_segmentation_rendering()
+            label = scene.geom_class[reference.render()[..., 0] + 1]
     assert np.array_equal(frame.rgb, rgb)
     assert np.array_equal(frame.robot_mask, label > 0) and np.array_equal(frame.gripper_mask, label == 2)
     assert np.abs(frame.depth - depth)[frame.robot_mask].max() < 1e-4
@@ -87,6 +87,24 @@ def test_two_passes_give_what_mujocos_renderer_gives_in_three_and_depth_equals_m
         distance = mujoco.mj_ray(scene.model, scene.data, camera[:3, 3], ray, groups, 1, -1, geom)
         if distance > 0:
             errors.append(abs(frame.depth[y, x] / (ray @ camera[:3, 2]) - distance))
-    scene.close()
     assert len(errors) >= 50
     assert np.median(errors) < 0.0005 and np.percentile(errors, 75) < 0.001
+
+
+def test_scene_as_a_context_manager_closes_on_leaving_the_block_also_on_an_exception():
+    robot = load_robot("panda")
+    q = robot.home_qpos()
+    camera = np.eye(4)
+    camera[:3, 3] = [1.1, -0.5, 0.9]
+    camera[:3, :3] = look_at_rotation(np.array([0.3, 0.0, 0.4]) - camera[:3, 3])
+    K = np.array([[60.0, 0, 31.5], [0, 60.0, 23.5], [0, 0, 1]])
+    bases = {"robot/": np.eye(4)}
+    with RobotScene(robot, bases, 64, 48, RENDER) as scene:
+        assert scene.render(q, K, camera).robot_mask.any()
+    with pytest.raises(RuntimeError, match=r"after close\(\)"):
+        scene.render(q, K, camera)
+    scene.close()  # closing again is harmless
+    with pytest.raises(ValueError, match="inside the block"), RobotScene(robot, bases, 64, 48, RENDER) as failed:
+        raise ValueError("inside the block")
+    with pytest.raises(RuntimeError, match=r"after close\(\)"):
+        failed.render(q, K, camera)

@@ -49,7 +49,12 @@ class Frame:
 
 
 class RobotScene:
-    """The robot instance(s) at world base poses, seen by a configurable camera."""
+    """The robot instance(s) at world base poses, seen by a configurable camera.
+
+    It owns a GL context: use it as a context manager (``with RobotScene(...) as scene:``),
+    which closes it on leaving the block, or call :meth:`close`. Rendering after that
+    raises RuntimeError; ``model`` and ``data`` stay usable.
+    """
 
     def __init__(self, robot: Robot, bases: dict[str, np.ndarray], width: int, height: int, render: dict,
                  colour: np.ndarray | None = None) -> None:  # fmt: skip
@@ -109,11 +114,18 @@ class RobotScene:
         self.znear, self.zfar = m.vis.map.znear * extent, m.vis.map.zfar * extent
 
     def close(self) -> None:
+        """Free the GL context (idempotent)."""
         if self.context is not None:
             self.gl.make_current()
             self.context.free()
             self.gl.free()
             self.context = None
+
+    def __enter__(self) -> RobotScene:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
 
     def render(self, qpos: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray) -> Frame:
         """One frame with the robot at ``qpos`` (the scene's joint vector)."""

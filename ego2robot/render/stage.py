@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -194,40 +195,40 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
     q_all = np.concatenate([m.qpos for m in motions], axis=1) if motions else np.zeros((n, 0))
     for k, side in enumerate(meta.hands):
         facts.detected[:, k] = hands[side]["detected"]
-    scene = RobotScene(robot, {inst.prefix: inst.T_world_base for inst in instances}, W, H, render, colour) if instances else None
-    data = {"robot": mujoco.MjData(robot.model)}
-    if scene is not None:
-        data["scene"] = mujoco.MjData(scene.model)
     for inst, motion in zip(instances, motions):
         for k, side in enumerate(inst.sides):
             facts.tracking_error[:, meta.hands.index(side)] = motion.position_error[:, k]
         facts.home_blend |= motion.home
-
-    def composited():
-        frames = progress(video.iter_frames(episode_dir / "rgb.mp4"), total=n, desc=f"render {meta.episode} {morphology}")
-        for t, frame in enumerate(frames):
-            if t >= n:
-                break
-            background = inpainted.apply(t, frame)
-            if scene is None:
-                yield background
-                continue
-            rendered = scene.render(q_all[t], meta.intrinsics, T_world_cam[t])
-            D_scene = scene_depth.under(t, meta.intrinsics, T_world_cam[t], rendered.gripper_mask)
-            out, shown = composite_depth_aware(background, rendered.rgb, rendered.robot_mask, rendered.gripper_mask,
-                                               D_scene, rendered.depth, masks[t], comp["hand_mask_dilation_kernel_px"],
-                                               comp["hand_mask_dilation_iterations"], comp["depth_margin_m"])  # fmt: skip
-            facts.robot_pixels[t] = int(rendered.robot_mask.sum())
-            facts.gripper_pixels[t] = int(rendered.gripper_mask.sum())
-            facts.visible_pixels[t] = int(shown.sum())
-            facts.self_contacts[t], facts.cross_arm_contacts[t] = _scene_contacts(robot, scene, instances, motions, q_all[t], t, data)
-            yield out
-
-    try:
-        count = video.write_video(out_dir / "composite.mp4", composited(), meta.fps)
-    finally:
+    bases = {inst.prefix: inst.T_world_base for inst in instances}
+    with RobotScene(robot, bases, W, H, render, colour) if instances else nullcontext() as scene:
+        data = {"robot": mujoco.MjData(robot.model)}
         if scene is not None:
-            scene.close()
+            data["scene"] = mujoco.MjData(scene.model)
+
+        def composited():
+            frames = progress(video.iter_frames(episode_dir / "rgb.mp4"), total=n,
+                              desc=f"render {meta.episode} {morphology}")  # fmt: skip
+            for t, frame in enumerate(frames):
+                if t >= n:
+                    break
+                background = inpainted.apply(t, frame)
+                if scene is None:
+                    yield background
+                    continue
+                rendered = scene.render(q_all[t], meta.intrinsics, T_world_cam[t])
+                D_scene = scene_depth.under(t, meta.intrinsics, T_world_cam[t], rendered.gripper_mask)
+                out, shown = composite_depth_aware(background, rendered.rgb, rendered.robot_mask,
+                                                   rendered.gripper_mask, D_scene, rendered.depth, masks[t],
+                                                   comp["hand_mask_dilation_kernel_px"],
+                                                   comp["hand_mask_dilation_iterations"], comp["depth_margin_m"])  # fmt: skip
+                facts.robot_pixels[t] = int(rendered.robot_mask.sum())
+                facts.gripper_pixels[t] = int(rendered.gripper_mask.sum())
+                facts.visible_pixels[t] = int(shown.sum())
+                contacts = _scene_contacts(robot, scene, instances, motions, q_all[t], t, data)
+                facts.self_contacts[t], facts.cross_arm_contacts[t] = contacts
+                yield out
+
+        count = video.write_video(out_dir / "composite.mp4", composited(), meta.fps)
     if count != n:
         raise InputError(episode_dir / "rgb.mp4", f"decoded {count} frames, episode.json says {n}")
     facts.mask_fraction = facts.robot_pixels / float(H * W)
