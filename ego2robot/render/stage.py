@@ -117,7 +117,7 @@ def track_instance(robot: Robot, instance: Instance, hands: dict[str, dict[str, 
 
 def achieved_width(arm, qpos: np.ndarray) -> np.ndarray:
     """Pad opening (m) of ``arm``'s gripper for each row of ``qpos``: the inverse of
-    :meth:`ego2robot.robots.registry.Arm.finger_values` on the finger joint that moves most."""
+    :meth:`ego2robot.robots.robot.Arm.finger_values` on the finger joint that moves most."""
     span = arm.finger_open - arm.finger_closed
     j = int(np.argmax(np.abs(span)))
     lo, hi = arm.width_range

@@ -3,7 +3,9 @@
 - reach: the largest TCP distance from the arm's base origin over the joint limits,
   found by sampling configurations uniformly within the limits and refining the best
   ones by bounded local maximisation;
-- stroke: the pad-to-pad gap at the gripper's joint limits, measured on the pad geoms;
+- stroke: the pad-to-pad gap at the gripper's joint limits, measured on the pad geoms
+  (:func:`pad_gap`, which lives in :mod:`.robot` because the Menagerie loader calibrates
+  the gripper with it);
 - self-collision: MuJoCo contacts between bodies of one robot that the model does not
   exclude (bodies sharing a joint are excluded).
 """
@@ -14,7 +16,9 @@ import mujoco
 import numpy as np
 from scipy.optimize import minimize
 
-from ego2robot.robots.registry import Robot
+from ego2robot.robots.robot import Robot, pad_gap
+
+__all__ = ["measured_reach", "pad_gap", "self_contacts", "tcp_distance"]  # pad_gap: re-exported from .robot
 
 
 def tcp_distance(robot: Robot, data: mujoco.MjData, q: np.ndarray, arm: int = 0) -> float:
@@ -42,23 +46,6 @@ def measured_reach(robot: Robot, samples: int = 4000, seed: int = 0, arm: int = 
                           bounds=list(zip(lower, upper)), options={"maxiter": 200})  # fmt: skip
         reach = max(reach, -result.fun)
     return float(reach)
-
-
-def pad_gap(robot: Robot, width: float, arm: int = 0) -> float:
-    """Distance between the inner faces of the two pads when the width is commanded."""
-    a = robot.arms[arm]
-    data = mujoco.MjData(robot.model)
-    data.qpos[:] = robot.home_qpos()
-    robot.set_width(data.qpos, width, arm)
-    mujoco.mj_kinematics(robot.model, data)
-    jaw = data.site(a.tcp).xmat.reshape(3, 3)[:, 2]
-    faces = []
-    for pad, sign in zip(a.pads, (1.0, -1.0)):
-        g = robot.model.geom(pad)
-        centre = data.geom_xpos[g.id] @ jaw
-        half = robot.model.geom_size[g.id] @ np.abs(data.geom_xmat[g.id].reshape(3, 3).T @ jaw)
-        faces.append(centre - sign * half)
-    return float(faces[0] - faces[1])
 
 
 def self_contacts(robot: Robot, qpos: np.ndarray) -> list[tuple[str, str]]:

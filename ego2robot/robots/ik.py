@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from ego2robot.errors import ConfigError
-from ego2robot.robots.registry import Robot
+from ego2robot.robots.robot import Robot
 
 SOLVERS = ("piqp", "daqp", "quadprog")
 

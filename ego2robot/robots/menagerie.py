@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import os
+from itertools import product
 from pathlib import Path
 
 import mujoco
@@ -24,7 +25,7 @@ import numpy as np
 
 from ego2robot import config
 from ego2robot.errors import ConfigError, InputError
-from ego2robot.robots.registry import Arm, Robot
+from ego2robot.robots.robot import Arm, Robot, pad_gap
 
 log = logging.getLogger(__name__)
 
@@ -147,10 +148,6 @@ def load_menagerie(name: str, root: str | Path | None = None) -> Robot:
 def _calibrate_fingers(robot: Robot, finger_ids: list[int]) -> None:
     """Name the distal finger geoms as pads and find the finger values of the narrowest and
     widest opening among the ends of the finger joints' ranges."""
-    from itertools import product
-
-    from ego2robot.robots.facts import pad_gap
-
     model = robot.model
     arm = robot.arms[0]
     data = mujoco.MjData(model)

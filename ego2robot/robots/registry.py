@@ -9,67 +9,18 @@ which model is in use either way.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from ego2robot import config
+from ego2robot.robots import menagerie
+from ego2robot.robots.robot import Arm, Robot
+
+__all__ = ["Arm", "Robot", "attach_instances", "load_robot", "mjcf_path"]  # Arm, Robot: re-exported from .robot
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class Arm:
-    """One arm of a model: joint names/indices, TCP site, gripper joints, home."""
-
-    prefix: str  # "" for single-arm models, "left/" or "right/"
-    joints: list[str]
-    qpos: np.ndarray  # qpos addresses of the arm joints
-    dofs: np.ndarray  # dof addresses of the arm joints
-    fingers: list[str]
-    finger_qpos: np.ndarray
-    tcp: str  # site name
-    home: np.ndarray  # (dof,) radians
-    lower: np.ndarray
-    upper: np.ndarray
-    continuous: np.ndarray  # (dof,) bool
-    pads: tuple[str, str] = ("pad_left", "pad_right")  # geoms whose inner faces grip
-    # Finger joint values at the narrowest and widest opening, and those openings (m):
-    # the width maps linearly between them (built-in models: q = width / 2).
-    finger_closed: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    finger_open: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    width_range: tuple[float, float] = (0.0, 0.0)
-
-    def finger_values(self, width: float) -> np.ndarray:
-        lo, hi = self.width_range
-        s = 0.0 if hi <= lo else (np.clip(width, lo, hi) - lo) / (hi - lo)
-        return (1 - s) * self.finger_closed + s * self.finger_open
-
-
-@dataclass
-class Robot:
-    """A loaded morphology."""
-
-    name: str
-    facts: dict
-    model: mujoco.MjModel
-    arms: list[Arm]
-    source: str  # "builtin" or "menagerie"
-    path: Path = field(default_factory=Path)
-
-    def home_qpos(self) -> np.ndarray:
-        """Home configuration of every arm, grippers fully open."""
-        q = self.model.qpos0.copy()
-        for arm in self.arms:
-            q[arm.qpos] = arm.home
-            q[arm.finger_qpos] = arm.finger_open
-        return q
-
-    def set_width(self, qpos: np.ndarray, width: float, arm: int = 0) -> None:
-        """Set the pad-to-pad opening (m) of one arm's gripper, clipped to its stroke."""
-        qpos[self.arms[arm].finger_qpos] = self.arms[arm].finger_values(width)
 
 
 def _arm(model: mujoco.MjModel, prefix: str, facts: dict) -> Arm:
@@ -120,8 +71,6 @@ def load_robot(name: str, prefer: str = "builtin") -> Robot:
     """The model of morphology ``name``: the built-in one, or with ``prefer="menagerie"``
     the Menagerie model when ``MENAGERIE_ROOT`` provides it (else the built-in one)."""
     if prefer == "menagerie":
-        from ego2robot.robots import menagerie
-
         if menagerie.menagerie_path(name) is not None:
             return menagerie.load_menagerie(name)
         log.info("robot %s: no Menagerie model under MENAGERIE_ROOT; using the built-in model", name)
