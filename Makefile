@@ -88,9 +88,12 @@ report-deps:
 test: install lerobot-env slurm-deps report-deps
 	$(VENV)/bin/pytest
 
+# The workflow (snakemake --lint), the rule files' formatting (snakefmt) and the Python code
+# (ruff, rules in pyproject.toml); the first that fails fails the target.
 lint: install
 	$(VENV)/bin/snakemake --lint
 	$(VENV)/bin/snakefmt --check Snakefile workflow/rules
+	$(VENV)/bin/ruff check .
 
 format: install
 	$(VENV)/bin/snakefmt Snakefile workflow/rules

@@ -24,6 +24,8 @@ from dataclasses import replace
 from pathlib import Path
 
 import ego2robot  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
+
+# isort: split
 import mujoco
 import numpy as np
 
@@ -32,13 +34,13 @@ from ego2robot.action import stage as action_stage
 from ego2robot.base_search import stage as base_stage
 from ego2robot.base_search.reach_map import build_reach_map, save_reach_map
 from ego2robot.io import tables
+from ego2robot.io.visual import SceneDepth
 from ego2robot.render import stage as render_stage
 from ego2robot.render.camera import set_camera
 from ego2robot.render.robot_render import RobotScene
 from ego2robot.robots import ik
 from ego2robot.robots.registry import load_robot
 from ego2robot.sources import synthetic
-from ego2robot.io.visual import SceneDepth
 from ego2robot.visual.composite import composite_depth_aware
 from ego2robot.visual.stage import support_plane
 

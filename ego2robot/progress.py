@@ -8,6 +8,7 @@ being flooded. :func:`run_summary` reads what the run left under ``data/`` and `
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import logging
@@ -89,10 +90,8 @@ def run_summary(root: str | Path = ".") -> str:
     episodes = sorted((root / "data/episodes").glob("*/*/episode.json"))
     frames = 0
     for meta in episodes:
-        try:
+        with contextlib.suppress(OSError, ValueError, KeyError):
             frames += int(json.loads(meta.read_text())["num_frames"])
-        except (OSError, ValueError, KeyError):
-            pass
     reports = sorted((root / "data/curate").glob("*/*/report.json"))
     kept_ep = total_ep = kept_fr = total_fr = 0
     morphologies = set()

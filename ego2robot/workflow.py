@@ -65,7 +65,7 @@ class EpisodeJob:
 
 
 def _named(items: Any) -> dict[str, Any]:
-    return {name: items[name] for name in items.keys()}
+    return {name: items[name] for name in items.keys()}  # noqa: SIM118 (a Snakemake Namedlist iterates its values)
 
 
 def episode_jobs(smk: Any) -> list[EpisodeJob]:

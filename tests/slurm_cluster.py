@@ -102,11 +102,14 @@ def start(folder: Path, cpus: int = 2, timeout_s: float = 60.0) -> Cluster:
                                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))  # fmt: skip
         _wait(lambda: (socket_dir / "munge.socket.2").exists(), timeout_s, "munged socket")
     env = cluster.env
-    cluster.processes.append(subprocess.Popen(["slurmctld", "-D", "-i"], env=env, stdout=subprocess.DEVNULL,
-                                              stderr=open(folder / "slurmctld.err", "w")))  # fmt: skip
+    # The daemon writes to its own copy of the file descriptor: ours can close at once.
+    with open(folder / "slurmctld.err", "w") as err:
+        cluster.processes.append(subprocess.Popen(["slurmctld", "-D", "-i"], env=env, stdout=subprocess.DEVNULL,
+                                                  stderr=err))  # fmt: skip
     time.sleep(1.0)
-    cluster.processes.append(subprocess.Popen(["slurmd", "-D", "-N", NODE], env=env, stdout=subprocess.DEVNULL,
-                                              stderr=open(folder / "slurmd.err", "w")))  # fmt: skip
+    with open(folder / "slurmd.err", "w") as err:
+        cluster.processes.append(subprocess.Popen(["slurmd", "-D", "-N", NODE], env=env, stdout=subprocess.DEVNULL,
+                                                  stderr=err))  # fmt: skip
 
     def idle() -> bool:
         out = subprocess.run(["sinfo", "-h", "-o", "%T"], env=env, capture_output=True, text=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ego2robot.geometry.camera import look_at_rotation, project, transform_points, invert_transform
+from ego2robot.geometry.camera import invert_transform, look_at_rotation, project, transform_points
 from ego2robot.render.camera import pixel_rays, set_camera
 
 W, H = 320, 240

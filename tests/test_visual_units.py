@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ego2robot.visual import composite, mask_postprocess as mp
+from ego2robot.visual import composite
+from ego2robot.visual import mask_postprocess as mp
 
 
 def _disc(shape, centre, radius):

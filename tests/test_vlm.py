@@ -11,8 +11,8 @@ import pytest
 from ego2robot import config
 from ego2robot.errors import ConfigError, VLMError
 from ego2robot.vlm.client import AnswerRejected, ChatClient, VLMSettings, fill_prompt
-from tests.vlm_server import Script, serve_script
 from ego2robot.vlm.subtasks import Subtask, extract_json_array, merge_clips, parse_time, presplit, subtasks_from_answer
+from tests.vlm_server import Script, serve_script
 
 PARAMS = config.load_params()
 GOOD = '[{"description": "pick up the cube", "start_time": 0.5, "end_time": 4.0}, {"description": "place it on the plate", "start_time": 4.0, "end_time": 9.5}]'

@@ -110,12 +110,11 @@ def build_reach_map(robot: Robot, voxel: float, bins: int, roll_bins: int, sampl
 
 
 def save_reach_map(reach_map: ReachMap, path: str | Path) -> None:
-    with atomic_file(path) as tmp:
-        with open(tmp, "wb") as handle:
-            np.savez_compressed(handle, occupancy=np.packbits(reach_map.occupancy, axis=-1),
-                                shape=np.array(reach_map.occupancy.shape), origin=reach_map.origin,
-                                voxel=np.float64(reach_map.voxel), directions=reach_map.directions,
-                                roll_bins=np.int64(reach_map.roll_bins))  # fmt: skip
+    with atomic_file(path) as tmp, open(tmp, "wb") as handle:
+        np.savez_compressed(handle, occupancy=np.packbits(reach_map.occupancy, axis=-1),
+                            shape=np.array(reach_map.occupancy.shape), origin=reach_map.origin,
+                            voxel=np.float64(reach_map.voxel), directions=reach_map.directions,
+                            roll_bins=np.int64(reach_map.roll_bins))  # fmt: skip
 
 
 def load_reach_map(path: str | Path) -> ReachMap:

@@ -116,7 +116,8 @@ def search_bases(
         for key in counts:
             counts[key] += getattr(result, key)
         best, checked = None, 0
-        for checked, scored in enumerate(result.top, start=1):
+        for scored in result.top:
+            checked += 1
             if _two_arm_clear(robot, scored):
                 best = scored
                 break
@@ -140,10 +141,7 @@ def search_bases(
 def _two_arm_clear(robot: Robot, scored: search.Scored) -> bool:
     """No cross-arm contact with each keyframe solution (the other arm at home)."""
     data = mujoco.MjData(robot.model)
-    for q in scored.q_keyframes:
-        if np.isfinite(q).all() and ik.contacts(robot, q, data)[1] > 0:
-            return False
-    return True
+    return not any(np.isfinite(q).all() and ik.contacts(robot, q, data)[1] > 0 for q in scored.q_keyframes)
 
 
 def run(episode_dir: str | Path, gripper_file: str | Path, reach_map_file: str | Path | None, morphology: str,

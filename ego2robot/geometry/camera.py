@@ -16,6 +16,7 @@ import numpy as np
 from ego2robot.errors import ShapeError
 
 CV_TO_MUJOCO = np.diag([1.0, -1.0, -1.0])
+WORLD_UP = np.array([0.0, 0.0, 1.0])  # world z, the default "up" of look_at_rotation
 
 
 def intrinsics_from_fovy(width: int, height: int, fovy_deg: float) -> np.ndarray:
@@ -46,7 +47,7 @@ def fovy_from_intrinsics(K: np.ndarray, height: int) -> float:
     return float(np.rad2deg(2.0 * np.arctan((height / 2.0) / K[1, 1])))
 
 
-def look_at_rotation(forward: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+def look_at_rotation(forward: np.ndarray, up: np.ndarray = WORLD_UP) -> np.ndarray:
     """R_world_cam (OpenCV axes) whose optical axis is ``forward`` and whose image 'down'
     is as close as possible to −``up``."""
     z = np.asarray(forward, dtype=np.float64)

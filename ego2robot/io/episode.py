@@ -79,7 +79,7 @@ class EpisodeMeta:
             raise InputError(path, f"intrinsics K must be a finite 3x3 with fx, fy > 0, got {self.K}")
         fov_x = np.degrees(2 * np.arctan2(self.width / 2, K[0, 0]))
         fov_y = np.degrees(2 * np.arctan2(self.height / 2, K[1, 1]))
-        if not (MIN_FOV_DEG <= min(fov_x, fov_y) and max(fov_x, fov_y) <= MAX_FOV_DEG):
+        if not (min(fov_x, fov_y) >= MIN_FOV_DEG and max(fov_x, fov_y) <= MAX_FOV_DEG):
             raise InputError(path, f"intrinsics K give a {fov_x:.3g}° x {fov_y:.3g}° field of view for "
                              f"{self.width}x{self.height} pixels, outside [{MIN_FOV_DEG}, {MAX_FOV_DEG}]°: K = {self.K}")  # fmt: skip
         cx, cy = K[0, 2], K[1, 2]
@@ -114,9 +114,8 @@ def read_meta(folder: str | Path) -> EpisodeMeta:
 
 def write_npz(path: str | Path, **arrays: np.ndarray) -> None:
     """Write compressed arrays atomically (read back with ``np.load(allow_pickle=False)``)."""
-    with atomic_file(path) as tmp:
-        with open(tmp, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
+    with atomic_file(path) as tmp, open(tmp, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
 
 
 def _check_npz_sizes(path: Path, max_bytes: int) -> None:

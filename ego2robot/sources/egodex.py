@@ -22,8 +22,13 @@ from ego2robot.errors import InputError
 from ego2robot.geometry.camera import invert_transform, transform_points
 from ego2robot.io.episode import EpisodeMeta
 from ego2robot.sources.common import (
+    attr_text,
+    check_shape,
+    choose_camera_convention,
+    safe_id,
     source_root,
-    attr_text, check_shape, choose_camera_convention, safe_id, validate_intrinsics, video_frame_count,
+    validate_intrinsics,
+    video_frame_count,
     write_episode_folder,
 )
 

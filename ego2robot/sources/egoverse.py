@@ -39,8 +39,13 @@ from ego2robot.errors import InputError
 from ego2robot.geometry.camera import invert_transform, transform_points
 from ego2robot.io.episode import EpisodeMeta
 from ego2robot.sources.common import (
+    check_shape,
+    choose_camera_convention,
+    safe_id,
     source_root,
-    check_shape, choose_camera_convention, safe_id, validate_intrinsics, video_frame_count, write_episode_folder,
+    validate_intrinsics,
+    video_frame_count,
+    write_episode_folder,
 )  # fmt: skip
 
 IMAGES = "images.front_1"

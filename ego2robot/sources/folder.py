@@ -18,7 +18,7 @@ from ego2robot.errors import InputError
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables
 from ego2robot.io.atomic import atomic_dir
-from ego2robot.sources.common import source_root, safe_id, video_frame_count
+from ego2robot.sources.common import safe_id, source_root, video_frame_count
 
 
 def _root(cfg: dict[str, Any]) -> Path:

@@ -25,7 +25,14 @@ from ego2robot.geometry.camera import invert_transform
 from ego2robot.io.episode import EpisodeMeta
 from ego2robot.io.safe_pickle import load_pickled_npy
 from ego2robot.io.video import iter_frames
-from ego2robot.sources.common import source_root, check_shape, safe_id, validate_intrinsics, video_frame_count, write_episode_folder
+from ego2robot.sources.common import (
+    check_shape,
+    safe_id,
+    source_root,
+    validate_intrinsics,
+    video_frame_count,
+    write_episode_folder,
+)
 
 
 def _root(cfg: dict[str, Any]) -> Path:

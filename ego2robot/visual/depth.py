@@ -25,6 +25,8 @@ import numpy as np
 
 from ego2robot.errors import ConfigError, InputError
 
+WORLD_UP = np.array([0.0, 0.0, 1.0])  # world z, the default "up" of fit_support_plane
+
 
 def grasp_events(width: np.ndarray) -> np.ndarray:
     """Frames where the gripper finishes closing (grasp) or starts opening (release): the
@@ -39,7 +41,7 @@ def grasp_events(width: np.ndarray) -> np.ndarray:
     return edges
 
 
-def fit_support_plane(points: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> tuple[np.ndarray, float]:
+def fit_support_plane(points: np.ndarray, up: np.ndarray = WORLD_UP) -> tuple[np.ndarray, float]:
     """Plane n·x = c (unit n, pointing like ``up``) under the (N, 3) points."""
     points = np.asarray(points, float)
     points = points[np.isfinite(points).all(axis=1)]
