@@ -16,7 +16,6 @@ weighted SLERP converges to for the small spreads inside one kernel.
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation, Slerp
 
 
@@ -114,6 +113,10 @@ def savgol(values: np.ndarray, window: int = 21, order: int = 3) -> np.ndarray:
         w -= 1
     if w < 3:
         return values.copy()
+    # Imported here, not at the top: scipy.signal costs about 3 s of CPU to import, and most
+    # jobs that import this module (render, curation, export) never smooth.
+    from scipy.signal import savgol_filter
+
     return savgol_filter(values, w, min(order, w - 1), axis=0, mode="interp")
 
 
