@@ -15,10 +15,20 @@ export PYOPENGL_PLATFORM ?= egl
 
 .PHONY: install system-deps lerobot-env slurm-deps report-deps demo test lint format clean
 
+# uv installs the locked environment in seconds once its cache (~/.cache/uv) is warm; pip
+# took five minutes on every fresh clone, as this registry's answers are not cacheable
+# (docs/testing.md). pip only bootstraps uv itself. uv does not read pip's configuration, so
+# the folders pip finds local wheels in (the CPU build of torch) are handed to it.
+UV_VERSION := 0.13.8
+UV := $(VENV)/bin/uv
+FIND_LINKS := $(strip $(PIP_FIND_LINKS) $(shell python3 -m pip config get global.find-links 2>/dev/null))
+UV_INSTALL = $(UV) pip install --quiet $(addprefix --find-links ,$(sort $(FIND_LINKS)))
+
 $(STAMP): pyproject.toml requirements.lock
 	test -x $(PY) || python3 -m venv $(VENV)
-	$(PY) -m pip install --quiet --constraint requirements.lock --editable '.[dev]'
-	$(PY) -m pip install --quiet --no-deps $(MEDIAPIPE)
+	$(PY) -m pip install --quiet uv==$(UV_VERSION)
+	$(UV_INSTALL) --python $(PY) --constraint requirements.lock --editable '.[dev]'
+	$(UV_INSTALL) --python $(PY) --no-deps $(MEDIAPIPE)
 	touch $(STAMP)
 
 # EGL + Mesa for offscreen rendering; installed with apt-get when missing and run as root.
@@ -40,7 +50,7 @@ install: $(STAMP) system-deps
 # --no-deps, then what its dataset loader imports; torchcodec needs the system FFmpeg.
 LEROBOT_VENV ?= .venv-lerobot
 LEROBOT_STAMP := $(LEROBOT_VENV)/.lerobot-installed
-$(LEROBOT_STAMP):
+$(LEROBOT_STAMP): | $(STAMP)
 	@if ! command -v ffmpeg >/dev/null; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends ffmpeg >/dev/null; \
@@ -48,14 +58,15 @@ $(LEROBOT_STAMP):
 	fi; \
 	$(MAKE) --no-print-directory lerobot-venv
 
+LEROBOT_TORCH := torch==2.14.1 torchvision==0.29.1
 .PHONY: lerobot-venv
-lerobot-venv:
+lerobot-venv: | $(STAMP)
 	test -x $(LEROBOT_VENV)/bin/python || python3 -m venv $(LEROBOT_VENV)
-	$(LEROBOT_VENV)/bin/pip install --quiet --constraint /dev/null torch==2.14.1 torchvision==0.29.1
-	$(LEROBOT_VENV)/bin/pip install --quiet --constraint /dev/null --no-deps lerobot==0.4.4 torchcodec==0.15.0
-	$(LEROBOT_VENV)/bin/pip install --quiet --constraint /dev/null "datasets>=4,<5" "huggingface-hub>=0.34.2,<0.36" \
+	$(UV_INSTALL) --python $(LEROBOT_VENV)/bin/python $(LEROBOT_TORCH)
+	$(UV_INSTALL) --python $(LEROBOT_VENV)/bin/python --no-deps lerobot==0.4.4 torchcodec==0.15.0
+	$(UV_INSTALL) --python $(LEROBOT_VENV)/bin/python $(LEROBOT_TORCH) "datasets>=4,<5" "huggingface-hub>=0.34.2,<0.36" \
 	  "av>=15,<16" "accelerate>=1.10,<2" jsonlines pandas pyarrow draccus==0.10.0 einops termcolor packaging \
-	  deepdiff "opencv-python-headless<4.13" imageio
+	  deepdiff "opencv-python-headless==4.12.0.88" numpy==2.2.6 imageio
 	touch $(LEROBOT_STAMP)
 
 lerobot-env: $(LEROBOT_STAMP)
@@ -85,8 +96,11 @@ report-deps:
 	  else echo "SKIPPING Chromium: installing it needs root; the report test will skip"; fi; \
 	fi
 
+# On every core (pytest-xdist; tests/conftest.py groups and orders the work units) and with
+# the 25 slowest tests listed at the end of every run (docs/testing.md).
+PYTEST_ARGS ?= -n $(CORES) --dist loadgroup --no-loadscope-reorder --durations=25
 test: install lerobot-env slurm-deps report-deps
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest $(PYTEST_ARGS)
 
 # The workflow (snakemake --lint), the rule files' formatting (snakefmt) and the Python code
 # (ruff, rules in pyproject.toml); the first that fails fails the target.
