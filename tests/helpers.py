@@ -26,6 +26,19 @@ SHARED_DATA = Path(os.environ.get("EGO2ROBOT_SHARED_DATA", REPO.parent / "shared
 # A demo small enough for tests: one short, low-resolution episode per hand configuration.
 SMALL_SYNTHETIC = {"episodes": {"right": 1, "left": 0, "bimanual": 0}, "width": 160, "height": 120, "duration_s": 1.0}
 
+# The configuration of the one finished workflow the whole test run shares (the
+# ``finished_run`` fixture in conftest.py): every hand configuration (right, left, both) and
+# two morphologies (one single-arm, one bimanual) at low resolution, so each stage's code
+# path runs, in a few minutes instead of the full demo's ten. Tests that compare another run
+# against it (determinism, kill-and-resume, SLURM, shards) build that run with
+# ``shared_config_repo`` so both have exactly this configuration.
+SHARED_RUN = {
+    "sources": {"synthetic": {**SMALL_SYNTHETIC, "episodes": {"right": 1, "left": 1, "bimanual": 1}, "duration_s": 2.0}},
+    "robots": {"use": ["viperx", "aloha_agilex"]},
+}
+SHARED_MORPHOLOGIES = SHARED_RUN["robots"]["use"]
+PROFILE = ("--cores", "2", "--workflow-profile", "workflow/profiles/default")
+
 
 def _env() -> dict[str, str]:
     """The environment for subprocesses: the virtualenv's tools first on PATH."""
@@ -52,6 +65,16 @@ def copy_repo(dest: Path) -> Path:
     for args in (["init", "-q"], ["add", "-A"], ["-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "copy"]):
         subprocess.run(["git", *args], cwd=dest, check=True, capture_output=True)
     return dest
+
+
+def shared_config_repo(dest: Path, extra: dict | None = None) -> Path:
+    """A copy of the repository configured like the shared finished run (``SHARED_RUN``),
+    with ``extra`` merged on top."""
+    repo = copy_repo(dest)
+    set_params(repo, SHARED_RUN)
+    if extra:
+        set_params(repo, extra)
+    return repo
 
 
 def set_params(repo: Path, updates: dict) -> None:
@@ -160,3 +183,29 @@ def assert_same_outputs(a: Path, b: Path) -> None:
     assert videos
     for name in videos:
         assert np.array_equal(video.read_frames(a / name), video.read_frames(b / name)), name
+
+
+# Loaded by every Python process of a run (Snakemake and each job) through PYTHONPATH: an
+# inet connection attempt is recorded in $E2R_NETWORK_LOG, then refused.
+BLOCK_NETWORK = '''
+import os, socket
+_connect = socket.socket.connect
+def _refuse(self, address):
+    if self.family in (socket.AF_INET, socket.AF_INET6):
+        with open(os.environ["E2R_NETWORK_LOG"], "a") as log:
+            log.write(f"{os.getpid()} {address}\\n")
+        raise OSError("network blocked by the test")
+    return _connect(self, address)
+socket.socket.connect = _refuse
+'''
+
+
+def network_blocked_env(folder: Path) -> tuple[dict[str, str], Path]:
+    """Environment for a run in which every inet connection is refused and logged; returns
+    it and the (empty) log file."""
+    site = folder / "site"
+    site.mkdir(parents=True)
+    (site / "sitecustomize.py").write_text(BLOCK_NETWORK)
+    attempts = folder / "connections.log"
+    attempts.touch()
+    return {"PYTHONPATH": str(site), "E2R_NETWORK_LOG": str(attempts)}, attempts

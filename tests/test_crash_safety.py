@@ -11,12 +11,7 @@ import time
 
 import pytest
 
-from tests.helpers import SMALL_SYNTHETIC, _env, assert_same_outputs, copy_repo, set_params, snakemake
-
-SMALL = {"sources": {"synthetic": {**SMALL_SYNTHETIC, "episodes": {"right": 2, "left": 0, "bimanual": 0},
-                                   "duration_s": 2.0}},
-         "robots": {"use": ["viperx", "aloha_agilex"]}}  # fmt: skip
-PROFILE = ("--cores", "2", "--workflow-profile", "workflow/profiles/default")
+from tests.helpers import PROFILE, _env, assert_same_outputs, shared_config_repo, snakemake
 
 
 def _leftovers(repo) -> list[str]:
@@ -25,12 +20,9 @@ def _leftovers(repo) -> list[str]:
 
 
 @pytest.mark.slow
-def test_sigkill_mid_run_then_rerun_equals_an_uninterrupted_run(tmp_path):
-    reference = copy_repo(tmp_path / "reference")
-    crashed = copy_repo(tmp_path / "crashed")
-    for repo in (reference, crashed):
-        set_params(repo, SMALL)
-    snakemake(reference, *PROFILE)
+def test_sigkill_mid_run_then_rerun_equals_an_uninterrupted_run(finished_run, tmp_path):
+    reference = finished_run.repo  # the uninterrupted run of the same configuration
+    crashed = shared_config_repo(tmp_path / "crashed")
 
     run = subprocess.Popen([sys.executable, "-m", "snakemake", *PROFILE], cwd=crashed, env=_env(),
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip

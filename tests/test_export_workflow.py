@@ -1,6 +1,8 @@
-"""The demo workflow end to end: every (source, morphology) exported, loaded with the real
-lerobot package (in its own environment), frame counts matching the curation times the speed
-factor, decoded frames matching the composited video, and the three manifests."""
+"""The workflow end to end (the shared finished run: every hand configuration, a single-arm
+and a bimanual morphology): every (source, morphology) exported, loaded with the real lerobot
+package (in its own environment), frame counts matching the curation times the speed factor,
+decoded frames matching the composited video, the three manifests, and a second run in a fresh
+copy giving identical outputs."""
 
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import yaml
 from ego2robot.curation.stage import read_curated
 from ego2robot.export import speed
 from ego2robot.io import video
-from tests.helpers import REPO, assert_same_outputs, copy_repo, snakemake
+from tests.helpers import PROFILE, REPO, SHARED_MORPHOLOGIES, assert_same_outputs, shared_config_repo, snakemake
 from tests.lerobot_load import command_env
 
 LEROBOT_PYTHON = REPO / ".venv-lerobot" / "bin" / "python"
@@ -23,24 +25,27 @@ LEROBOT_READY = REPO / ".venv-lerobot" / ".lerobot-installed"  # written by `mak
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
-    """The demo (``make demo``'s ``snakemake --cores 2``) in a copy of the repo."""
-    repo = copy_repo(tmp_path_factory.mktemp("demo") / "repo")
-    snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default")
-    return repo
+def demo(finished_run):
+    """The shared finished run (``make demo``'s ``snakemake --cores 2`` on a small configuration)."""
+    return finished_run.repo
 
 
 def _params(repo):
     return yaml.safe_load((repo / "params.yaml").read_text())
 
 
+def _morphologies(params) -> list[str]:
+    use = params["robots"]["use"]
+    return params["robots"]["sets"][use] if isinstance(use, str) else use
+
+
 @pytest.mark.slow
 def test_every_dataset_is_exported_with_curated_frames_times_the_speed_factor(demo):
     params = _params(demo)
     factor = params["sources"]["synthetic"]["speed_factor"]
-    morphologies = params["robots"]["sets"][params["robots"]["use"]] if isinstance(params["robots"]["use"], str) \
-        else params["robots"]["use"]  # fmt: skip
-    assert len(morphologies) == 15
+    morphologies = _morphologies(params)
+    assert morphologies == SHARED_MORPHOLOGIES
+    assert sorted(p.name for p in (demo / "data/export/synthetic").iterdir()) == sorted(morphologies)
     for m in morphologies:
         root = demo / "data/export/synthetic" / m
         info = json.loads((root / "meta/info.json").read_text())
@@ -61,7 +66,7 @@ def test_every_dataset_is_exported_with_curated_frames_times_the_speed_factor(de
 def test_real_lerobot_loads_every_demo_export(demo, tmp_path):
     params = _params(demo)
     morphologies = sorted(p.name for p in (demo / "data/export/synthetic").iterdir())
-    assert len(morphologies) == 15
+    assert morphologies == sorted(_morphologies(params))
     spec = []
     for m in morphologies:
         total = json.loads((demo / "data/export/synthetic" / m / "meta/info.json").read_text())["total_frames"]
@@ -111,14 +116,15 @@ def test_three_manifests_follow_their_ratios(demo):
         assert sum(weights) == pytest.approx(1.0)
         ego = sum(d["weight"] for d in m["datasets"] if d["group"] == "ego2robot")
         assert ego == pytest.approx(ratio["ego2robot"] / (ratio["ego2robot"] + ratio["robot"]))
-        assert sum(d["group"] == "ego2robot" for d in m["datasets"]) == 15
+        assert sum(d["group"] == "ego2robot" for d in m["datasets"]) == len(_morphologies(params))
         assert (demo / "data/manifests" / f"{ratio['name']}.md").read_text().startswith("# Mix")
 
 
 @pytest.mark.slow
 def test_the_demo_run_twice_gives_identical_outputs(demo, tmp_path):
-    """Determinism: a second demo in a fresh copy writes equal Parquet tables and JSON files
-    and videos that decode to the same frames (every random draw is seeded)."""
-    again = copy_repo(tmp_path / "again")
-    snakemake(again, "--cores", "2", "--workflow-profile", "workflow/profiles/default")
+    """Determinism: a second run of the same configuration in a fresh copy writes equal
+    Parquet tables and JSON files and videos that decode to the same frames (every random
+    draw is seeded)."""
+    again = shared_config_repo(tmp_path / "again")
+    snakemake(again, *PROFILE)
     assert_same_outputs(demo, again)

@@ -1,4 +1,4 @@
-"""Snakemake's report of a small run opens in headless Chromium and its images are real
+"""Snakemake's report of the shared small run opens in headless Chromium and its images are real
 figures (not blank)."""
 
 from __future__ import annotations
@@ -13,19 +13,17 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.helpers import SMALL_SYNTHETIC, copy_repo, set_params, snakemake
+from tests.helpers import snakemake
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 
 
 @pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="no headless Chromium (make report-deps installs Debian's chromium as root)")
-def test_report_opens_in_chromium_with_non_empty_images(tmp_path):
-    repo = copy_repo(tmp_path / "repo")
-    set_params(repo, {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}})
-    snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default")
-    snakemake(repo, "--report", "report.html")
-    html = (repo / "report.html").read_text()
+def test_report_opens_in_chromium_with_non_empty_images(finished_run, tmp_path):
+    report = tmp_path / "report.html"  # written outside the shared run, which tests only read
+    snakemake(finished_run.repo, "--report", str(report))
+    html = report.read_text()
     # The report's results table embeds every figure as a data URI: decode each and check it
     # is a real picture.
     block = re.search(r'<script id="results">\s*var results = (\{.*?\});?\s*</script>', html, re.S)
@@ -42,10 +40,10 @@ def test_report_opens_in_chromium_with_non_empty_images(tmp_path):
     shot = tmp_path / "report.png"
     subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
                     "--window-size=1280,900", "--virtual-time-budget=10000", f"--screenshot={shot}",
-                    (repo / "report.html").as_uri()], check=True, capture_output=True, timeout=120)  # fmt: skip
+                    report.as_uri()], check=True, capture_output=True, timeout=120)  # fmt: skip
     page = cv2.imread(str(shot))
     assert page is not None and page.std() > 5  # the report rendered, not a blank page
     dom = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=10000",
-                          "--dump-dom", (repo / "report.html").as_uri()], check=True, capture_output=True, text=True,
+                          "--dump-dom", report.as_uri()], check=True, capture_output=True, text=True,
                          timeout=120).stdout  # fmt: skip
     assert "Ego2Robot" in dom or "Curation" in dom

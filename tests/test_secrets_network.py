@@ -4,31 +4,20 @@ metadata; without a VLM endpoint no process of the run opens a network connectio
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-from ego2robot.io.safe_pickle import load_pickled_npy
 from ego2robot.errors import InputError
-from tests.helpers import SMALL_SYNTHETIC, copy_repo, set_params, snakemake
+from ego2robot.io.safe_pickle import load_pickled_npy
+from tests.helpers import SMALL_SYNTHETIC, copy_repo, network_blocked_env, set_params, snakemake
 from tests.vlm_server import Script, serve_script
 
 SECRET = "sk-e2r-test-0123456789abcdef"
 SMALL = {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": ["viperx"]}}
-
-# Loaded by every Python process of the run (Snakemake and each job): an inet connection
-# attempt is recorded, then refused.
-BLOCK_NETWORK = '''
-import os, socket
-_connect = socket.socket.connect
-def _refuse(self, address):
-    if self.family in (socket.AF_INET, socket.AF_INET6):
-        with open(os.environ["E2R_NETWORK_LOG"], "a") as log:
-            log.write(f"{os.getpid()} {address}\\n")
-        raise OSError("network blocked by the test")
-    return _connect(self, address)
-socket.socket.connect = _refuse
-'''
 
 
 def _everything_written(repo) -> list:
@@ -39,17 +28,22 @@ def _everything_written(repo) -> list:
 
 
 @pytest.mark.slow
-def test_without_an_endpoint_no_process_opens_a_connection(tmp_path):
-    repo = copy_repo(tmp_path / "repo")
-    set_params(repo, SMALL)
-    site = tmp_path / "site"
-    site.mkdir()
-    (site / "sitecustomize.py").write_text(BLOCK_NETWORK)
-    attempts = tmp_path / "connections.log"
-    attempts.touch()
-    snakemake(repo, "--cores", "2", env={"PYTHONPATH": str(site), "E2R_NETWORK_LOG": str(attempts)})
-    assert (repo / "data/manifests/ego1_robot1.json").is_file()
-    assert attempts.read_text() == ""
+def test_without_an_endpoint_no_process_opens_a_connection(finished_run):
+    """The shared finished run (no VLM endpoint) ran with every inet connection refused and
+    logged (tests.helpers.network_blocked_env): it finished, and nothing tried to connect."""
+    assert (finished_run.repo / "data/manifests/ego1_robot1.json").is_file()
+    assert finished_run.connections == ""
+
+
+def test_the_network_recorder_records_and_refuses_a_connection(tmp_path):
+    """The recorder the check above relies on: an inet connection attempt in a process
+    started with its environment is logged and refused."""
+    env, attempts = network_blocked_env(tmp_path)
+    probe = "import socket\ntry:\n    socket.create_connection(('127.0.0.1', 9), timeout=1)\nexcept OSError as e:\n    print(e)"
+    out = subprocess.run([sys.executable, "-c", probe], env={**os.environ, **env}, capture_output=True, text=True,
+                         check=True).stdout  # fmt: skip
+    assert "network blocked by the test" in out
+    assert "127.0.0.1" in attempts.read_text()
 
 
 @pytest.mark.slow

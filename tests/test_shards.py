@@ -10,11 +10,18 @@ import time
 import pytest
 
 from ego2robot.workflow import shard_episodes
-from tests.helpers import SMALL_SYNTHETIC, assert_same_outputs, copy_repo, jobs_run, set_params, snakemake
+from tests.helpers import (
+    SHARED_RUN,
+    assert_same_outputs,
+    copy_repo,
+    jobs_run,
+    set_params,
+    shared_config_repo,
+    snakemake,
+)
 
-# Three episodes in shards of two: one full shard and one short one.
-SMALL = {"sources": {"synthetic": {**SMALL_SYNTHETIC, "episodes": {"right": 2, "left": 1, "bimanual": 0}}},
-         "robots": {"use": ["viperx", "aloha_agilex"]}}  # fmt: skip
+# The shared run's three episodes in shards of two: one full shard and one short one.
+assert sum(SHARED_RUN["sources"]["synthetic"]["episodes"].values()) == 3
 
 
 def test_shards_are_consecutive_runs_of_the_listing():
@@ -45,12 +52,9 @@ def test_plan_has_one_job_per_shard(tmp_path):
 
 
 @pytest.mark.slow
-def test_sharded_run_equals_per_episode_run_and_reruns_nothing(tmp_path):
-    per_episode = copy_repo(tmp_path / "per_episode")
-    sharded = copy_repo(tmp_path / "sharded")
-    set_params(per_episode, SMALL)
-    set_params(sharded, {**SMALL, "workflow": {"episodes_per_job": 2}})
-    snakemake(per_episode, "--cores", "2")
+def test_sharded_run_equals_per_episode_run_and_reruns_nothing(finished_run, tmp_path):
+    per_episode = finished_run.repo  # one job per episode, the same configuration
+    sharded = shared_config_repo(tmp_path / "sharded", {"workflow": {"episodes_per_job": 2}})
     snakemake(sharded, "--cores", "2")
     markers = sorted(p.relative_to(sharded) for p in (sharded / "data").rglob("_shards/**/*.json"))
     assert len(markers) == 2 * (1 + 1 + 3) + 2 * 2 * 3  # ingest, action, visual ×3; base, render, audit × 2 robots
