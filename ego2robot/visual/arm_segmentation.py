@@ -9,10 +9,11 @@ at most ``max_side_px`` (the mask is upsampled back to the input size).
    pixels are the person for certain.
 2. **Motion.** The head camera moves, so every frame ``t`` gets a background estimate: the
    frames ``t ± offsets`` are warped onto it by a homography (Shi–Tomasi corners tracked by
-   pyramidal Lucas–Kanade, RANSAC; seeded by the chain of frame-to-frame homographies) and
-   the per-pixel median is taken. ``diff`` = the largest absolute RGB difference of frame
-   ``t`` to that background. The moving hand and forearm stand out; the upper arm (sleeve)
-   covers its pixels in most frames, so the median contains it and motion misses it.
+   pyramidal Lucas–Kanade, RANSAC; seeded by the chain of frame-to-frame homographies;
+   :mod:`ego2robot.visual.homography`) and the per-pixel median is taken. ``diff`` = the
+   largest absolute RGB difference of frame ``t`` to that background. The moving hand and
+   forearm stand out; the upper arm (sleeve) covers its pixels in most frames, so the
+   median contains it and motion misses it.
 3. **Arm corridor.** Where the arm leaves the image is estimated per episode and hand: the
    border pixels on that hand's side that move most often. Each frame, a tapered polygon
    from the wrist (about the forearm's radius) to that entry point (a fraction of the image
@@ -40,6 +41,7 @@ import numpy as np
 
 from ego2robot.errors import ConfigError, ShapeError
 from ego2robot.geometry.camera import project, scale_intrinsics
+from ego2robot.visual.homography import FrameTracker, TrackerSettings
 
 # OpenPose/MANO hand skeleton: (parent, child) keypoint indices.
 BONES: tuple[tuple[int, int], ...] = (
@@ -52,6 +54,8 @@ BONES: tuple[tuple[int, int], ...] = (
 )  # fmt: skip
 WRIST = 0
 GRABCUT_RNG_SEED = 0  # OpenCV RNG seed before each GrabCut (see grabcut)
+# Step 2's homographies: corners 7 px (a 15 × 15 square) clear of the bones, a fit from 8 tracks.
+MOTION_TRACKER = TrackerSettings(max_corners=400, exclude_margin_px=7, ransac_px=1.5, min_tracks=8, min_inliers=0)
 
 
 @dataclass(frozen=True)
@@ -149,45 +153,13 @@ def _pixel(uv: np.ndarray, shape: tuple[int, int]) -> tuple[int, int]:
 # 2. Camera-compensated motion
 
 
-def track_homography(src: np.ndarray, dst: np.ndarray, corners: np.ndarray | None, guess: np.ndarray) -> np.ndarray:
-    """Homography mapping grey image ``src`` onto ``dst``: ``corners`` of ``src`` tracked by
-    pyramidal LK starting from ``guess`` (3×3), then RANSAC. Returns ``guess`` when too few
-    corners survive."""
-    if corners is None or len(corners) < 8:
-        return guess
-    start = cv2.perspectiveTransform(corners, guess).astype(np.float32)
-    moved, status, _ = cv2.calcOpticalFlowPyrLK(
-        src, dst, corners, start.copy(), winSize=(21, 21), maxLevel=3, flags=cv2.OPTFLOW_USE_INITIAL_FLOW
-    )
-    ok = status[:, 0] == 1
-    if ok.sum() < 8:
-        return guess
-    H, _ = cv2.findHomography(corners[ok], moved[ok], cv2.RANSAC, 1.5)
-    return guess if H is None else H
-
-
-def frame_corners(grey: np.ndarray, exclude: np.ndarray) -> np.ndarray | None:
-    """Shi–Tomasi corners of one grey frame, away from the (dilated) person prior
-    ``exclude`` so the homography follows the scene rather than the hand."""
-    allowed = np.where(exclude, 0, 255).astype(np.uint8)
-    return cv2.goodFeaturesToTrack(grey, 400, 0.01, 6, mask=allowed)
-
-
 def motion_maps(frames: np.ndarray, person_prior: np.ndarray, offsets: tuple[int, ...]) -> np.ndarray:
     """(T, h, w) float32 ``diff``: largest absolute RGB difference of each frame to the
     median of the frames ``t ± offsets`` warped onto it (camera motion compensated). Pixels
     no warped frame reaches get 0."""
     T, h, w = frames.shape[:3]
     grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
-    exclude = [cv2.dilate(p.astype(np.uint8), np.ones((15, 15), np.uint8)) > 0 for p in person_prior]
-    corners = [frame_corners(g, e) for g, e in zip(grey, exclude)]
-    # Chain of frame-to-frame homographies: seeds the direct long-range tracks.
-    step = [np.eye(3)]
-    for t in range(1, T):
-        step.append(track_homography(grey[t - 1], grey[t], corners[t - 1], np.eye(3)))
-    chain = [np.eye(3)]
-    for t in range(1, T):
-        chain.append(step[t] @ chain[-1])  # maps frame 0 → frame t
+    tracker = FrameTracker(grey, person_prior, MOTION_TRACKER)
     ones = np.ones((h, w), np.uint8)
     diffs = np.zeros((T, h, w), np.float32)
     for t in range(T):
@@ -195,8 +167,9 @@ def motion_maps(frames: np.ndarray, person_prior: np.ndarray, offsets: tuple[int
         for s in sorted({t - o for o in offsets} | {t + o for o in offsets}):
             if s < 0 or s >= T:
                 continue
-            guess = chain[t] @ np.linalg.inv(chain[s])
-            H = track_homography(grey[s], grey[t], corners[s], guess)
+            H = tracker.homography(s, t)
+            if H is None:  # too few tracks: the chain of frame-to-frame steps
+                H = tracker.chained(s, t)
             image = cv2.warpPerspective(frames[s], H, (w, h)).astype(np.float32)
             image[cv2.warpPerspective(ones, H, (w, h)) == 0] = np.nan
             warped.append(image)

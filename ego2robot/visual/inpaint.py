@@ -5,7 +5,8 @@ The built-in is a temporally consistent video inpainter for a moving head camera
 1. The fill region of frame t is the arm mask dilated by ``mask_dilation_px`` (the masks'
    edges blend skin into background; ProPainter dilates for the same reason).
 2. For source frames s at growing temporal distance, the image motion s → t is a
-   homography fitted (RANSAC) to Lucas–Kanade tracks of corners outside both fill regions.
+   homography fitted (RANSAC) to Lucas–Kanade tracks of corners outside both fill regions
+   (:mod:`ego2robot.visual.homography`).
    A homography is exact for a rotating camera and close for the small head translations
    of egocentric video relative to a tabletop at arm's length.
 3. Frame s, warped into t, contributes wherever its own pixels are more than
@@ -34,6 +35,7 @@ import cv2
 import numpy as np
 
 from ego2robot.errors import ConfigError, ShapeError
+from ego2robot.visual.homography import FrameTracker, TrackerSettings
 
 log = logging.getLogger(__name__)
 
@@ -107,67 +109,17 @@ def _source_order(t: int, num_frames: int, s: BuiltinInpainterSettings) -> list[
     return [order[i] for i in picks]
 
 
-class _Registration:
-    """Homographies between frames from corners tracked outside the fill regions."""
-
-    def __init__(self, gray: np.ndarray, regions: np.ndarray, s: BuiltinInpainterSettings) -> None:
-        self.gray, self.regions, self.s = gray, regions, s
-        self._corners: dict[int, np.ndarray | None] = {}
-        self._steps: dict[int, np.ndarray] = {}
-
-    def corners(self, frame: int) -> np.ndarray | None:
-        if frame not in self._corners:
-            size = 2 * self.s.corner_margin_px + 1
-            near = cv2.dilate(self.regions[frame].astype(np.uint8), np.ones((size, size), np.uint8))
-            allowed = (near == 0).astype(np.uint8)
-            self._corners[frame] = cv2.goodFeaturesToTrack(self.gray[frame], self.s.max_corners, 0.01, 6, mask=allowed)
-        return self._corners[frame]
-
-    def _fit(self, source: int, target: int, guess: np.ndarray | None) -> np.ndarray | None:
-        """H with x_target ~ H x_source from tracks; ``guess`` seeds the tracker's flow."""
-        points = self.corners(source)
-        if points is None or len(points) < self.s.min_inliers:
-            return None
-        flags, initial = 0, None
-        if guess is not None:
-            initial = cv2.perspectiveTransform(points, guess).astype(np.float32)
-            flags = cv2.OPTFLOW_USE_INITIAL_FLOW
-        tracked, status, _ = cv2.calcOpticalFlowPyrLK(self.gray[source], self.gray[target], points, initial,
-                                                      maxLevel=3, flags=flags)  # fmt: skip
-        ok = status[:, 0] == 1
-        px = tracked[:, 0].round().astype(int)
-        H_img, W_img = self.gray.shape[1:]
-        ok &= (px[:, 0] >= 0) & (px[:, 0] < W_img) & (px[:, 1] >= 0) & (px[:, 1] < H_img)
-        keep = np.flatnonzero(ok)
-        keep = keep[~self.regions[target][px[keep, 1], px[keep, 0]]]
-        if len(keep) < self.s.min_inliers:
-            return None
-        H, inliers = cv2.findHomography(points[keep], tracked[keep], cv2.RANSAC, self.s.ransac_px)
-        if H is None or inliers.sum() < self.s.min_inliers:
-            return None
-        return H
-
-    def _step(self, frame: int) -> np.ndarray:
-        """H from ``frame`` to ``frame + 1`` (identity when tracking fails)."""
-        if frame not in self._steps:
-            H = self._fit(frame, frame + 1, None)
-            self._steps[frame] = np.eye(3) if H is None else H
-        return self._steps[frame]
-
-    def homography(self, source: int, target: int) -> np.ndarray | None:
-        """3×3 H with x_target ~ H x_source, or None when too few tracks agree.
-
-        Frame-to-frame homographies are chained into a first guess (large head turns defeat
-        a direct track between distant frames), then refined by tracking with that guess.
-        """
-        chained = np.eye(3)
-        if source < target:
-            for k in range(source, target):
-                chained = self._step(k) @ chained
-        else:
-            for k in range(target, source):
-                chained = chained @ np.linalg.inv(self._step(k))
-        return self._fit(source, target, chained / chained[2, 2])
+def _tracker_settings(s: BuiltinInpainterSettings) -> TrackerSettings:
+    """The registration of step 2: corners away from the source's fill region, tracks
+    not ending in the target's, and a homography only where ``min_inliers`` tracks agree."""
+    return TrackerSettings(
+        max_corners=s.max_corners,
+        exclude_margin_px=s.corner_margin_px,
+        ransac_px=s.ransac_px,
+        min_tracks=s.min_inliers,
+        min_inliers=s.min_inliers,
+        drop_excluded_landings=True,
+    )
 
 
 class InpaintResult(NamedTuple):
@@ -192,7 +144,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     occluded = fill_regions(masks, s.source_margin_px)
     num_frames, height, width = regions.shape
     gray = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames])
-    registration = _Registration(gray, regions, s)
+    registration = FrameTracker(gray, regions, _tracker_settings(s))
     out = frames.copy()
     never = np.zeros_like(regions)
     for t in range(num_frames):
