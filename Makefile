@@ -96,9 +96,9 @@ report-deps:
 	  else echo "SKIPPING Chromium: installing it needs root; the report test will skip"; fi; \
 	fi
 
-# On every core (pytest-xdist; tests/conftest.py groups and orders the work units) and with
-# the 25 slowest tests listed at the end of every run (docs/testing.md).
-PYTEST_ARGS ?= -n $(CORES) --dist loadgroup --no-loadscope-reorder --durations=25
+# On every core (pytest-xdist; tests/conftest.py cuts the suite into work units and orders
+# them) and with the 25 slowest tests listed at the end of every run (docs/testing.md).
+PYTEST_ARGS ?= -n $(CORES) --no-loadscope-reorder --durations=25
 test: install lerobot-env slurm-deps report-deps
 	$(VENV)/bin/pytest $(PYTEST_ARGS)
 

@@ -65,7 +65,7 @@ def finished_run(tmp_path_factory) -> FinishedRun:
                        seconds=float(done.read_text()))  # fmt: skip
 
 
-# -- distribution over pytest-xdist workers (make test: -n 2 --dist loadgroup) ----------------
+# -- distribution over pytest-xdist workers (make test: -n 2 --no-loadscope-reorder) ---------
 
 # Modules whose tests stand alone (each builds what it needs, or reads the session-wide
 # finished run): each test is a work unit of its own, so the two workers share the module.
@@ -78,10 +78,10 @@ SPLIT_MODULES = {"test_workflow.py", "test_secrets_network.py", "test_export_wor
 # different workers; the finished run is built by whichever test asks for it first.
 RUN_FIRST = [
     "tests/test_export_workflow.py::test_the_demo_run_twice_gives_identical_outputs",
-    "test_bad_inputs.py",
-    "test_versioning.py",
+    "tests/test_bad_inputs.py",
+    "tests/test_versioning.py",
     "tests/test_crash_safety.py::test_sigkill_mid_run_then_rerun_equals_an_uninterrupted_run",
-    "test_incremental.py",
+    "tests/test_incremental.py",
     "tests/test_slurm.py::test_slurm_profile_runs_the_workflow_on_a_real_cluster",
     "tests/test_shards.py::test_sharded_run_equals_per_episode_run_and_reruns_nothing",
     "tests/test_workflow.py::test_path_b_runs_from_a_raw_video_to_the_composite",
@@ -89,24 +89,35 @@ RUN_FIRST = [
 ]
 
 
-def _work_unit(item: pytest.Item) -> str:
-    module = item.path.name
-    return item.nodeid if module in SPLIT_MODULES else module
+def work_unit(nodeid: str) -> str:
+    """The xdist work unit of a test: its module (``tests/test_x.py``), or the test itself
+    in SPLIT_MODULES."""
+    module = nodeid.split("::", 1)[0]
+    return nodeid if module.rsplit("/", 1)[-1] in SPLIT_MODULES else module
+
+
+def pytest_xdist_make_scheduler(config, log):
+    """Schedule work units as ``work_unit`` cuts them (pytest-xdist's own ``loadgroup`` marks
+    do not reach its scheduler under pytest 9: the node-id suffix it relies on is ignored)."""
+    from xdist.scheduler import LoadScopeScheduling
+
+    class WorkUnitScheduling(LoadScopeScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            return work_unit(nodeid)
+
+    return WorkUnitScheduling(config, log)
 
 
 def pytest_collection_modifyitems(config, items):
-    """Group each module's tests into one xdist work unit (except SPLIT_MODULES) and put the
-    longest units first; a unit's tests stay together and in their collected order."""
-    for item in items:
-        if _work_unit(item) != item.nodeid:
-            item.add_marker(pytest.mark.xdist_group(_work_unit(item)))
+    """The longest work units first; a unit's tests stay together and in their collected
+    order (the scheduler hands units out in this order with --no-loadscope-reorder)."""
     first_seen: dict[str, int] = {}
     for index, item in enumerate(items):
-        first_seen.setdefault(_work_unit(item), index)
+        first_seen.setdefault(work_unit(item.nodeid), index)
     rank = {unit: i for i, unit in enumerate(RUN_FIRST)}
 
     def order(item: pytest.Item) -> tuple[int, int]:
-        unit = _work_unit(item)
+        unit = work_unit(item.nodeid)
         return rank.get(unit, len(rank)), first_seen[unit]
 
     items.sort(key=order)
