@@ -73,16 +73,17 @@ def finished_run(tmp_path_factory) -> FinishedRun:
 SPLIT_MODULES = {"test_workflow.py", "test_secrets_network.py", "test_export_workflow.py", "test_shards.py",
                  "test_sources.py"}  # fmt: skip
 
-# The longest work units, longest first (docs/testing.md has the measured table): handed out
-# first so that neither worker is left alone with a long unit at the end. The first two go to
-# different workers; the finished run is built by whichever test asks for it first.
+# The longest work units (as ``work_unit`` names them), longest first (docs/testing.md has
+# the measured table): handed out first so that neither worker is left alone with a long
+# unit at the end. The first two go to different workers; the finished run is built by
+# whichever test asks for it first.
 RUN_FIRST = [
     "tests/test_export_workflow.py::test_the_demo_run_twice_gives_identical_outputs",
     "tests/test_bad_inputs.py",
     "tests/test_versioning.py",
-    "tests/test_crash_safety.py::test_sigkill_mid_run_then_rerun_equals_an_uninterrupted_run",
+    "tests/test_crash_safety.py",
     "tests/test_incremental.py",
-    "tests/test_slurm.py::test_slurm_profile_runs_the_workflow_on_a_real_cluster",
+    "tests/test_slurm.py",
     "tests/test_shards.py::test_sharded_run_equals_per_episode_run_and_reruns_nothing",
     "tests/test_workflow.py::test_path_b_runs_from_a_raw_video_to_the_composite",
     "tests/test_secrets_network.py::test_the_api_key_is_sent_but_never_written_anywhere",
