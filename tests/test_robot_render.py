@@ -48,6 +48,15 @@ def test_render_masks_and_depth():
     assert frame.rgb[frame.robot_mask][:, 1].mean() > frame.rgb[frame.robot_mask][:, 0].mean()
 
 
+def _camera_on_panda() -> np.ndarray:
+    """T_world_cam of a camera at (1.1, -0.5, 0.9) m looking at (0.3, 0, 0.4) m: a view of
+    the panda at its home pose."""
+    camera = np.eye(4)
+    camera[:3, 3] = [1.1, -0.5, 0.9]
+    camera[:3, :3] = look_at_rotation(np.array([0.3, 0.0, 0.4]) - camera[:3, 3])
+    return camera
+
+
 def test_two_passes_give_what_mujocos_renderer_gives_in_three_and_depth_equals_mj_ray():
     import mujoco
 
@@ -56,9 +65,7 @@ def test_two_passes_give_what_mujocos_renderer_gives_in_three_and_depth_equals_m
 
     robot = load_robot("panda")
     q = robot.home_qpos()
-    camera = np.eye(4)
-    camera[:3, 3] = [1.1, -0.5, 0.9]
-    camera[:3, :3] = look_at_rotation(np.array([0.3, 0.0, 0.4]) - camera[:3, 3])
+    camera = _camera_on_panda()
     K = np.array([[150.0, 0, 83.2], [0, 148.0, 57.9], [0, 0, 1]])
     with RobotScene(robot, {"robot/": np.eye(4)}, 160, 120, RENDER, colour=np.array([0.7, 0.4, 0.2])) as scene:
         frame = scene.render(q, K, camera)
@@ -94,9 +101,7 @@ def test_two_passes_give_what_mujocos_renderer_gives_in_three_and_depth_equals_m
 def test_scene_as_a_context_manager_closes_on_leaving_the_block_also_on_an_exception():
     robot = load_robot("panda")
     q = robot.home_qpos()
-    camera = np.eye(4)
-    camera[:3, 3] = [1.1, -0.5, 0.9]
-    camera[:3, :3] = look_at_rotation(np.array([0.3, 0.0, 0.4]) - camera[:3, 3])
+    camera = _camera_on_panda()
     K = np.array([[60.0, 0, 31.5], [0, 60.0, 23.5], [0, 0, 1]])
     bases = {"robot/": np.eye(4)}
     with RobotScene(robot, bases, 64, 48, RENDER) as scene:
