@@ -28,7 +28,6 @@ class FinishedRun:
 
     repo: Path  # a copy of the repository, configured with tests.helpers.SHARED_RUN, run to `rule all`
     connections: str  # inet connection attempts its processes made (the run had no VLM endpoint)
-    seconds: float  # how long the run took
 
 
 def _shared_root(tmp_path_factory) -> Path:
@@ -60,9 +59,8 @@ def finished_run(tmp_path_factory) -> FinishedRun:
             except AssertionError as error:
                 failed.write_text(str(error))
                 raise
-            done.write_text(f"{time.monotonic() - start:.1f}")
-    return FinishedRun(repo=root / "repo", connections=(root / "network/connections.log").read_text(),
-                       seconds=float(done.read_text()))  # fmt: skip
+            done.write_text(f"{time.monotonic() - start:.1f}")  # seconds the build took, for a reader of the folder
+    return FinishedRun(repo=root / "repo", connections=(root / "network/connections.log").read_text())
 
 
 # -- distribution over pytest-xdist workers (make test: -n 2 --no-loadscope-reorder) ---------
