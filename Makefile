@@ -19,10 +19,14 @@ export PYOPENGL_PLATFORM ?= egl
 # took five minutes on every fresh clone, as this registry's answers are not cacheable
 # (docs/testing.md). pip only bootstraps uv itself. uv does not read pip's configuration, so
 # the folders pip finds local wheels in (the CPU build of torch) are handed to it.
+# --compile-bytecode: uv writes no .pyc by default, and where PYTHONDONTWRITEBYTECODE is set
+# (as on CI) Python never writes them either, so every process (each Snakemake job) would
+# compile SciPy, pandas, MuJoCo's bindings... from source again: measured 3.3 s instead of
+# 1.0 s for `import pandas`, 4.2 s instead of 2.2 s for a render job's imports.
 UV_VERSION := 0.13.8
 UV := $(VENV)/bin/uv
 FIND_LINKS := $(strip $(PIP_FIND_LINKS) $(shell python3 -m pip config get global.find-links 2>/dev/null))
-UV_INSTALL = $(UV) pip install --quiet $(addprefix --find-links ,$(sort $(FIND_LINKS)))
+UV_INSTALL = $(UV) pip install --quiet --compile-bytecode $(addprefix --find-links ,$(sort $(FIND_LINKS)))
 
 $(STAMP): pyproject.toml requirements.lock
 	test -x $(PY) || python3 -m venv $(VENV)
