@@ -10,7 +10,7 @@ from filelock import FileLock
 
 from ego2robot import config
 from ego2robot.sources import synthetic
-from tests.helpers import PROFILE, network_blocked_env, shared_config_repo, snakemake
+from tests.helpers import PROFILE, generated_episode, network_blocked_env, shared_config_repo, snakemake
 
 # The synthetic source exactly as params.yaml ships it: the ground-truth checks hold for the demo data.
 GT_CONFIG = config.load_params()["sources"]["synthetic"]
@@ -19,7 +19,7 @@ GT_CONFIG = config.load_params()["sources"]["synthetic"]
 @pytest.fixture(scope="session", params=["right-000", "left-000", "bimanual-000"])
 def synthetic_episode(request) -> synthetic.SyntheticEpisode:
     """One in-memory synthetic episode per hand configuration (before any encoding)."""
-    return synthetic.generate(GT_CONFIG, "synthetic", request.param)
+    return generated_episode(GT_CONFIG, request.param)
 
 
 @dataclass(frozen=True)

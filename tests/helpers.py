@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import functools
 import json
 import os
 import re
@@ -15,6 +17,7 @@ import pyarrow.parquet as pq
 import yaml
 
 from ego2robot.io import video
+from ego2robot.sources import synthetic
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -38,6 +41,19 @@ SHARED_RUN = {
 }
 SHARED_MORPHOLOGIES = SHARED_RUN["robots"]["use"]
 PROFILE = ("--cores", "2", "--workflow-profile", "workflow/profiles/default")
+
+
+@functools.cache
+def _generated_once(cfg_json: str, episode: str) -> synthetic.SyntheticEpisode:
+    return synthetic.generate(json.loads(cfg_json), "synthetic", episode)
+
+
+def generated_episode(cfg: dict, episode: str) -> synthetic.SyntheticEpisode:
+    """``synthetic.generate(cfg, "synthetic", episode)``, rendered once per test process
+    (a ground-truth episode costs ~15 CPU-s of software rendering and eight modules read the
+    same four): every caller gets its own deep copy, so no test can change another's arrays.
+    Tests of ``generate`` itself (determinism by seed) call it directly."""
+    return copy.deepcopy(_generated_once(json.dumps(cfg, sort_keys=True), episode))
 
 
 def _env() -> dict[str, str]:

@@ -7,11 +7,10 @@ import pytest
 import yaml
 
 from ego2robot.errors import ConfigError
-from ego2robot.sources import synthetic
 from ego2robot.visual.arm_segmentation import BuiltinSegmenterSettings, resolve_settings, segment_arms
 from ego2robot.visual.mask_postprocess import postprocess
 from tests.conftest import GT_CONFIG
-from tests.helpers import REPO
+from tests.helpers import REPO, generated_episode
 
 PARAMS = yaml.safe_load((REPO / "params.yaml").read_text())["masks"]
 POSTPROCESS = PARAMS["postprocess"]
@@ -33,7 +32,7 @@ def segmented(request):
     """(episode, raw masks): one hand at the shipped settings, and two hands at a working
     resolution below the frame size (the downscale/upsample path, and faster)."""
     name, overrides = request.param
-    episode = synthetic.generate(GT_CONFIG, "synthetic", name)
+    episode = generated_episode(GT_CONFIG, name)
     T = episode.meta.num_frames
     valid = {side: np.ones(T, bool) for side in episode.meta.hands}
     masks = segment_arms(
@@ -56,7 +55,7 @@ def test_median_iou_after_postprocess(segmented):
 @pytest.fixture(scope="module")
 def clip():
     """20 frames of a one-hand episode: frames, keypoints, K."""
-    episode = synthetic.generate(GT_CONFIG, "synthetic", "right-001")
+    episode = generated_episode(GT_CONFIG, "right-001")
     return episode.rendered.rgb[:20], {"right": episode.keypoints_cam["right"][:20]}, np.asarray(episode.meta.K)
 
 

@@ -7,12 +7,12 @@ from scipy.spatial.transform import Rotation
 
 from ego2robot.geometry.camera import invert_transform
 from ego2robot.geometry.ego_motion import estimate_camera_motion
-from ego2robot.sources import synthetic
 from tests.conftest import GT_CONFIG
+from tests.helpers import generated_episode
 
 
 def test_rotations_come_back_within_a_degree_and_static_is_identity():
-    ep = synthetic.generate(GT_CONFIG, "synthetic", "right-000")
+    ep = generated_episode(GT_CONFIG, "right-000")
     truth = np.array([invert_transform(ep.animation.T_world_cam[0]) @ T for T in ep.animation.T_world_cam])
     estimate = estimate_camera_motion(ep.rendered.rgb, ep.rendered.arm_mask, ep.meta.intrinsics,
                                       ep.keypoints_cam["right"][:, 0])  # fmt: skip

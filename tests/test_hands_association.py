@@ -11,6 +11,7 @@ from ego2robot.geometry.camera import project
 from ego2robot.hands.association import associate, drop_outside_mask, jump_filter
 from ego2robot.hands.detection import Detection, lift_assigned, lift_to_camera
 from tests.conftest import GT_CONFIG
+from tests.helpers import generated_episode
 
 
 def test_lift_recovers_the_translation_exactly_without_noise():
@@ -25,9 +26,8 @@ def test_lift_recovers_the_translation_exactly_without_noise():
 
 @pytest.fixture(scope="module")
 def bimanual():
-    from ego2robot.sources import synthetic
 
-    return synthetic.generate(GT_CONFIG, "synthetic", "bimanual-000")
+    return generated_episode(GT_CONFIG, "bimanual-000")
 
 
 def _detections(ep, noise_px=3.0, drop=0.1, swaps=(10, 40, 70), seed=0):

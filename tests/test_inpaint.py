@@ -13,10 +13,10 @@ from ego2robot.visual.inpaint import inpaint_spatial, inpaint_video, psnr
 
 @pytest.fixture(scope="module")
 def inpainted(request):
-    from ego2robot.sources import synthetic
     from tests.conftest import GT_CONFIG
+    from tests.helpers import generated_episode
 
-    ep = synthetic.generate(GT_CONFIG, "synthetic", "right-000")
+    ep = generated_episode(GT_CONFIG, "right-000")
     return ep, inpaint_video(ep.rendered.rgb, ep.rendered.arm_mask)
 
 
