@@ -20,20 +20,20 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import mujoco
 import numpy as np
 
 from ego2robot.errors import ConfigError
 from ego2robot.geometry.camera import intrinsics_from_fovy, invert_transform, transform_points
-from ego2robot.io import episode as episode_io
-from ego2robot.io import tables
-from ego2robot.io.atomic import atomic_dir
-from ego2robot.io.video import write_video
-from ego2robot.sim.motion import Animation, EpisodePlan, animate, plan_episode
-from ego2robot.sim.render import RenderedEpisode, render_episode
-from ego2robot.sim.scene import build_scene
+
+# Listing the episodes runs in the main process of every Snakemake invocation (each DVC
+# stage, each dry run); only generating one needs the simulator, the renderer and the
+# writers (MuJoCo, SciPy, PyAV, pyarrow: ~1-2 s of imports), so those are imported there.
+if TYPE_CHECKING:
+    from ego2robot.io.episode import EpisodeMeta
+    from ego2robot.sim.motion import Animation, EpisodePlan
+    from ego2robot.sim.render import RenderedEpisode
 
 KINDS = ("right", "left", "bimanual")
 DEPTH_SCALE = 1e-4  # metres per unit of the stored uint16 depth
@@ -44,7 +44,7 @@ _EPISODE_ID = re.compile(r"^(right|left|bimanual)-(\d{3})$")
 class SyntheticEpisode:
     """Everything one synthetic episode holds, in memory, before any encoding."""
 
-    meta: episode_io.EpisodeMeta
+    meta: EpisodeMeta
     plan: EpisodePlan
     animation: Animation
     rendered: RenderedEpisode
@@ -65,6 +65,13 @@ def _parse_id(episode: str) -> tuple[str, int]:
 
 def generate(cfg: dict[str, Any], source: str, episode: str) -> SyntheticEpisode:
     """Plan, animate and render one episode in memory."""
+    import mujoco
+
+    from ego2robot.io import episode as episode_io
+    from ego2robot.sim.motion import animate, plan_episode
+    from ego2robot.sim.render import render_episode
+    from ego2robot.sim.scene import build_scene
+
     kind, index = _parse_id(episode)
     width, height, fps = int(cfg["width"]), int(cfg["height"]), float(cfg["fps"])
     if width % 2 or height % 2:
@@ -110,6 +117,11 @@ def _depth_units(depth: np.ndarray) -> np.ndarray:
 
 def write_episode(episode: SyntheticEpisode, out_dir: str | Path) -> None:
     """Write the episode folder atomically: it appears complete or not at all."""
+    from ego2robot.io import episode as episode_io
+    from ego2robot.io import tables
+    from ego2robot.io.atomic import atomic_dir
+    from ego2robot.io.video import write_video
+
     meta = episode.meta
     with atomic_dir(out_dir) as tmp:
         write_video(tmp / "rgb.mp4", iter(episode.rendered.rgb), meta.fps)
@@ -137,6 +149,8 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
 def read_ground_truth(folder: str | Path) -> dict[str, np.ndarray]:
     """``gt/`` of a synthetic episode: ``arm_mask``, ``clean_plate``, ``depth``, ``depth_clean``
     (depths as float32 metres, 0 where no surface)."""
+    from ego2robot.io import episode as episode_io
+
     gt = Path(folder) / "gt"
     depth = episode_io.read_npz(gt / "depth.npz")
     scale = float(depth["scale"])
