@@ -1,7 +1,9 @@
 from __future__ import annotations
 
 import os
+import subprocess
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,7 +12,18 @@ from filelock import FileLock
 
 from ego2robot import config
 from ego2robot.sources import synthetic
-from tests.helpers import PROFILE, generated_episode, network_blocked_env, shared_config_repo, snakemake
+from tests.helpers import (
+    PROFILE,
+    SMALL_SYNTHETIC,
+    copy_repo,
+    dvc,
+    generated_episode,
+    git,
+    network_blocked_env,
+    set_params,
+    shared_config_repo,  # fmt: skip
+    snakemake,
+)
 
 # The synthetic source exactly as params.yaml ships it: the ground-truth checks hold for the demo data.
 GT_CONFIG = config.load_params()["sources"]["synthetic"]
@@ -37,30 +50,72 @@ def _shared_root(tmp_path_factory) -> Path:
     return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
 
 
-@pytest.fixture(scope="session")
-def finished_run(tmp_path_factory) -> FinishedRun:
-    """``snakemake --cores 2`` on the shared small configuration, made once per test run:
-    the first worker to ask builds it under a file lock, the others wait and read it. Every
-    inet connection is refused and logged during the run (tests/test_secrets_network.py reads
-    the log). A failed build is recorded so the other worker fails at once with the same
-    message instead of building again."""
-    root = _shared_root(tmp_path_factory) / "finished_run"
+def _built_once(tmp_path_factory, name: str, build: Callable[[Path], None]) -> Path:
+    """``root/name`` with ``build(root/name/repo)`` done once per test run: the first
+    pytest-xdist worker to ask builds it under a file lock, the others wait and read it. A
+    failed build is recorded so the other worker fails at once with the same message
+    instead of building again."""
+    root = _shared_root(tmp_path_factory) / name
     root.mkdir(exist_ok=True)
     done, failed = root / "done", root / "failed"
     with FileLock(str(root / "build.lock")):
         if failed.exists():
-            pytest.fail(f"the shared finished run failed:\n{failed.read_text()}")
+            pytest.fail(f"the shared {name} failed:\n{failed.read_text()}")
         if not done.exists():
-            repo = shared_config_repo(root / "repo")
-            env, attempts = network_blocked_env(root / "network")
             start = time.monotonic()
             try:
-                snakemake(repo, *PROFILE, env=env)
+                build(root / "repo")
             except AssertionError as error:
                 failed.write_text(str(error))
                 raise
             done.write_text(f"{time.monotonic() - start:.1f}")  # seconds the build took, for a reader of the folder
+    return root
+
+
+@pytest.fixture(scope="session")
+def finished_run(tmp_path_factory) -> FinishedRun:
+    """``snakemake --cores 2`` on the shared small configuration, made once per test run
+    (``_built_once``). Every inet connection is refused and logged during the run
+    (tests/test_secrets_network.py reads the log)."""
+
+    def build(repo: Path) -> None:
+        env, _ = network_blocked_env(repo.parent / "network")
+        snakemake(shared_config_repo(repo), *PROFILE, env=env)
+
+    root = _built_once(tmp_path_factory, "finished_run", build)
     return FinishedRun(repo=root / "repo", connections=(root / "network/connections.log").read_text())
+
+
+@dataclass(frozen=True)
+class ReproducedRepo:
+    """The small configuration (``SMALL_SYNTHETIC``, one arx_l5) run with ``dvc repro`` and
+    committed, once per test run; tests take a copy each (``copy_to``)."""
+
+    pristine: Path
+    first_repro: str  # stdout of that first `dvc repro`
+
+    def copy_to(self, dest: Path) -> Path:
+        """A copy with hard links, modification times and the Git and DVC folders kept
+        (``cp -a``): Snakemake and DVC see it as up to date as the original."""
+        subprocess.run(["cp", "-a", str(self.pristine), str(dest)], check=True)
+        return dest
+
+
+@pytest.fixture(scope="session")
+def reproduced_repo(tmp_path_factory) -> ReproducedRepo:
+    """The DVC tests' starting point (tests/test_versioning.py, tests/test_incremental.py):
+    one first ``dvc repro`` of the small configuration instead of one per test."""
+
+    def build(repo: Path) -> None:
+        copy_repo(repo)
+        set_params(repo, {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}})
+        git(repo, "commit", "-qam", "small config")
+        (repo.parent / "first_repro.txt").write_text(dvc(repo, "repro").stdout)
+        git(repo, "add", "-A")
+        git(repo, "commit", "-qm", "reproduced")
+
+    root = _built_once(tmp_path_factory, "reproduced_repo", build)
+    return ReproducedRepo(pristine=root / "repo", first_repro=(root / "first_repro.txt").read_text())
 
 
 # -- distribution over pytest-xdist workers (make test: -n 2 --no-loadscope-reorder) ---------
@@ -76,10 +131,9 @@ SPLIT_MODULES = {"test_workflow.py", "test_secrets_network.py", "test_export_wor
 # unit at the end. The first two go to different workers; the finished run is built by
 # whichever test asks for it first.
 RUN_FIRST = [
-    "tests/test_export_workflow.py::test_the_demo_run_twice_gives_identical_outputs",
+    "tests/test_crash_safety.py",
     "tests/test_bad_inputs.py",
     "tests/test_versioning.py",
-    "tests/test_crash_safety.py",
     "tests/test_incremental.py",
     "tests/test_slurm.py",
     "tests/test_shards.py::test_sharded_run_equals_per_episode_run_and_reruns_nothing",

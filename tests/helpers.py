@@ -131,6 +131,12 @@ def snakemake(repo: Path, *args: str, check: bool = True, env: dict[str, str] | 
     return result
 
 
+def git(repo: Path, *args: str) -> str:
+    """Run Git in ``repo`` (as a throw-away committer); its stdout."""
+    return subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=repo, check=True,
+                          capture_output=True, text=True).stdout  # fmt: skip
+
+
 def dvc(repo: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
     """Run DVC in ``repo``."""
     result = subprocess.run([str(BIN / "dvc"), *args], cwd=repo, env=_env(), capture_output=True, text=True)

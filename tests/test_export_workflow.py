@@ -1,8 +1,8 @@
 """The workflow end to end (the shared finished run: every hand configuration, a single-arm
 and a bimanual morphology): every (source, morphology) exported, loaded with the real lerobot
 package (in its own environment), frame counts matching the curation times the speed factor,
-decoded frames matching the composited video, the three manifests, and a second run in a fresh
-copy giving identical outputs."""
+decoded frames matching the composited video, the three manifests. (The second run in a fresh
+copy that must give identical outputs is tests/test_crash_safety.py's killed-and-resumed run.)"""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import yaml
 from ego2robot.curation.stage import read_curated
 from ego2robot.export import speed
 from ego2robot.io import video
-from tests.helpers import PROFILE, REPO, SHARED_MORPHOLOGIES, assert_same_outputs, shared_config_repo, snakemake
+from tests.helpers import REPO, SHARED_MORPHOLOGIES
 from tests.lerobot_load import command_env
 
 LEROBOT_PYTHON = REPO / ".venv-lerobot" / "bin" / "python"
@@ -118,13 +118,3 @@ def test_three_manifests_follow_their_ratios(demo):
         assert ego == pytest.approx(ratio["ego2robot"] / (ratio["ego2robot"] + ratio["robot"]))
         assert sum(d["group"] == "ego2robot" for d in m["datasets"]) == len(_morphologies(params))
         assert (demo / "data/manifests" / f"{ratio['name']}.md").read_text().startswith("# Mix")
-
-
-@pytest.mark.slow
-def test_the_demo_run_twice_gives_identical_outputs(demo, tmp_path):
-    """Determinism: a second run of the same configuration in a fresh copy writes equal
-    Parquet tables and JSON files and videos that decode to the same frames (every random
-    draw is seeded)."""
-    again = shared_config_repo(tmp_path / "again")
-    snakemake(again, *PROFILE)
-    assert_same_outputs(demo, again)

@@ -10,7 +10,7 @@ import time
 import pytest
 import yaml
 
-from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, edit_param, jobs_run, set_params, snakemake
+from tests.helpers import dvc, edit_param, jobs_run, snakemake
 
 DATASET = "source=synthetic, morphology=arx_l5"
 EPISODE = "source=synthetic, episode=right-000"
@@ -21,12 +21,12 @@ CURATION_AND_EXPORT = {("curate_dataset", DATASET), ("export_dataset", DATASET),
 
 
 @pytest.mark.slow
-def test_reruns_are_exactly_the_affected_jobs(tmp_path):
-    repo = copy_repo(tmp_path / "repo")
-    set_params(repo, {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}})
-    first = dvc(repo, "repro")
+def test_reruns_are_exactly_the_affected_jobs(reproduced_repo, tmp_path):
+    # The first `dvc repro` of the small configuration ran every stage (made once per test
+    # run, shared with tests/test_versioning.py); this test works on a copy of it.
     for stage in ("ingest", "action", "reach", "visual", "robot", "curate", "export", "manifests", "report"):
-        assert f"Running stage '{stage}'" in first.stdout
+        assert f"Running stage '{stage}'" in reproduced_repo.first_repro
+    repo = reproduced_repo.copy_to(tmp_path / "repo")
     assert (repo / "data/export/synthetic/arx_l5/meta/info.json").is_file()
 
     # Nothing changed: DVC skips every stage and Snakemake runs nothing.

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from ego2robot.versioning import metrics, records
-from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, edit_param, jobs_run, set_params, snakemake
+from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, edit_param, git, jobs_run, set_params, snakemake
 
 PROFILE = ("--workflow-profile", "workflow/profiles/default")
 DATASET = "source=synthetic, morphology=arx_l5"
@@ -125,26 +125,11 @@ def test_export_and_robot_metrics():
 # -- end to end -------------------------------------------------------------------------------
 
 
-def _git(repo: Path, *args: str) -> str:
-    return subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=repo, check=True,
-                          capture_output=True, text=True).stdout  # fmt: skip
-
-
-def _small_repo(tmp_path: Path) -> Path:
-    repo = copy_repo(tmp_path / "repo")
-    set_params(repo, {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}})
-    _git(repo, "commit", "-qam", "small config")
-    return repo
-
-
 @pytest.fixture(scope="module")
-def reproduced(tmp_path_factory):
-    """A small config run with ``dvc repro`` and committed (dvc.lock, metrics)."""
-    repo = _small_repo(tmp_path_factory.mktemp("versioning"))
-    dvc(repo, "repro")
-    _git(repo, "add", "-A")
-    _git(repo, "commit", "-qm", "reproduced")
-    return repo
+def reproduced(reproduced_repo, tmp_path_factory):
+    """A copy of the small configuration run with ``dvc repro`` and committed (dvc.lock,
+    metrics): the session's ``reproduced_repo``."""
+    return reproduced_repo.copy_to(tmp_path_factory.mktemp("versioning") / "repo")
 
 
 @pytest.mark.slow
@@ -175,7 +160,7 @@ def test_push_fresh_clone_pull_has_nothing_to_do(reproduced, tmp_path):
     remote = tmp_path / "remote"
     dvc(reproduced, "remote", "add", "-f", "-d", "local", str(remote))
     dvc(reproduced, "push")
-    _git(reproduced, "commit", "-qam", "remote")
+    git(reproduced, "commit", "-qam", "remote")
     clone = tmp_path / "clone"
     subprocess.run(["git", "clone", "-q", str(reproduced), str(clone)], check=True)
     dvc(clone, "pull")
@@ -258,11 +243,11 @@ def test_a_changed_raw_file_reruns_only_its_episode(tmp_path):
                                   "mine": {"adapter": "folder", "enabled": True, "path": "data/raw/mine", "speed_factor": 1.0}},
                       "robots": {"use": "arx1"}})  # fmt: skip
     dvc(repo, "add", "data/raw/mine")
-    _git(repo, "add", "-A")
-    _git(repo, "commit", "-qm", "raw source")
+    git(repo, "add", "-A")
+    git(repo, "commit", "-qm", "raw source")
     dvc(repo, "repro")
-    _git(repo, "add", "-A")
-    _git(repo, "commit", "-qm", "reproduced")
+    git(repo, "add", "-A")
+    git(repo, "commit", "-qm", "reproduced")
 
     meta = repo / "data/raw/mine/ep-b/episode.json"
     data = json.loads(meta.read_text())
