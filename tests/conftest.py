@@ -118,6 +118,28 @@ def reproduced_repo(tmp_path_factory) -> ReproducedRepo:
     return ReproducedRepo(pristine=root / "repo", first_repro=(root / "first_repro.txt").read_text())
 
 
+# -- one thread pool per core ------------------------------------------------------------------
+
+# Thread-pool sizes of the native libraries a test process uses: OpenBLAS/MKL/OpenMP
+# (NumPy, SciPy's least squares, torch) and OpenCV. Each would otherwise start one thread per
+# core in each xdist worker, and on two cores two workers oversubscribe them: OpenBLAS's
+# threads spin while they wait, measured 3-5x slower on the Path B temporal optimisation
+# with the other core busy (docs/testing.md). Snakemake sets the BLAS ones per job itself.
+THREAD_POOL_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
+
+
+def pytest_configure(config):
+    """Under ``-n N`` the controller gives each worker ``cores // N`` threads per pool (set
+    here, before the workers start, so their libraries read it when they load; a variable
+    the user set is kept)."""
+    workers = getattr(config.option, "numprocesses", None)
+    if not isinstance(workers, int) or workers < 1 or os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    per_worker = str(max(1, len(os.sched_getaffinity(0)) // workers))
+    for name in THREAD_POOL_VARIABLES:
+        os.environ.setdefault(name, per_worker)
+
+
 # -- distribution over pytest-xdist workers (make test: -n 2 --no-loadscope-reorder) ---------
 
 # Modules whose tests stand alone (each builds what it needs, or reads the session-wide
@@ -134,8 +156,10 @@ RUN_FIRST = [
     "tests/test_crash_safety.py",
     "tests/test_bad_inputs.py",
     "tests/test_versioning.py",
-    "tests/test_incremental.py",
     "tests/test_slurm.py",
+    # After versioning, which builds the DVC-reproduced repository it shares: handed out
+    # next to it, it would wait on the build's lock while the core idles.
+    "tests/test_incremental.py",
     "tests/test_shards.py::test_sharded_run_equals_per_episode_run_and_reruns_nothing",
     "tests/test_workflow.py::test_path_b_runs_from_a_raw_video_to_the_composite",
     "tests/test_secrets_network.py::test_the_api_key_is_sent_but_never_written_anywhere",
