@@ -24,9 +24,14 @@ PARAMS_SCHEMA = REPO_ROOT / "workflow" / "schemas" / "params.schema.yaml"
 ROBOTS_DIR = REPO_ROOT / "robots"
 
 
+# libyaml's parser where PyYAML was built with it (the wheels are): the schema is parsed at
+# every Snakemake start, ~0.2 s with the pure-Python parser; the same documents either way.
+_SafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 @lru_cache(maxsize=4)
 def _schema(path: Path) -> dict[str, Any]:
-    return yaml.safe_load(path.read_text())
+    return yaml.load(path.read_text(), Loader=_SafeLoader)
 
 
 def _dotted(path: Iterable[Any]) -> str:
@@ -87,7 +92,7 @@ def morphologies(params: dict[str, Any]) -> list[str]:
 def robot_facts(name: str) -> dict[str, Any]:
     """The facts in ``robots/<name>.yaml`` (DOF, stroke, reach, arms, kinematic source)."""
     path = ROBOTS_DIR / f"{name}.yaml"
-    facts = yaml.safe_load(path.read_text())
+    facts = yaml.load(path.read_text(), Loader=_SafeLoader)
     jsonschema.validate(facts, _schema(ROBOTS_DIR / "schema.yaml"))
     if facts["name"] != name:
         raise ConfigError(f"robots/{name}.yaml", f"name field says {facts['name']!r}")
