@@ -27,6 +27,11 @@ rule export_dataset:
         "../scripts/export.py"
 
 
+# A few small JSON files from the exports' metadata: on a cluster, run on the submit host.
+localrules:
+    manifests,
+
+
 rule manifests:
     input:
         code=code_files("export/manifests.py", "export/stage.py"),

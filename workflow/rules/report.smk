@@ -72,6 +72,11 @@ rule report_dataset:
         "../scripts/report.py"
 
 
+# One file copy: on a cluster, run on the submit host.
+localrules:
+    report_gallery,
+
+
 rule report_gallery:
     input:
         "docs/robots.png",

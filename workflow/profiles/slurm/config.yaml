@@ -35,9 +35,11 @@ set-resources:
   # inpaint_episode: {gpu: 1, mem_mb: 48000, runtime: 120}
   # depth_episode: {gpu: 1, mem_mb: 16000, runtime: 30}
   # hands_video: {gpu: 1, mem_mb: 24000, runtime: 120}
-# Small per-episode jobs run together as one SLURM job per episode (preparation) and per
-# (episode, morphology) (base search + render + audit), so the scheduler sees a few
-# long jobs instead of many short ones.
+# Small per-episode jobs run together as one SLURM job per episode (preparation), per
+# (episode, morphology) (base search + render + audit) and per dataset (curation + export
+# + figures), so the scheduler sees a few long jobs instead of many short ones. The
+# manifests and the robot gallery (a few JSON files, one copy) are local rules: they run on
+# the submit host.
 groups:
   ingest_episode: prepare
   action_episode: prepare
@@ -47,6 +49,12 @@ groups:
   base_episode: robot
   render_episode: robot
   audit_episode: robot
+  # A dataset's curation and the export and figures that follow it: one job in place of
+  # three submitted one after another (each waits for a status check of the one before).
+  curate_dataset: dataset
+  export_dataset: dataset
+  report_dataset: dataset
 group-components:
   prepare: 1
   robot: 1
+  dataset: 1
