@@ -148,6 +148,13 @@ def pytest_configure(config):
 SPLIT_MODULES = {"test_workflow.py", "test_secrets_network.py", "test_export_workflow.py", "test_shards.py",
                  "test_sources.py"}  # fmt: skip
 
+# Modules that read the full-size ground-truth episodes (tests.helpers.generated_episode
+# renders each once per process, ~12 CPU-s): one work unit, so that one worker renders them
+# rather than both.
+GROUND_TRUTH_MODULES = {"test_action.py", "test_arm_segmentation.py", "test_depth.py", "test_ego_motion.py",
+                        "test_hands_association.py", "test_inpaint.py", "test_synthetic_ground_truth.py"}  # fmt: skip
+GROUND_TRUTH_UNIT = "ground-truth episodes"
+
 # The longest work units (as ``work_unit`` names them), longest first (docs/testing.md has
 # the measured table): handed out first so that neither worker is left alone with a long
 # unit at the end. The first two go to different workers; the finished run is built by
@@ -160,17 +167,22 @@ RUN_FIRST = [
     # After versioning, which builds the DVC-reproduced repository it shares: handed out
     # next to it, it would wait on the build's lock while the core idles.
     "tests/test_incremental.py",
+    GROUND_TRUTH_UNIT,
     "tests/test_shards.py::test_sharded_run_equals_per_episode_run_and_reruns_nothing",
     "tests/test_workflow.py::test_path_b_runs_from_a_raw_video_to_the_composite",
     "tests/test_secrets_network.py::test_the_api_key_is_sent_but_never_written_anywhere",
 ]
 
 
+
 def work_unit(nodeid: str) -> str:
-    """The xdist work unit of a test: its module (``tests/test_x.py``), or the test itself
-    in SPLIT_MODULES."""
+    """The xdist work unit of a test: its module (``tests/test_x.py``), the test itself in
+    SPLIT_MODULES, or GROUND_TRUTH_UNIT for the modules that share the ground-truth episodes."""
     module = nodeid.split("::", 1)[0]
-    return nodeid if module.rsplit("/", 1)[-1] in SPLIT_MODULES else module
+    name = module.rsplit("/", 1)[-1]
+    if name in GROUND_TRUTH_MODULES:
+        return GROUND_TRUTH_UNIT
+    return nodeid if name in SPLIT_MODULES else module
 
 
 def pytest_xdist_make_scheduler(config, log):
