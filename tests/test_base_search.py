@@ -117,6 +117,19 @@ SMALL_GRID = {**BS, "lateral_reach_fractions": [0.3, 0.5], "forward_reach_fracti
               "vertical_reach_fractions": [0.0, -0.2], "pitch_deg": [45], "yaw_deg": [0, 20], "roll_deg": [0]}  # fmt: skip
 
 
+def test_dilation_is_scipys_binary_dilation_by_the_3x3x3_box():
+    from scipy.ndimage import binary_dilation
+
+    rng = np.random.default_rng(0)
+    box = np.ones((3, 3, 3, 1), bool)
+    for shape, density in (((7, 5, 6, 4), 0.05), ((1, 9, 2, 3), 0.2), ((10, 10, 10, 2), 0.001)):
+        grid_ = rng.uniform(size=shape) < density
+        assert np.array_equal(rm.dilate_voxels(grid_), binary_dilation(grid_, structure=box))
+    corner = np.zeros((4, 4, 4, 1), bool)
+    corner[0, 0, 0] = True  # nothing wraps round to the far side
+    assert rm.dilate_voxels(corner)[:2, :2, :2].all() and rm.dilate_voxels(corner).sum() == 8
+
+
 def test_exhaustive_finds_a_fully_feasible_base_and_fast_matches_it(panda, panda_map):
     camera = np.eye(4)
     camera[:3, 3] = [0.0, 0.0, 1.4]
