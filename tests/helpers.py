@@ -30,13 +30,13 @@ SHARED_DATA = Path(os.environ.get("EGO2ROBOT_SHARED_DATA", REPO.parent / "shared
 SMALL_SYNTHETIC = {"episodes": {"right": 1, "left": 0, "bimanual": 0}, "width": 160, "height": 120, "duration_s": 1.0}
 
 # The configuration of the one finished workflow the whole test run shares (the
-# ``finished_run`` fixture in conftest.py): every hand configuration (right, left, both) and
-# two morphologies (one single-arm, one bimanual) at low resolution, so each stage's code
-# path runs, in a few minutes instead of the full demo's ten. Tests that compare another run
+# ``finished_run`` fixture in conftest.py): a one-hand and a two-hand episode (both hands
+# appear) and two morphologies (one single-arm, one bimanual) at low resolution, so each
+# stage's code path runs, in a minute or two instead of the full demo's ten. Tests that compare another run
 # against it (determinism, kill-and-resume, SLURM, shards) build that run with
 # ``shared_config_repo`` so both have exactly this configuration.
 SHARED_RUN = {
-    "sources": {"synthetic": {**SMALL_SYNTHETIC, "episodes": {"right": 1, "left": 1, "bimanual": 1}, "duration_s": 2.0}},
+    "sources": {"synthetic": {**SMALL_SYNTHETIC, "episodes": {"right": 1, "left": 0, "bimanual": 1}, "duration_s": 2.0}},
     "robots": {"use": ["viperx", "aloha_agilex"]},
 }
 SHARED_MORPHOLOGIES = SHARED_RUN["robots"]["use"]

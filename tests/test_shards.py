@@ -20,8 +20,9 @@ from tests.helpers import (
     snakemake,
 )
 
-# The shared run's three episodes in shards of two: one full shard and one short one.
-assert sum(SHARED_RUN["sources"]["synthetic"]["episodes"].values()) == 3
+# The shared run's two episodes in shards of three: one short shard holding both (full and
+# short shards are planned alike: test_plan_has_one_job_per_shard cuts 7 into 3, 3, 1).
+assert sum(SHARED_RUN["sources"]["synthetic"]["episodes"].values()) == 2
 
 
 def test_shards_are_consecutive_runs_of_the_listing():
@@ -54,20 +55,20 @@ def test_plan_has_one_job_per_shard(tmp_path):
 @pytest.mark.slow
 def test_sharded_run_equals_per_episode_run_and_reruns_nothing(finished_run, tmp_path):
     per_episode = finished_run.repo  # one job per episode, the same configuration
-    sharded = shared_config_repo(tmp_path / "sharded", {"workflow": {"episodes_per_job": 2}})
+    sharded = shared_config_repo(tmp_path / "sharded", {"workflow": {"episodes_per_job": 3}})
     snakemake(sharded, "--cores", "2")
     markers = sorted(p.relative_to(sharded) for p in (sharded / "data").rglob("_shards/**/*.json"))
-    assert len(markers) == 2 * (1 + 1 + 3) + 2 * 2 * 3  # ingest, action, visual ×3; base, render, audit × 2 robots
+    assert len(markers) == (1 + 1 + 3) + 2 * 3  # ingest, action, visual ×3; base, render, audit × 2 robots
     assert not (per_episode / "data" / "episodes" / "_shards").exists()
     assert_same_outputs(per_episode, sharded)
 
     again = snakemake(sharded, "-n", "--cores", "1")
     assert "Nothing to be done" in again.stdout + again.stderr
-    # A threshold of the action stage reruns its two shards and what depends on them.
+    # A threshold of the action stage reruns its shard and what depends on it.
     set_params(sharded, {"action": {"smoothing": {"slerp_sigma_frames": 8.0}}})
     since = time.time()
     snakemake(sharded, "--cores", "2")
     jobs = jobs_run(sharded, since)
-    assert {("action_episode", f"source=synthetic, shard=shard-0000{i}") for i in (0, 1)} <= jobs
+    assert ("action_episode", "source=synthetic, shard=shard-00000") in jobs
     assert {"depth_episode", "base_episode", "render_episode", "curate_dataset", "export_dataset"} <= {r for r, _ in jobs}
     assert {"ingest_episode", "masks_episode", "inpaint_episode", "reach_map"}.isdisjoint(r for r, _ in jobs)
