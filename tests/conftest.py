@@ -174,7 +174,6 @@ RUN_FIRST = [
 ]
 
 
-
 def work_unit(nodeid: str) -> str:
     """The xdist work unit of a test: its module (``tests/test_x.py``), the test itself in
     SPLIT_MODULES, or GROUND_TRUTH_UNIT for the modules that share the ground-truth episodes."""

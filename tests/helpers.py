@@ -78,8 +78,8 @@ def copy_repo(dest: Path) -> Path:
             target = dest / name
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, target)
-    for args in (["init", "-q"], ["add", "-A"], ["-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "copy"]):
-        subprocess.run(["git", *args], cwd=dest, check=True, capture_output=True)
+    for args in (["init", "-q"], ["add", "-A"], ["commit", "-qm", "copy"]):
+        git(dest, *args)
     return dest
 
 
