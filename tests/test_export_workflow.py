@@ -1,5 +1,5 @@
-"""The workflow end to end (the shared finished run: every hand configuration, a single-arm
-and a bimanual morphology): every (source, morphology) exported, loaded with the real lerobot
+"""The workflow end to end (the shared finished run: a one-hand and a two-hand episode, a
+single-arm and a bimanual morphology): every (source, morphology) exported, loaded with the real lerobot
 package (in its own environment), frame counts matching the curation times the speed factor,
 decoded frames matching the composited video, the three manifests. (The second run in a fresh
 copy that must give identical outputs is tests/test_crash_safety.py's killed-and-resumed run.)"""
