@@ -33,16 +33,19 @@ sources:
     path: /datasets/egodex   # example location; enable it in an overlay file
     enabled: false
     speed_factor: 0.60       # §3.1 / A.3 speed alignment: EgoDex 60 %
+    max_side_px: 640         # episode video written at most this long side (K rescaled; null = the source size): the working resolution of every later stage (docs/scale.md)
   vitra:
     adapter: vitra
     path: /datasets/vitra    # example location; enable it in an overlay file
     enabled: false
     speed_factor: 0.25       # §3.1 / A.3 speed alignment: ViTRA 25 %
+    max_side_px: 640         # episode video written at most this long side (K rescaled; null = the source size): the working resolution of every later stage (docs/scale.md)
   egoverse:
     adapter: egoverse
     path: /datasets/egoverse # example location; enable it in an overlay file
     enabled: false
     speed_factor: 0.45       # §3.1 / A.3 speed alignment: EgoVerse 45 %
+    max_side_px: 640         # episode video written at most this long side (K rescaled; null = the source size): the working resolution of every later stage (docs/scale.md)
     keypoints_frame: world   # frame of {left,right}.obs_keypoints: world (that of obs_head_pose) or camera
   my_videos:
     adapter: video           # Path B: raw videos without hand annotations

@@ -23,6 +23,19 @@ class InputError(Ego2RobotError):
         super().__init__(f"{self.path}: {problem}")
 
 
+class EmptySourceError(InputError):
+    """An enabled source's path holds no episode in any layout its adapter reads."""
+
+    def __init__(self, source: str, adapter: str, path: str, layouts: tuple[str, ...]) -> None:
+        self.source = source
+        self.layouts = layouts
+        super().__init__(
+            path,
+            f"source {source!r} (adapter {adapter}) found no episodes; looked for {' or '.join(layouts)}"
+            " (set sources.<name>.allow_empty: true to allow an empty source)",
+        )
+
+
 class ConfigError(Ego2RobotError):
     """A ``params.yaml`` key is missing, misspelt or out of range."""
 

@@ -3,7 +3,12 @@
 An adapter module provides ``list_episodes(cfg) -> list[str]``,
 ``ingest(cfg, source, episode, out_dir)`` and, for sources read from files,
 ``episode_files(cfg) -> {episode: [files ingest reads]}``. ``cfg`` is the source's entry of
-``params.yaml``'s ``sources`` section.
+``params.yaml``'s ``sources`` section. Adapters that read files also name the layouts they
+look for in ``LAYOUTS`` (used by the empty-source error).
+
+A source whose listing is empty is an error (:class:`~ego2robot.errors.EmptySourceError`)
+unless its entry sets ``allow_empty: true``: a mistyped path or an unexpected layout
+must not give a green run with no output.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from ego2robot.errors import ConfigError
+from ego2robot.errors import ConfigError, EmptySourceError
 
 # Adapters that exist in this version of the package; the schema names the full set.
 ADAPTERS = {
@@ -41,14 +46,23 @@ def is_path_b(cfg: dict[str, Any]) -> bool:
     return cfg["adapter"] == "video"
 
 
+def _non_empty(source: str, cfg: dict[str, Any], module: ModuleType, names: list[str]) -> list[str]:
+    if not names and not cfg.get("allow_empty", False) and hasattr(module, "LAYOUTS"):
+        raise EmptySourceError(source, cfg["adapter"], str(cfg.get("path")), tuple(module.LAYOUTS))
+    return names
+
+
 def list_videos(source: str, cfg: dict[str, Any]) -> list[str]:
-    """Video ids of a Path B source."""
-    return adapter(cfg["adapter"], source).list_videos(cfg)
+    """Video ids of a Path B source (an error when there are none, see the module doc)."""
+    module = adapter(cfg["adapter"], source)
+    return _non_empty(source, cfg, module, module.list_videos(cfg))
 
 
 def list_episodes(source: str, cfg: dict[str, Any]) -> list[str]:
-    """Episode ids of one enabled source."""
-    return adapter(cfg["adapter"], source).list_episodes(cfg)
+    """Episode ids of one enabled source (an error when a Path A source has none)."""
+    module = adapter(cfg["adapter"], source)
+    names = module.list_episodes(cfg)
+    return names if is_path_b(cfg) else _non_empty(source, cfg, module, names)
 
 
 def episode_files(source: str, cfg: dict[str, Any]) -> dict[str, list[Path]]:

@@ -9,18 +9,19 @@ from __future__ import annotations
 import hashlib
 import re
 import shutil
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ego2robot.errors import ConfigError, InputError
-from ego2robot.geometry.camera import invert_transform
+from ego2robot.geometry.camera import invert_transform, scale_intrinsics
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables
 from ego2robot.io.atomic import atomic_dir
-from ego2robot.io.video import video_info, write_video
+from ego2robot.io.video import iter_frames, video_info, write_video
 
 MAX_ARRAY_BYTES = 4 << 30  # the most one dataset array may make a loader allocate
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
@@ -91,6 +92,36 @@ def validate_intrinsics(path: Path, K: np.ndarray, width: int, height: int) -> n
     return K
 
 
+def working_size(width: int, height: int, max_side_px: int | None) -> tuple[int, int]:
+    """(width, height) of the episode video: the source size, or scaled down so that the
+    long side is at most ``max_side_px``, rounded to even numbers (yuv420p needs them)."""
+    scale = 1.0
+    if max_side_px and max(width, height) > max_side_px:
+        scale = max_side_px / max(width, height)
+    if scale == 1.0 and width % 2 == 0 and height % 2 == 0:
+        return width, height
+    return max(2, 2 * round(width * scale / 2)), max(2, 2 * round(height * scale / 2))
+
+
+def resized(frames: Iterable[np.ndarray], size: tuple[int, int]) -> Iterator[np.ndarray]:
+    """The frames resized to ``size`` = (width, height) with an area filter, one at a time."""
+    import cv2
+
+    for frame in frames:
+        yield frame if frame.shape[1::-1] == size else cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
+
+
+def at_working_size(meta: episode_io.EpisodeMeta, max_side_px: int | None) -> episode_io.EpisodeMeta:
+    """``meta`` for the episode video at :func:`working_size`: width, height and K rescaled,
+    and the source size recorded in ``provenance['source_size']``."""
+    width, height = working_size(meta.width, meta.height, max_side_px)
+    if (width, height) == (meta.width, meta.height):
+        return meta
+    K = scale_intrinsics(meta.intrinsics, width / meta.width, height / meta.height)
+    provenance = {**meta.provenance, "source_size": [meta.width, meta.height]}
+    return replace(meta, width=width, height=height, K=K.tolist(), provenance=provenance)
+
+
 def write_episode_folder(
     out_dir: str | Path,
     meta: episode_io.EpisodeMeta,
@@ -100,13 +131,23 @@ def write_episode_folder(
     valid: dict[str, np.ndarray],
     confidence: dict[str, np.ndarray] | None = None,
     keypoint_confidence: dict[str, np.ndarray] | None = None,
+    max_side_px: int | None = None,
 ) -> None:
-    """Write the standard episode folder atomically. ``video`` is an mp4 already in the
-    contract (copied as it is) or an iterable of RGB frames (encoded)."""
+    """Write the standard episode folder atomically. ``video`` is a video file or an
+    iterable of RGB frames at ``meta``'s size. Frames are streamed: decoded (or taken from
+    the iterable), resized to :func:`working_size` for ``max_side_px`` and encoded one at a
+    time, so memory does not grow with the episode's length. A video file already at that
+    size in H.264 is copied as it is. ``meta`` is written with the working size and K."""
+    source_meta = meta
+    meta = at_working_size(meta, max_side_px)
+    size = (meta.width, meta.height)
     with atomic_dir(out_dir) as tmp:
-        if isinstance(video, Path):
+        if isinstance(video, Path) and meta is source_meta and _is_h264(video):
             shutil.copyfile(video, tmp / "rgb.mp4")
         else:
+            if isinstance(video, Path):
+                video = iter_frames(video)
+            video = resized(video, size)
             written = write_video(tmp / "rgb.mp4", video, meta.fps)
             if written != meta.num_frames:
                 raise InputError(meta.provenance.get("source_file", out_dir), f"decoded {written} frames, expected {meta.num_frames}")
@@ -115,6 +156,13 @@ def write_episode_folder(
             tmp / "hands.parquet", tables.hands_table(keypoints_cam, valid, confidence, keypoint_confidence)
         )
         episode_io.write_meta(tmp, meta)
+
+
+def _is_h264(path: Path) -> bool:
+    import av
+
+    with av.open(str(path)) as container:
+        return container.streams.video[0].codec_context.name == "h264"
 
 
 def video_frame_count(path: Path) -> tuple[int, int, float, int]:

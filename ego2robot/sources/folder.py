@@ -20,6 +20,8 @@ from ego2robot.io import tables
 from ego2robot.io.atomic import atomic_dir
 from ego2robot.sources.common import safe_id, source_root, video_frame_count
 
+LAYOUTS = ("<path>/<episode>/episode.json (+ rgb.mp4, camera.parquet, hands.parquet)",)
+
 
 def _root(cfg: dict[str, Any]) -> Path:
     return source_root(cfg, "folder")

@@ -19,6 +19,7 @@ from ego2robot.sources.common import safe_id, source_root
 
 VIDEO_SUFFIXES = (".mp4", ".mov", ".mkv", ".avi", ".webm")
 PATH_B = True  # episodes come from the segment checkpoint
+LAYOUTS = tuple(f"<path>/*{suffix}" for suffix in VIDEO_SUFFIXES)
 
 
 def _videos(cfg: dict[str, Any]) -> dict[str, Path]:

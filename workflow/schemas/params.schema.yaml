@@ -94,6 +94,9 @@ definitions:
         type: [string, "null"]
       enabled:
         type: boolean
+      allow_empty:
+        description: an empty source is allowed (default false = an empty listing fails the run in one line)
+        type: boolean
       speed_factor:
         description: export frame-rate factor (§3.1 / A.3 speed alignment)
         type: number
@@ -140,6 +143,7 @@ definitions:
       camera_motion:
         description: estimate the head camera's motion from the background, or take it as fixed
         enum: [estimate, static]
+      # every adapter that writes a video (video, egodex, vitra, egoverse)
       max_side_px:
         description: downscale videos whose long side is larger (null = keep the size)
         type: ["null", integer]
@@ -179,12 +183,11 @@ definitions:
           required: [adapter]
         then: {}
         else:
-          description: task, intrinsics, camera_motion, max_side_px, max_duration_s are video-only keys
+          description: task, intrinsics, camera_motion, max_duration_s are video-only keys
           properties:
             task: {not: {description: video-only key}}
             intrinsics: {not: {description: video-only key}}
             camera_motion: {not: {description: video-only key}}
-            max_side_px: {not: {description: video-only key}}
             max_duration_s: {not: {description: video-only key}}
       - if:
           properties: {adapter: {const: egoverse}}
