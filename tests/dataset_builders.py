@@ -8,8 +8,6 @@ from pathlib import Path
 
 import h5py
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 import zarr
 from scipy.spatial.transform import Rotation
 
@@ -92,48 +90,31 @@ def build_vitra(root: Path, ep, name: str = "Ego4D_abc-123_ep_000007", lead_fram
     return path
 
 
-def _head_pose_7(T: np.ndarray) -> np.ndarray:
-    return np.concatenate([T[:, :3, 3], Rotation.from_matrix(T[:, :3, :3]).as_quat()], axis=1)
-
-
 def build_egoverse_zarr(root: Path, ep, name: str = "episode_0001", pad: int = 3) -> Path:
+    """An EgoVerse Zarr v3 store (the real layout, docs/sources.md) from a synthetic
+    episode: JPEG frames, wxyz camera-to-world head poses, world keypoints in MANO order,
+    ``[K|0]`` intrinsics, every array padded by ``pad`` rows, no annotations (one episode
+    named ``name``, instruction from ``task_description``)."""
+    import cv2
+    from zarr.core.dtype import VariableLengthBytes
+
     n = ep.meta.num_frames
     group = zarr.open_group(str(root / f"{name}.zarr"), mode="w", zarr_format=3)
     padded = lambda a: np.concatenate([a, np.zeros((pad, *a.shape[1:]), a.dtype)])  # noqa: E731
-    group.create_array("images.front_1", data=padded(ep.rendered.rgb))
+    jpegs = np.empty(n + pad, dtype=object)
+    for t in range(n + pad):
+        jpegs[t] = cv2.imencode(".jpg", cv2.cvtColor(ep.rendered.rgb[min(t, n - 1)], cv2.COLOR_RGB2BGR))[1].tobytes()
+    group.create_array("images.front_1", shape=(n + pad,), chunks=(1,), dtype=VariableLengthBytes())[:] = jpegs
     for side in ep.meta.hands:
         group.create_array(f"{side}.obs_keypoints", data=padded(_world_keypoints(ep, side).reshape(n, 63)))
-    group.create_array("obs_head_pose", data=padded(_head_pose_7(ep.animation.T_world_cam @ OPENGL)))
-    group.create_array("intrinsics", data=np.asarray(ep.meta.K))
-    group.create_array("timestamps", data=padded(np.arange(n) / ep.meta.fps))
-    lang = group.create_group("language_annotations")
-    lang.create_array("text", data=np.array(["wave", "pick up the cube"], dtype=str))
-    lang.create_array("start", data=np.array([0.0, 0.1]))
-    lang.create_array("end", data=np.array([0.1, 5.0]))
-    group.attrs["fps"] = 30.0  # wrong on purpose: the timestamps say 15
-    group.attrs["total_frames"] = n
+    T = ep.animation.T_world_cam
+    xyzw = Rotation.from_matrix(T[:, :3, :3]).as_quat()
+    group.create_array("obs_head_pose", data=padded(np.concatenate([T[:, :3, 3], xyzw[:, [3, 0, 1, 2]]], axis=1)))
+    group.create_array("obs_rgb_timestamps_ns", data=padded(1_700_000_000_000_000_000 + np.arange(n, dtype=np.int64) * round(1e9 / ep.meta.fps)))
+    K = np.hstack([np.asarray(ep.meta.K), np.zeros((3, 1))])
+    group.attrs.update({"embodiment": "human_bimanual", "schema_version": "v3.1", "total_frames": n, "fps": int(ep.meta.fps),
+                        "task_name": "pick_place", "task_description": "pick up the cube", "intrinsics": {"front_1": K.tolist()}})  # fmt: skip
     return root / f"{name}.zarr"
-
-
-def build_egoverse_lerobot(root: Path, ep, index: int = 0) -> Path:
-    n = ep.meta.num_frames
-    (root / "meta").mkdir(parents=True, exist_ok=True)
-    (root / "data" / "chunk-000").mkdir(parents=True, exist_ok=True)
-    template = "videos/chunk-{episode_chunk:03d}/{video_key}/episode_{episode_index:06d}.mp4"
-    info = {"fps": ep.meta.fps, "chunks_size": 1000, "video_path": template, "intrinsics": ep.meta.K}
-    (root / "meta" / "info.json").write_text(json.dumps(info))
-    (root / "meta" / "tasks.jsonl").write_text(json.dumps({"task_index": 0, "task": "stack the cube"}) + "\n")
-    columns = {
-        "frame_index": np.arange(n), "timestamp": np.arange(n) / ep.meta.fps, "task_index": np.zeros(n, np.int64),
-        "obs_head_pose": list(_head_pose_7(ep.animation.T_world_cam)),
-    }  # fmt: skip
-    for side in ep.meta.hands:
-        columns[f"{side}.obs_keypoints"] = list(_world_keypoints(ep, side).reshape(n, 63))
-    pq.write_table(pa.table(columns), root / "data" / "chunk-000" / f"episode_{index:06d}.parquet")
-    video = root / template.format(episode_chunk=0, video_key="observation.images.front_1", episode_index=index)
-    video.parent.mkdir(parents=True, exist_ok=True)
-    write_video(video, iter(ep.rendered.rgb), ep.meta.fps)
-    return root
 
 
 def build_folder_episode(root: Path, name: str, ep, *, frames: int | None = None, K=None, keypoints_shift=None,

@@ -14,7 +14,7 @@ from ego2robot.geometry.camera import project
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables
 from ego2robot.io.video import read_frames
-from ego2robot.sources import adapter, egoverse, synthetic, vitra
+from ego2robot.sources import adapter, synthetic, vitra
 from tests import dataset_builders as build
 
 
@@ -120,34 +120,13 @@ def test_vitra_refuses_pickled_code_and_runs_nothing(episode, tmp_path):
 
 
 def test_egoverse_zarr(episode, tmp_path):
+    # The real store layout from the synthetic episode; tests/test_sources_egoverse.py has the rest.
     build.build_egoverse_zarr(tmp_path / "egoverse", episode, pad=3)
-    cfg = {"adapter": "egoverse", "path": str(tmp_path / "egoverse"), "enabled": True, "speed_factor": 0.45,
-           "keypoints_frame": "world"}
-    _, out = _ingest("egoverse", cfg, tmp_path)
-    meta = _assert_matches_ground_truth(out, episode)  # zero padding dropped: T frames, not T + 3
-    assert meta.fps == pytest.approx(15.0) and meta.provenance["declared_fps"] == 30.0
-    assert meta.instruction == "pick up the cube"
-
-
-def test_egoverse_lerobot_v2(episode, tmp_path):
-    build.build_egoverse_lerobot(tmp_path / "egoverse", episode)
     cfg = {"adapter": "egoverse", "path": str(tmp_path / "egoverse"), "enabled": True, "speed_factor": 0.45}
     _, out = _ingest("egoverse", cfg, tmp_path)
-    meta = _assert_matches_ground_truth(out, episode)
-    assert meta.instruction == "stack the cube" and meta.provenance["layout"] == "lerobot"
-
-
-def test_egoverse_lerobot_episode_files_are_what_ingest_reads(episode, tmp_path):
-    root = tmp_path / "egoverse"
-    for index in (0, 1):
-        build.build_egoverse_lerobot(root, episode, index=index)
-    cfg = {"adapter": "egoverse", "path": str(root), "enabled": True, "speed_factor": 0.45}
-    files = adapter("egoverse").episode_files(cfg)
-    assert sorted(files) == sorted(adapter("egoverse").list_episodes(cfg))
-    for index, name in enumerate(sorted(files)):
-        assert sorted(p.relative_to(root).as_posix() for p in files[name]) == [
-            f"data/chunk-000/episode_{index:06d}.parquet", "meta/info.json", "meta/tasks.jsonl",
-            f"videos/chunk-000/observation.images.front_1/episode_{index:06d}.mp4"]
+    meta = _assert_matches_ground_truth(out, episode)  # zero padding dropped: T frames, not T + 3
+    assert meta.fps == pytest.approx(15.0) and meta.instruction == "pick up the cube"
+    assert meta.provenance["intrinsics_from"] == "attrs.intrinsics.front_1"
 
 
 def test_egoverse_missing_key(episode, tmp_path):
@@ -156,12 +135,6 @@ def test_egoverse_missing_key(episode, tmp_path):
     cfg = {"adapter": "egoverse", "path": str(tmp_path / "egoverse"), "enabled": True, "speed_factor": 0.45}
     with pytest.raises(InputError, match="missing key 'obs_head_pose'"):
         adapter("egoverse").ingest(cfg, "src", "episode_0001", tmp_path / "out")
-
-
-def test_egoverse_fps_rule():
-    assert egoverse.resolve_fps(30.0, np.arange(10) / 30.0) == (30.0, None)
-    fps, declared = egoverse.resolve_fps(30.0, np.arange(10) / 15.0)
-    assert fps == pytest.approx(15.0) and declared == 30.0
 
 
 def test_folder(episode, tmp_path):

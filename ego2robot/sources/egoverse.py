@@ -1,262 +1,515 @@
-"""EgoVerse adapter: per-episode Zarr v3 stores, or the older LeRobot-v2-style layout.
+"""EgoVerse adapter: one Zarr v3 store per recorded episode → standard episode folders.
 
-Zarr layout (``<path>/<episode>.zarr/``), one array per key, time first:
+The format (GaTech-RL2/EgoVerse ``CONTRIBUTING_DATA.md``, ``schema/episode_v3.yaml``,
+``zarr_writer.py``; see ``docs/sources.md``):
 
-- ``images.front_1`` (T, H, W, 3) uint8 — the ego camera frames
-- ``left.obs_keypoints`` / ``right.obs_keypoints`` (T, 63) — 21 keypoints × xyz (metres),
-  in the frame named by the source's ``keypoints_frame`` (``world`` = that of the head pose)
-- ``left.obs_ee_pose`` / ``right.obs_ee_pose`` — not needed (we retarget from keypoints)
-- ``obs_head_pose`` (T, 4, 4) or (T, 7) ``[x, y, z, qx, qy, qz, qw]`` — camera-to-world
-- ``intrinsics`` (3, 3) array, or the root attribute ``intrinsics``
-- ``timestamps`` (T,) seconds, optional; root attributes ``fps`` and ``total_frames``
-- ``language_annotations``: a group with ``text`` (N,), ``start`` and ``end`` (N,) in
-  seconds, or a root attribute list of ``{text, start, end}``
+- ``<path>/**/<episode_hash>.zarr/``: a Zarr v3 group; axis 0 of every array is the frame.
+  Arrays may be zero-padded past ``attrs["total_frames"]`` (writers pad to a multiple of
+  100): only rows ``[0, total_frames)`` are data.
+- ``images.front_1`` (T,) variable-length bytes: one RGB JPEG per frame.
+- ``obs_head_pose`` (T, 7) ``[x, y, z, qw, qx, qy, qz]``: the camera's pose in the SLAM
+  world frame (camera-to-world), camera axes x right, y down, z forward (OpenCV's).
+- ``left.obs_keypoints`` / ``right.obs_keypoints`` (T, 63): 21 points × xyz, world metres.
+  The point order depends on the data's vintage (:data:`KEYPOINT_ORDERS`). A missing hand
+  is all zeros, rows of 1e9 (Aria's sentinel) or NaN, and ``obs_frame_valid`` may mark it.
+- ``obs_rgb_timestamps_ns`` (T,) int64 UTC nanoseconds; root attribute ``fps``.
+- ``annotations`` (N,) variable-length bytes, each UTF-8 JSON
+  ``{"text", "start_idx", "end_idx"}`` in frames, ``end_idx`` exclusive: one episode each.
+- Intrinsics: ``attrs["intrinsics"] = {camera: 3×4 [K|0]}``, or v3.1's
+  ``attrs["calibration"]["cameras"][camera]["K"]``; older stores carry none and the official
+  code uses per-embodiment constants (:data:`CONSTANT_INTRINSICS`).
 
-Arrays may be zero-padded past ``total_frames``: only the first ``total_frames`` rows are
-used. When the declared fps disagrees with the timestamps by more than 1 %, the fps of
-the timestamps wins (and the provenance records both). Hands whose keypoints are all zero
-in a frame count as not annotated there.
-
-LeRobot-v2 layout (``<path>/meta/info.json`` present): ``data/chunk-XXX/episode_NNNNNN.parquet``
-with the same keys as columns (``left.obs_keypoints`` as 63-float lists, ``obs_head_pose``,
-``timestamp``, ``task_index``), ``meta/tasks.jsonl`` for instructions, ``info.json``'s
-``fps``, ``intrinsics`` and ``video_path`` template for ``images.front_1``.
-
-Camera axes are checked on the data (hands in front of the camera) and converted to OpenCV.
+The legacy LeRobot export (``aria_to_lerobot.py``) is refused: see :func:`refuse_lerobot`.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow.parquet as pq
-from scipy.spatial.transform import Rotation
 
 from ego2robot.errors import InputError
-from ego2robot.geometry.camera import invert_transform, transform_points
+from ego2robot.geometry.camera import invert_transform, scale_intrinsics
 from ego2robot.io.episode import EpisodeMeta
-from ego2robot.sources.common import (
-    check_shape,
-    choose_camera_convention,
-    safe_id,
-    source_root,
-    validate_intrinsics,
-    video_frame_count,
-    write_episode_folder,
-)  # fmt: skip
+from ego2robot.sources.common import attr_text, check_shape, safe_id, source_root, validate_intrinsics, write_episode_folder
 
+LAYOUTS = ("<path>/**/<episode_hash>.zarr/ (EgoVerse Zarr v3 episode stores, folders walked)",)
 IMAGES = "images.front_1"
+CAMERA = "front_1"
+HEAD_POSE = "obs_head_pose"
+TIMESTAMPS = "obs_rgb_timestamps_ns"
+ANNOTATIONS = "annotations"
+SIDES = ("left", "right")
+# Coordinates at or above this magnitude are a missing-hand marker (Aria writes 1e9), never
+# a position in metres.
+SENTINEL = 1e8
+# Declared fps and the timestamps' rate may differ this much before the timestamps win.
+FPS_TOLERANCE = 0.01
+FRAMES_PER_READ = 16  # JPEGs fetched per zarr read: bounded memory, few store round trips
+SEGMENT_ID = re.compile(r"(?P<store>.+)--seg(?P<index>\d{3,})")
+
+# Intrinsics of stores that carry none, as the official code hard-codes them per embodiment:
+# (fx, fy, cx, cy) at (width, height). Scale's size is not stated there; its principal point
+# puts it at 640×480.
+CONSTANT_INTRINSICS: dict[str, tuple[tuple[float, float, float, float], tuple[int, int]]] = {
+    "aria": ((266.5086, 266.5086, 320.0, 240.0), (640, 480)),
+    "mecka": ((752.47 * 640 / 1920, 753.00 * 360 / 1080, 961.82 / 3, 553.25 / 3), (640, 360)),
+    "scale": ((214.134, 256.968, 324.593, 260.146), (640, 480)),
+}
+
+# For each of our 21 slots (OpenPose order: 0 wrist, 1–4 thumb CMC→tip, 5–8 index MCP→tip,
+# 9–12 middle, 13–16 ring, 17–20 little), the source point it is read from.
+IDENTITY = tuple(range(21))
+# Aria MPS raw layout: 0–4 fingertips thumb→little, 5 wrist, 6–7 thumb intermediate/distal
+# (= MCP, IP), 8–10 index proximal/intermediate/distal (= MCP, PIP, DIP), 11–13 middle,
+# 14–16 ring, 17–19 little, 20 palm centre. Slot 1 (thumb CMC) has no Aria point: None,
+# estimated by :func:`to_openpose`; the palm centre is not used.
+ARIA_TO_OPENPOSE = (5, None, 6, 7, 0, 8, 9, 10, 1, 11, 12, 13, 2, 14, 15, 16, 3, 17, 18, 19, 4)
+KEYPOINT_ORDERS: dict[str, tuple[int | None, ...]] = {
+    "mano": IDENTITY,  # the current spec: MANO joints in OpenPose order
+    "mediapipe": IDENTITY,  # MediaPipe's 21 landmarks are in OpenPose order
+    "aria": ARIA_TO_OPENPOSE,
+}
+ARIA_ESTIMATED_SLOTS = (1,)
+# Where the thumb CMC sits on the wrist → thumb MCP segment, for Aria raw data (a
+# midpoint: anatomically the CMC lies between them; only slots 0, 4, 8, 12 feed the gripper).
+THUMB_CMC_FRACTION = 0.5
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Frames ``[start, end)`` of a store as one episode; ``index`` is the annotation's
+    position in ``annotations`` (None: the whole store, no annotations)."""
+
+    index: int | None
+    start: int
+    end: int
+    text: str
+
+
+# --- listing -------------------------------------------------------------------------------
 
 
 def _root(cfg: dict[str, Any]) -> Path:
     return source_root(cfg, "egoverse")
 
 
-def _episodes(cfg: dict[str, Any]) -> dict[str, tuple[str, Path]]:
+def refuse_lerobot(path: Path) -> None:
+    """The legacy LeRobot export (``aria_to_lerobot.py``: ``observations.images.front_img_1``,
+    ``observations.state.ee_pose`` camera-frame xyz + yaw/pitch/roll, ``actions_cartesian``)
+    is refused: it has no hand keypoints (the action stage measures the gripper width from
+    thumb and finger tips), no intrinsics (rendering projects the robot into the frame) and
+    no head pose (the robot base is placed in the world frame)."""
+    raise InputError(
+        path,
+        "a legacy EgoVerse LeRobot export (aria_to_lerobot.py) is not readable: it has no hand keypoints "
+        "(gripper width), no camera intrinsics and no head pose; use the Zarr v3 episode stores",
+    )
+
+
+def _stores(cfg: dict[str, Any]) -> dict[str, Path]:
+    """Store id (the path below the source root, ``.zarr`` dropped, parts joined by
+    ``--``) → store folder, from one walk that does not descend into the stores."""
     root = _root(cfg)
-    if (root / "meta" / "info.json").is_file():
-        return {safe_id(p.stem): ("lerobot", p) for p in sorted(root.glob("data/chunk-*/episode_*.parquet"))}
-    return {safe_id(p.stem): ("zarr", p) for p in sorted(root.glob("*.zarr")) if p.is_dir()}
+    stores: dict[str, Path] = {}
+    for folder, dirs, files in os.walk(root):
+        here = Path(folder)
+        if "meta" in dirs and (here / "meta" / "info.json").is_file() and "data" in dirs:
+            refuse_lerobot(here / "meta" / "info.json")
+        for name in sorted(d for d in dirs if d.endswith(".zarr")):
+            relative = (here / name).relative_to(root).with_suffix("")
+            stores[safe_id(*relative.parts)] = here / name
+        dirs[:] = sorted(d for d in dirs if not d.endswith(".zarr") and not d.startswith("."))
+    return dict(sorted(stores.items()))
+
+
+def _open(path: Path) -> Any:
+    import zarr
+
+    try:
+        return zarr.open_group(str(path), mode="r", zarr_format=3)
+    except Exception as exc:  # zarr raises several types for a broken store
+        raise InputError(path, f"not a readable Zarr v3 store ({exc.__class__.__name__}: {exc})") from exc
+
+
+def _attrs(path: Path, group: Any) -> dict[str, Any]:
+    """Root attributes, with ``total_frames`` checked (the episode's length)."""
+    attrs = dict(group.attrs)
+    total = attrs.get("total_frames")
+    if isinstance(total, bool) or not isinstance(total, int) or total < 1:
+        raise InputError(path, f"attribute 'total_frames' must be a positive integer, got {total!r}")
+    return attrs
+
+
+def read_annotations(path: Path, group: Any, total: int, end: str = "exclusive") -> list[Segment]:
+    """The ``annotations`` spans as frame ranges ``[start, end)``. ``end="inclusive"`` reads
+    ``end_idx`` as the last frame (what older reader code did). A span outside
+    ``[0, total_frames]`` or empty is an error, not silently cut."""
+    if ANNOTATIONS not in set(group.array_keys()):
+        return []
+    array = group[ANNOTATIONS]
+    if array.ndim != 1:
+        raise InputError(path, f"'{ANNOTATIONS}' has shape {array.shape}, expected (N,) JSON entries")
+    segments = []
+    for index, raw in enumerate(np.asarray(array[:]).tolist()):
+        try:
+            entry = json.loads(raw.decode("utf-8") if isinstance(raw, bytes) else str(raw))
+            text, start, stop = str(entry["text"]), int(entry["start_idx"]), int(entry["end_idx"])
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+            raise InputError(path, f"'{ANNOTATIONS}'[{index}] is not a {{text, start_idx, end_idx}} JSON object ({exc})") from exc
+        stop += 1 if end == "inclusive" else 0
+        if not 0 <= start < stop <= total:
+            raise InputError(path, f"'{ANNOTATIONS}'[{index}] spans frames [{start}, {stop}) outside [0, {total}) ({end} end_idx)")
+        segments.append(Segment(index, start, stop, text.strip()))
+    return segments
+
+
+def _segments(path: Path, cfg: dict[str, Any]) -> list[Segment]:
+    """One segment per annotation, or the whole store when there is none."""
+    group = _open(path)
+    total = _attrs(path, group)["total_frames"]
+    segments = read_annotations(path, group, total, cfg.get("annotation_end", "exclusive"))
+    return segments or [Segment(None, 0, total, "")]
+
+
+def _episode_id(store: str, segment: Segment) -> str:
+    return store if segment.index is None else f"{store}--seg{segment.index:03d}"
+
+
+def _store_episodes(store: str, path: Path, cfg: dict[str, Any]) -> list[str]:
+    """Episode ids of one store. A store that cannot be read is listed whole, so that its
+    ingest job (not the listing of every other store) fails with the one-line reason."""
+    try:
+        return [_episode_id(store, s) for s in _segments(path, cfg)]
+    except Exception:  # a broken store of any kind: its own ingest job reports it in one line
+        return [store]
 
 
 def list_episodes(cfg: dict[str, Any]) -> list[str]:
-    return list(_episodes(cfg))
+    return [e for store, path in _stores(cfg).items() for e in _store_episodes(store, path, cfg)]
 
 
 def episode_files(cfg: dict[str, Any]) -> dict[str, list[Path]]:
-    """Zarr: every file of the store (a chunk edited in place leaves the folder's time
-    alone); LeRobot v2: the episode's table, its video(s) and the dataset's ``meta/``
-    files ingest reads (intrinsics, tasks). The videos are listed in one walk, not one per
-    episode."""
-    root = _root(cfg)
-    episodes = _episodes(cfg)
-    videos: dict[str, list[Path]] = {}
-    if any(kind == "lerobot" for kind, _ in episodes.values()):
-        for video in sorted(root.glob("videos/*/*/episode_*.mp4")):
-            videos.setdefault(video.stem, []).append(video)
-    meta = [p for p in (root / "meta" / "info.json", root / "meta" / "tasks.jsonl") if p.is_file()]
+    """Every file of the episode's store (a chunk edited in place leaves the folder's
+    time alone); the segments of one store share them."""
     out = {}
-    for episode, (kind, path) in episodes.items():
-        if kind == "zarr":
-            out[episode] = sorted(p for p in path.rglob("*") if p.is_file())
-        else:
-            out[episode] = [path, *videos.get(path.stem, []), *meta]
+    for store, path in _stores(cfg).items():
+        files = sorted(p for p in path.rglob("*") if p.is_file())
+        for episode in _store_episodes(store, path, cfg):
+            out[episode] = files
     return out
 
 
+def _locate(cfg: dict[str, Any], episode: str) -> tuple[Path, str, int | None]:
+    """(store folder, store id, annotation index or None) of an episode id."""
+    stores = _stores(cfg)
+    if episode in stores:
+        return stores[episode], episode, None
+    match = SEGMENT_ID.fullmatch(episode)
+    if match and match["store"] in stores:
+        return stores[match["store"]], match["store"], int(match["index"])
+    raise InputError(_root(cfg) / episode, "no such EgoVerse episode")
+
+
+# --- reading -------------------------------------------------------------------------------
+
+
+def _rows(path: Path, group: Any, key: str, total: int, width: int | None) -> np.ndarray | None:
+    """Rows ``[0, total)`` of a (T,) or (T, width) numeric array, None when absent."""
+    if key not in set(group.array_keys()):
+        return None
+    array = group[key]
+    check_shape(path, key, array.shape, (None,) if width is None else (None, width), array.dtype.itemsize)
+    if array.shape[0] < total:
+        raise InputError(path, f"'{key}' has {array.shape[0]} rows, total_frames is {total}")
+    return np.asarray(array[:total])
+
+
 def head_pose_matrices(path: Path, pose: np.ndarray) -> np.ndarray:
-    """(T, 4, 4) from (T, 4, 4) or (T, 7) ``[x, y, z, qx, qy, qz, qw]`` head poses."""
-    if pose.ndim == 3 and pose.shape[1:] == (4, 4):
-        return pose
-    if pose.ndim == 2 and pose.shape[1] == 7:
-        quat = pose[:, 3:]
-        norms = np.linalg.norm(quat, axis=1)
-        if not (norms > 1e-6).all():
-            raise InputError(path, "'obs_head_pose' holds zero quaternions")
-        out = np.tile(np.eye(4), (len(pose), 1, 1))
-        out[:, :3, :3] = Rotation.from_quat(quat / norms[:, None]).as_matrix()
-        out[:, :3, 3] = pose[:, :3]
-        return out
-    raise InputError(path, f"'obs_head_pose' has shape {pose.shape}, expected (T, 4, 4) or (T, 7)")
+    """(T, 4, 4) camera-to-world from (T, 7) ``[x, y, z, qw, qx, qy, qz]`` (w first)."""
+    pose = np.asarray(pose, dtype=np.float64)
+    if not np.isfinite(pose).all():
+        raise InputError(path, f"'{HEAD_POSE}' holds non-finite values")
+    from scipy.spatial.transform import Rotation
+
+    quat = pose[:, 3:]
+    norms = np.linalg.norm(quat, axis=1)
+    if not (norms > 1e-6).all():
+        raise InputError(path, f"'{HEAD_POSE}' holds zero quaternions (frame {int(np.argmin(norms))})")
+    out = np.tile(np.eye(4), (len(pose), 1, 1))
+    out[:, :3, :3] = Rotation.from_quat((quat / norms[:, None])[:, [1, 2, 3, 0]]).as_matrix()  # scipy: xyzw
+    out[:, :3, 3] = pose[:, :3]
+    return out
 
 
-def resolve_fps(declared: float | None, timestamps: np.ndarray | None) -> tuple[float, float | None]:
-    """The fps to use and the declared one when the timestamps overrule it."""
+def resolve_fps(declared: float | None, timestamps_ns: np.ndarray | None) -> tuple[float, float | None]:
+    """(fps, rate of the timestamps or None). The timestamps are the measurement: when the
+    declared ``fps`` is missing or differs from their median rate by more than 1 %, their
+    rate wins. Non-increasing steps are ignored (dropped or repeated stamps)."""
     measured = None
-    if timestamps is not None and len(timestamps) > 2:
-        steps = np.diff(timestamps)
+    if timestamps_ns is not None and len(timestamps_ns) > 2:
+        steps = np.diff(np.asarray(timestamps_ns, dtype=np.int64))
         steps = steps[steps > 0]
-        if len(steps):
-            measured = 1.0 / float(np.median(steps))
-    if declared and (measured is None or abs(measured - declared) <= 0.01 * declared):
-        return float(declared), None
+        if len(steps) >= 2:
+            measured = 1e9 / float(np.median(steps))
+    if declared and declared > 0 and (measured is None or abs(measured - declared) <= FPS_TOLERANCE * declared):
+        return float(declared), measured
     if measured is None:
-        raise ValueError("neither a declared fps nor usable timestamps")
-    return measured, (float(declared) if declared else None)
+        raise ValueError(f"no usable fps: attribute 'fps' is {declared!r} and '{TIMESTAMPS}' gives no rate")
+    return measured, measured
 
 
-def _hands(path: Path, arrays: dict[str, np.ndarray | None], n: int) -> dict[str, np.ndarray]:
+def keypoint_order(path: Path, cfg: dict[str, Any], attrs: dict[str, Any]) -> tuple[str, str]:
+    """(order, why) of the keypoint arrays. ``keypoint_order: auto`` (the default) decides
+    from the attributes: a ``schema_version`` or a ``human_*`` embodiment is the current
+    spec (MANO order); ``aria_*`` without one is Aria's raw layout; ``MECKA_*`` is MediaPipe.
+    Anything else must be named in the source's entry."""
+    chosen = cfg.get("keypoint_order", "auto")
+    if chosen != "auto":
+        return chosen, "keypoint_order option"
+    embodiment = attr_text(attrs.get("embodiment", "")).lower()
+    if attrs.get("schema_version"):
+        return "mano", f"schema_version {attr_text(attrs['schema_version'])}"
+    for prefix, order in (("human_", "mano"), ("aria", "aria"), ("mecka", "mediapipe")):
+        if embodiment.startswith(prefix):
+            return order, f"embodiment {attrs['embodiment']}"
+    raise InputError(path, f"cannot tell the keypoint order of embodiment {attrs.get('embodiment')!r} without a "
+                     "schema_version; set the source's keypoint_order to mano, aria or mediapipe")  # fmt: skip
+
+
+def to_openpose(points: np.ndarray, order: str) -> np.ndarray:
+    """(T, 21, 3) keypoints in ``order`` → our OpenPose order. For Aria raw data slot 1
+    (thumb CMC, which Aria does not track) is placed on the wrist → thumb MCP segment at
+    :data:`THUMB_CMC_FRACTION`."""
+    source = KEYPOINT_ORDERS[order]
+    out = np.stack([points[:, k] if k is not None else np.full(points.shape[::2], np.nan) for k in source], axis=1)
+    if order == "aria":
+        out[:, 1] = out[:, 0] + THUMB_CMC_FRACTION * (out[:, 2] - out[:, 0])
+    return out
+
+
+def present_frames(points: np.ndarray, flags: np.ndarray | None = None) -> np.ndarray:
+    """(T,) bool: frames whose 21 points are a measurement. Missing-hand markers: any NaN
+    or infinite value, any coordinate of magnitude ≥ :data:`SENTINEL` (Aria's 1e9), any
+    point exactly at the origin (zero rows: a tracked point is never exactly there), and
+    ``flags`` (``obs_frame_valid``) false."""
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(points).all(axis=(1, 2)) & ~(np.abs(points) >= SENTINEL).any(axis=(1, 2))
+    ok &= ~(points == 0).all(axis=2).any(axis=1)
+    return ok if flags is None else ok & flags
+
+
+def _frame_flags(path: Path, group: Any, side: str, total: int) -> np.ndarray | None:
+    """``obs_frame_valid`` and ``<side>.obs_frame_valid`` ((T,) or (T, 1), nonzero = valid)
+    combined; None when neither is stored."""
+    flags = None
+    for key in ("obs_frame_valid", f"{side}.obs_frame_valid"):
+        if key not in set(group.array_keys()):
+            continue
+        shape = group[key].shape
+        values = _rows(path, group, key, total, 1 if len(shape) == 2 else None)
+        values = np.asarray(values).reshape(total) != 0
+        flags = values if flags is None else flags & values
+    return flags
+
+
+def _camera_entry(mapping: dict[str, Any]) -> tuple[str, Any] | None:
+    """The front camera's entry: ``front_1``, else a key with ``front``, else the only one."""
+    if CAMERA in mapping:
+        return CAMERA, mapping[CAMERA]
+    front = [k for k in mapping if "front" in str(k).lower()]
+    if front:
+        return front[0], mapping[front[0]]
+    return next(iter(mapping.items())) if len(mapping) == 1 else None
+
+
+def _as_mapping(value: Any) -> dict[str, Any] | None:
+    """An attribute that should be a mapping; some writers store it as a JSON string."""
+    if isinstance(value, (str, bytes)):
+        try:
+            value = json.loads(value)
+        except ValueError:
+            return None
+    return value if isinstance(value, dict) and value else None
+
+
+def _pinhole(path: Path, value: Any, where: str) -> np.ndarray:
+    """3×3 K from a 3×4 ``[K|0]`` (or a bare 3×3)."""
+    try:
+        matrix = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(path, f"{where} is not a numeric matrix") from exc
+    if matrix.shape not in ((3, 4), (3, 3)):
+        raise InputError(path, f"{where} has shape {matrix.shape}, expected a 3x4 [K|0]")
+    return matrix[:, :3]
+
+
+def _rescaled(path: Path, K: np.ndarray, at: tuple[int, int], size: tuple[int, int], what: str) -> np.ndarray:
+    """K given for an image of size ``at`` for the frames' ``size``; a different aspect
+    ratio (a crop, not a resize) is an error."""
+    if at == size:
+        return K
+    sx, sy = size[0] / at[0], size[1] / at[1]
+    if abs(sx - sy) > 0.01 * max(sx, sy):
+        raise InputError(path, f"the frames are {size[0]}x{size[1]} but {what} is for {at[0]}x{at[1]} (another aspect ratio)")
+    return scale_intrinsics(K, sx, sy)
+
+
+def resolve_intrinsics(path: Path, attrs: dict[str, Any], size: tuple[int, int]) -> tuple[np.ndarray, str]:
+    """(K at the frames' ``size``, where it came from), in this order:
+
+    1. ``attrs["intrinsics"][camera]``: 3×4 ``[K|0]`` at the stored frames' size;
+    2. ``attrs["calibration"]["cameras"][camera]["K"]`` (v3.1), rescaled from its
+       ``resolution`` when that is given; frames it declares unrectified are refused;
+    3. the official per-embodiment constants (:data:`CONSTANT_INTRINSICS`), rescaled.
+
+    ``camera`` is ``front_1``, else an entry named ``front…``, else a single entry."""
+    intrinsics = _as_mapping(attrs.get("intrinsics"))
+    entry = _camera_entry(intrinsics) if intrinsics else None
+    if entry:
+        return _pinhole(path, entry[1], f"attribute intrinsics[{entry[0]!r}]"), f"attrs.intrinsics.{entry[0]}"
+    calibration = _as_mapping(attrs.get("calibration"))
+    cameras = _as_mapping(calibration.get("cameras")) if calibration else None
+    entry = _camera_entry(cameras) if cameras else None
+    if entry and isinstance(entry[1], dict) and entry[1].get("K") is not None:
+        name, camera = entry
+        if camera.get("rectified", True) is False:
+            raise InputError(path, f"calibration camera {name!r} declares unrectified frames (model {camera.get('model')}); a pinhole K cannot describe them")
+        K = _pinhole(path, camera["K"], f"calibration.cameras[{name!r}].K")
+        resolution = camera.get("resolution")
+        if resolution is not None:
+            K = _rescaled(path, K, (int(resolution[0]), int(resolution[1])), size, f"calibration.cameras[{name!r}]")
+        return K, f"attrs.calibration.cameras.{name}"
+    embodiment = attr_text(attrs.get("embodiment", "")).lower()
+    for name, ((fx, fy, cx, cy), at) in CONSTANT_INTRINSICS.items():
+        if embodiment.startswith(name):
+            K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+            return _rescaled(path, K, at, size, f"the {name} constant intrinsics"), f"constants.{name}"
+    raise InputError(path, f"no intrinsics: no attribute 'intrinsics' or 'calibration', and no constants for embodiment {attrs.get('embodiment')!r}")
+
+
+def decode_jpeg(path: Path, data: Any, index: int) -> np.ndarray:
+    """One ``images.front_1`` entry → (H, W, 3) uint8 RGB."""
+    import cv2
+
+    raw = data
+    while isinstance(raw, np.ndarray) and raw.shape == ():  # zarr may wrap one entry in 0-d arrays
+        raw = raw.item()
+    frame = None
+    if isinstance(raw, (bytes, bytearray)) and raw:
+        frame = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR)
+    if frame is None:
+        raise InputError(path, f"'{IMAGES}'[{index}] is not a decodable JPEG")
+    return cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)  # OpenCV decodes to BGR
+
+
+def _frames(path: Path, images: Any, start: int, end: int, size: tuple[int, int]) -> Iterator[np.ndarray]:
+    """Decoded frames ``[start, end)``, read :data:`FRAMES_PER_READ` at a time, each of
+    ``size`` = (width, height)."""
+    for chunk in range(start, end, FRAMES_PER_READ):
+        for offset, data in enumerate(np.asarray(images[chunk : min(chunk + FRAMES_PER_READ, end)])):
+            frame = decode_jpeg(path, data, chunk + offset)
+            if frame.shape[1::-1] != size:
+                raise InputError(path, f"'{IMAGES}'[{chunk + offset}] is {frame.shape[1]}x{frame.shape[0]}, frame {start} is {size[0]}x{size[1]}")
+            yield frame
+
+
+def _images(path: Path, group: Any, total: int) -> Any:
+    if IMAGES not in set(group.array_keys()):
+        raise InputError(path, f"missing key '{IMAGES}'")
+    images = group[IMAGES]
+    if images.ndim != 1:
+        raise InputError(path, f"'{IMAGES}' has shape {images.shape}, expected (T,) JPEG bytes")
+    if images.shape[0] < total:
+        raise InputError(path, f"'{IMAGES}' has {images.shape[0]} frames, total_frames is {total}")
+    return images
+
+
+def _keypoints(path: Path, group: Any, total: int, order: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per side stored: (keypoints (T, 21, 3) in OpenPose order, present (T,))."""
     out = {}
-    for side in ("left", "right"):
-        values = arrays.get(f"{side}.obs_keypoints")
+    for side in SIDES:
+        values = _rows(path, group, f"{side}.obs_keypoints", total, 63)
         if values is None:
             continue
-        check_shape(path, f"{side}.obs_keypoints", values.shape, (n, 63))
-        out[side] = values.reshape(n, 21, 3).astype(np.float64)
+        raw = np.asarray(values, dtype=np.float64).reshape(total, 21, 3)
+        present = present_frames(raw, _frame_flags(path, group, side, total))
+        out[side] = (to_openpose(raw, order), present)
     if not out:
         raise InputError(path, "missing key 'left.obs_keypoints' and 'right.obs_keypoints'")
     return out
 
 
-def _instruction_at(annotations: list[tuple[str, float, float]], duration: float) -> str:
-    """The annotation covering most of the episode (the first one on a tie)."""
-    if not annotations:
-        return ""
-    overlap = [max(0.0, min(end, duration) - max(start, 0.0)) for _, start, end in annotations]
-    return annotations[int(np.argmax(overlap))][0].strip()
+def _to_camera(T_world_cam: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(T, 21, 3) world points → camera frame, per frame."""
+    T_cam_world = invert_transform(T_world_cam)
+    return np.einsum("tij,tkj->tki", T_cam_world[:, :3, :3], points) + T_cam_world[:, None, :3, 3]
 
 
-def _read_zarr(path: Path) -> dict[str, Any]:
-    import zarr
-
-    try:
-        group = zarr.open_group(str(path), mode="r")
-    except Exception as exc:  # zarr raises several types for a broken store
-        raise InputError(path, f"not a readable Zarr store ({exc.__class__.__name__}: {exc})") from exc
-    attrs = dict(group.attrs)
-    keys = set(group.array_keys())
-    if IMAGES not in keys:
-        raise InputError(path, f"missing key '{IMAGES}'")
-    images = group[IMAGES]
-    check_shape(path, IMAGES, images.shape, (None, None, None, 3), 1)
-    total = int(attrs.get("total_frames", images.shape[0]))
-    if not 0 < total <= images.shape[0]:
-        raise InputError(path, f"total_frames={total} but '{IMAGES}' has {images.shape[0]} rows")
-
-    def rows(key: str) -> np.ndarray | None:
-        if key not in keys:
-            return None
-        array = group[key]
-        check_shape(path, key, array.shape, (None,) * len(array.shape), array.dtype.itemsize)
-        return np.asarray(array[:total], dtype=np.float64)
-
-    arrays = {key: rows(key) for key in ("left.obs_keypoints", "right.obs_keypoints", "obs_head_pose", "timestamps")}
-    if "intrinsics" in keys:
-        intrinsics = np.asarray(group["intrinsics"][...], dtype=np.float64)
-    elif "intrinsics" in attrs:
-        intrinsics = np.asarray(attrs["intrinsics"], dtype=np.float64)
-    else:
-        raise InputError(path, "missing key 'intrinsics'")
-    annotations = []
-    if "language_annotations" in set(group.group_keys()):
-        lang = group["language_annotations"]
-        texts = [t.decode() if isinstance(t, bytes) else str(t) for t in np.asarray(lang["text"][...]).tolist()]
-        annotations = list(zip(texts, np.asarray(lang["start"][...], float), np.asarray(lang["end"][...], float)))
-    elif isinstance(attrs.get("language_annotations"), list):
-        annotations = [(str(a["text"]), float(a["start"]), float(a["end"])) for a in attrs["language_annotations"]]
-    frames = (np.asarray(images[t]) for t in range(total))
-    return {"n": total, "arrays": arrays, "intrinsics": intrinsics, "fps": attrs.get("fps"), "annotations": annotations,
-            "frames": frames, "size": (images.shape[2], images.shape[1]), "video": None}  # fmt: skip
-
-
-def _read_lerobot(root: Path, path: Path) -> dict[str, Any]:
-    info = json.loads((root / "meta" / "info.json").read_text())
-    try:
-        table = pq.read_table(path)
-    except Exception as exc:
-        raise InputError(path, f"not a readable Parquet file ({exc})") from exc
-    n = table.num_rows
-    arrays: dict[str, np.ndarray | None] = {}
-    for key in ("left.obs_keypoints", "right.obs_keypoints", "obs_head_pose", "timestamp"):
-        if key in table.column_names:
-            arrays[key] = np.asarray(table.column(key).to_pylist(), dtype=np.float64)
-    arrays["timestamps"] = arrays.pop("timestamp", None)
-    if "intrinsics" not in info:
-        raise InputError(root / "meta" / "info.json", "missing key 'intrinsics'")
-    index = int(path.stem.split("_")[-1])
-    chunk = index // int(info.get("chunks_size", 1000))
-    template = info.get("video_path", "videos/chunk-{episode_chunk:03d}/{video_key}/episode_{episode_index:06d}.mp4")
-    video = root / template.format(episode_chunk=chunk, video_key=f"observation.{IMAGES}", episode_index=index)
-    if not video.is_file():
-        video = root / template.format(episode_chunk=chunk, video_key=IMAGES, episode_index=index)
-    tasks = {}
-    if (root / "meta" / "tasks.jsonl").is_file():
-        for line in (root / "meta" / "tasks.jsonl").read_text().splitlines():
-            if line.strip():
-                entry = json.loads(line)
-                tasks[int(entry["task_index"])] = str(entry["task"])
-    task = ""
-    if "task_index" in table.column_names and n:
-        task = tasks.get(int(table.column("task_index")[0].as_py()), "")
-    width, height, _fps, frames = video_frame_count(video)
-    if frames != n:
-        raise InputError(video, f"has {frames} frames, {path.name} has {n} rows")
-    return {"n": n, "arrays": arrays, "intrinsics": np.asarray(info["intrinsics"], dtype=np.float64),
-            "fps": info.get("fps"), "annotations": [(task, 0.0, float("inf"))] if task else [],
-            "frames": None, "size": (width, height), "video": video}  # fmt: skip
+def _instruction(segment: Segment, attrs: dict[str, Any]) -> str:
+    """The segment's annotation text; else ``task_description``; else ``task_name`` read
+    as words (``fold_clothes`` → ``fold clothes``)."""
+    if segment.text:
+        return segment.text
+    if attrs.get("task_description"):
+        return attr_text(attrs["task_description"]).strip()
+    return attr_text(attrs.get("task_name", "")).replace("_", " ").strip()
 
 
 def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) -> None:
-    episodes = _episodes(cfg)
-    if episode not in episodes:
-        raise InputError(_root(cfg) / episode, "no such EgoVerse episode")
-    layout, path = episodes[episode]
-    data = _read_zarr(path) if layout == "zarr" else _read_lerobot(_root(cfg), path)
-    n, arrays = data["n"], data["arrays"]
-    width, height = data["size"]
-    K = validate_intrinsics(path, data["intrinsics"], width, height)
-    if arrays.get("obs_head_pose") is None:
-        raise InputError(path, "missing key 'obs_head_pose'")
-    head = head_pose_matrices(path, arrays["obs_head_pose"])
-    if not np.isfinite(head).all():
-        raise InputError(path, "'obs_head_pose' holds non-finite values")
+    path, store, index = _locate(cfg, episode)
+    segments = {s.index: s for s in _segments(path, cfg)}
+    if index not in segments:
+        raise InputError(path, f"no episode {episode!r} in this store (its episodes: {[_episode_id(store, s) for s in segments.values()]})")
+    segment = segments[index]
+    group = _open(path)
+    attrs = _attrs(path, group)
+    total = attrs["total_frames"]
+    images = _images(path, group, total)
+    head = _rows(path, group, HEAD_POSE, total, 7)
+    if head is None:
+        raise InputError(path, f"missing key '{HEAD_POSE}'")
+    order, order_why = keypoint_order(path, cfg, attrs)
+    hands = _keypoints(path, group, total, order)
     try:
-        fps, declared = resolve_fps(data["fps"], arrays.get("timestamps"))
+        fps, measured = resolve_fps(attrs.get("fps"), _rows(path, group, TIMESTAMPS, total, None))
     except ValueError as exc:
         raise InputError(path, str(exc)) from exc
-    hands = _hands(path, arrays, n)
-    annotated = {side: np.isfinite(kp).all(axis=(1, 2)) & (np.abs(kp).sum(axis=(1, 2)) > 0) for side, kp in hands.items()}
-    if cfg.get("keypoints_frame", "world") == "world":
-        world = {side: np.where(annotated[side][:, None, None], kp, np.nan) for side, kp in hands.items()}
-        T_world_cam, convention = choose_camera_convention(path, head, list(world.values()), ("opencv", "opengl"))
-        T_cam_world = invert_transform(T_world_cam)
-        keypoints_cam = {s: np.stack([transform_points(T, p) for T, p in zip(T_cam_world, kp)]) for s, kp in world.items()}
-    else:
-        keypoints_cam = hands
-        convention = "opencv"
-        T_world_cam = head
-    present = {side: annotated[side] for side in hands if annotated[side].any()}
+
+    frames = slice(segment.start, segment.end)
+    T_world_cam = head_pose_matrices(path, head[frames])
+    first = decode_jpeg(path, images[segment.start], segment.start)
+    size = (first.shape[1], first.shape[0])
+    K, intrinsics_from = resolve_intrinsics(path, attrs, size)
+    K = validate_intrinsics(path, K, *size)
+    keypoints_cam, present = {}, {}
+    for side, (points, ok) in hands.items():
+        ok = ok[frames]
+        if not ok.any():
+            continue
+        points = np.where(ok[:, None, None], points[frames], np.nan)
+        keypoints_cam[side] = _to_camera(T_world_cam, points) if cfg.get("keypoints_frame", "world") == "world" else points
+        present[side] = ok
     if not present:
-        raise InputError(path, "no hand keypoints in any frame")
+        raise InputError(path, f"no hand keypoints in any frame of [{segment.start}, {segment.end})")
+    z = np.concatenate([kp[ok][..., 2].ravel() for kp, ok in zip(keypoints_cam.values(), present.values())])
+    if not np.median(z) > 0:
+        raise InputError(path, f"the hand keypoints lie behind the camera under '{HEAD_POSE}' (read as camera-to-world "
+                         "[x y z qw qx qy qz], OpenCV axes); check the quaternion order and keypoints_frame")  # fmt: skip
     meta = EpisodeMeta(
-        source=source, episode=episode, fps=fps, width=width, height=height, num_frames=n,
-        instruction=_instruction_at(data["annotations"], n / fps), hands=sorted(present), K=K.tolist(),
-        camera_motion="source",
-        provenance={"adapter": "egoverse", "layout": layout, "source_file": str(path), "frame_range": [0, n],
-                    "camera_convention": convention, "declared_fps": declared},
+        source=source, episode=episode, fps=fps, width=size[0], height=size[1], num_frames=segment.end - segment.start,
+        instruction=_instruction(segment, attrs), hands=sorted(present), K=K.tolist(), camera_motion="source",
+        provenance={"adapter": "egoverse", "source_file": str(path), "frame_range": [segment.start, segment.end],
+                    "annotation_index": segment.index, "embodiment": attr_text(attrs.get("embodiment", "")),
+                    "schema_version": attr_text(attrs["schema_version"]) if attrs.get("schema_version") else None,
+                    "keypoint_order": order, "keypoint_order_from": order_why, "intrinsics_from": intrinsics_from,
+                    "declared_fps": attrs.get("fps"), "timestamps_fps": measured, "camera_convention": "opencv"},
     )  # fmt: skip
-    video = data["video"] if data["video"] is not None else data["frames"]
-    write_episode_folder(out_dir, meta, video, T_world_cam, {s: keypoints_cam[s] for s in present}, present)
+    video = _frames(path, images, segment.start, segment.end, size)
+    write_episode_folder(out_dir, meta, video, T_world_cam, keypoints_cam, present, max_side_px=cfg.get("max_side_px"))
