@@ -13,6 +13,7 @@ twice from the same frames is the same file, and decodes to the same frames.
 
 from __future__ import annotations
 
+import collections
 import itertools
 import subprocess
 import sys
@@ -238,6 +239,34 @@ def iter_frames_at(path: str | Path, indices: Iterable[int]) -> Iterator[np.ndar
             yield frame
         if t >= last:
             return
+
+
+def iter_chunks(path: str | Path, ranges: Iterable[tuple[int, int]]) -> Iterator[tuple[int, np.ndarray]]:
+    """``(start, frames[start:end])`` for each [start, end) of ``ranges``, decoding the video
+    once: the ranges must be sorted (they may overlap), and only the frames of the current
+    range are held, so memory follows the range length, not the video's. A range that runs
+    past the last frame is cut short there."""
+    path = Path(path)
+    decoded = enumerate(iter_frames(path))
+    held: collections.deque[tuple[int, np.ndarray]] = collections.deque()
+    next_t, last_start = 0, 0
+    for start, end in ranges:
+        if start < last_start:
+            raise ValueError(f"ranges must be sorted: {start} after a range starting at {last_start}")
+        last_start = start
+        while held and held[0][0] < start:
+            held.popleft()
+        while next_t < end:
+            item = next(decoded, None)
+            if item is None:
+                break
+            next_t = item[0] + 1
+            if item[0] >= start:
+                held.append(item)
+        frames = [frame for t, frame in held if t < end]
+        if start < end and (not frames or held[0][0] != start):
+            raise InputError(path, f"video has no frame {start} (it has {next_t})")
+        yield start, np.stack(frames)
 
 
 def read_frames(path: str | Path) -> np.ndarray:

@@ -14,6 +14,10 @@
 The inpainted video is not stored whole: frame t is the decoded ``rgb.mp4`` frame t with the
 region's pixels replaced (:meth:`Inpainted.apply`). That keeps every other pixel
 bit-identical to the source by construction and the file a fraction of a lossless video.
+
+Readers for the stages that walk an episode frame by frame (:func:`open_masks`,
+:func:`read_inpainted`) keep the masks bit-packed and unpack one frame at a time: a
+3-minute episode at 640×360 is 1.2 GB of unpacked masks but 155 MB packed.
 """
 
 from __future__ import annotations
@@ -43,25 +47,70 @@ def write_masks(path: str | Path, masks: np.ndarray) -> None:
     write_npz(path, mask_bits=pack(masks), width=np.int64(masks.shape[2]), height=np.int64(masks.shape[1]))
 
 
-def read_masks(path: str | Path) -> np.ndarray:
+def write_mask_bits(path: str | Path, bits: np.ndarray, width: int) -> None:
+    """Write masks already packed by :func:`pack` ((T, H, ⌈W/8⌉) uint8)."""
+    if bits.ndim != 3 or bits.dtype != np.uint8 or bits.shape[2] != (width + 7) // 8:
+        raise ShapeError("mask bits", f"(T, H, {(width + 7) // 8}) uint8", bits.shape)
+    write_npz(path, mask_bits=bits, width=np.int64(width), height=np.int64(bits.shape[1]))
+
+
+@dataclass
+class PackedMasks:
+    """(T, H, W) bool masks kept bit-packed; indexing a frame unpacks that frame only."""
+
+    bits: np.ndarray  # (T, H, ⌈W/8⌉) uint8
+    width: int
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return (len(self.bits), self.bits.shape[1], self.width)
+
+    def __len__(self) -> int:
+        return len(self.bits)
+
+    def __getitem__(self, t: int) -> np.ndarray:
+        return np.unpackbits(self.bits[t], axis=-1, count=self.width).astype(bool)
+
+    def frames(self, start: int, end: int) -> np.ndarray:
+        """(end − start, H, W) bool masks of frames [start, end)."""
+        return unpack(self.bits[start:end], self.width)
+
+
+def open_masks(path: str | Path) -> PackedMasks:
+    """The masks of ``masks.npz``, still packed (see :class:`PackedMasks`)."""
     data = read_npz(path)
     try:
-        return unpack(data["mask_bits"], int(data["width"]))
+        return PackedMasks(data["mask_bits"], int(data["width"]))
     except KeyError as exc:
         raise InputError(path, f"not a masks file: missing {exc}") from None
+
+
+def read_masks(path: str | Path) -> np.ndarray:
+    """All masks of ``masks.npz`` unpacked, (T, H, W) bool (for short episodes and tests)."""
+    masks = open_masks(path)
+    return masks.frames(0, len(masks))
 
 
 @dataclass
 class Inpainted:
     """The stored fill of an episode; :meth:`apply` turns a source frame into its fill."""
 
-    region: np.ndarray  # (T, H, W) bool
+    region_masks: PackedMasks  # the filled pixels, (T, H, W), packed
     pixels: np.ndarray  # (N, 3) uint8
     offsets: np.ndarray  # (T + 1,) start of each frame's pixels
 
+    @property
+    def region(self) -> np.ndarray:
+        """All fill regions unpacked, (T, H, W) bool."""
+        return self.region_masks.frames(0, len(self.region_masks))
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.region_masks.shape
+
     def apply(self, t: int, frame: np.ndarray) -> np.ndarray:
         out = frame.copy()
-        out[self.region[t]] = self.pixels[self.offsets[t] : self.offsets[t + 1]]
+        out[self.region_masks[t]] = self.pixels[self.offsets[t] : self.offsets[t + 1]]
         return out
 
 
@@ -74,10 +123,21 @@ def write_inpainted(path: str | Path, frames: np.ndarray, region: np.ndarray) ->
               width=np.int64(region.shape[2]), height=np.int64(region.shape[1]))  # fmt: skip
 
 
+def write_inpainted_parts(path: str | Path, region_bits: np.ndarray, pixels: list[np.ndarray], width: int) -> None:
+    """Store an inpainted video assembled block by block: ``region_bits`` (T, H, ⌈W/8⌉)
+    packed regions and, per frame in order, its region's (n_t, 3) uint8 fill pixels."""
+    if len(pixels) != len(region_bits):
+        raise ShapeError("inpainted pixels", f"one array per frame ({len(region_bits)})", (len(pixels),))
+    counts = np.array([len(p) for p in pixels], np.int64)
+    flat = np.concatenate(pixels).astype(np.uint8) if pixels else np.zeros((0, 3), np.uint8)
+    write_npz(path, region_bits=region_bits, pixels=flat.reshape(-1, 3), counts=counts,
+              width=np.int64(width), height=np.int64(region_bits.shape[1]))  # fmt: skip
+
+
 def read_inpainted(path: str | Path) -> Inpainted:
     data = read_npz(path)
     try:
-        region = unpack(data["region_bits"], int(data["width"]))
+        region = PackedMasks(data["region_bits"], int(data["width"]))
         pixels, counts = data["pixels"], data["counts"]
     except KeyError as exc:
         raise InputError(path, f"not an inpaint file: missing {exc}") from None

@@ -175,11 +175,11 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
         base = json.loads(Path(base_file).read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise InputError(base_file, f"not a readable base.json ({exc})") from None
-    masks = visual_io.read_masks(masks_file)
+    masks = visual_io.open_masks(masks_file)  # packed: one frame unpacked at a time
     inpainted = visual_io.read_inpainted(inpaint_file)
     scene_depth = visual_io.read_depth(depth_file)
     n, H, W = meta.num_frames, meta.height, meta.width
-    for name, shape in ((masks_file, masks.shape), (inpaint_file, inpainted.region.shape)):
+    for name, shape in ((masks_file, masks.shape), (inpaint_file, inpainted.shape)):
         if shape != (n, H, W):
             raise InputError(name, f"holds {shape}, the episode is ({n}, {H}, {W})")
     robot = load_robot(morphology)

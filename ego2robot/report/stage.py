@@ -44,7 +44,7 @@ def run_report(items: list[dict[str, str]], curate_report: str | Path, out: dict
     # Only the sampled frames are decoded (an episode's whole video need not fit in memory).
     source = list(video.iter_frames_at(Path(first["episode"]) / "rgb.mp4", picks))
     composite = list(video.iter_frames_at(first["composite"], picks))
-    masks = visual_io.read_masks(first["masks"])
+    masks = visual_io.open_masks(first["masks"])
     inpainted = visual_io.read_inpainted(first["inpaint"])
     sheet = figures.contact_sheet(source, [masks[t] for t in picks],
                                   [inpainted.apply(t, f) for t, f in zip(picks, source)], composite, picks)  # fmt: skip

@@ -126,13 +126,13 @@ def _json(path: Path) -> dict[str, Any]:
 
 def _episode_visual_quality(folder: Path, visual: Path) -> dict[str, list[float]]:
     from ego2robot.io import video
-    from ego2robot.io.visual import read_inpainted, read_masks
+    from ego2robot.io.visual import open_masks, read_inpainted
     from ego2robot.sources.synthetic import read_ground_truth
     from ego2robot.visual.arm_segmentation import mask_iou
     from ego2robot.visual.inpaint import psnr
 
     gt = read_ground_truth(folder)
-    masks, fill = read_masks(visual / "masks.npz"), read_inpainted(visual / "inpaint.npz")
+    masks, fill = open_masks(visual / "masks.npz"), read_inpainted(visual / "inpaint.npz")
     out: dict[str, list[float]] = {"iou": [], "psnr": []}
     for t, frame in enumerate(video.iter_frames(folder / "rgb.mp4")):
         truth = gt["arm_mask"][t]

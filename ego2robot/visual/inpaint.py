@@ -128,11 +128,13 @@ class InpaintResult(NamedTuple):
     unseen: np.ndarray  # (T, H, W) bool, filled spatially: no frame saw their background
 
 
-def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any] | None = None) -> InpaintResult:
+def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any] | None = None,
+                  targets: range | None = None) -> InpaintResult:  # fmt: skip
     """Built-in inpainter (see the module docstring).
 
     ``frames`` (T, H, W, 3) uint8, ``masks`` (T, H, W) bool arm masks. Outside the returned
-    regions the output equals the input bit for bit.
+    regions the output equals the input bit for bit. Only the frames in ``targets`` (default
+    all) are filled; the others are sources only (the stage fills an episode block by block).
     """
     s = BuiltinInpainterSettings.from_dict(settings)
     frames = np.asarray(frames)
@@ -147,7 +149,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     registration = FrameTracker(gray, regions, _tracker_settings(s))
     out = frames.copy()
     never = np.zeros_like(regions)
-    for t in range(num_frames):
+    for t in range(num_frames) if targets is None else targets:
         target = regions[t]
         if not target.any():
             continue
@@ -181,8 +183,9 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
             # The spatial fill sees the temporally filled pixels as known context.
             spatial = cv2.inpaint(out[t], unseen.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA)
             out[t][unseen] = spatial[unseen]
-    log.info("inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
-             int(regions.sum()), 100.0 * never.sum() / max(int(regions.sum()), 1))  # fmt: skip
+    filled_px = int(regions.sum()) if targets is None else int(regions[targets.start : targets.stop].sum())
+    log.debug("inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
+              filled_px, 100.0 * never.sum() / max(filled_px, 1))  # fmt: skip
     return InpaintResult(out, regions, never)
 
 

@@ -102,3 +102,48 @@ def postprocess(masks: np.ndarray, params: dict) -> np.ndarray:
     masks = fill_gaps(masks, params["max_gap_fill_frames"])
     masks = replace_small(masks, params["min_area_ratio"], params["median_window_frames"])
     return close(masks, params["close_kernel_px"])
+
+
+def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray:
+    """:func:`postprocess` on bit-packed masks ((T, H, ⌈W/8⌉) uint8, as
+    :func:`ego2robot.io.visual.pack` makes them), in place and one frame at a time, so a long
+    episode never holds its masks unpacked. The result equals :func:`postprocess`'s, packed:
+    (i) and (ii) only rewrite frames from unmodified neighbours, (iii) is per frame."""
+    if bits.ndim != 3 or bits.dtype != np.uint8:
+        raise ShapeError("mask bits", "(T, H, ⌈W/8⌉) uint8", bits.shape)
+
+    def frame(t: int) -> np.ndarray:
+        return np.unpackbits(bits[t], axis=-1, count=width).astype(bool)
+
+    def store(t: int, mask: np.ndarray) -> None:
+        bits[t] = np.packbits(mask, axis=-1)
+
+    # (i) gaps of ≤ max_gap empty frames (packbits pads with zeros: any set byte = non-empty)
+    present = bits.reshape(len(bits), -1).any(axis=1)
+    max_gap, t = params["max_gap_fill_frames"], 0
+    while t < len(bits):
+        if present[t]:
+            t += 1
+            continue
+        start = t
+        while t < len(bits) and not present[t]:
+            t += 1
+        if start == 0 or t == len(bits) or t - start > max_gap:
+            continue
+        before, after = signed_distance(frame(start - 1)), signed_distance(frame(t))
+        for k in range(start, t):
+            w = (k - start + 1) / (t - start + 1)
+            store(k, (1 - w) * before + w * after > 0)
+    # (ii) small frames take the nearest passing frame's mask (passing frames are not rewritten)
+    area = np.bitwise_count(bits.reshape(len(bits), -1)).sum(axis=1).astype(float)
+    local = median_filter(area, size=params["median_window_frames"], mode="nearest")
+    ok = area >= params["min_area_ratio"] * local
+    if ok.any() and not ok.all():
+        good = np.flatnonzero(ok)
+        for t in np.flatnonzero(~ok):
+            bits[t] = bits[good[np.argmin(np.abs(good - t))]]
+    # (iii) close, frame by frame
+    element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params["close_kernel_px"],) * 2)
+    for t in range(len(bits)):
+        store(t, cv2.morphologyEx(frame(t).astype(np.uint8), cv2.MORPH_CLOSE, element) > 0)
+    return bits

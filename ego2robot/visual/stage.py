@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -20,19 +21,11 @@ from ego2robot.io import tables, video
 from ego2robot.io import visual as visual_io
 from ego2robot.progress import progress
 from ego2robot.visual import depth as depth_lib
-from ego2robot.visual.mask_postprocess import chunk_ranges, merge_chunks, postprocess
+from ego2robot.visual.mask_postprocess import chunk_ranges, postprocess_packed
 
 log = logging.getLogger(__name__)
 
 SENSOR_DEPTH_FILE = "depth.npz"  # in the episode folder when episode.json has_sensor_depth
-
-
-def _episode(episode_dir: Path) -> tuple[episode_io.EpisodeMeta, np.ndarray]:
-    meta = episode_io.read_meta(episode_dir)
-    frames = video.read_frames(episode_dir / "rgb.mp4")
-    if frames.shape[1:3] != (meta.height, meta.width):
-        raise InputError(episode_dir / "rgb.mp4", f"frames are {frames.shape[2]}x{frames.shape[1]}, episode.json says {meta.width}x{meta.height}")
-    return meta, frames
 
 
 def anchor_index(length: int, anchor: str) -> int:
@@ -40,54 +33,96 @@ def anchor_index(length: int, anchor: str) -> int:
     return {"first": 0, "middle": length // 2, "last": length - 1}[anchor]
 
 
-def segment_episode(frames: np.ndarray, hands: dict[str, dict[str, np.ndarray]], K: np.ndarray,
-                    params: dict[str, Any]) -> np.ndarray:  # fmt: skip
-    """Person masks of every frame: chunked segmentation, OR-merged, then A.4 post-processing."""
+def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, params: dict[str, Any]):
+    """``segment(start, frames) -> (n, H, W) bool`` for the segmenter ``params`` names."""
     name = params["segmenter"]
     if name == "builtin":
         from ego2robot.visual.arm_segmentation import segment_arms
 
         settings = (params.get("settings") or {}).get("builtin") or {}
 
-        def segment(start: int, end: int) -> np.ndarray:
-            return segment_arms(frames[start:end], {h: a["keypoints"][start:end] for h, a in hands.items()},
+        def segment(start: int, frames: np.ndarray) -> np.ndarray:
+            end = start + len(frames)
+            return segment_arms(frames, {h: a["keypoints"][start:end] for h, a in hands.items()},
                                 {h: a["valid"][start:end] for h, a in hands.items()}, K, settings)  # fmt: skip
     else:
         model = plugins.make("ego2robot.segmenters", name, params.get("settings"), "masks.segmenter")
 
-        def segment(start: int, end: int) -> np.ndarray:
-            return np.asarray(model(frames[start:end], params["text_prompt"], anchor_index(end - start, params["anchor"])), bool)
+        def segment(start: int, frames: np.ndarray) -> np.ndarray:
+            return np.asarray(model(frames, params["text_prompt"], anchor_index(len(frames), params["anchor"])), bool)
 
-    chunks = []
+    return segment
+
+
+def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, hands: dict[str, dict[str, np.ndarray]],
+                   K: np.ndarray, params: dict[str, Any]) -> np.ndarray:  # fmt: skip
+    """Bit-packed person masks ((T, H, ⌈W/8⌉) uint8) of an episode given as its A.4 chunks
+    ``(start, frames)``: each chunk segmented, the overlaps OR-merged (an OR of packed bits
+    is the OR of the masks), then the A.4 post-processing. Only one chunk's frames and
+    masks are unpacked at a time."""
+    segment = _chunk_segmenter(hands, K, params)
+    bits = None
+    for start, frames in chunks:
+        masks = segment(start, frames)
+        if masks.shape != frames.shape[:3]:
+            raise ConfigError("masks.segmenter", f"{params['segmenter']!r} returned masks of shape {masks.shape} for "
+                              f"{len(frames)} frames of {frames.shape[1:3]}")  # fmt: skip
+        if bits is None:
+            bits = np.zeros((num_frames, frames.shape[1], (frames.shape[2] + 7) // 8), np.uint8)
+        bits[start : start + len(masks)] |= visual_io.pack(masks)
+        width = frames.shape[2]
+    if bits is None:
+        raise InputError("masks", "no frame to segment")
+    return postprocess_packed(bits, width, params["postprocess"])
+
+
+def segment_episode(frames: np.ndarray, hands: dict[str, dict[str, np.ndarray]], K: np.ndarray,
+                    params: dict[str, Any]) -> np.ndarray:  # fmt: skip
+    """Person masks of every frame of an in-memory video, (T, H, W) bool (see
+    :func:`segment_chunks`, which :func:`run_masks` feeds from the decoder instead)."""
     ranges = chunk_ranges(len(frames), params["chunk_frames"], params["chunk_overlap_frames"])
-    for start, end in progress(ranges, total=len(ranges), desc="masks", unit="chunk"):
-        masks = segment(start, end)
-        if masks.shape != (end - start, *frames.shape[1:3]):
-            raise ConfigError("masks.segmenter", f"{name!r} returned masks of shape {masks.shape} for {end - start} frames of {frames.shape[1:3]}")
-        chunks.append((start, masks))
-    return postprocess(merge_chunks(len(frames), chunks), params["postprocess"])
+    chunks = ((start, frames[start:end]) for start, end in ranges)
+    return visual_io.unpack(segment_chunks(chunks, len(frames), hands, K, params), frames.shape[2])
 
 
-def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, Any]) -> np.ndarray:
+def _video_matches(episode_dir: Path, meta: episode_io.EpisodeMeta) -> Path:
+    path = episode_dir / "rgb.mp4"
+    info = video.video_info(path)
+    if (info.width, info.height) != (meta.width, meta.height):
+        raise InputError(path, f"frames are {info.width}x{info.height}, episode.json says {meta.width}x{meta.height}")
+    return path
+
+
+def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, Any]) -> visual_io.PackedMasks:
+    """Rule ``masks``: the episode is decoded once, chunk by chunk (A.4's 400-frame chunks)."""
     episode_dir = Path(episode_dir)
     start = time.perf_counter()
-    meta, frames = _episode(episode_dir)
+    meta = episode_io.read_meta(episode_dir)
+    path = _video_matches(episode_dir, meta)
     table = tables.read_table(episode_dir / "hands.parquet", tables.HANDS_SCHEMA)
     hands = {h: tables.hand_arrays(table, h, meta.num_frames) for h in meta.hands}
-    masks = segment_episode(frames, hands, meta.intrinsics, params)
-    visual_io.write_masks(out_file, masks)
-    log.info("masks: %d frames, mean area %.2f %%, %.2f s/frame", len(masks), 100 * masks.mean(),
+    ranges = chunk_ranges(meta.num_frames, params["chunk_frames"], params["chunk_overlap_frames"])
+    chunks = progress(video.iter_chunks(path, ranges), total=len(ranges), desc="masks", unit="chunk")
+    bits = segment_chunks(chunks, meta.num_frames, hands, meta.intrinsics, params)
+    masks = visual_io.PackedMasks(bits, meta.width)
+    if len(masks) != meta.num_frames:
+        raise InputError(path, f"decoded {len(masks)} frames, episode.json says {meta.num_frames}")
+    visual_io.write_mask_bits(out_file, bits, meta.width)
+    area = np.bitwise_count(bits.reshape(len(bits), -1)).sum() / max(bits.shape[0] * bits.shape[1] * meta.width, 1)
+    log.info("masks: %d frames, mean area %.2f %%, %.2f s/frame", len(masks), 100 * area,
              (time.perf_counter() - start) / max(len(masks), 1))  # fmt: skip
     return masks
 
 
-def inpaint_frames(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
-    """(filled frames, fill regions) by the inpainter ``params['method']`` names."""
+def inpaint_frames(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any],
+                   targets: range | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """(filled frames, fill regions) by the inpainter ``params['method']`` names; only the
+    frames in ``targets`` (default all) are filled, the others serve as sources."""
     from ego2robot.visual.inpaint import fill_regions, inpaint_video
 
     name = params["method"]
     if name == "builtin":
-        result = inpaint_video(frames, masks, (params.get("settings") or {}).get("builtin"))
+        result = inpaint_video(frames, masks, (params.get("settings") or {}).get("builtin"), targets=targets)
         return result.frames, result.regions
     settings = (params.get("settings") or {}).get(name) or {}
     model = plugins.make("ego2robot.inpainters", name, params.get("settings"), "inpaint.method")
@@ -100,15 +135,53 @@ def inpaint_frames(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any]
     return out, regions
 
 
+def inpaint_context_frames(params: dict[str, Any]) -> int:
+    """Frames either side of a block of targets that the inpainter reads: the built-in's
+    farthest source frame; a plug-in's ``context_frames`` setting (default 40)."""
+    from ego2robot.visual.inpaint import BuiltinInpainterSettings
+
+    name = params["method"]
+    settings = (params.get("settings") or {}).get(name) or {}
+    if name == "builtin":
+        return BuiltinInpainterSettings.from_dict(settings).max_offset_frames
+    return int(settings.get("context_frames", 40))
+
+
+def inpaint_blocks(num_frames: int, block: int, context: int) -> list[tuple[range, tuple[int, int]]]:
+    """(targets, [start, end) of the frames they read) per block of ``block`` target frames."""
+    out = []
+    for a in range(0, num_frames, block):
+        b = min(a + block, num_frames)
+        out.append((range(a, b), (max(0, a - context), min(num_frames, b + context))))
+    return out
+
+
 def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str | Path, params: dict[str, Any]) -> None:
+    """Rule ``inpaint``: blocks of ``block_frames`` targets, each with the context frames the
+    inpainter reads either side, so memory follows the block, not the episode. For the
+    built-in this gives exactly the whole-episode result: a target only reads frames within
+    ``max_offset_frames`` of it, and every one of them is in its block's window."""
     start = time.perf_counter()
-    _, frames = _episode(Path(episode_dir))
-    masks = visual_io.read_masks(masks_file)
-    if masks.shape != frames.shape[:3]:
-        raise InputError(masks_file, f"masks {masks.shape} do not match the video {frames.shape[:3]}")
-    filled, regions = inpaint_frames(frames, masks, params)
-    visual_io.write_inpainted(out_file, filled, regions)
-    log.info("inpaint: %.2f s/frame", (time.perf_counter() - start) / max(len(frames), 1))
+    episode_dir = Path(episode_dir)
+    meta = episode_io.read_meta(episode_dir)
+    path = _video_matches(episode_dir, meta)
+    masks = visual_io.open_masks(masks_file)
+    if masks.shape != (meta.num_frames, meta.height, meta.width):
+        raise InputError(masks_file, f"masks {masks.shape} do not match the video ({meta.num_frames}, {meta.height}, {meta.width})")
+    blocks = inpaint_blocks(meta.num_frames, int(params["block_frames"]), inpaint_context_frames(params))
+    region_bits = np.zeros_like(masks.bits)
+    pixels: list[np.ndarray] = []
+    windows = video.iter_chunks(path, [window for _, window in blocks])
+    for (targets, (w0, w1)), (_, frames) in progress(zip(blocks, windows), total=len(blocks), desc="inpaint", unit="block"):
+        if len(frames) != w1 - w0:
+            raise InputError(path, f"decoded {w0 + len(frames)} frames, episode.json says {meta.num_frames}")
+        local = range(targets.start - w0, targets.stop - w0)
+        filled, regions = inpaint_frames(frames, masks.frames(w0, w1), params, targets=local)
+        for t in local:
+            region_bits[w0 + t] = visual_io.pack(regions[t])
+            pixels.append(filled[t][regions[t]])
+    visual_io.write_inpainted_parts(out_file, region_bits, pixels, meta.width)
+    log.info("inpaint: %.2f s/frame", (time.perf_counter() - start) / max(meta.num_frames, 1))
 
 
 def support_plane(gripper_file: str | Path, world_up: np.ndarray) -> tuple[np.ndarray, float] | None:
@@ -154,8 +227,9 @@ def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str
         return result
     model = _depth_model(name, params)
     T_world_cam = tables.camera_poses(tables.read_table(episode_dir / "camera.parquet", tables.CAMERA_SCHEMA))
-    masks = visual_io.read_masks(masks_file)
-    out = np.empty((meta.num_frames, meta.height, meta.width), np.float32)
+    masks = visual_io.open_masks(masks_file)
+    # float16 as stored: a long episode's depth is the largest array this stage holds
+    out = np.empty((meta.num_frames, meta.height, meta.width), np.float16)
     for t, frame in enumerate(video.iter_frames(episode_dir / "rgb.mp4")):
         estimate = np.asarray(model(frame), np.float32)
         if getattr(model, "relative", True):

@@ -420,9 +420,10 @@ properties:
   inpaint:
     type: object
     additionalProperties: false
-    required: [method, settings]
+    required: [method, block_frames, settings]
     properties:
       method: {$ref: "#/definitions/plugin_name"}
+      block_frames: {$ref: "#/definitions/count"}
       settings:
         allOf:
           - $ref: "#/definitions/plugin_settings"

@@ -1,0 +1,79 @@
+"""The visual stages stream an episode in blocks and give what a whole-episode run gives."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from ego2robot.io import video
+from ego2robot.io import visual as visual_io
+from ego2robot.visual import stage
+from ego2robot.visual.inpaint import inpaint_video
+from ego2robot.visual.mask_postprocess import postprocess, postprocess_packed
+
+
+def _moving_square_video(num_frames: int = 24, height: int = 48, width: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """A textured scene panning by one pixel per frame with a dark square moving across it."""
+    texture = cv2.GaussianBlur(np.random.default_rng(3).uniform(0, 255, (height, width + num_frames, 3)), (0, 0), 1.5)
+    texture = cv2.normalize(texture, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    frames = np.stack([texture[:, t : t + width] for t in range(num_frames)])
+    masks = np.zeros((num_frames, height, width), bool)
+    for t in range(num_frames):
+        x = 4 + 2 * t
+        masks[t, 14:30, x : x + 12] = True
+    frames[masks] = 20
+    return frames, masks
+
+
+def test_iter_chunks_returns_the_frames_of_each_overlapping_range(tmp_path):
+    frames = [np.full((8, 8, 3), 9 * i, np.uint8) for i in range(20)]
+    video.write_video(tmp_path / "v.mp4", frames, 10.0)
+    whole = video.read_frames(tmp_path / "v.mp4")
+    ranges = [(0, 8), (5, 13), (12, 20), (15, 30)]
+    got = list(video.iter_chunks(tmp_path / "v.mp4", ranges))
+    assert [(s, len(c)) for s, c in got] == [(0, 8), (5, 8), (12, 8), (15, 5)]  # the last cut at the end
+    for start, chunk in got:
+        assert np.array_equal(chunk, whole[start : start + len(chunk)])
+    with pytest.raises(ValueError, match="sorted"):
+        list(video.iter_chunks(tmp_path / "v.mp4", [(5, 8), (0, 3)]))
+
+
+def test_packed_postprocess_equals_the_unpacked_one():
+    rng = np.random.default_rng(0)
+    T, H, W = 40, 20, 37  # W not a multiple of 8: the packed rows carry padding bits
+    yy, xx = np.mgrid[:H, :W]
+    masks = np.stack([(yy - rng.integers(5, 15)) ** 2 + (xx - rng.integers(5, 30)) ** 2 < rng.integers(2, 8) ** 2
+                      for _ in range(T)])  # fmt: skip
+    masks[5:7] = False  # a gap that (i) fills
+    masks[30:35] = False  # one too long to fill
+    masks[12] &= yy < 8  # a small frame that (ii) replaces
+    params = {"max_gap_fill_frames": 3, "min_area_ratio": 0.5, "median_window_frames": 11, "close_kernel_px": 5}
+    expected = postprocess(masks, params)
+    got = visual_io.unpack(postprocess_packed(visual_io.pack(masks), W, params), W)
+    assert np.array_equal(got, expected)
+
+
+def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path):
+    frames, masks = _moving_square_video()
+    folder = tmp_path / "episode"
+    folder.mkdir()
+    video.write_video(folder / "rgb.mp4", frames, 10.0)
+    meta = {"source": "s", "episode": "e", "fps": 10.0, "width": 64, "height": 48, "num_frames": len(frames),
+            "instruction": "", "hands": [], "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]]}  # fmt: skip
+    (folder / "episode.json").write_text(json.dumps(meta))
+    visual_io.write_masks(tmp_path / "masks.npz", masks)
+    settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
+    params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
+    stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
+    decoded = video.read_frames(folder / "rgb.mp4")
+    whole = inpaint_video(decoded, masks, settings)
+    assert (whole.regions & ~whole.unseen).sum() > 0.5 * whole.regions.sum()  # mostly copied from other frames
+    store = visual_io.read_inpainted(tmp_path / "inpaint.npz")
+    assert np.array_equal(store.region, whole.regions)
+    for t in range(len(frames)):
+        assert np.array_equal(store.apply(t, decoded[t]), whole.frames[t]), t
+    # blocks of 5 targets read 6 context frames either side: windows, not the episode
+    assert stage.inpaint_blocks(24, 5, 6)[1] == (range(5, 10), (0, 16))
