@@ -82,8 +82,7 @@ def _scan_task(folder: Path, task: str, part: str | None) -> list[Episode]:
         names = {entry.name for entry in entries if not entry.name.startswith(".")}
     stems = sorted((n[: -len(".hdf5")] for n in names if n.endswith(".hdf5")), key=_index_key)
     return [
-        Episode(folder / f"{s}.hdf5", folder / f"{s}.mp4" if f"{s}.mp4" in names else None, task, part)
-        for s in stems
+        Episode(folder / f"{s}.hdf5", folder / f"{s}.mp4" if f"{s}.mp4" in names else None, task, part) for s in stems
     ]
 
 
@@ -114,7 +113,9 @@ def _walk(root: Path) -> list[Episode]:
 
 def episode_id(episode: Episode) -> str:
     """``<task>--<N>`` in the flat layout, ``<part>--<task>--<N>`` in the release layout."""
-    parts = (episode.task, episode.hdf5.stem) if episode.part is None else (episode.part, episode.task, episode.hdf5.stem)
+    parts = (
+        (episode.task, episode.hdf5.stem) if episode.part is None else (episode.part, episode.task, episode.hdf5.stem)
+    )
     return safe_id(*parts)
 
 
@@ -202,7 +203,9 @@ def _hands(h5: h5py.File, path: Path, n: int) -> tuple[dict[str, np.ndarray], di
         )
         confidence[side] = np.stack(
             [
-                _dataset(h5, path, f"confidences/{side}{joint}", (n,)) if f"confidences/{side}{joint}" in h5 else np.ones(n)
+                _dataset(h5, path, f"confidences/{side}{joint}", (n,))
+                if f"confidences/{side}{joint}" in h5
+                else np.ones(n)
                 for joint in JOINTS
             ],
             axis=1,

@@ -90,7 +90,10 @@ def _root(cfg: dict[str, Any]) -> Path:
 def _npy_files(folder: Path) -> list[Path]:
     # One os.scandir per folder: VITRA-1M has about a million episodes.
     with os.scandir(folder) as entries:
-        return [folder / n for n in sorted(e.name for e in entries if e.name.endswith(".npy") and not e.name.startswith("."))]
+        return [
+            folder / n
+            for n in sorted(e.name for e in entries if e.name.endswith(".npy") and not e.name.startswith("."))
+        ]
 
 
 def _walk(root: Path) -> list[Annotation]:
@@ -257,7 +260,9 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
     width, height, video_fps, frames = video_frame_count(video)
     if decode[-1] >= frames:
         raise InputError(path, f"'video_decode_frame' reaches frame {decode[-1]}, {video.name} has {frames}")
-    K = validate_intrinsics(path, rescale_intrinsics(_array(info, path, "intrinsics", (3, 3)), width, height), width, height)
+    K = validate_intrinsics(
+        path, rescale_intrinsics(_array(info, path, "intrinsics", (3, 3)), width, height), width, height
+    )
     keypoints_cam, valid = {}, {}
     for side in ("left", "right"):
         if not isinstance(info.get(side), dict):
