@@ -40,6 +40,10 @@ sources:
     enabled: false
     speed_factor: 0.25       # §3.1 / A.3 speed alignment: ViTRA 25 %
     max_side_px: 640         # episode video written at most this long side (K rescaled; null = the source size): the working resolution of every later stage (docs/scale.md)
+    undistorted_videos:      # VITRA-1M: Ego4D / EgoExo4D annotations assume undistorted frames; folders written by VITRA's data/preprocessing/undistort_video*.py (relative to path; null = those episodes fail, docs/sources.md)
+      ego4d: null
+      egoexo4d: null
+    videos: {}               # VITRA-1M: video folder per dataset (epic, ssv2, ...), relative to path; default Video/Epic-Kitchen_root, Video/Somethingsomething-v2_root
   egoverse:
     adapter: egoverse
     path: /datasets/egoverse # example location; enable it in an overlay file
@@ -316,6 +320,7 @@ export:
   video_codec: av1           # video codec (LeRobot default; PyAV encodes it with libsvtav1, decodes with libdav1d)
   pix_fmt: yuv420p           # video pixel format (LeRobot default)
   crf: 30                    # encoder quality (lower = better, larger)
+  video_max_side_px: null    # exported video's long side at most this (frames area-resized, intrinsics rescaled; null = the composite's size, i.e. the source's max_side_px); LeRobot policies train at 224–480 px
   embodiment_prefix: h2r     # App. C structured prompt: embodiment `h2r_{model}` = Ego2R rendered with that robot
   prompt_template: "embodiment: {embodiment}\ninstruction: {instruction}"   # App. C structured prompt for training
 

@@ -137,6 +137,26 @@ definitions:
       keypoints_frame:
         description: frame of the EgoVerse keypoint arrays (world = same frame as obs_head_pose)
         enum: [world, camera]
+      # vitra only
+      videos:
+        description: >-
+          VITRA-1M video folder per dataset kind (epic, ssv2, or another file-name prefix in
+          lower case), relative to path; default Video/Epic-Kitchen_root, Video/Somethingsomething-v2_root,
+          Video/<Prefix>_root. Ego4D / EgoExo4D are set in undistorted_videos only.
+        type: object
+        propertyNames:
+          not: {enum: [ego4d, egoexo4d]}
+        additionalProperties: {$ref: "#/definitions/nonempty_string"}
+      undistorted_videos:
+        description: >-
+          folders of the Ego4D / EgoExo4D videos undistorted with VITRA's data/preprocessing
+          scripts (their annotations assume undistorted frames), relative to path; null = those
+          episodes fail in one line
+        type: object
+        additionalProperties: false
+        properties:
+          ego4d: {type: ["null", string]}
+          egoexo4d: {type: ["null", string]}
       # video only
       task:
         type: [string, "null"]
@@ -189,6 +209,15 @@ definitions:
             intrinsics: {not: {description: video-only key}}
             camera_motion: {not: {description: video-only key}}
             max_duration_s: {not: {description: video-only key}}
+      - if:
+          properties: {adapter: {const: vitra}}
+          required: [adapter]
+        then: {}
+        else:
+          description: videos, undistorted_videos are vitra-only keys
+          properties:
+            videos: {not: {description: vitra-only key}}
+            undistorted_videos: {not: {description: vitra-only key}}
       - if:
           properties: {adapter: {const: egoverse}}
           required: [adapter]
@@ -643,6 +672,10 @@ properties:
         type: integer
         minimum: 0
         maximum: 63
+      video_max_side_px:
+        description: exported video's long side at most this many pixels (null = the composite's size)
+        type: ["null", integer]
+        minimum: 16
       embodiment_prefix:
         type: string
         pattern: "^[a-z][a-z0-9]*$"
