@@ -37,7 +37,14 @@ import numpy as np
 from ego2robot.errors import InputError
 from ego2robot.geometry.camera import invert_transform, scale_intrinsics
 from ego2robot.io.episode import EpisodeMeta
-from ego2robot.sources.common import attr_text, check_shape, safe_id, source_root, validate_intrinsics, write_episode_folder
+from ego2robot.sources.common import (
+    attr_text,
+    check_shape,
+    safe_id,
+    source_root,
+    validate_intrinsics,
+    write_episode_folder,
+)
 
 LAYOUTS = ("<path>/**/<episode_hash>.zarr/ (EgoVerse Zarr v3 episode stores, folders walked)",)
 IMAGES = "images.front_1"
@@ -118,7 +125,7 @@ def _stores(cfg: dict[str, Any]) -> dict[str, Path]:
     ``--``) → store folder, from one walk that does not descend into the stores."""
     root = _root(cfg)
     stores: dict[str, Path] = {}
-    for folder, dirs, files in os.walk(root):
+    for folder, dirs, _files in os.walk(root):
         here = Path(folder)
         if "meta" in dirs and (here / "meta" / "info.json").is_file() and "data" in dirs:
             refuse_lerobot(here / "meta" / "info.json")
@@ -129,31 +136,41 @@ def _stores(cfg: dict[str, Any]) -> dict[str, Path]:
     return dict(sorted(stores.items()))
 
 
-def _open(path: Path) -> Any:
+@dataclass(frozen=True)
+class Store:
+    """An opened store: its folder, Zarr group, array names (listed once: each listing
+    walks the store), root attributes and ``total_frames``, the episode's length."""
+
+    path: Path
+    group: Any
+    keys: frozenset[str]
+    attrs: dict[str, Any]
+    total: int
+
+
+def open_store(path: Path) -> Store:
     import zarr
 
     try:
-        return zarr.open_group(str(path), mode="r", zarr_format=3)
+        group = zarr.open_group(str(path), mode="r", zarr_format=3)
+        keys = frozenset(group.array_keys())
     except Exception as exc:  # zarr raises several types for a broken store
         raise InputError(path, f"not a readable Zarr v3 store ({exc.__class__.__name__}: {exc})") from exc
-
-
-def _attrs(path: Path, group: Any) -> dict[str, Any]:
-    """Root attributes, with ``total_frames`` checked (the episode's length)."""
     attrs = dict(group.attrs)
     total = attrs.get("total_frames")
     if isinstance(total, bool) or not isinstance(total, int) or total < 1:
         raise InputError(path, f"attribute 'total_frames' must be a positive integer, got {total!r}")
-    return attrs
+    return Store(path, group, keys, attrs, total)
 
 
-def read_annotations(path: Path, group: Any, total: int, end: str = "exclusive") -> list[Segment]:
+def read_annotations(store: Store, end: str = "exclusive") -> list[Segment]:
     """The ``annotations`` spans as frame ranges ``[start, end)``. ``end="inclusive"`` reads
     ``end_idx`` as the last frame (what older reader code did). A span outside
     ``[0, total_frames]`` or empty is an error, not silently cut."""
-    if ANNOTATIONS not in set(group.array_keys()):
+    path, total = store.path, store.total
+    if ANNOTATIONS not in store.keys:
         return []
-    array = group[ANNOTATIONS]
+    array = store.group[ANNOTATIONS]
     if array.ndim != 1:
         raise InputError(path, f"'{ANNOTATIONS}' has shape {array.shape}, expected (N,) JSON entries")
     segments = []
@@ -172,10 +189,9 @@ def read_annotations(path: Path, group: Any, total: int, end: str = "exclusive")
 
 def _segments(path: Path, cfg: dict[str, Any]) -> list[Segment]:
     """One segment per annotation, or the whole store when there is none."""
-    group = _open(path)
-    total = _attrs(path, group)["total_frames"]
-    segments = read_annotations(path, group, total, cfg.get("annotation_end", "exclusive"))
-    return segments or [Segment(None, 0, total, "")]
+    store = open_store(path)
+    segments = read_annotations(store, cfg.get("annotation_end", "exclusive"))
+    return segments or [Segment(None, 0, store.total, "")]
 
 
 def _episode_id(store: str, segment: Segment) -> str:
@@ -220,15 +236,15 @@ def _locate(cfg: dict[str, Any], episode: str) -> tuple[Path, str, int | None]:
 # --- reading -------------------------------------------------------------------------------
 
 
-def _rows(path: Path, group: Any, key: str, total: int, width: int | None) -> np.ndarray | None:
-    """Rows ``[0, total)`` of a (T,) or (T, width) numeric array, None when absent."""
-    if key not in set(group.array_keys()):
+def _rows(store: Store, key: str, width: int | None) -> np.ndarray | None:
+    """Rows ``[0, total_frames)`` of a (T,) or (T, width) numeric array, None when absent."""
+    if key not in store.keys:
         return None
-    array = group[key]
-    check_shape(path, key, array.shape, (None,) if width is None else (None, width), array.dtype.itemsize)
-    if array.shape[0] < total:
-        raise InputError(path, f"'{key}' has {array.shape[0]} rows, total_frames is {total}")
-    return np.asarray(array[:total])
+    array = store.group[key]
+    check_shape(store.path, key, array.shape, (None,) if width is None else (None, width), array.dtype.itemsize)
+    if array.shape[0] < store.total:
+        raise InputError(store.path, f"'{key}' has {array.shape[0]} rows, total_frames is {store.total}")
+    return np.asarray(array[: store.total])
 
 
 def head_pose_matrices(path: Path, pose: np.ndarray) -> np.ndarray:
@@ -305,16 +321,15 @@ def present_frames(points: np.ndarray, flags: np.ndarray | None = None) -> np.nd
     return ok if flags is None else ok & flags
 
 
-def _frame_flags(path: Path, group: Any, side: str, total: int) -> np.ndarray | None:
+def _frame_flags(store: Store, side: str) -> np.ndarray | None:
     """``obs_frame_valid`` and ``<side>.obs_frame_valid`` ((T,) or (T, 1), nonzero = valid)
     combined; None when neither is stored."""
     flags = None
     for key in ("obs_frame_valid", f"{side}.obs_frame_valid"):
-        if key not in set(group.array_keys()):
+        if key not in store.keys:
             continue
-        shape = group[key].shape
-        values = _rows(path, group, key, total, 1 if len(shape) == 2 else None)
-        values = np.asarray(values).reshape(total) != 0
+        values = _rows(store, key, 1 if store.group[key].ndim == 2 else None)
+        values = np.asarray(values).reshape(store.total) != 0
         flags = values if flags is None else flags & values
     return flags
 
@@ -420,29 +435,28 @@ def _frames(path: Path, images: Any, start: int, end: int, size: tuple[int, int]
             yield frame
 
 
-def _images(path: Path, group: Any, total: int) -> Any:
-    if IMAGES not in set(group.array_keys()):
-        raise InputError(path, f"missing key '{IMAGES}'")
-    images = group[IMAGES]
+def _images(store: Store) -> Any:
+    if IMAGES not in store.keys:
+        raise InputError(store.path, f"missing key '{IMAGES}'")
+    images = store.group[IMAGES]
     if images.ndim != 1:
-        raise InputError(path, f"'{IMAGES}' has shape {images.shape}, expected (T,) JPEG bytes")
-    if images.shape[0] < total:
-        raise InputError(path, f"'{IMAGES}' has {images.shape[0]} frames, total_frames is {total}")
+        raise InputError(store.path, f"'{IMAGES}' has shape {images.shape}, expected (T,) JPEG bytes")
+    if images.shape[0] < store.total:
+        raise InputError(store.path, f"'{IMAGES}' has {images.shape[0]} frames, total_frames is {store.total}")
     return images
 
 
-def _keypoints(path: Path, group: Any, total: int, order: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def _keypoints(store: Store, order: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Per side stored: (keypoints (T, 21, 3) in OpenPose order, present (T,))."""
     out = {}
     for side in SIDES:
-        values = _rows(path, group, f"{side}.obs_keypoints", total, 63)
+        values = _rows(store, f"{side}.obs_keypoints", 63)
         if values is None:
             continue
-        raw = np.asarray(values, dtype=np.float64).reshape(total, 21, 3)
-        present = present_frames(raw, _frame_flags(path, group, side, total))
-        out[side] = (to_openpose(raw, order), present)
+        raw = np.asarray(values, dtype=np.float64).reshape(store.total, 21, 3)
+        out[side] = (to_openpose(raw, order), present_frames(raw, _frame_flags(store, side)))
     if not out:
-        raise InputError(path, "missing key 'left.obs_keypoints' and 'right.obs_keypoints'")
+        raise InputError(store.path, "missing key 'left.obs_keypoints' and 'right.obs_keypoints'")
     return out
 
 
@@ -468,17 +482,16 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
     if index not in segments:
         raise InputError(path, f"no episode {episode!r} in this store (its episodes: {[_episode_id(store, s) for s in segments.values()]})")
     segment = segments[index]
-    group = _open(path)
-    attrs = _attrs(path, group)
-    total = attrs["total_frames"]
-    images = _images(path, group, total)
-    head = _rows(path, group, HEAD_POSE, total, 7)
+    store = open_store(path)
+    attrs = store.attrs
+    images = _images(store)
+    head = _rows(store, HEAD_POSE, 7)
     if head is None:
         raise InputError(path, f"missing key '{HEAD_POSE}'")
     order, order_why = keypoint_order(path, cfg, attrs)
-    hands = _keypoints(path, group, total, order)
+    hands = _keypoints(store, order)
     try:
-        fps, measured = resolve_fps(attrs.get("fps"), _rows(path, group, TIMESTAMPS, total, None))
+        fps, measured = resolve_fps(attrs.get("fps"), _rows(store, TIMESTAMPS, None))
     except ValueError as exc:
         raise InputError(path, str(exc)) from exc
 
