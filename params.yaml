@@ -50,7 +50,9 @@ sources:
     enabled: false
     speed_factor: 0.45       # §3.1 / A.3 speed alignment: EgoVerse 45 %
     max_side_px: 640         # episode video written at most this long side (K rescaled; null = the source size): the working resolution of every later stage (docs/scale.md)
-    keypoints_frame: world   # frame of {left,right}.obs_keypoints: world (that of obs_head_pose) or camera
+    keypoints_frame: world   # frame of {left,right}.obs_keypoints: world (that of obs_head_pose, the spec) or camera
+    keypoint_order: auto     # auto (schema_version or human_* → mano, aria_* → aria raw, MECKA_* → mediapipe) | mano | aria | mediapipe
+    annotation_end: exclusive  # annotations' end_idx: exclusive (the spec) | inclusive (older reader code)
   my_videos:
     adapter: video           # Path B: raw videos without hand annotations
     path: /datasets/my_videos  # example location: a folder of video files

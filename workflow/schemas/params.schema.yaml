@@ -137,6 +137,12 @@ definitions:
       keypoints_frame:
         description: frame of the EgoVerse keypoint arrays (world = same frame as obs_head_pose)
         enum: [world, camera]
+      keypoint_order:
+        description: point order of the EgoVerse keypoint arrays (auto = from the embodiment and schema_version; docs/sources.md)
+        enum: [auto, mano, aria, mediapipe]
+      annotation_end:
+        description: how EgoVerse annotations' end_idx is read (exclusive = the spec, inclusive = older reader code)
+        enum: [exclusive, inclusive]
       # vitra only
       videos:
         description: >-
@@ -223,9 +229,11 @@ definitions:
           required: [adapter]
         then: {}
         else:
-          description: keypoints_frame is an egoverse-only key
+          description: keypoints_frame, keypoint_order, annotation_end are egoverse-only keys
           properties:
             keypoints_frame: {not: {description: egoverse-only key}}
+            keypoint_order: {not: {description: egoverse-only key}}
+            annotation_end: {not: {description: egoverse-only key}}
 
 properties:
 
