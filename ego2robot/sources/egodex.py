@@ -57,13 +57,23 @@ CONVENTIONS = ("opencv", "opengl")
 
 @dataclass(frozen=True)
 class Episode:
-    """One EgoDex episode on disk: its ``.hdf5``, the ``.mp4`` beside it (None when the
-    listing did not see one), its task folder's name and its part (None in the flat layout)."""
+    """One EgoDex episode on disk: ``<folder>/<stem>.hdf5``, whether the listing saw
+    ``<stem>.mp4`` beside it, its task folder's name and its part (None in the flat layout).
+    Paths are made on demand: building 680k ``Path`` objects was most of a full listing."""
 
-    hdf5: Path
-    video: Path | None
+    folder: Path
+    stem: str
+    has_video: bool
     task: str
     part: str | None
+
+    @property
+    def hdf5(self) -> Path:
+        return self.folder / f"{self.stem}.hdf5"
+
+    @property
+    def video(self) -> Path | None:
+        return self.folder / f"{self.stem}.mp4" if self.has_video else None
 
 
 def _root(cfg: dict[str, Any]) -> Path:
@@ -81,9 +91,7 @@ def _scan_task(folder: Path, task: str, part: str | None) -> list[Episode]:
     with os.scandir(folder) as entries:
         names = {entry.name for entry in entries if not entry.name.startswith(".")}
     stems = sorted((n[: -len(".hdf5")] for n in names if n.endswith(".hdf5")), key=_index_key)
-    return [
-        Episode(folder / f"{s}.hdf5", folder / f"{s}.mp4" if f"{s}.mp4" in names else None, task, part) for s in stems
-    ]
+    return [Episode(folder, s, f"{s}.mp4" in names, task, part) for s in stems]
 
 
 def _subfolders(folder: Path) -> list[os.DirEntry]:
@@ -113,9 +121,7 @@ def _walk(root: Path) -> list[Episode]:
 
 def episode_id(episode: Episode) -> str:
     """``<task>--<N>`` in the flat layout, ``<part>--<task>--<N>`` in the release layout."""
-    parts = (
-        (episode.task, episode.hdf5.stem) if episode.part is None else (episode.part, episode.task, episode.hdf5.stem)
-    )
+    parts = (episode.task, episode.stem) if episode.part is None else (episode.part, episode.task, episode.stem)
     return safe_id(*parts)
 
 
@@ -145,7 +151,7 @@ def _find(cfg: dict[str, Any], name: str) -> Episode:
     if len(pieces) in (2, 3):
         *part, task, stem = pieces
         folder = root.joinpath(*part, task)
-        candidate = Episode(folder / f"{stem}.hdf5", folder / f"{stem}.mp4", task, part[0] if part else None)
+        candidate = Episode(folder, stem, True, task, part[0] if part else None)
         if candidate.hdf5.is_file() and episode_id(candidate) == name and _is_task_of(root, candidate):
             return candidate
     files = _files(cfg)
