@@ -77,3 +77,25 @@ def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path):
         assert np.array_equal(store.apply(t, decoded[t]), whole.frames[t]), t
     # blocks of 5 targets read 6 context frames either side: windows, not the episode
     assert stage.inpaint_blocks(24, 5, 6)[1] == (range(5, 10), (0, 16))
+
+
+def test_export_resizes_frames_and_rescales_the_intrinsics(tmp_path):
+    from ego2robot.curation.stage import RenderedEpisode
+    from ego2robot.export.stage import episode_pieces
+    from ego2robot.io.episode import EpisodeMeta
+
+    n = 6
+    video.write_video(tmp_path / "composite.mp4", [np.full((48, 64, 3), 10 * t, np.uint8) for t in range(n)], 10.0)
+    K = [[60.0, 0, 31.5], [0, 60.0, 23.5], [0, 0, 1]]
+    meta = EpisodeMeta(source="s", episode="e", fps=10.0, width=64, height=48, num_frames=n, instruction="pick",
+                       hands=["right"], K=K)  # fmt: skip
+    tcp = np.tile(np.eye(4), (n, 2, 1, 1))
+    tcp[:, :, 2, 3] = 0.5
+    rendered = RenderedEpisode(meta, tcp, np.full((n, 2), 0.05), np.tile(np.eye(4), (n, 1, 1)))
+    size = video.working_size(64, 48, 32)
+    (piece,) = episode_pieces(rendered, tmp_path, np.ones(n, bool), 1.0, "subsample", "h2r_x", {}, size)
+    frames = list(piece.frames())
+    assert size == (32, 24) and all(f.shape == (24, 32, 3) for f in frames) and len(frames) == n
+    fx, fy, cx, cy = piece.data["observation.camera.intrinsics"][0]
+    # half the size: f halves, and the principal point follows the pixel centres (c + ½)/2 − ½
+    assert (fx, fy) == (30.0, 30.0) and (cx, cy) == (15.5, 11.5)

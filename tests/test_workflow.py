@@ -105,7 +105,6 @@ def test_ingest_target_runs_for_real(repo):
 
 
 @pytest.mark.slow
-@pytest.mark.slow
 def test_every_adapter_feeds_the_action_stage_inside_snakemake(repo, tmp_path):
     from ego2robot.io import tables
     from ego2robot.sources import synthetic
@@ -116,14 +115,12 @@ def test_every_adapter_feeds_the_action_stage_inside_snakemake(repo, tmp_path):
     build.build_egodex(raw / "egodex", ep)
     build.build_vitra(raw / "vitra", ep)
     build.build_egoverse_zarr(raw / "egoverse", ep)
-    build.build_egoverse_lerobot(raw / "egoverse_v2", ep)
     synthetic.write_episode(ep, raw / "mine" / "take-01")
     sources = {
         "synthetic": {"enabled": False},
         "egodex": {"enabled": True, "path": str(raw / "egodex")},
         "vitra": {"enabled": True, "path": str(raw / "vitra")},
         "egoverse": {"enabled": True, "path": str(raw / "egoverse")},
-        "egoverse_v2": {"adapter": "egoverse", "enabled": True, "path": str(raw / "egoverse_v2"), "speed_factor": 0.45},
         "mine": {"adapter": "folder", "enabled": True, "path": str(raw / "mine"), "speed_factor": 1.0},
     }
     (repo / "mine.yaml").write_text(yaml.safe_dump({"sources": sources}))

@@ -36,6 +36,7 @@ from ego2robot.errors import InputError
 from ego2robot.export import speed
 from ego2robot.export.lerobot_format import ExportEpisode, FeatureSpec, VideoSettings, write_dataset
 from ego2robot.export.state_action import state_action
+from ego2robot.geometry.camera import scale_intrinsics
 from ego2robot.io import video
 
 log = logging.getLogger(__name__)
@@ -58,10 +59,12 @@ def embodiment(prefix: str, morphology: str) -> str:
 
 
 def episode_pieces(rendered: RenderedEpisode, robot_dir: Path, curated: np.ndarray, factor: float, mode: str,
-                   emb: str, audit: dict[str, Any]) -> list[ExportEpisode]:  # fmt: skip
-    """The exported episodes of one source episode (one per curated stretch)."""
+                   emb: str, audit: dict[str, Any], size: tuple[int, int] | None = None) -> list[ExportEpisode]:  # fmt: skip
+    """The exported episodes of one source episode (one per curated stretch), their frames
+    resized to ``size`` = (width, height) (default: the composite's) and K with them."""
     meta, T_world_cam = rendered.meta, rendered.T_world_cam
-    K = np.asarray(meta.K, float)
+    size = size or (meta.width, meta.height)
+    K = scale_intrinsics(np.asarray(meta.K, float), size[0] / meta.width, size[1] / meta.height)
     intrinsics = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]], np.float32)
     out = []
     for picks in speed.split_at_gaps(speed.select_frames(curated, factor, mode), curated):
@@ -77,9 +80,13 @@ def episode_pieces(rendered: RenderedEpisode, robot_dir: Path, curated: np.ndarr
         }
         meta_row = {"source": meta.source, "source_episode": meta.episode, "source_start_frame": int(picks[0]),
                     "source_end_frame": int(picks[-1]) + 1, "l3_status": str(audit.get("status", "unaudited"))}  # fmt: skip
-        frames = functools.partial(video.iter_frames_at, robot_dir / "composite.mp4", picks)
+        frames = functools.partial(_frames_at, robot_dir / "composite.mp4", picks, size)
         out.append(ExportEpisode(frames, data, meta.instruction, meta_row))
     return out
+
+
+def _frames_at(path: Path, picks: np.ndarray, size: tuple[int, int]):
+    return video.resized(video.iter_frames_at(path, picks), size)
 
 
 def run_export(items: list[tuple[str, str, str | None]], curate_dir: str | Path, out_dir: str | Path, source: str,
@@ -102,15 +109,16 @@ def run_export(items: list[tuple[str, str, str | None]], curate_dir: str | Path,
         audits[meta.episode] = audit.get("status", "unaudited")
         if fps is None:
             fps, size = meta.fps, (meta.width, meta.height)
+            out_size = video.working_size(meta.width, meta.height, params.get("video_max_side_px"))
         elif (meta.fps, (meta.width, meta.height)) != (fps, size):
             raise InputError(episode_dir / "episode.json", f"{meta.fps} fps {meta.width}x{meta.height} differs from the "
                              f"dataset's {fps} fps {size[0]}x{size[1]}; one LeRobot dataset has one rate and size")  # fmt: skip
         if not mask.any():
             continue
         curated_frames += int(mask.sum())
-        pieces += episode_pieces(rendered, robot_dir, mask, factor, mode, emb, audit)
+        pieces += episode_pieces(rendered, robot_dir, mask, factor, mode, emb, audit, out_size)
     fps_out = speed.export_fps(fps or 1.0, factor)
-    width, height = size or (2, 2)
+    width, height = out_size if size else (2, 2)
     unaudited = sorted(e for e, s in audits.items() if s == "unaudited")
     extra = {"ego2robot": {"source": source, "morphology": morphology, "embodiment": emb,
                            "prompt_template": params["prompt_template"], "speed_factor": factor, "speed_mode": mode,

@@ -269,6 +269,23 @@ def iter_chunks(path: str | Path, ranges: Iterable[tuple[int, int]]) -> Iterator
         yield start, np.stack(frames)
 
 
+def working_size(width: int, height: int, max_side_px: int | None) -> tuple[int, int]:
+    """(width, height) of the episode video: the source size, or scaled down so that the
+    long side is at most ``max_side_px``, rounded to even numbers (yuv420p needs them)."""
+    scale = 1.0
+    if max_side_px and max(width, height) > max_side_px:
+        scale = max_side_px / max(width, height)
+    if scale == 1.0 and width % 2 == 0 and height % 2 == 0:
+        return width, height
+    return max(2, 2 * round(width * scale / 2)), max(2, 2 * round(height * scale / 2))
+
+
+def resized(frames: Iterable[np.ndarray], size: tuple[int, int]) -> Iterator[np.ndarray]:
+    """The frames resized to ``size`` = (width, height) with an area filter, one at a time."""
+    for frame in frames:
+        yield frame if frame.shape[1::-1] == size else cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
+
+
 def read_frames(path: str | Path) -> np.ndarray:
     """All frames of a (short) video as one (T, H, W, 3) array; see :func:`iter_frames`."""
     frames = list(iter_frames(path))

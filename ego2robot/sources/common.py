@@ -9,7 +9,7 @@ from __future__ import annotations
 import hashlib
 import re
 import shutil
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -21,7 +21,7 @@ from ego2robot.geometry.camera import invert_transform, scale_intrinsics
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables
 from ego2robot.io.atomic import atomic_dir
-from ego2robot.io.video import iter_frames, video_info, write_video
+from ego2robot.io.video import iter_frames, resized, video_info, working_size, write_video
 
 MAX_ARRAY_BYTES = 4 << 30  # the most one dataset array may make a loader allocate
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
@@ -90,25 +90,6 @@ def validate_intrinsics(path: Path, K: np.ndarray, width: int, height: int) -> n
     if not (fx > 0 and fy > 0 and 0 < cx < width and 0 < cy < height and fx < 100 * width and fy < 100 * height):
         raise InputError(path, f"implausible intrinsics fx={fx:g} fy={fy:g} cx={cx:g} cy={cy:g} for a {width}x{height} image")
     return K
-
-
-def working_size(width: int, height: int, max_side_px: int | None) -> tuple[int, int]:
-    """(width, height) of the episode video: the source size, or scaled down so that the
-    long side is at most ``max_side_px``, rounded to even numbers (yuv420p needs them)."""
-    scale = 1.0
-    if max_side_px and max(width, height) > max_side_px:
-        scale = max_side_px / max(width, height)
-    if scale == 1.0 and width % 2 == 0 and height % 2 == 0:
-        return width, height
-    return max(2, 2 * round(width * scale / 2)), max(2, 2 * round(height * scale / 2))
-
-
-def resized(frames: Iterable[np.ndarray], size: tuple[int, int]) -> Iterator[np.ndarray]:
-    """The frames resized to ``size`` = (width, height) with an area filter, one at a time."""
-    import cv2
-
-    for frame in frames:
-        yield frame if frame.shape[1::-1] == size else cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
 
 
 def at_working_size(meta: episode_io.EpisodeMeta, max_side_px: int | None) -> episode_io.EpisodeMeta:
