@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ego2robot import plugins
+from ego2robot import config, plugins
 from ego2robot.errors import ConfigError, InputError
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables, video
@@ -135,18 +135,6 @@ def inpaint_frames(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any]
     return out, regions
 
 
-def inpaint_context_frames(params: dict[str, Any]) -> int:
-    """Frames either side of a block of targets that the inpainter reads: the built-in's
-    farthest source frame; a plug-in's ``context_frames`` setting (default 40)."""
-    from ego2robot.visual.inpaint import BuiltinInpainterSettings
-
-    name = params["method"]
-    settings = (params.get("settings") or {}).get(name) or {}
-    if name == "builtin":
-        return BuiltinInpainterSettings.from_dict(settings).max_offset_frames
-    return int(settings.get("context_frames", 40))
-
-
 def inpaint_blocks(num_frames: int, block: int, context: int) -> list[tuple[range, tuple[int, int]]]:
     """(targets, [start, end) of the frames they read) per block of ``block`` target frames."""
     out = []
@@ -168,7 +156,7 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
     masks = visual_io.open_masks(masks_file)
     if masks.shape != (meta.num_frames, meta.height, meta.width):
         raise InputError(masks_file, f"masks {masks.shape} do not match the video ({meta.num_frames}, {meta.height}, {meta.width})")
-    blocks = inpaint_blocks(meta.num_frames, int(params["block_frames"]), inpaint_context_frames(params))
+    blocks = inpaint_blocks(meta.num_frames, int(params["block_frames"]), config.inpaint_context_frames(params))
     region_bits = np.zeros_like(masks.bits)
     pixels: list[np.ndarray] = []
     windows = video.iter_chunks(path, [window for _, window in blocks])

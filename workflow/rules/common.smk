@@ -317,9 +317,12 @@ def source_params(wildcards):
     return PARAMS["sources"][wildcards.source]
 
 
-def episode_mem_mb(copies, base_mb=1000):
-    """Memory of a job that holds ``copies`` copies of the decoded episode video (MB), from
-    its episode.json; before the episode exists (dry runs), ``base_mb`` + 2 GB."""
+def episode_mem_mb(copies, window_frames=None, whole=0.0, base_mb=1000):
+    """Memory of a job (MB) that holds ``copies`` decoded frames for each of at most
+    ``window_frames`` frames (None = the whole episode) plus ``whole`` of a frame for every
+    frame of the episode (packed masks, stored fill pixels), from its episode.json; before
+    the episode exists (dry runs, shard jobs), ``base_mb`` + 2 GB. The stages stream, so
+    with a window the figure stops growing with the episode (docs/scale.md)."""
 
     def mem_mb(wildcards, input):
         import json
@@ -330,6 +333,8 @@ def episode_mem_mb(copies, base_mb=1000):
             return base_mb + 2000
         meta = json.loads(meta_file.read_text())
         frame_mb = meta["width"] * meta["height"] * 3 / 1e6
-        return int(base_mb + copies * meta["num_frames"] * frame_mb)
+        n = meta["num_frames"]
+        held = n if window_frames is None else min(n, window_frames)
+        return int(base_mb + frame_mb * (copies * held + whole * n))
 
     return mem_mb

@@ -32,7 +32,7 @@ rule render_episode:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
-        mem_mb=episode_mem_mb(copies=1),
+        mem_mb=episode_mem_mb(copies=1, window_frames=2, whole=0.4),
         runtime=30 * EPISODES_PER_JOB,
     params:
         **RENDER_UNIT.params,

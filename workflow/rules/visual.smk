@@ -1,6 +1,8 @@
 # Visual alignment of one episode (§3.2, App. A.4): person masks, hand removal and scene
 # depth, each one job per (source, episode).
 
+# Frames either side of an inpaint block that the inpainter reads (its memory window).
+INPAINT_CONTEXT = e2r_config.inpaint_context_frames(PARAMS["inpaint"])
 MASKS_UNIT = JobUnit("masks", "visual", {"episode": EPISODE_DIR}, {"masks": MASKS})
 INPAINT_UNIT = JobUnit(
     "inpaint", "visual", {"episode": EPISODE_DIR, "masks": MASKS}, {"inpaint": INPAINT}
@@ -27,7 +29,10 @@ rule masks_episode:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
-        mem_mb=episode_mem_mb(copies=2),
+        # measured: ~5 frame copies per frame of a chunk (benchmarks/throughput.py)
+        mem_mb=episode_mem_mb(
+            copies=5, window_frames=PARAMS["masks"]["chunk_frames"], whole=0.1
+        ),
         runtime=30 * EPISODES_PER_JOB,
     params:
         **MASKS_UNIT.params,
@@ -50,7 +55,11 @@ rule inpaint_episode:
         "../envs/ego2robot.yaml"
     threads: 1
     resources:
-        mem_mb=episode_mem_mb(copies=3),
+        mem_mb=episode_mem_mb(
+            copies=5,
+            window_frames=PARAMS["inpaint"]["block_frames"] + 2 * INPAINT_CONTEXT,
+            whole=0.4,
+        ),
         runtime=30 * EPISODES_PER_JOB,
     params:
         **INPAINT_UNIT.params,
