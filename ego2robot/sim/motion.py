@@ -254,7 +254,8 @@ def animate(plan: EpisodePlan, fps: float, num_frames: int) -> Animation:
                 continue
             _, p1, R1, a1 = keys[k]
             _, p0, R0, a0 = keys[k - 1] if k > 0 else keys[0]
-            s = float(_minimum_jerk(np.array((time - starts[k]) / (ends[k] - starts[k]))))
+            # clipped: the polynomial can round to just above 1 near a phase's end
+            s = min(1.0, max(0.0, float(_minimum_jerk(np.array((time - starts[k]) / (ends[k] - starts[k]))))))
             w[t] = (1 - s) * p0 + s * p1
             R[t] = slerp_matrix(R0, R1, s)
             a[t] = (1 - s) * a0 + s * a1
