@@ -185,3 +185,19 @@ def test_a_target_with_shell_syntax_matches_no_rule_and_runs_nothing(tmp_path):
         result = snakemake(repo, "-n", "--cores", "1", target, check=False)
         assert result.returncode != 0 and "MissingRuleException" in result.stdout + result.stderr
     assert not list(tmp_path.rglob("pwned"))
+
+
+@pytest.mark.parametrize("adapter_name", ["folder", "video"])
+def test_an_empty_folder_or_video_source_is_one_line_naming_source_path_and_layout(tmp_path, adapter_name):
+    from ego2robot import sources
+    from ego2robot.errors import EmptySourceError
+
+    (tmp_path / "notes.txt").write_text("not an episode")
+    cfg = {"adapter": adapter_name, "path": str(tmp_path), "enabled": True, "speed_factor": 1.0}
+    listing = sources.list_videos if adapter_name == "video" else sources.list_episodes
+    with pytest.raises(EmptySourceError) as err:
+        listing("mine", cfg)
+    message = str(err.value)
+    assert "\n" not in message and str(tmp_path) in message and "'mine'" in message
+    assert ("*.mp4" if adapter_name == "video" else "episode.json") in message
+    assert listing("mine", {**cfg, "allow_empty": True}) == []
