@@ -27,6 +27,8 @@ translation — the direction comes out right (cosine 0.5–0.97) but the length
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
+
 import cv2
 import numpy as np
 
@@ -125,51 +127,102 @@ def translation_known_rotation(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, th
     return t, best_inliers
 
 
-def estimate_camera_motion(frames: np.ndarray, masks: np.ndarray, K: np.ndarray, wrist_cam: np.ndarray | None = None,
-                           static: bool = False, mask_margin_px: int = 8, radius_px: float = 60.0,
-                           baseline_frames: int = 10, min_parallax_px: float = 0.3) -> np.ndarray:  # fmt: skip
-    """(T, 4, 4) T_world_cam (world = the first camera) of ``frames`` (T, H, W, 3) RGB.
+Masks = np.ndarray | Callable[[int], np.ndarray]
 
-    ``masks`` (T, H, W) person masks (their pixels are not background); ``wrist_cam``
-    (T, 3) a hand's wrist in the camera frame (NaN where none) for the metric scale;
-    ``static`` returns identities (a fixed camera).
+
+def _mask_getter(masks: Masks) -> Callable[[int], np.ndarray]:
+    """t → (H, W) bool person mask of frame t, from a (T, H, W) stack or a function."""
+    return masks if callable(masks) else masks.__getitem__
+
+
+def _translation_step(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarray, R_ba: np.ndarray, K: np.ndarray,
+                      wrist_a: np.ndarray | None, rng: np.random.Generator, radius_px: float,
+                      min_parallax_px: float) -> tuple[np.ndarray | None, float | None]:  # fmt: skip
+    """(unit direction of t_ba, metric length or None) from frame a to frame b with the
+    rotation R_ba known; (None, None) without enough tracks, (0, 0) without parallax.
+
+    Parallax left after undoing the rotation, in pixels: ‖π(R_ba x_a) − x_b‖ · f_x for the
+    normalised image points x; under ``min_parallax_px`` the step has no translation."""
+    pa, pb = _tracks(gray_a, gray_b, allowed, 500)
+    if len(pa) < 12:
+        return None, None
+    K_inv = np.linalg.inv(K)
+    x1, x2 = np.c_[pa, np.ones(len(pa))] @ K_inv.T, np.c_[pb, np.ones(len(pb))] @ K_inv.T
+    rotated = x1 @ R_ba.T
+    parallax = np.linalg.norm((rotated[:, :2] / rotated[:, 2:] - x2[:, :2]) * K[0, 0], axis=1)
+    if np.median(parallax) < min_parallax_px:
+        return np.zeros(3), 0.0
+    direction, inliers = translation_known_rotation(x1, x2, R_ba, 1.0 / K[0, 0], rng)
+    return direction, _step_scale(R_ba, direction, pa[inliers], pb[inliers], K, wrist_a, radius_px)
+
+
+def estimate_camera_motion(frames: Iterable[np.ndarray], masks: Masks, K: np.ndarray, wrist_cam: np.ndarray | None = None,
+                           static: bool = False, mask_margin_px: int = 8, radius_px: float = 60.0,
+                           baseline_frames: int = 10, min_parallax_px: float = 0.3,
+                           num_frames: int | None = None) -> np.ndarray:  # fmt: skip
+    """(T, 4, 4) T_world_cam (world = the first camera) of ``frames``, (H, W, 3) RGB each.
+
+    ``frames`` is any iterable (a (T, H, W, 3) array, or a decoder's generator) and is gone
+    over once; ``masks`` the person masks (their pixels are not background), a (T, H, W)
+    stack or a function t → (H, W) mask asked once per frame. Only the grey frames and
+    masks of the last ``baseline_frames`` + 1 frames are held, so memory does not grow with
+    the video. ``wrist_cam`` (T, 3) a hand's wrist in the camera frame (NaN where none) for
+    the metric scale; ``static`` returns identities (a fixed camera) without reading a frame,
+    for ``num_frames`` frames (default ``len(frames)``).
     """
-    n = len(frames)
-    if masks.shape != frames.shape[:3]:
+    if isinstance(frames, np.ndarray) and isinstance(masks, np.ndarray) and masks.shape != frames.shape[:3]:
         raise ShapeError("masks", str(frames.shape[:3]), masks.shape)
-    poses = np.tile(np.eye(4), (n, 1, 1))
-    if static or n < 2:
-        return poses
+    if num_frames is None and hasattr(frames, "__len__"):
+        num_frames = len(frames)
+    if static:
+        if num_frames is None:
+            num_frames = sum(1 for _ in frames)
+        return np.tile(np.eye(4), (num_frames, 1, 1))
+    mask_of = _mask_getter(masks)
     size = 2 * mask_margin_px + 1
     element = np.ones((size, size), np.uint8)
-    gray = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
-    # 1. Rotations, frame to frame (the essential matrix, or the homography without parallax).
-    for k in range(n - 1):
-        allowed = cv2.dilate((masks[k] | masks[k + 1]).astype(np.uint8), element) == 0
-        R, _, _, _ = relative_motion(gray[k], gray[k + 1], allowed, K)
-        poses[k + 1, :3, :3] = poses[k, :3, :3] @ R.T
-    # 2. Translations over a longer baseline (``baseline_frames``) with the rotation known:
-    #    linear in t, so a few pixels of parallax suffice; metric by the hand's depth.
-    K_inv = np.linalg.inv(K)
+    # Frames t − baseline_frames … t: step 1 pairs t with t − 1, step 2 with t − baseline_frames.
+    window: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    poses: list[np.ndarray] = []
     rng = np.random.default_rng(0)
     relative: list[tuple[int, np.ndarray | None, float | None]] = []
-    for t in range(1, n):
+    for t, frame in enumerate(frames):
+        mask = np.asarray(mask_of(t))
+        if mask.shape != frame.shape[:2]:
+            raise ShapeError(f"mask of frame {t}", str(frame.shape[:2]), mask.shape)
+        window[t] = (cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY), mask)
+        window.pop(t - baseline_frames - 1, None)
+        poses.append(np.eye(4))
+        if t == 0:
+            continue
+        # 1. Rotation from frame t − 1 (the essential matrix, or the homography without parallax).
+        (gray_p, mask_p), (gray_t, mask_t) = window[t - 1], window[t]
+        allowed = cv2.dilate((mask_p | mask_t).astype(np.uint8), element) == 0
+        R, _, _, _ = relative_motion(gray_p, gray_t, allowed, K)
+        poses[t][:3, :3] = poses[t - 1][:3, :3] @ R.T
+        # 2. Translation from frame a, ``baseline_frames`` back, with the rotation known:
+        #    linear in t, so a few pixels of parallax suffice; metric by the hand's depth.
         a = max(0, t - baseline_frames)
-        R_ba = poses[t, :3, :3].T @ poses[a, :3, :3]
-        allowed = cv2.dilate((masks[a] | masks[t]).astype(np.uint8), element) == 0
-        pa, pb = _tracks(gray[a], gray[t], allowed, 500)
-        if len(pa) < 12:
-            relative.append((a, None, None))
-            continue
-        x1, x2 = np.c_[pa, np.ones(len(pa))] @ K_inv.T, np.c_[pb, np.ones(len(pb))] @ K_inv.T
-        rotated = x1 @ R_ba.T
-        parallax = np.linalg.norm((rotated[:, :2] / rotated[:, 2:] - x2[:, :2]) * K[0, 0], axis=1)
-        if np.median(parallax) < min_parallax_px:
-            relative.append((a, np.zeros(3), 0.0))
-            continue
-        direction, inliers = translation_known_rotation(x1, x2, R_ba, 1.0 / K[0, 0], rng)
-        scale = _step_scale(R_ba, direction, pa[inliers], pb[inliers], K, None if wrist_cam is None else wrist_cam[a], radius_px)
-        relative.append((a, direction, scale))
+        R_ba = poses[t][:3, :3].T @ poses[a][:3, :3]
+        (gray_a, mask_a) = window[a]
+        allowed = cv2.dilate((mask_a | mask_t).astype(np.uint8), element) == 0
+        wrist_a = None if wrist_cam is None else wrist_cam[a]
+        relative.append((a, *_translation_step(gray_a, gray_t, allowed, R_ba, K, wrist_a, rng, radius_px, min_parallax_px)))
+    n = len(poses)
+    if num_frames is not None and n != num_frames:
+        raise ShapeError("frames", f"{num_frames} frames", (n,))
+    if n < 2:
+        return np.tile(np.eye(4), (n, 1, 1))
+    return _chain_translations(np.stack(poses), relative, baseline_frames)
+
+
+def _chain_translations(poses: np.ndarray, relative: list[tuple[int, np.ndarray | None, float | None]],
+                        baseline_frames: int) -> np.ndarray:  # fmt: skip
+    """``poses`` (T, 4, 4) with their rotations set, given the translation of each frame t ≥ 1
+    from its frame a: centres chained, c_t = c_a + R_world_a (−R_baᵀ s d) with d the unit
+    direction and s its metric length (the median of the known lengths where a step has
+    none), smoothed (Savitzky–Golay over 2 ``baseline_frames`` + 1 frames), c_0 = 0."""
+    n = len(poses)
     known = [r[2] for r in relative if r[2] is not None and np.isfinite(r[2]) and r[2] > 0]
     fallback = float(np.median(known)) if known else 0.0
     centres = np.zeros((n, 3))
