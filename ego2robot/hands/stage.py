@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
@@ -30,7 +31,7 @@ from ego2robot.action.trajectory import keypoints_to_world
 from ego2robot.geometry.ego_motion import estimate_camera_motion
 from ego2robot.hands import make_estimator
 from ego2robot.hands.association import associate, jump_filter
-from ego2robot.hands.detection import lift_assigned
+from ego2robot.hands.detection import Detection, lift_assigned
 from ego2robot.hands.temporal import TemporalSettings, optimise_track
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables, video
@@ -53,30 +54,91 @@ def _first_lift(assigned: list[dict], K: np.ndarray) -> dict[str, dict[str, np.n
     return hands
 
 
-def track_hands(frames: np.ndarray, K: np.ndarray, params: dict[str, Any],
-                masks_params: dict[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
-    """Per hand seen: ``keypoints`` (T, 21, 3) camera frame (NaN where not tracked),
-    ``keypoints_2d`` (T, 21, 2), ``valid`` (T,), ``confidence`` (T,).
+FrameSource = np.ndarray | Callable[[], Iterable[np.ndarray]]
 
-    With ``masks_params`` (the ``masks`` section), A.1's mask filter runs: the person masks
-    of the visual stage's segmenter (seeded by a first association) drop the detections
-    with more than ``hands.mask_drop_fraction`` of their keypoints outside, then the
-    detections are associated again.
-    """
+
+def _passes(frames: FrameSource) -> Callable[[], Iterable[np.ndarray]]:
+    """A way to go over the frames again and again: an in-memory (T, H, W, 3) array is
+    iterated, a function (a decoder) is called for a fresh pass."""
+    return frames if callable(frames) else (lambda: iter(frames))
+
+
+def frame_chunks(frames: Iterable[np.ndarray], ranges: Iterable[tuple[int, int]]) -> Iterator[tuple[int, np.ndarray]]:
+    """``(start, frames[start:end])`` for each [start, end) of ``ranges`` (sorted, possibly
+    overlapping, like A.4's chunks) from one pass over ``frames``.
+
+    Only the chunk being filled and the one last yielded are held (its overlap with the next
+    is copied over): memory follows the chunk length, not the video's."""
+    stream = iter(frames)
+    next_t = 0  # index of the next frame the stream gives
+    held, held_start = None, 0  # the chunk last yielded
+    for start, end in ranges:
+        if start < held_start:
+            raise ValueError(f"ranges must be sorted: {start} after a range starting at {held_start}")
+        chunk = None
+        if held is not None and start < held_start + len(held):
+            overlap = held[start - held_start : end - held_start]
+            chunk = np.empty((end - start, *overlap.shape[1:]), overlap.dtype)
+            chunk[: len(overlap)] = overlap
+        held = None  # the consumer may still hold it; this generator no longer does
+        while next_t < end:
+            frame = next(stream, None)
+            if frame is None:
+                raise ValueError(f"the frames end at {next_t}, inside the range [{start}, {end})")
+            if next_t >= start:
+                if chunk is None:
+                    chunk = np.empty((end - start, *frame.shape), frame.dtype)
+                chunk[next_t - start] = frame
+            next_t += 1
+        if chunk is None:
+            continue  # an empty range
+        held, held_start = chunk, start
+        yield start, chunk
+
+
+def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any]) -> tuple[list[list[Detection]], int]:
+    """(the per-frame estimator's detections of every frame, the frames' width; 0 without
+    frames), in one pass over ``frames``."""
     estimator = make_estimator(params)
+    width = 0
     try:
-        detections = [estimator(frame) for frame in frames]
+        detections = []
+        for frame in frames:
+            width = frame.shape[1]
+            detections.append(estimator(frame))
     finally:
         close = getattr(estimator, "close", None)
         if close:
             close()
+    return detections, width
+
+
+def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames: Callable[[], Iterable[np.ndarray]],
+                 width: int, K: np.ndarray, params: dict[str, Any], masks_params: dict[str, Any]) -> list[list[Detection]]:  # fmt: skip
+    """A.1's mask filter: the person masks of the visual stage's segmenter (seeded by the
+    first association), chunk by chunk (A.4's ranges) from a fresh pass over the frames and
+    kept bit-packed; a detection with more than ``mask_drop_fraction`` of its keypoints
+    outside its frame's mask is dropped."""
+    from ego2robot.hands.association import drop_outside_mask
+    from ego2robot.io.visual import PackedMasks
+    from ego2robot.visual.mask_postprocess import chunk_ranges
+    from ego2robot.visual.stage import segment_chunks
+
+    n = len(detections)
+    ranges = chunk_ranges(n, masks_params["chunk_frames"], masks_params["chunk_overlap_frames"])
+    bits = segment_chunks(frame_chunks(frames(), ranges), n, _first_lift(assigned, K), K, masks_params)
+    masks = PackedMasks(bits, width)
+    return [drop_outside_mask(d, masks[t], params["mask_drop_fraction"]) for t, d in enumerate(detections)]
+
+
+def tracks_from_detections(detections: list[list[Detection]], frames: Callable[[], Iterable[np.ndarray]], width: int,
+                           K: np.ndarray, params: dict[str, Any],
+                           masks_params: dict[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
+    """The tracks of :func:`track_hands` from the detections already made; ``frames`` gives
+    a fresh pass over the frames (``width`` wide) when the mask filter needs one."""
     assigned = associate(detections)
     if masks_params is not None and any(assigned):
-        from ego2robot.hands.association import drop_outside_mask
-        from ego2robot.visual.stage import segment_episode
-
-        masks = segment_episode(frames, _first_lift(assigned, K), K, masks_params)
-        detections = [drop_outside_mask(d, masks[t], params["mask_drop_fraction"]) for t, d in enumerate(detections)]
+        detections = _mask_filter(detections, assigned, frames, width, K, params, masks_params)
         assigned = associate(detections)
     out = {}
     settings = TemporalSettings.from_params(params["temporal"])
@@ -95,29 +157,60 @@ def track_hands(frames: np.ndarray, K: np.ndarray, params: dict[str, Any],
     return out
 
 
-def person_masks(tracks: dict[str, dict[str, np.ndarray]], shape: tuple[int, int, int], grow_px: int = 25) -> np.ndarray:
-    """Rough person masks for the camera-motion step: the hulls of the 2D keypoints grown
-    by ``grow_px`` (the forearm is not in them; the mask margin of the tracker covers it)."""
-    n, height, width = shape
-    masks = np.zeros((n, height, width), np.uint8)
-    for track in tracks.values():
-        for t in np.flatnonzero(track["valid"]):
-            hull = cv2.convexHull(np.round(track["keypoints_2d"][t]).astype(np.int32))
-            cv2.fillConvexPoly(masks[t], hull, 1)
+def track_hands(frames: FrameSource, K: np.ndarray, params: dict[str, Any],
+                masks_params: dict[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
+    """Per hand seen: ``keypoints`` (T, 21, 3) camera frame (NaN where not tracked),
+    ``keypoints_2d`` (T, 21, 2), ``valid`` (T,), ``confidence`` (T,).
+
+    ``frames``: a (T, H, W, 3) RGB array, or a function returning a fresh iterator over them
+    (a decoder: the frames are then never all held). With ``masks_params`` (the ``masks``
+    section), A.1's mask filter runs: the person masks of the visual stage's segmenter
+    (seeded by a first association) drop the detections with more than
+    ``hands.mask_drop_fraction`` of their keypoints outside, then the detections are
+    associated again.
+    """
+    passes = _passes(frames)
+    detections, width = detect_hands(passes(), params)
+    return tracks_from_detections(detections, passes, width, K, params, masks_params)
+
+
+def person_masks(tracks: dict[str, dict[str, np.ndarray]], size: tuple[int, int],
+                 grow_px: int = 25) -> Callable[[int], np.ndarray]:  # fmt: skip
+    """Rough person masks for the camera-motion step, frame by frame: t → (H, W) bool for
+    ``size`` = (H, W), the hulls of frame t's 2D keypoints grown by ``grow_px`` (a dilation
+    with a disc of that radius; the forearm is not in them, the tracker's mask margin covers
+    it). Nothing is held but the tracks."""
+    height, width = size
     element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * grow_px + 1, 2 * grow_px + 1))
-    return np.stack([cv2.dilate(m, element) > 0 for m in masks]) if n else masks.astype(bool)
+
+    def mask(t: int) -> np.ndarray:
+        canvas = np.zeros((height, width), np.uint8)
+        for track in tracks.values():
+            if track["valid"][t]:
+                hull = cv2.convexHull(np.round(track["keypoints_2d"][t]).astype(np.int32))
+                cv2.fillConvexPoly(canvas, hull, 1)
+        return cv2.dilate(canvas, element) > 0
+
+    return mask
 
 
 def run_hands(source: str, video_id: str, cfg: dict[str, Any], params: dict[str, Any], out_dir: str | Path,
               masks_params: dict[str, Any] | None = None) -> episode_io.EpisodeMeta:  # fmt: skip
-    """Rule ``hands_video``: the tracked-hands folder of one video."""
+    """Rule ``hands_video``: the tracked-hands folder of one video.
+
+    The video is never held: it is decoded afresh at the working size for each pass — the
+    per-frame estimator, the mask filter's chunks, the camera motion, the episode video —
+    so memory follows the longest window a pass keeps (a mask chunk), not the video."""
     path = video_source.video_file(cfg, video_id)
-    frames, fps, K = video_source.read_video(cfg, path, params["default_fovy_deg"])
-    n, height, width = frames.shape[:3]
-    tracks = track_hands(frames, K, params, masks_params) if n else {}
+    stream = video_source.open_video(cfg, path, params["default_fovy_deg"])
+    (width, height), fps, K = stream.size, stream.fps, stream.K
+    detections, _ = detect_hands(stream.frames(), params)
+    n = len(detections)
+    tracks = tracks_from_detections(detections, stream.frames, width, K, params, masks_params) if n else {}
     static = cfg.get("camera_motion", "estimate") == "static"
     wrist = next((t["keypoints"][:, 0] for t in tracks.values()), None)
-    T_world_cam = estimate_camera_motion(frames, person_masks(tracks, (n, height, width)), K, wrist, static=static)
+    T_world_cam = estimate_camera_motion(stream.frames(), person_masks(tracks, (height, width)), K, wrist, static=static,
+                                         num_frames=n)  # fmt: skip
     provenance = {"adapter": "video", "source_file": str(path), "path": "B"}
     if not tracks:
         provenance["no_episode_reason"] = "no hand detected in any frame"
@@ -127,7 +220,7 @@ def run_hands(source: str, video_id: str, cfg: dict[str, Any], params: dict[str,
         instruction=cfg.get("task") or path.stem.replace("_", " "), hands=sorted(tracks), K=K.tolist(),
         camera_motion="static" if static else "estimated", provenance=provenance,
     )  # fmt: skip
-    write_episode_folder(out_dir, meta, iter(frames), T_world_cam, {s: t["keypoints"] for s, t in tracks.items()},
+    write_episode_folder(out_dir, meta, stream.frames(), T_world_cam, {s: t["keypoints"] for s, t in tracks.items()},
                          {s: t["valid"] for s, t in tracks.items()}, {s: t["confidence"] for s, t in tracks.items()})  # fmt: skip
     log.info("hands %s/%s: %d frames, hands %s, camera %s", source, video_id, n, sorted(tracks), meta.camera_motion)
     return meta
@@ -181,18 +274,40 @@ def run_segment(folder: str | Path, out_file: str | Path, segment: dict[str, Any
     return result["segments"]
 
 
+def _frames_at(path: Path, indices: list[int]) -> Iterator[np.ndarray]:
+    """The frame at each of ``indices`` (non-decreasing, repeats allowed), in that order,
+    from one decode that holds only the frame last given."""
+    wanted = sorted(set(indices))
+    decoded = zip(wanted, video.iter_frames_at(path, wanted))
+    at, frame = -1, None
+    for t in indices:
+        if t < at:
+            raise ValueError(f"frame indices must not decrease: {t} after {at}")
+        while at < t:
+            item = next(decoded, None)
+            if item is None:
+                from ego2robot.errors import InputError
+
+                raise InputError(path, f"video has no frame {t}")
+            at, frame = item
+        yield frame
+
+
 def _vlm_segments(folder: Path, meta: episode_io.EpisodeMeta, segment: dict[str, Any], vlm: dict[str, Any]) -> list[dict[str, Any]]:
     from ego2robot.vlm.client import ChatClient, VLMSettings, downscale, fill_prompt
     from ego2robot.vlm.subtasks import merge_clips, presplit, subtasks_from_answer
 
     client = ChatClient(VLMSettings.from_params(vlm))
-    frames = video.read_frames(folder / "rgb.mp4")
     duration = meta.num_frames / meta.fps
+    split = presplit(duration, segment["presplit_s"])
+    # the sampled frame of each pick (sample_fps per second of every clip), decoded once
+    picks = [[min(int(s * meta.fps), meta.num_frames - 1) for s in np.arange(start, end, 1.0 / float(vlm["sample_fps"]))]
+             for start, end in split]  # fmt: skip
+    sampled = _frames_at(folder / "rgb.mp4", [t for clip in picks for t in clip])
     clips = []
-    for start, end in presplit(duration, segment["presplit_s"]):
+    for (start, end), indices in zip(split, picks):
         length = end - start
-        picks = np.arange(start, end, 1.0 / float(vlm["sample_fps"]))
-        images = [downscale(frames[min(int(s * meta.fps), meta.num_frames - 1)], int(vlm["max_image_side_px"])) for s in picks]
+        images = [downscale(next(sampled), int(vlm["max_image_side_px"])) for _ in indices]
         prompt = fill_prompt(segment["prompt"], duration=f"{length:.1f}", task_desc=meta.instruction)
         clips.append((start, client.ask(prompt, images, lambda text, d=length: subtasks_from_answer(text, d, segment["min_subtask_s"]))))
     out = []

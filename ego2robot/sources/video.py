@@ -3,14 +3,20 @@
 ``sources.<name>: {adapter: video, path, task, intrinsics, camera_motion, max_side_px,
 max_duration_s}``. Its episodes do not exist until the ``hands`` and ``segment`` stages
 have run, so :func:`list_episodes` is empty and :func:`list_videos` names the inputs.
+
+A video is never held in memory: :func:`open_video` describes it at the working size and
+:meth:`SourceVideo.frames` decodes it afresh each time a stage goes over it (decoding at
+640×360 costs ~2 ms a frame, holding a 10-minute video 12 GB).
 """
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from ego2robot.geometry.camera import intrinsics_from_fovy, scale_intrinsics
@@ -39,24 +45,42 @@ def video_file(cfg: dict[str, Any], name: str) -> Path:
     return _videos(cfg)[name]
 
 
-def read_video(cfg: dict[str, Any], path: str | Path, default_fovy_deg: float) -> tuple[np.ndarray, float, np.ndarray]:
-    """(frames (T, H, W, 3) at the working size, fps, K at that size) of one video."""
+@dataclass(frozen=True)
+class SourceVideo:
+    """One raw video as the ``hands`` stage sees it: at the working size, cut at
+    ``max_duration_s``, with K at that size. It holds no frames."""
+
+    path: Path
+    size: tuple[int, int]  # (width, height) at the working size, both even (the episode video is yuv420p)
+    fps: float
+    K: np.ndarray  # (3, 3) intrinsics at the working size
+    limit: int | None  # frames kept (max_duration_s × fps), None for all
+
+    def frames(self) -> Iterator[np.ndarray]:
+        """A fresh decode: (H, W, 3) RGB uint8 frames at the working size, one at a time."""
+        return video.resized(itertools.islice(video.iter_frames(self.path), self.limit), self.size)
+
+
+def open_video(cfg: dict[str, Any], path: str | Path, default_fovy_deg: float) -> SourceVideo:
+    """The working-size description of one video: the long side at most ``max_side_px``
+    (area filter), K from ``intrinsics`` scaled to that size, or from ``default_fovy_deg``."""
+    path = Path(path)
     info = video.video_info(path)
-    scale = 1.0
-    if cfg.get("max_side_px") and max(info.width, info.height) > cfg["max_side_px"]:
-        scale = cfg["max_side_px"] / max(info.width, info.height)
-    # even sizes: the episode video is yuv420p
-    width, height = 2 * round(info.width * scale / 2), 2 * round(info.height * scale / 2)
+    width, height = video.working_size(info.width, info.height, cfg.get("max_side_px"))
     limit = int(cfg["max_duration_s"] * info.fps) if cfg.get("max_duration_s") else None
-    frames = []
-    for k, frame in enumerate(video.iter_frames(path)):
-        if limit is not None and k >= limit:
-            break
-        frames.append(frame if (width, height) == (info.width, info.height) else cv2.resize(frame, (width, height), interpolation=cv2.INTER_AREA))
     intrinsics = cfg.get("intrinsics")
     if intrinsics:
         K = np.array([[intrinsics["fx"], 0, intrinsics["cx"]], [0, intrinsics["fy"], intrinsics["cy"]], [0, 0, 1.0]])
         K = scale_intrinsics(K, width / info.width, height / info.height)
     else:
         K = intrinsics_from_fovy(width, height, default_fovy_deg)
-    return np.stack(frames) if frames else np.zeros((0, height, width, 3), np.uint8), float(info.fps), K
+    return SourceVideo(path, (width, height), float(info.fps), K, limit)
+
+
+def read_video(cfg: dict[str, Any], path: str | Path, default_fovy_deg: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """(frames (T, H, W, 3) at the working size, fps, K at that size) of one short video, all
+    in memory: for tests and short clips; the stages go through :func:`open_video`."""
+    source = open_video(cfg, path, default_fovy_deg)
+    frames = list(source.frames())
+    width, height = source.size
+    return np.stack(frames) if frames else np.zeros((0, height, width, 3), np.uint8), source.fps, source.K
