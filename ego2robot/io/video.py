@@ -14,7 +14,10 @@ twice from the same frames is the same file, and decodes to the same frames.
 from __future__ import annotations
 
 import collections
+import contextlib
+import heapq
 import itertools
+import math
 import subprocess
 import sys
 import tempfile
@@ -228,17 +231,191 @@ def iter_frames(path: str | Path) -> Iterator[np.ndarray]:
             raise InputError(path, f"video is corrupt or truncated ({exc})") from exc
 
 
+# Seeking in iter_frames_at: a jump of more than this many frames to the next wanted frame
+# seeks to the last keyframe at or before it (shorter jumps decode through).
+_SEEK_AFTER = 250
+
+
+class _KeyframeIndex:
+    """Which frame of a video each keyframe is, from its packets alone (demuxed, never
+    decoded), read only as far as asked.
+
+    A packet's frame index is the number of packets with a smaller pts: that is how
+    :func:`iter_frames` counts when the decoder gives one frame per packet in pts order. The
+    packets must show nothing against it: every one has a pts, none repeats, none is marked
+    for discarding (an edit list's lead-in, dropped by the decoder), the first is a
+    keyframe and none comes before it. Indices are final below the largest dts read, as
+    every packet has a pts no smaller than the dts before it (checked as read); decoding
+    after a seek is then checked frame by frame (:func:`_frames_at`). Anything else makes
+    the index unusable: :func:`iter_frames_at` decodes sequentially instead.
+    """
+
+    def __init__(self, path: Path):
+        self._container = _open(path)
+        self._packets = self._container.demux(self._container.streams.video[0])
+        self._pts: list[int] = []
+        self._seen: set[int] = set()
+        self._keys: dict[int, int | None] = {}  # keyframe pts → its dts
+        self._final_below: float = -math.inf  # packets left to read have a pts ≥ this
+        self._sorted: np.ndarray | None = None
+        self.usable = True
+
+    def close(self) -> None:
+        self._container.close()
+
+    def _read(self) -> bool:
+        """One more packet; False at the end of the stream or when the index is unusable."""
+        try:
+            for packet in self._packets:
+                if not packet.size:
+                    continue  # the end-of-stream flush packet
+                pts, dts = packet.pts, packet.dts
+                if (pts is None or pts in self._seen or pts < self._final_below or packet.is_discard
+                        or (not self._pts and not packet.is_keyframe) or (self._pts and pts < self._pts[0])):  # fmt: skip
+                    self.usable = False
+                    return False
+                self._pts.append(pts)
+                self._seen.add(pts)
+                self._sorted = None
+                if packet.is_keyframe:
+                    self._keys[pts] = dts
+                if dts is not None:
+                    self._final_below = max(self._final_below, dts)
+                return True
+        except av.error.FFmpegError:
+            self.usable = False
+            return False
+        self._final_below = math.inf
+        return False
+
+    def _ranks(self) -> np.ndarray:
+        if self._sorted is None:
+            self._sorted = np.sort(np.asarray(self._pts, dtype=np.int64))
+        return self._sorted
+
+    def keyframe(self, index: int) -> tuple[int, int, int | None] | None:
+        """(frame index, pts, dts) of the last keyframe at or before frame ``index``."""
+        check_at = index + 1
+        while self.usable:
+            if len(self._pts) >= check_at:
+                if np.count_nonzero(self._ranks() < self._final_below) > index:
+                    break  # frame ``index`` and every keyframe before it are final
+                check_at = len(self._pts) + 64
+            if not self._read():
+                break
+        if not self.usable or not self._keys:
+            return None
+        keys = np.fromiter(self._keys, np.int64, len(self._keys))
+        ranks = np.searchsorted(self._ranks(), keys)
+        before = ranks <= index
+        if not before.any():
+            return None
+        best = int(np.argmax(np.where(before, ranks, -1)))
+        return int(ranks[best]), int(keys[best]), self._keys[int(keys[best])]
+
+    def rank(self, pts: int | None) -> int | None:
+        """The frame index of the keyframe at ``pts``, if read and final."""
+        if not self.usable or pts not in self._keys or pts > self._final_below:
+            return None
+        return int(np.searchsorted(self._ranks(), pts))
+
+
+class _Unverified(Exception):
+    """Decoding after a seek disagreed with the packet index."""
+
+
+def _decoded(packet: av.Packet) -> list[av.VideoFrame]:
+    """The frames that decoding ``packet`` releases (a hook for tests to count decoding)."""
+    return packet.decode()
+
+
+def _seek(container: av.container.InputContainer, stream: av.VideoStream, index: _KeyframeIndex,
+          key: tuple[int, int, int | None], limit: int) -> tuple[int, int, Iterator[av.Packet]]:  # fmt: skip
+    """Seek to ``key`` (from :meth:`_KeyframeIndex.keyframe`): (frame index, pts, packets from
+    there) of the keyframe landed on, which must be known and at or before frame ``limit``.
+    Demuxers seek by pts (mp4 in FFmpeg 8) or by dts: the pts first, the dts if that overshoots."""
+    for target in dict.fromkeys(ts for ts in key[1:] if ts is not None):
+        try:
+            container.seek(target, backward=True, any_frame=False, stream=stream)
+        except av.error.FFmpegError as exc:
+            raise _Unverified(f"seek failed ({exc})") from exc
+        packets = container.demux(stream)
+        first = next((p for p in packets if p.is_keyframe or not p.size), None)
+        rank = index.rank(first.pts) if first is not None and first.size else None
+        if rank is not None and rank <= limit:
+            return rank, first.pts, itertools.chain([first], packets)
+    raise _Unverified(f"seeking to frame {key[0]} landed elsewhere")
+
+
+def _frames_at(path: Path, pending: collections.deque[int], seek: bool) -> Iterator[np.ndarray]:
+    """The frames at ``pending`` (sorted frame indices, removed as yielded), seeking over
+    long jumps when ``seek``; raises :class:`_Unverified` before yielding a frame whose
+    index after a seek is in doubt."""
+    with _open(path) as container, contextlib.ExitStack() as stack:
+        stream = container.streams.video[0]
+        stream.thread_type = "AUTO"
+        packets: Iterator[av.Packet] = container.demux(stream)
+        index: _KeyframeIndex | None = None
+        t = 0  # index of the next frame the decoder gives
+        floor = None  # after a seek: pts of the keyframe sought to; None: decoding from the start
+        expected: list[int] = []  # pts not yet decoded since the seek, a heap
+        last_pts, tried = None, None
+        try:
+            while pending:
+                if seek and pending[0] - t > _SEEK_AFTER and tried != pending[0]:
+                    tried = pending[0]
+                    if index is None:
+                        index = stack.enter_context(contextlib.closing(_KeyframeIndex(path)))
+                    key = index.keyframe(pending[0])
+                    if key is not None and key[0] > t:
+                        t, floor, packets = _seek(container, stream, index, key, pending[0])
+                        expected, last_pts = [], None
+                packet = next(packets, None)
+                if packet is None:
+                    return  # past the last frame
+                if floor is not None and packet.size:
+                    if packet.pts is None:
+                        raise _Unverified("a packet without pts after a seek")
+                    if packet.pts >= floor:
+                        heapq.heappush(expected, packet.pts)
+                for frame in _decoded(packet):
+                    if floor is not None:
+                        pts = frame.pts
+                        if pts is not None and pts < floor and last_pts is None:
+                            continue  # a leading picture of the keyframe sought to: before frame t
+                        in_order = last_pts is None or (pts is not None and pts > last_pts)
+                        if pts is None or not expected or expected[0] != pts or not in_order:
+                            raise _Unverified(f"frame pts {pts} out of order after a seek")
+                        heapq.heappop(expected)
+                        last_pts = pts
+                    if t == pending[0]:
+                        pending.popleft()
+                        yield rgb_of(frame)
+                        if not pending:
+                            return
+                    t += 1
+        except av.error.FFmpegError as exc:
+            raise InputError(path, f"video is corrupt or truncated ({exc})") from exc
+
+
 def iter_frames_at(path: str | Path, indices: Iterable[int]) -> Iterator[np.ndarray]:
-    """The frames at ``indices`` (in frame order), decoding no further than the last one."""
-    wanted = {int(i) for i in indices}
-    if not wanted:
+    """The frames at ``indices`` (in frame order), decoding no further than the last one.
+
+    Frame ``i`` is the ``i``-th frame :func:`iter_frames` gives. A jump of more than
+    ``_SEEK_AFTER`` frames to the next wanted one seeks to the last keyframe at or before
+    it, whose frame index is known from the packets alone (:class:`_KeyframeIndex`), and
+    decodes from there, each frame's pts checked against the packets'; where the index is
+    unusable the video is decoded through, and where a check fails it is decoded again from
+    the start for the frames not yet given.
+    """
+    path = Path(path)
+    pending = collections.deque(sorted({int(i) for i in indices if int(i) >= 0}))  # no frame is at i < 0
+    if not pending:
         return
-    last = max(wanted)
-    for t, frame in enumerate(iter_frames(path)):
-        if t in wanted:
-            yield frame
-        if t >= last:
-            return
+    try:
+        yield from _frames_at(path, pending, seek=True)
+    except _Unverified:
+        yield from _frames_at(path, pending, seek=False)
 
 
 def iter_chunks(path: str | Path, ranges: Iterable[tuple[int, int]]) -> Iterator[tuple[int, np.ndarray]]:
