@@ -22,12 +22,16 @@ last line:
 ``total_s_per_frame`` sums the stages (per-episode stages once, per-morphology stages 15
 times). ``egodex_cpu_hours`` extrapolates to EgoDex's 829 hours at 30 fps.
 
+``--baseline`` runs the same episode a second time at its source size
+(``max_side_px: null``, what the Path A adapters did before the working size) and prints
+``throughput source_size_over_working_ratio=<x>`` (its total over the working-size total).
+
 ``--duration-s`` sets the episode's length (default 8.8 s, EgoDex's mean episode). Rendering 1080p frames on the CPU is slow
 (~0.6 s a frame), so an episode longer than ``--render-s`` plays the rendered stretch
 forward and backward until it is long enough: the motion stays continuous, and memory,
 which is what a long episode tests, does not care what the frames show.
 
-    python benchmarks/throughput.py [--duration-s 4] [--robots panda,ur5e] [--keep DIR]
+    python benchmarks/throughput.py [--duration-s 8.8] [--robots panda,ur5e] [--baseline] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -123,6 +127,39 @@ def read_benchmarks(repo: Path) -> dict[str, list[dict[str, float]]]:
     return rows
 
 
+def run_workflow(repo: Path, egodex_root: Path, robots: str, cores: int, updates: dict | None = None) -> dict:
+    """Run the workflow in ``repo`` on the EgoDex-layout episode; its per-stage figures."""
+    use = robots if robots in ROBOT_SETS else robots.split(",")
+    set_params(repo, {"sources": {"synthetic": {"enabled": False},
+                                  "egodex": {"enabled": True, "path": str(egodex_root), **(updates or {})}},
+                      "robots": {"use": use}})  # fmt: skip
+    start = time.perf_counter()
+    result = subprocess.run([sys.executable, "-m", "snakemake", "--cores", str(cores), "--quiet", "rules"],
+                            cwd=repo, capture_output=True, text=True)  # fmt: skip
+    wall = time.perf_counter() - start
+    if result.returncode != 0:
+        sys.stderr.write(result.stdout[-4000:] + result.stderr[-4000:])
+        raise SystemExit(f"snakemake failed (exit {result.returncode}); logs under {repo / 'logs'}")
+    from ego2robot.io.episode import read_meta
+
+    (episode_dir,) = (repo / "data" / "episodes" / "egodex").iterdir()
+    meta = read_meta(episode_dir)
+    morphologies = len(list((repo / "data" / "robot" / "egodex" / episode_dir.name).iterdir()))
+    stages, once, total, peak_max = {}, {}, 0.0, 0.0
+    for stage, rows in sorted(read_benchmarks(repo).items()):
+        cpu = sum(r.get("cpu_time", r["s"]) for r in rows)
+        peak = max(r.get("max_rss", 0.0) for r in rows) / 1024.0  # MiB → GiB
+        peak_max = max(peak_max, peak)
+        if stage in ONCE_PER_DATASET:
+            once[stage] = (cpu, peak)
+            continue
+        scale = ALL_MORPHOLOGIES / morphologies if stage in PER_MORPHOLOGY else 1.0
+        stages[stage] = (cpu * scale / meta.num_frames, peak)
+        total += stages[stage][0]
+    return {"meta": meta, "morphologies": morphologies, "wall": wall, "stages": stages, "once": once,
+            "total": total, "peak_max": peak_max}  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration-s", type=float, default=8.8, help="episode length (default 8.8 s, EgoDex's mean: 829 h / 338k)")
@@ -131,48 +168,37 @@ def main() -> None:
     parser.add_argument("--robots", default="all15", help="a robots set name or comma-separated morphologies")
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--layout", choices=("release", "flat"), default="release", help="EgoDex folder layout")
+    parser.add_argument("--baseline", action="store_true",
+                        help="also run at the source size (max_side_px: null) and print the ratio")  # fmt: skip
     parser.add_argument("--keep", type=Path, default=None, help="run in this folder and keep it")
     args = parser.parse_args()
     width, height = (int(v) for v in args.size.split("x"))
-    tmp = tempfile.mkdtemp() if args.keep is None else str(args.keep)
+    tmp = Path(tempfile.mkdtemp() if args.keep is None else args.keep)
     try:
-        repo = copy_repo(Path(tmp) / "repo")
         start = time.perf_counter()
-        write_egodex_episode(Path(tmp) / "egodex", args.duration_s, args.render_s, width, height, args.layout)
+        write_egodex_episode(tmp / "egodex", args.duration_s, args.render_s, width, height, args.layout)
         print(f"# setup: rendered and wrote the {width}x{height} EgoDex-layout episode in {time.perf_counter() - start:.0f} s", flush=True)
-        use = args.robots if args.robots in ROBOT_SETS else args.robots.split(",")
-        set_params(repo, {"sources": {"synthetic": {"enabled": False},
-                                      "egodex": {"enabled": True, "path": str(Path(tmp) / "egodex")}},
-                          "robots": {"use": use}})  # fmt: skip
-        start = time.perf_counter()
-        result = subprocess.run([sys.executable, "-m", "snakemake", "--cores", str(args.cores), "--quiet", "rules"],
-                                cwd=repo, capture_output=True, text=True)  # fmt: skip
-        wall = time.perf_counter() - start
-        if result.returncode != 0:
-            sys.stderr.write(result.stdout[-4000:] + result.stderr[-4000:])
-            raise SystemExit(f"snakemake failed (exit {result.returncode}); logs under {repo / 'logs'}")
-        from ego2robot.io.episode import read_meta
-
-        (episode_dir,) = (repo / "data" / "episodes" / "egodex").iterdir()
-        meta = read_meta(episode_dir)
-        frames = meta.num_frames
-        morphologies = len({p.name for p in (repo / "data" / "robot" / "egodex" / episode_dir.name).iterdir()})
-        print(f"# {frames} source frames, working size {meta.width}x{meta.height}, {morphologies} morphologies, "
-              f"snakemake wall {wall:.0f} s on {args.cores} cores", flush=True)  # fmt: skip
-        total, peak_max = 0.0, 0.0
-        for stage, rows in sorted(read_benchmarks(repo).items()):
-            cpu = sum(r.get("cpu_time", r["s"]) for r in rows)
-            peak = max(r.get("max_rss", 0.0) for r in rows) / 1024.0  # MB → GB
-            peak_max = max(peak_max, peak)
-            if stage in ONCE_PER_DATASET:
-                print(f"# once per dataset: stage={stage} cpu_s={cpu:.1f} peak_gb={peak:.2f}")
-                continue
-            scale = ALL_MORPHOLOGIES / morphologies if stage in PER_MORPHOLOGY else 1.0
-            s_per_frame = cpu * scale / frames
-            total += s_per_frame
+        runs = {"working": run_workflow(copy_repo(tmp / "repo"), tmp / "egodex", args.robots, args.cores)}
+        if args.baseline:
+            runs["source size"] = run_workflow(copy_repo(tmp / "repo-source-size"), tmp / "egodex", args.robots,
+                                               args.cores, {"max_side_px": None})  # fmt: skip
+        for name, run in runs.items():
+            meta = run["meta"]
+            print(f"# {name}: {meta.num_frames} source frames at {meta.width}x{meta.height}, {run['morphologies']} "
+                  f"morphologies, snakemake wall {run['wall']:.0f} s on {args.cores} cores")  # fmt: skip
+            for stage, (cpu, peak) in run["once"].items():
+                print(f"# {name}: once per dataset: stage={stage} cpu_s={cpu:.1f} peak_gb={peak:.2f}")
+        if args.baseline:
+            base = runs["source size"]
+            for stage, (s_per_frame, peak) in base["stages"].items():
+                print(f"# source size: stage={stage} s_per_frame={s_per_frame:.3f} peak_gb={peak:.2f}")
+            print(f"# source size: total_s_per_frame={base['total']:.2f} peak_gb_max={base['peak_max']:.2f}")
+            print(f"throughput source_size_over_working_ratio={base['total'] / runs['working']['total']:.2f}")
+        run = runs["working"]
+        for stage, (s_per_frame, peak) in run["stages"].items():
             print(f"throughput stage={stage} s_per_frame={s_per_frame:.3f} peak_gb={peak:.2f}")
-        hours = total * EGODEX_HOURS * 3600 * EGODEX_FPS / 3600
-        print(f"throughput total_s_per_frame={total:.2f} peak_gb_max={peak_max:.2f} egodex_cpu_hours={hours:.0f}")
+        hours = run["total"] * EGODEX_HOURS * EGODEX_FPS  # s/frame × frames / (s/h)
+        print(f"throughput total_s_per_frame={run['total']:.2f} peak_gb_max={run['peak_max']:.2f} egodex_cpu_hours={hours:.0f}")
     finally:
         if args.keep is None:
             shutil.rmtree(tmp, ignore_errors=True)
