@@ -51,6 +51,22 @@ def signed_distance(mask: np.ndarray) -> np.ndarray:
     return inside - outside
 
 
+def short_gaps(present: np.ndarray, max_gap: int) -> list[tuple[int, int]]:
+    """[start, end) of the runs of at most ``max_gap`` frames without a mask that have a
+    mask on both sides."""
+    gaps, t, n = [], 0, len(present)
+    while t < n:
+        if present[t]:
+            t += 1
+            continue
+        start = t
+        while t < n and not present[t]:
+            t += 1
+        if start > 0 and t < n and t - start <= max_gap:
+            gaps.append((start, t))
+    return gaps
+
+
 def fill_gaps(masks: np.ndarray, max_gap: int = 3) -> np.ndarray:
     """(i): fill runs of ≤ ``max_gap`` empty frames between non-empty ones by shape
     interpolation of the two neighbouring masks."""
@@ -58,19 +74,10 @@ def fill_gaps(masks: np.ndarray, max_gap: int = 3) -> np.ndarray:
     if masks.ndim != 3:
         raise ShapeError("masks", "(T, H, W)", masks.shape)
     present = masks.reshape(len(masks), -1).any(axis=1)
-    t = 0
-    while t < len(masks):
-        if present[t]:
-            t += 1
-            continue
-        start = t
-        while t < len(masks) and not present[t]:
-            t += 1
-        if start == 0 or t == len(masks) or t - start > max_gap:
-            continue
-        before, after = signed_distance(masks[start - 1]), signed_distance(masks[t])
-        for k in range(start, t):
-            w = (k - start + 1) / (t - start + 1)
+    for start, end in short_gaps(present, max_gap):
+        before, after = signed_distance(masks[start - 1]), signed_distance(masks[end])
+        for k in range(start, end):
+            w = (k - start + 1) / (end - start + 1)
             masks[k] = (1 - w) * before + w * after > 0
     return masks
 
@@ -120,19 +127,10 @@ def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray
 
     # (i) gaps of ≤ max_gap empty frames (packbits pads with zeros: any set byte = non-empty)
     present = bits.reshape(len(bits), -1).any(axis=1)
-    max_gap, t = params["max_gap_fill_frames"], 0
-    while t < len(bits):
-        if present[t]:
-            t += 1
-            continue
-        start = t
-        while t < len(bits) and not present[t]:
-            t += 1
-        if start == 0 or t == len(bits) or t - start > max_gap:
-            continue
-        before, after = signed_distance(frame(start - 1)), signed_distance(frame(t))
-        for k in range(start, t):
-            w = (k - start + 1) / (t - start + 1)
+    for start, end in short_gaps(present, params["max_gap_fill_frames"]):
+        before, after = signed_distance(frame(start - 1)), signed_distance(frame(end))
+        for k in range(start, end):
+            w = (k - start + 1) / (end - start + 1)
             store(k, (1 - w) * before + w * after > 0)
     # (ii) small frames take the nearest passing frame's mask (passing frames are not rewritten)
     area = np.bitwise_count(bits.reshape(len(bits), -1)).sum(axis=1).astype(float)
