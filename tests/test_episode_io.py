@@ -140,3 +140,38 @@ def test_no_plain_pickle_in_package():
     for path in Path(episode_io.__file__).resolve().parents[1].rglob("*.py"):
         text = path.read_text()
         assert "pickle.load(" not in text and "allow_pickle=True" not in text, path
+
+
+def test_tables_are_built_and_read_without_importing_pandas():
+    """pa.array / to_numpy import pandas through pyarrow's shim (~1 s in every job); the
+    table helpers build from and read to buffers instead, with the same values."""
+    import subprocess
+    import sys
+
+    code = """
+import sys, tempfile
+import numpy as np, pyarrow as pa
+from pathlib import Path
+from ego2robot.io import tables
+rng = np.random.default_rng(0)
+kp = {"left": rng.normal(size=(7, 21, 3)), "right": rng.normal(size=(7, 21, 3))}
+valid = {"left": rng.uniform(size=7) < 0.5, "right": np.ones(7, bool)}
+path = Path(tempfile.mkdtemp()) / "hands.parquet"
+tables.write_table(path, tables.hands_table(kp, valid))
+arrays = tables.hand_arrays(tables.read_table(path, tables.HANDS_SCHEMA), "left", 7)
+assert np.array_equal(arrays["keypoints"][arrays["valid"]], kp["left"][valid["left"]])
+assert np.array_equal(arrays["valid"], valid["left"])
+poses = np.tile(np.eye(4), (5, 1, 1)) + rng.normal(size=(5, 4, 4))
+tables.write_table(path.with_name("camera.parquet"), tables.camera_table(poses, 10.0))
+read = tables.read_table(path.with_name("camera.parquet"), tables.CAMERA_SCHEMA)
+assert np.array_equal(tables.camera_poses(read), poses)
+# sliced arrays keep their offset (bits and values)
+flags = tables.arrow_array(np.array([1, 0, 1, 1, 0, 0, 1, 0, 1], bool), pa.bool_()).slice(3, 5)
+assert tables.numpy_of(flags).tolist() == [True, False, False, True, False]
+values = tables.arrow_array(np.arange(9.0), pa.float64()).slice(2, 3)
+assert tables.numpy_of(values).tolist() == [2.0, 3.0, 4.0]
+assert tables.arrow_array(["a", "bé", ""], pa.string()).to_pylist() == ["a", "bé", ""]
+print("pandas" in sys.modules)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"

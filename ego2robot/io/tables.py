@@ -20,6 +20,27 @@ from ego2robot.io.atomic import atomic_file
 
 NUM_KEYPOINTS = 21
 HANDS = ("left", "right")
+_NUMPY_TYPES = {pa.int32(): np.int32, pa.int64(): np.int64, pa.float32(): np.float32, pa.float64(): np.float64}
+
+
+def arrow_array(values: Any, type: pa.DataType) -> pa.Array:
+    """``pa.array(values, type)`` for a numpy array (flattened) or a sequence of strings,
+    built from buffers. ``pa.array`` asks pyarrow's pandas shim whether its input is a
+    pandas object, which imports pandas: about 1 s in every job process, most of which only
+    read and write a few tables. Numeric types: int32, int64, float32, float64, bool."""
+    if pa.types.is_string(type):
+        encoded = [str(v).encode("utf-8") for v in values]
+        offsets = np.zeros(len(encoded) + 1, np.int32)
+        np.cumsum([len(e) for e in encoded], out=offsets[1:])
+        return pa.StringArray.from_buffers(len(encoded), pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded)))
+    flat = np.asarray(values).reshape(-1)
+    if pa.types.is_boolean(type):
+        bits = np.packbits(flat.astype(bool), bitorder="little")
+        return pa.Array.from_buffers(type, len(flat), [None, pa.py_buffer(bits)])
+    if type not in _NUMPY_TYPES:
+        raise TypeError(f"arrow_array: no buffer layout for {type}")
+    data = np.ascontiguousarray(flat, dtype=_NUMPY_TYPES[type])
+    return pa.Array.from_buffers(type, len(data), [None, pa.py_buffer(data)])
 
 CAMERA_SCHEMA = pa.schema(
     [
@@ -52,8 +73,9 @@ def read_table(path: str | Path, schema: pa.Schema) -> pa.Table:
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "table not found")
-    try:
-        table = pq.read_table(path)
+    try:  # ParquetFile, not pq.read_table, which goes through pyarrow.dataset and imports pandas
+        with pq.ParquetFile(path) as parquet:
+            table = parquet.read()
     except (pa.ArrowInvalid, OSError) as exc:
         raise InputError(path, f"not a readable Parquet file ({exc})") from exc
     for field in schema:
@@ -68,11 +90,35 @@ def read_table(path: str | Path, schema: pa.Schema) -> pa.Table:
     return table.select(schema.names)
 
 
+def numpy_of(column: pa.ChunkedArray | pa.Array) -> np.ndarray:
+    """A column of one of the numeric types :func:`arrow_array` builds (no nulls: every
+    schema here is non-nullable) as a numpy array, read from its buffers. (``to_numpy``
+    and ``np.asarray`` go through pyarrow's pandas shim, which imports pandas.)"""
+    values = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
+    if values.null_count:
+        raise ValueError(f"numpy_of: {values.null_count} nulls in a {values.type} column")
+    data = values.buffers()[1]
+    if pa.types.is_boolean(values.type):
+        bits = np.frombuffer(data, np.uint8) if data is not None else np.zeros(0, np.uint8)
+        return np.unpackbits(bits, bitorder="little", count=values.offset + len(values))[values.offset :].astype(bool)
+    dtype = np.dtype(_NUMPY_TYPES[values.type])
+    if data is None:
+        return np.zeros(0, dtype)
+    return np.frombuffer(data, dtype, count=len(values), offset=values.offset * dtype.itemsize).copy()
+
+
+def _rows_of(table: pa.Table, hand: str) -> pa.Table:
+    """The rows of ``table`` whose ``hand`` column is ``hand`` (a numpy mask: comparing with
+    a Python string through ``pyarrow.compute`` converts it via the pandas shim)."""
+    mask = np.array([h == hand for h in table.column("hand").to_pylist()], bool)
+    return table.filter(arrow_array(mask, pa.bool_()))
+
+
 def _fixed_list_to_numpy(column: pa.ChunkedArray, shape: tuple[int, ...]) -> np.ndarray:
     values = column.combine_chunks()
     while pa.types.is_fixed_size_list(values.type):
         values = values.flatten()
-    return np.asarray(values).reshape((-1, *shape))
+    return numpy_of(values).reshape((-1, *shape))
 
 
 def camera_table(T_world_cam: np.ndarray, fps: float) -> pa.Table:
@@ -83,10 +129,10 @@ def camera_table(T_world_cam: np.ndarray, fps: float) -> pa.Table:
     n = len(T_world_cam)
     return pa.table(
         {
-            "frame": pa.array(np.arange(n, dtype=np.int32)),
-            "timestamp": pa.array(np.arange(n) / fps),
+            "frame": arrow_array(np.arange(n), pa.int32()),
+            "timestamp": arrow_array(np.arange(n) / fps, pa.float64()),
             "T_world_cam": pa.FixedSizeListArray.from_arrays(
-                pa.array(T_world_cam.reshape(-1)), 16
+                arrow_array(T_world_cam, pa.float64()), 16
             ),
         },
         schema=CAMERA_SCHEMA,
@@ -95,7 +141,7 @@ def camera_table(T_world_cam: np.ndarray, fps: float) -> pa.Table:
 
 def camera_poses(table: pa.Table) -> np.ndarray:
     """(T, 4, 4) camera-to-world poses from a ``camera.parquet`` table, ordered by frame."""
-    order = np.argsort(np.asarray(table.column("frame")))
+    order = np.argsort(numpy_of(table.column("frame")))
     return _fixed_list_to_numpy(table.column("T_world_cam"), (4, 4))[order]
 
 
@@ -142,17 +188,17 @@ def hands_table(
     kp_flat = np.concatenate(columns["keypoints"]).reshape(-1)
     return pa.table(
         {
-            "frame": pa.array(np.concatenate(columns["frame"])),
-            "hand": pa.array(np.concatenate(columns["hand"]).tolist(), pa.string()),
+            "frame": arrow_array(np.concatenate(columns["frame"]), pa.int32()),
+            "hand": arrow_array(np.concatenate(columns["hand"]).tolist(), pa.string()),
             "keypoints": pa.FixedSizeListArray.from_arrays(
-                pa.FixedSizeListArray.from_arrays(pa.array(kp_flat), 3), NUM_KEYPOINTS
+                pa.FixedSizeListArray.from_arrays(arrow_array(kp_flat, pa.float64()), 3), NUM_KEYPOINTS
             ),
             "keypoint_confidence": pa.FixedSizeListArray.from_arrays(
-                pa.array(np.concatenate(columns["keypoint_confidence"]).reshape(-1)),
+                arrow_array(np.concatenate(columns["keypoint_confidence"]), pa.float32()),
                 NUM_KEYPOINTS,
             ),
-            "confidence": pa.array(np.concatenate(columns["confidence"])),
-            "valid": pa.array(np.concatenate(columns["valid"])),
+            "confidence": arrow_array(np.concatenate(columns["confidence"]), pa.float32()),
+            "valid": arrow_array(np.concatenate(columns["valid"]), pa.bool_()),
         },
         schema=HANDS_SCHEMA,
     )
@@ -163,21 +209,21 @@ def hand_arrays(table: pa.Table, hand: str, num_frames: int) -> dict[str, np.nda
 
     Frames without a row for that hand come back invalid with NaN keypoints.
     """
-    rows = table.filter(pc.equal(table.column("hand"), hand))
+    rows = _rows_of(table, hand)
     keypoints = np.full((num_frames, NUM_KEYPOINTS, 3), np.nan)
     kp_conf = np.zeros((num_frames, NUM_KEYPOINTS), dtype=np.float32)
     conf = np.zeros(num_frames, dtype=np.float32)
     valid = np.zeros(num_frames, dtype=bool)
     if rows.num_rows:
-        frames = np.asarray(rows.column("frame"))
+        frames = numpy_of(rows.column("frame"))
         inside = (frames >= 0) & (frames < num_frames)
         frames = frames[inside]
         keypoints[frames] = _fixed_list_to_numpy(rows.column("keypoints"), (NUM_KEYPOINTS, 3))[inside]
         kp_conf[frames] = _fixed_list_to_numpy(rows.column("keypoint_confidence"), (NUM_KEYPOINTS,))[
             inside
         ]
-        conf[frames] = np.asarray(rows.column("confidence"))[inside]
-        valid[frames] = np.asarray(rows.column("valid"))[inside]
+        conf[frames] = numpy_of(rows.column("confidence"))[inside]
+        valid[frames] = numpy_of(rows.column("valid"))[inside]
     return {
         "keypoints": keypoints,
         "keypoint_confidence": kp_conf,
@@ -205,7 +251,7 @@ GRIPPER_SCHEMA = pa.schema(
 
 
 def _fixed(values: np.ndarray, size: int) -> pa.FixedSizeListArray:
-    return pa.FixedSizeListArray.from_arrays(pa.array(np.asarray(values, np.float64).reshape(-1)), size)
+    return pa.FixedSizeListArray.from_arrays(arrow_array(values, pa.float64()), size)
 
 
 def gripper_table(trajectories: list) -> pa.Table:
@@ -218,18 +264,18 @@ def gripper_table(trajectories: list) -> pa.Table:
         parts.append(
             pa.table(
                 {
-                    "frame": pa.array(np.arange(n, dtype=np.int32)),
-                    "hand": pa.array([tr.side] * n, pa.string()),
+                    "frame": arrow_array(np.arange(n), pa.int32()),
+                    "hand": arrow_array([tr.side] * n, pa.string()),
                     "position": _fixed(tr.position, 3),
                     "quat": _fixed(tr.quat, 4),
-                    "width": pa.array(np.asarray(tr.width, np.float64)),
+                    "width": arrow_array(tr.width, pa.float64()),
                     "position_cam": _fixed(tr.position_cam, 3),
                     "quat_cam": _fixed(tr.quat_cam, 4),
-                    "valid": pa.array(tr.valid),
-                    "detected": pa.array(tr.detected),
-                    "gap": pa.array([str(g) for g in tr.gap], pa.string()),
-                    "orientation_frozen": pa.array(tr.frozen),
-                    "velocity_filtered": pa.array(tr.filtered),
+                    "valid": arrow_array(tr.valid, pa.bool_()),
+                    "detected": arrow_array(tr.detected, pa.bool_()),
+                    "gap": arrow_array([str(g) for g in tr.gap], pa.string()),
+                    "orientation_frozen": arrow_array(tr.frozen, pa.bool_()),
+                    "velocity_filtered": arrow_array(tr.filtered, pa.bool_()),
                 },
                 schema=GRIPPER_SCHEMA,
             )
@@ -239,10 +285,10 @@ def gripper_table(trajectories: list) -> pa.Table:
 
 def gripper_arrays(table: pa.Table, hand: str) -> dict[str, np.ndarray]:
     """Per-frame arrays of one hand from ``gripper.parquet`` (ordered by frame)."""
-    rows = table.filter(pc.equal(table.column("hand"), hand))
+    rows = _rows_of(table, hand)
     rows = rows.take(pc.sort_indices(rows.column("frame")))
     out = {
-        "frame": np.asarray(rows.column("frame")),
+        "frame": numpy_of(rows.column("frame")),
         "position": _fixed_list_to_numpy(rows.column("position"), (3,)),
         "quat": _fixed_list_to_numpy(rows.column("quat"), (4,)),
         "position_cam": _fixed_list_to_numpy(rows.column("position_cam"), (3,)),
@@ -250,7 +296,7 @@ def gripper_arrays(table: pa.Table, hand: str) -> dict[str, np.ndarray]:
         "gap": np.asarray(rows.column("gap").to_pylist(), dtype=object),
     }
     for name in ("width", "valid", "detected", "orientation_frozen", "velocity_filtered"):
-        out[name] = np.asarray(rows.column(name))
+        out[name] = numpy_of(rows.column(name))
     return out
 
 
@@ -289,4 +335,4 @@ def render_frames_table(facts, sides: list[str]) -> pa.Table:
         visible_pixels=facts.visible_pixels, robot_mask_fraction=facts.mask_fraction,
         self_contacts=facts.self_contacts, cross_arm_contacts=facts.cross_arm_contacts,
     )  # fmt: skip
-    return pa.table({name: pa.array(columns[name]) for name in RENDER_FRAMES_SCHEMA.names}, schema=RENDER_FRAMES_SCHEMA)
+    return pa.table({f.name: arrow_array(columns[f.name], f.type) for f in RENDER_FRAMES_SCHEMA}, schema=RENDER_FRAMES_SCHEMA)
