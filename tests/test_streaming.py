@@ -99,3 +99,19 @@ def test_export_resizes_frames_and_rescales_the_intrinsics(tmp_path):
     fx, fy, cx, cy = piece.data["observation.camera.intrinsics"][0]
     # half the size: f halves, and the principal point follows the pixel centres (c + ½)/2 − ½
     assert (fx, fy) == (30.0, 30.0) and (cx, cy) == (15.5, 11.5)
+
+
+def test_masks_of_a_video_shorter_than_its_episode_json_fail_in_one_line(tmp_path):
+    from ego2robot.errors import InputError
+    from ego2robot.io import tables
+
+    video.write_video(tmp_path / "rgb.mp4", [np.zeros((48, 64, 3), np.uint8)] * 10, 10.0)
+    meta = {"source": "s", "episode": "e", "fps": 10.0, "width": 64, "height": 48, "num_frames": 12,
+            "instruction": "", "hands": [], "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]]}  # fmt: skip
+    (tmp_path / "episode.json").write_text(json.dumps(meta))
+    tables.write_table(tmp_path / "hands.parquet", tables.hands_table({}, {}))
+    from ego2robot.config import load_params
+
+    with pytest.raises(InputError, match="decoded 10 frames, episode.json says 12"):
+        stage.run_masks(tmp_path, tmp_path / "masks.npz", load_params()["masks"])
+    assert not (tmp_path / "masks.npz").exists()

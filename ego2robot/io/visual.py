@@ -69,7 +69,7 @@ class PackedMasks:
         return len(self.bits)
 
     def __getitem__(self, t: int) -> np.ndarray:
-        return np.unpackbits(self.bits[t], axis=-1, count=self.width).astype(bool)
+        return unpack(self.bits[t], self.width)
 
     def frames(self, start: int, end: int) -> np.ndarray:
         """(end − start, H, W) bool masks of frames [start, end)."""

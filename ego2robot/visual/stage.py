@@ -102,11 +102,18 @@ def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, A
     table = tables.read_table(episode_dir / "hands.parquet", tables.HANDS_SCHEMA)
     hands = {h: tables.hand_arrays(table, h, meta.num_frames) for h in meta.hands}
     ranges = chunk_ranges(meta.num_frames, params["chunk_frames"], params["chunk_overlap_frames"])
-    chunks = progress(video.iter_chunks(path, ranges), total=len(ranges), desc="masks", unit="chunk")
-    bits = segment_chunks(chunks, meta.num_frames, hands, meta.intrinsics, params)
+    decoded = 0  # frames the chunks reached: a short video cuts the last chunk short
+
+    def chunks():
+        nonlocal decoded
+        for start, frames in progress(video.iter_chunks(path, ranges), total=len(ranges), desc="masks", unit="chunk"):
+            decoded = start + len(frames)
+            yield start, frames
+
+    bits = segment_chunks(chunks(), meta.num_frames, hands, meta.intrinsics, params)
+    if decoded != meta.num_frames:
+        raise InputError(path, f"decoded {decoded} frames, episode.json says {meta.num_frames}")
     masks = visual_io.PackedMasks(bits, meta.width)
-    if len(masks) != meta.num_frames:
-        raise InputError(path, f"decoded {len(masks)} frames, episode.json says {meta.num_frames}")
     visual_io.write_mask_bits(out_file, bits, meta.width)
     area = np.bitwise_count(bits.reshape(len(bits), -1)).sum() / max(bits.shape[0] * bits.shape[1] * meta.width, 1)
     log.info("masks: %d frames, mean area %.2f %%, %.2f s/frame", len(masks), 100 * area,
