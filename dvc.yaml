@@ -101,11 +101,14 @@ stages:
       - ik
       - render
       - composite
+      - curation.person_visible
     deps:
       - ego2robot/base_search
       - ego2robot/robots
       - ego2robot/render
       - ego2robot/visual/composite.py
+      - ego2robot/visual/person_prior.py
+      - ego2robot/curation/person_check.py
       - robots
       - workflow/rules/base.smk
       - workflow/rules/render.smk

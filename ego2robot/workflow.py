@@ -227,7 +227,8 @@ def render_job(smk: Any) -> None:
     from ego2robot.render import stage
 
     out_dir = Path(smk.output.video).parent
-    params = {"ik": smk.params.ik, "render": smk.params.render, "composite": smk.params.composite}
+    params = {"ik": smk.params.ik, "render": smk.params.render, "composite": smk.params.composite,
+              "person_visible": smk.params.person_visible}  # fmt: skip
     stage.render_episode(smk.input.episode, smk.input.gripper, smk.input.base, smk.input.masks, smk.input.inpaint,
                          smk.input.depth, smk.wildcards.morphology, out_dir, params)  # fmt: skip
 

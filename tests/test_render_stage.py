@@ -75,7 +75,7 @@ def rendered_episode(tmp_path_factory):
     visual_io.write_masks(tmp / "masks.npz", episode.rendered.arm_mask)
     visual_stage.run_inpaint(folder, tmp / "masks.npz", tmp / "inpaint.npz", PARAMS["inpaint"])
     visual_stage.run_depth(folder, tmp / "gripper.parquet", tmp / "masks.npz", tmp / "depth.npz", PARAMS["depth"])
-    params = {k: PARAMS[k] for k in ("ik", "render", "composite")}
+    params = {**{k: PARAMS[k] for k in ("ik", "render", "composite")}, "person_visible": PARAMS["curation"]["person_visible"]}
     summary = stage.render_episode(folder, tmp / "gripper.parquet", tmp / "base.json", tmp / "masks.npz",
                                    tmp / "inpaint.npz", tmp / "depth.npz", "viperx", tmp / "out", params)  # fmt: skip
     return episode, tmp, summary
@@ -95,6 +95,12 @@ def test_episode_renders_and_composites(rendered_episode):
     fraction = np.asarray(facts["robot_mask_fraction"])
     assert np.allclose(fraction, np.asarray(facts["robot_pixels"]) / (120 * 160))
     assert (np.asarray(facts["gripper_pixels"]) <= np.asarray(facts["robot_pixels"])).all()
+    person = np.asarray(facts["person_fraction"])  # the L1 person_visible measure, per composite frame
+    assert person.shape == (n,) and ((person >= 0) & (person <= 1)).all()
+    # The table reads back through the curation reader, and an older file without the column still reads.
+    assert set(tables.read_render_frames(tmp / "out/frames.parquet")) == set(tables.RENDER_FRAMES_SCHEMA.names)
+    pq.write_table(facts.drop_columns(["person_fraction"]), tmp / "old_frames.parquet")
+    assert "person_fraction" not in tables.read_render_frames(tmp / "old_frames.parquet")
     joints = np.load(tmp / "out/joints.npz")
     assert joints["qpos"].shape[0] == n and len(joints["joint_names"]) > 0
     # The reached TCP (what export turns into state and action) is the target up to the

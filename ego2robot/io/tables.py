@@ -314,8 +314,11 @@ RENDER_FRAMES_SCHEMA = pa.schema(
         pa.field("robot_mask_fraction", pa.float64(), nullable=False),
         pa.field("self_contacts", pa.int64(), nullable=False),
         pa.field("cross_arm_contacts", pa.int64(), nullable=False),
+        pa.field("person_fraction", pa.float64(), nullable=False),
     ]
 )
+# Columns a frames.parquet of an older render stage lacks: read_render_frames leaves them out.
+RENDER_FRAMES_LATER = ("person_fraction",)
 
 
 def render_frames_table(facts, sides: list[str]) -> pa.Table:
@@ -334,5 +337,20 @@ def render_frames_table(facts, sides: list[str]) -> pa.Table:
         home_blend=facts.home_blend, robot_pixels=facts.robot_pixels, gripper_pixels=facts.gripper_pixels,
         visible_pixels=facts.visible_pixels, robot_mask_fraction=facts.mask_fraction,
         self_contacts=facts.self_contacts, cross_arm_contacts=facts.cross_arm_contacts,
+        person_fraction=facts.person_fraction,
     )  # fmt: skip
     return pa.table({f.name: arrow_array(columns[f.name], f.type) for f in RENDER_FRAMES_SCHEMA}, schema=RENDER_FRAMES_SCHEMA)
+
+
+def read_render_frames(path: str | Path) -> dict[str, np.ndarray]:
+    """The columns of a render stage's ``frames.parquet`` as arrays. A file written before a
+    column of ``RENDER_FRAMES_LATER`` existed still reads, without that column (a reader
+    that needs it says so)."""
+    try:
+        with pq.ParquetFile(path) as parquet:
+            present = set(parquet.schema_arrow.names)
+    except (pa.ArrowInvalid, OSError):
+        present = set()  # read_table names what is wrong with the file
+    fields = [f for f in RENDER_FRAMES_SCHEMA if f.name not in RENDER_FRAMES_LATER or f.name in present]
+    table = read_table(path, pa.schema(fields))
+    return {name: numpy_of(table.column(name)) for name in table.column_names}

@@ -10,7 +10,9 @@ episode's camera, and depth-aware compositing into the inpainted video (§3.2, A
    its length from the TCP distance and angle between the tracked pose at the gap's edge and
    the home TCP (:func:`ego2robot.action.gaps.home_blend_frames`).
 4. Per frame: one scene update, RGB + depth + segmentation renders, Eq. 9 compositing over
-   the inpainted frame with the scene depth; the facts L1 curation needs are recorded.
+   the inpainted frame with the scene depth; the facts L1 curation needs are recorded,
+   among them ``person_fraction``: the share of the composite where the person prior still
+   sees a person outside the drawn robot (:mod:`ego2robot.curation.person_check`).
 5. The robot's own end-effector: the TCP pose each arm reached (forward kinematics of the
    tracked joints, world frame) and its pad opening, per hand, in ``joints.npz``
    (``tcp_world`` (T, 2, 4, 4) and ``gripper_width`` (T, 2), left then right, NaN where no
@@ -33,6 +35,7 @@ import numpy as np
 
 from ego2robot.action.gaps import LARGE, blend_gaps_to_home, home_blend_frames, runs
 from ego2robot.base_search.stage import ARM_OF_SIDE, world_tcp
+from ego2robot.curation.person_check import PersonCheck
 from ego2robot.errors import InputError
 from ego2robot.geometry.camera import invert_transform
 from ego2robot.io import episode as episode_io
@@ -200,7 +203,8 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
             facts.tracking_error[:, meta.hands.index(side)] = motion.position_error[:, k]
         facts.home_blend |= motion.home
     bases = {inst.prefix: inst.T_world_base for inst in instances}
-    with RobotScene(robot, bases, W, H, render, colour) if instances else nullcontext() as scene:
+    scene_context = RobotScene(robot, bases, W, H, render, colour) if instances else nullcontext()
+    with scene_context as scene, PersonCheck(params["person_visible"]) as person_check:
         data = {"robot": mujoco.MjData(robot.model)}
         if scene is not None:
             data["scene"] = mujoco.MjData(scene.model)
@@ -213,6 +217,7 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
                     break
                 background = inpainted.apply(t, frame)
                 if scene is None:
+                    facts.person_fraction[t] = person_check(background, None)
                     yield background
                     continue
                 rendered = scene.render(q_all[t], meta.intrinsics, T_world_cam[t])
@@ -224,6 +229,7 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
                 facts.robot_pixels[t] = int(rendered.robot_mask.sum())
                 facts.gripper_pixels[t] = int(rendered.gripper_mask.sum())
                 facts.visible_pixels[t] = int(shown.sum())
+                facts.person_fraction[t] = person_check(out, shown)
                 contacts = _scene_contacts(robot, scene, instances, motions, q_all[t], t, data)
                 facts.self_contacts[t], facts.cross_arm_contacts[t] = contacts
                 yield out
@@ -256,6 +262,7 @@ class _FrameFacts:
         self.mask_fraction = np.zeros(n)
         self.self_contacts = np.zeros(n, np.int64)
         self.cross_arm_contacts = np.zeros(n, np.int64)
+        self.person_fraction = np.zeros(n)
 
     def table(self, sides: list[str]):
         return tables.render_frames_table(self, sides)

@@ -21,7 +21,14 @@ RENDER_UNIT = JobUnit(
 rule render_episode:
     input:
         **RENDER_UNIT.inputs,
-        code=code_files("render", "robots", "visual/composite.py", "io"),
+        code=code_files(
+            "render",
+            "robots",
+            "visual/composite.py",
+            "visual/person_prior.py",
+            "curation/person_check.py",
+            "io",
+        ),
     output:
         **RENDER_UNIT.outputs,
     log:
@@ -39,6 +46,7 @@ rule render_episode:
         ik=PARAMS["ik"],
         render=PARAMS["render"],
         composite=PARAMS["composite"],
+        person_visible=PARAMS["curation"]["person_visible"],
     script:
         "../scripts/render.py"
 

@@ -1,0 +1,62 @@
+"""What removal missed: the share of a composite frame where a person is still visible and
+no robot is drawn (the L1 check ``person_visible``; not from the paper, issue 20).
+
+The render stage measures it on every composite frame (Eq. 9) with the learned person
+prior (:class:`ego2robot.visual.person_prior.PersonPrior`) and records it in
+``frames.parquet`` as ``person_fraction``; L1 compares it with
+``curation.l1.max_person_fraction``. The robot's shown pixels are left out, grown by
+``robot_margin_fraction`` of the image's shorter side: the prior works at 256 × 256 and its
+edges are blurry, so it spills a few pixels past anything it fires on (the robot included).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import cv2
+import numpy as np
+
+from ego2robot.visual.person_prior import PersonPrior, person_pixels
+
+
+def margin_px(shape: tuple[int, int], margin_fraction: float) -> int:
+    """The robot-mask growth in pixels for an image of ``shape`` (H, W)."""
+    return int(round(margin_fraction * min(shape[:2])))
+
+
+def grow(mask: np.ndarray, radius: int) -> np.ndarray:
+    """``mask`` dilated by a disc of ``radius`` pixels (unchanged for radius 0)."""
+    if radius <= 0 or not mask.any():
+        return np.asarray(mask, bool)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    return cv2.dilate(mask.astype(np.uint8), kernel) > 0
+
+
+def person_fraction(probability: np.ndarray, robot_shown: np.ndarray | None, threshold: float, radius: int) -> float:
+    """Share of the image that the prior calls the person, outside the grown robot mask."""
+    person = person_pixels(probability, threshold)
+    if robot_shown is not None:
+        person &= ~grow(robot_shown, radius)
+    return float(person.mean())
+
+
+class PersonCheck:
+    """Per composite frame, :func:`person_fraction`; ``params`` is ``curation.person_visible``."""
+
+    def __init__(self, params: dict[str, Any]) -> None:
+        self.threshold = float(params["probability_threshold"])
+        self.margin_fraction = float(params["robot_margin_fraction"])
+        self.prior = PersonPrior(params["model"])
+
+    def __call__(self, composite: np.ndarray, robot_shown: np.ndarray | None) -> float:
+        radius = margin_px(composite.shape, self.margin_fraction)
+        return person_fraction(self.prior(composite), robot_shown, self.threshold, radius)
+
+    def close(self) -> None:
+        self.prior.close()
+
+    def __enter__(self) -> PersonCheck:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
