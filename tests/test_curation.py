@@ -10,7 +10,7 @@ import pytest
 
 from ego2robot.config import load_params
 from ego2robot.curation import l1, l2, l3
-from ego2robot.curation.stage import EpisodeInput, curate, report
+from ego2robot.curation.stage import EpisodeInput, curate, report, report_markdown
 from ego2robot.export.state_action import StateAction, state_action
 from ego2robot.vlm.client import AnswerRejected
 
@@ -27,6 +27,7 @@ def facts(n: int, hands=("right",), **overrides) -> dict[str, np.ndarray]:
         "robot_mask_fraction": np.full(n, 0.1),
         "self_contacts": np.zeros(n, int),
         "cross_arm_contacts": np.zeros(n, int),
+        "person_fraction": np.zeros(n),
     }
     for hand in ("left", "right"):
         out[f"detected_{hand}"] = np.full(n, hand in hands)
@@ -56,6 +57,7 @@ FPS = 30.0  # ⌊0.3 · 30⌋ = 9 frames minimum run
         ("self_contacts", 1, l1.SELF_COLLISION),
         ("cross_arm_contacts", 2, l1.CROSS_ARM),
         ("robot_mask_fraction", 0.71, l1.MASK_TOO_LARGE),
+        ("person_fraction", L1["max_person_fraction"] + 1e-3, l1.PERSON_VISIBLE),
     ],
 )
 def test_each_l1_rule_invalidates_its_frames_with_its_reason(column, value, reason):
@@ -69,7 +71,7 @@ def test_each_l1_rule_invalidates_its_frames_with_its_reason(column, value, reas
 
 @pytest.mark.parametrize(
     "column, value", [("tracking_error_right_m", 0.0499), ("cross_arm_contacts", 1), ("robot_mask_fraction", 0.70),
-                      ("visible_pixels", 1)],
+                      ("visible_pixels", 1), ("person_fraction", L1["max_person_fraction"])],
 )  # fmt: skip
 def test_l1_thresholds_are_exclusive_where_the_paper_says(column, value):
     base = facts(40)
@@ -82,6 +84,16 @@ def test_self_collision_rule_can_be_switched_off():
     params = {**L1, "reject_self_collision": False}
     flags = l1.l1_flags(facts(40, self_contacts=with_frames(base["self_contacts"], range(5, 15), 3)), ["right"], FPS, params)
     assert flags.valid.all()
+
+
+def test_person_visible_check_can_be_switched_off_and_then_needs_no_column():
+    base = facts(40)
+    seen = facts(40, person_fraction=with_frames(base["person_fraction"], range(5, 15), 0.5))
+    assert not l1.l1_flags(seen, ["right"], FPS, L1).valid[5:15].any()
+    params = {**L1, "check_person_visible": False}
+    assert l1.l1_flags(seen, ["right"], FPS, params).valid.all()
+    del seen["person_fraction"]  # frames.parquet of a render stage older than the check
+    assert l1.l1_flags(seen, ["right"], FPS, params).valid.all()
 
 
 def test_bimanual_frame_needs_both_hands():
@@ -280,3 +292,18 @@ def test_l3_prompt_is_the_papers_verbatim():
     assert "Task Description: put the cup on the plate\n" in prompt
     assert prompt.startswith("You are evaluating whether a manipulation video matches its text description.\n")
     assert prompt.rstrip().endswith('Respond in JSON: {"is_consistent": true/false, "confidence": 0.0-1.0, "reasoning": "..."}')
+
+
+def test_person_visible_frames_are_counted_in_the_report_and_skipped_for_listed_sources():
+    n = 60
+    seen = facts(n, person_fraction=with_frames(np.zeros(n), range(20, 30), 0.5))
+    params = copy.deepcopy(CURATION)
+    params["l2"]["sudden_change"]["enabled"] = False
+    inputs = [EpisodeInput("real", 30.0, ["right"], seen, smooth_motion(n, 0), source="my_videos"),
+              EpisodeInput("synth", 30.0, ["right"], seen, smooth_motion(n, 1), source="synthetic")]  # fmt: skip
+    assert "synthetic" in params["l1"]["person_visible_skip_sources"]
+    cur = curate(inputs, params)
+    assert not cur.episodes[0].flags.valid[20:30].any() and cur.episodes[1].flags.valid.all()
+    rep = report(cur)
+    assert rep["frames"]["by_reason"][l1.PERSON_VISIBLE] == 10 and rep["frames"]["removed_by_level"]["L1"] == 10
+    assert f"| {l1.PERSON_VISIBLE} | 10 |" in report_markdown("x", rep)

@@ -4,7 +4,9 @@ A frame is valid when every hand the episode follows was detected, every tracked
 position error is below ``max_tracking_error_m``, the composited robot shows at least
 ``min_robot_visible_px`` pixels, and no self-collision occurs. It is also invalid when the
 bimanual cross-arm contacts exceed ``max_cross_arm_contacts`` or the robot mask covers more
-than ``max_robot_mask_fraction`` of the image.
+than ``max_robot_mask_fraction`` of the image, and (not from the paper: issue 20) when a
+person is still visible where no robot is drawn: the render stage's ``person_fraction``
+above ``max_person_fraction`` (``person_visible``; switched by ``check_person_visible``).
 
 Stability erosion: a valid run shorter than ``⌊erosion_min_run_s · fps⌋`` frames that is
 bounded by invalid frames becomes invalid. The episode's first and last frame count as
@@ -30,8 +32,9 @@ NOT_VISIBLE = "robot_not_visible"
 SELF_COLLISION = "self_collision"
 CROSS_ARM = "cross_arm_contacts"
 MASK_TOO_LARGE = "robot_mask_too_large"
+PERSON_VISIBLE = "person_visible"
 UNSTABLE = "unstable_short_run"
-L1_REASONS = (NO_HAND, IK_ERROR, NOT_VISIBLE, SELF_COLLISION, CROSS_ARM, MASK_TOO_LARGE, UNSTABLE)
+L1_REASONS = (NO_HAND, IK_ERROR, NOT_VISIBLE, SELF_COLLISION, CROSS_ARM, MASK_TOO_LARGE, PERSON_VISIBLE, UNSTABLE)
 
 
 @dataclass
@@ -75,7 +78,7 @@ def l1_flags(facts: dict[str, np.ndarray], hands: list[str], fps: float, params:
 
     ``facts`` are the columns of ``frames.parquet`` as arrays (``detected_<hand>``,
     ``tracking_error_<hand>_m``, ``visible_pixels``, ``robot_mask_fraction``, ``self_contacts``,
-    ``cross_arm_contacts``); ``hands`` the hands the episode follows; ``params`` is
+    ``cross_arm_contacts``, ``person_fraction``); ``hands`` the hands the episode follows; ``params`` is
     ``curation.l1``.
     """
     n = len(facts["visible_pixels"])
@@ -95,5 +98,7 @@ def l1_flags(facts: dict[str, np.ndarray], hands: list[str], fps: float, params:
         flags.add(SELF_COLLISION, np.asarray(facts["self_contacts"]) > 0)
     flags.add(CROSS_ARM, np.asarray(facts["cross_arm_contacts"]) > params["max_cross_arm_contacts"])
     flags.add(MASK_TOO_LARGE, np.asarray(facts["robot_mask_fraction"]) > params["max_robot_mask_fraction"])
+    if params["check_person_visible"]:
+        flags.add(PERSON_VISIBLE, np.asarray(facts["person_fraction"]) > params["max_person_fraction"])
     flags.add(UNSTABLE, erode_short_runs(flags.valid, min_run_frames(params["erosion_min_run_s"], fps)))
     return flags

@@ -55,6 +55,7 @@ class EpisodeInput:
     facts: dict[str, np.ndarray]  # frames.parquet columns
     motion: StateAction  # full-rate state and action
     audit: dict[str, Any] = field(default_factory=lambda: {"status": l3.UNAUDITED, "why": "no audit"})
+    source: str = ""  # the episode's source (episode.json)
 
 
 @dataclass
@@ -102,10 +103,19 @@ def _masked(x: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return out
 
 
+def l1_params(p1: dict[str, Any], source: str) -> dict[str, Any]:
+    """``curation.l1`` for an episode of ``source``: the person_visible check is off for the
+    sources of ``person_visible_skip_sources`` (docs/curation.md: the prior fires on the
+    synthetic renderer's own scene)."""
+    if source in p1["person_visible_skip_sources"]:
+        return {**p1, "check_person_visible": False}
+    return p1
+
+
 def curate(inputs: list[EpisodeInput], params: dict[str, Any]) -> DatasetCuration:
     """L1, L2 and L3 over one dataset; ``params`` is the ``curation`` section."""
     p1, p2, p3 = params["l1"], params["l2"], params["l3"]
-    flags = [l1.l1_flags(e.facts, e.hands, e.fps, p1) for e in inputs]
+    flags = [l1.l1_flags(e.facts, e.hands, e.fps, l1_params(p1, e.source)) for e in inputs]
     quantiles = tuple(p2["quantiles"])
     streams = {"state": [state_stream(e.motion) for e in inputs], "action": [action_stream(e.motion) for e in inputs]}
     streams = {k: [_masked(x, f.valid) for x, f in zip(v, flags)] for k, v in streams.items()}
@@ -234,15 +244,28 @@ def read_rendered(episode_dir: str | Path, robot_dir: str | Path) -> RenderedEpi
     return RenderedEpisode(meta, joints["tcp_world"], joints["gripper_width"], T_world_cam)
 
 
-def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_file: str | Path | None) -> EpisodeInput:
+def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_file: str | Path | None,
+                       need: tuple[str, ...] = ()) -> EpisodeInput:  # fmt: skip
+    """One episode's curation input; ``need``: ``frames.parquet`` columns this curation reads
+    that an older render stage did not write (:func:`needed_columns`)."""
     rendered = read_rendered(episode_dir, robot_dir)
     meta = rendered.meta
     motion = state_action(rendered.tcp_world, rendered.gripper_width, rendered.T_world_cam)
-    table = tables.read_table(Path(robot_dir) / "frames.parquet", tables.RENDER_FRAMES_SCHEMA)
-    facts = {name: table.column(name).to_numpy() for name in table.column_names}
+    path = Path(robot_dir) / "frames.parquet"
+    facts = tables.read_render_frames(path)
+    for name in need:
+        if name not in facts:
+            raise InputError(path, f"has no column {name!r} (written by an older render stage; rerun render, "
+                                   "or set curation.l1.check_person_visible: false)")  # fmt: skip
     if len(facts["frame"]) != meta.num_frames:
-        raise InputError(Path(robot_dir) / "frames.parquet", f"has {len(facts['frame'])} rows, the episode {meta.num_frames}")
-    return EpisodeInput(meta.episode, meta.fps, list(meta.hands), facts, motion, read_audit(audit_file))
+        raise InputError(path, f"has {len(facts['frame'])} rows, the episode {meta.num_frames}")
+    return EpisodeInput(meta.episode, meta.fps, list(meta.hands), facts, motion, read_audit(audit_file), meta.source)
+
+
+def needed_columns(params: dict[str, Any]) -> tuple[str, ...]:
+    """The later ``frames.parquet`` columns (``tables.RENDER_FRAMES_LATER``) that the
+    ``curation`` params make L1 read."""
+    return ("person_fraction",) if params["l1"]["check_person_visible"] else ()
 
 
 def read_audit(audit_file: str | Path | None) -> dict[str, Any]:
@@ -277,7 +300,7 @@ def run_curation(items: list[tuple[str, str, str | None]], out_dir: str | Path, 
     """Rule ``curate_dataset``: ``items`` are (episode dir, render dir, audit file) per episode;
     writes ``frames.parquet``, ``report.json`` and ``report.md`` into ``out_dir``."""
     out_dir = Path(out_dir)
-    inputs = [read_episode_input(*item) for item in items]
+    inputs = [read_episode_input(*item, need=needed_columns(params)) for item in items]
     curation = curate(inputs, params)
     rep = report(curation)
     out_dir.mkdir(parents=True, exist_ok=True)

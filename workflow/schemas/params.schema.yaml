@@ -610,13 +610,14 @@ properties:
   curation:
     type: object
     additionalProperties: false
-    required: [l1, l2, l3]
+    required: [l1, person_visible, l2, l3]
     properties:
       l1:
         type: object
         additionalProperties: false
         required: [max_tracking_error_m, min_robot_visible_px, reject_self_collision,
-                   max_cross_arm_contacts, max_robot_mask_fraction, erosion_min_run_s]
+                   max_cross_arm_contacts, max_robot_mask_fraction, erosion_min_run_s,
+                   check_person_visible, max_person_fraction, person_visible_skip_sources]
         properties:
           max_tracking_error_m: {$ref: "#/definitions/positive_number"}
           min_robot_visible_px: {$ref: "#/definitions/nonnegative_int"}
@@ -624,6 +625,20 @@ properties:
           max_cross_arm_contacts: {$ref: "#/definitions/nonnegative_int"}
           max_robot_mask_fraction: {$ref: "#/definitions/fraction"}
           erosion_min_run_s: {$ref: "#/definitions/nonnegative_number"}
+          check_person_visible: {type: boolean}
+          max_person_fraction: {$ref: "#/definitions/fraction"}
+          person_visible_skip_sources:
+            type: array
+            uniqueItems: true
+            items: {$ref: "#/definitions/nonempty_string"}
+      person_visible:
+        type: object
+        additionalProperties: false
+        required: [model, probability_threshold, robot_margin_fraction]
+        properties:
+          model: {enum: [general, landscape]}
+          probability_threshold: {$ref: "#/definitions/fraction"}
+          robot_margin_fraction: {$ref: "#/definitions/fraction"}
       l2:
         type: object
         additionalProperties: false
