@@ -165,6 +165,14 @@ masks:
       colour_prob: 0.5         # colour posterior above which a corridor pixel is probably the person
       grabcut_iterations: 4    # GrabCut iterations per frame
       passes: 2                # colour-model passes (each later one learns from the previous masks)
+      person_prior: true       # learned person prior (MediaPipe selfie segmentation, in the installed wheel): frames without a tracked hand are segmented too (issue 20)
+      prior_seed: 0.8          # prior above which a moving, person-coloured pixel seeds the person
+      prior_probable: 0.4      # prior above which a pixel inside the region is probably the person
+      prior_region: 0.15       # prior above which (grown by region_grow) GrabCut may put the person
+      region_grow: 0.06        # growth of the prior's region, fraction of min(H, W)
+      propagate_frames: 15     # a mask is carried by optical flow (DIS) into at most this many frames without a tracked hand, either side
+      prior_min_precision: 0.5 # the prior is used in a chunk only when this share of its person pixels lies in the tracked arms' corridors
+      arm_radius_m: 0.045      # half-width of a drawn forearm / upper-arm bone (arms.npz, e.g. EgoDex's shoulder-elbow-wrist), metres
   text_prompt: person        # A.4 Arm segmentation: text prompt
   anchor: middle             # A.4 Arm segmentation: middle frame as prompt anchor for temporal propagation
   chunk_frames: 400          # A.4 Arm segmentation: chunk length
@@ -194,6 +202,8 @@ inpaint:
       ransac_px: 1.5           # RANSAC reprojection threshold of the homography, pixels
       min_inliers: 25          # homographies with fewer inlier tracks than this are not trusted
       spatial_radius_px: 5     # cv2.inpaint (Telea) neighbourhood radius, pixels, for pixels no frame saw
+      unmasked_source_max_person: 0.002  # a frame with an empty mask is copied from only if the person prior finds less than this share of it a person (an empty mask may be an arm not found: a ghost)
+      spatial_guard_px: 4      # the band this wide just outside the fill region is not spatial context (a missed arm edge would be spread inward)
     propainter:              # A.4 Hand removal (ProPainter settings)
       fp16: true             # A.4 Hand removal: half precision
       neighbor_length: 10    # A.4 Hand removal: local neighbour frames

@@ -7,6 +7,8 @@ import pytest
 import yaml
 
 from ego2robot.errors import ConfigError
+from ego2robot.geometry.camera import invert_transform, project, transform_points
+from ego2robot.sim.motion import SHOULDER
 from ego2robot.visual.arm_segmentation import BuiltinSegmenterSettings, resolve_settings, segment_arms
 from ego2robot.visual.mask_postprocess import postprocess
 from tests.conftest import GT_CONFIG
@@ -59,6 +61,28 @@ def clip():
     return episode.rendered.rgb[:20], {"right": episode.keypoints_cam["right"][:20]}, np.asarray(episode.meta.K)
 
 
+KEYPOINTS_ONLY = {"person_prior": False, "propagate_frames": 0}  # the per-frame keypoint path alone
+
+
+@pytest.fixture(scope="module")
+def clip_truth():
+    """20 frames of a one-hand episode with its ground-truth person masks."""
+    episode = generated_episode(GT_CONFIG, "right-001")
+    return (episode.rendered.rgb[:20], {"right": episode.keypoints_cam["right"][:20]}, np.asarray(episode.meta.K),
+            episode.rendered.arm_mask[:20])  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def arm_chain():
+    """(20, 3, 3) shoulder, elbow, wrist of the synthetic right arm in the camera frame, as
+    EgoDex records them (transforms/rightArm, rightForearm, rightHand)."""
+    episode = generated_episode(GT_CONFIG, "right-001")
+    anim = episode.animation
+    world = np.stack([np.broadcast_to(SHOULDER["right"], anim.elbow["right"].shape), anim.elbow["right"],
+                      anim.wrist["right"]], axis=1)[:20]  # fmt: skip
+    return np.stack([transform_points(invert_transform(anim.T_world_cam[t]), world[t]) for t in range(20)])
+
+
 def test_no_valid_hand_gives_empty_masks(clip):
     frames, keypoints, K = clip
     masks = segment_arms(frames, keypoints, {"right": np.zeros(len(frames), bool)}, K)
@@ -71,9 +95,39 @@ def test_no_valid_hand_gives_empty_masks(clip):
 def test_frames_without_a_valid_hand_are_empty(clip):
     frames, keypoints, K = clip
     valid = np.arange(len(frames)) % 2 == 0
-    masks = segment_arms(frames, keypoints, {"right": valid}, K)
+    masks = segment_arms(frames, keypoints, {"right": valid}, K, KEYPOINTS_ONLY)
     assert not masks[~valid].any()
     assert masks[valid].reshape(valid.sum(), -1).any(axis=1).all()
+
+
+def test_propagation_carries_the_arm_into_frames_the_tracker_lost(clip_truth):
+    """The hand is tracked in every 5th frame only (a landmarker losing it on real video):
+    optical-flow propagation from the tracked frames masks the arm in the others, where the
+    keypoint path alone leaves them empty."""
+    frames, keypoints, K, truth = clip_truth
+    valid = np.arange(len(frames)) % 5 == 0
+    lost = ~valid & truth.reshape(len(truth), -1).any(axis=1)
+    alone = segment_arms(frames, keypoints, {"right": valid}, K, KEYPOINTS_ONLY)
+    carried = segment_arms(frames, keypoints, {"right": valid}, K, {"person_prior": False})
+    assert not alone[lost].any()
+    assert median_iou(carried[lost], truth[lost]) >= 0.7
+
+
+def test_recorded_arm_joints_lie_inside_the_mask(clip_truth, arm_chain):
+    """Where the source records the arm (EgoDex's shoulder, elbow, wrist), the projected
+    upper arm and forearm lie inside the person mask for ≥ 95 % of their in-image length."""
+    frames, keypoints, K, _ = clip_truth
+    valid = {"right": np.ones(len(frames), bool)}
+    masks = segment_arms(frames, keypoints, valid, K, {"person_prior": False}, {"right": arm_chain})
+    inside, total = 0, 0
+    for t in range(len(frames)):
+        uv = project(arm_chain[t], K)
+        for a, b in zip(uv[:-1], uv[1:]):
+            points = np.round(a + np.linspace(0, 1, 200)[:, None] * (b - a)).astype(int)
+            seen = (points[:, 0] >= 0) & (points[:, 0] < masks.shape[2]) & (points[:, 1] >= 0) & (points[:, 1] < masks.shape[1])
+            total += seen.sum()
+            inside += masks[t, points[seen, 1], points[seen, 0]].sum()
+    assert total > 0 and inside / total >= 0.95
 
 
 def test_settings_override_by_name_and_reject_unknown_keys():

@@ -27,6 +27,7 @@ from ego2robot.io.atomic import atomic_file, write_text_atomic
 
 SCHEMA_VERSION = 1
 EPISODE_FILES = ("episode.json", "rgb.mp4", "camera.parquet", "hands.parquet")
+ARM_JOINTS_FILE = "arms.npz"  # optional: per side (T, k, 3) arm chain, shoulder → wrist, camera frame
 
 
 # Plausible pinhole fields of view (degrees): narrower is a telephoto no egocentric camera
@@ -148,3 +149,17 @@ def read_npz(path: str | Path, max_bytes: int = MAX_NPZ_BYTES) -> dict[str, np.n
         raise InputError(path, f"refused: holds pickled objects or is corrupt ({exc})") from exc
     except (OSError, EOFError, zipfile.BadZipFile) as exc:
         raise InputError(path, f"not a readable .npz ({exc})") from exc
+
+
+def read_arm_joints(folder: str | Path, num_frames: int) -> dict[str, np.ndarray]:
+    """side → (T, k, 3) arm chain in the camera frame (metres, NaN where unknown) from the
+    episode's optional ``arms.npz`` (sources that record the arm, e.g. EgoDex's shoulder,
+    elbow and wrist); {} when the episode has none."""
+    path = Path(folder) / ARM_JOINTS_FILE
+    if not path.is_file():
+        return {}
+    arms = read_npz(path)
+    for side, chain in arms.items():
+        if side not in ("left", "right") or chain.ndim != 3 or chain.shape[0] != num_frames or chain.shape[2] != 3:
+            raise InputError(path, f"{side!r}: expected a 'left'/'right' array of shape ({num_frames}, k, 3), got {chain.shape}")
+    return {side: np.asarray(chain, float) for side, chain in arms.items()}

@@ -113,12 +113,15 @@ def write_episode_folder(
     confidence: dict[str, np.ndarray] | None = None,
     keypoint_confidence: dict[str, np.ndarray] | None = None,
     max_side_px: int | None = None,
+    arm_joints_cam: dict[str, np.ndarray] | None = None,
 ) -> None:
     """Write the standard episode folder atomically. ``video`` is a video file or an
     iterable of RGB frames at ``meta``'s size. Frames are streamed: decoded (or taken from
     the iterable), resized to :func:`working_size` for ``max_side_px`` and encoded one at a
     time, so memory does not grow with the episode's length. A video file already at that
-    size in H.264 is copied as it is. ``meta`` is written with the working size and K."""
+    size in H.264 is copied as it is. ``meta`` is written with the working size and K.
+    ``arm_joints_cam`` (side → (T, k, 3) camera-frame chain, shoulder first) goes to
+    ``arms.npz`` where the source records the arm; the segmenter draws it."""
     source_meta = meta
     meta = at_working_size(meta, max_side_px)
     size = (meta.width, meta.height)
@@ -136,6 +139,8 @@ def write_episode_folder(
         tables.write_table(
             tmp / "hands.parquet", tables.hands_table(keypoints_cam, valid, confidence, keypoint_confidence)
         )
+        if arm_joints_cam:
+            episode_io.write_npz(tmp / episode_io.ARM_JOINTS_FILE, **{s: np.asarray(a, np.float32) for s, a in arm_joints_cam.items()})
         episode_io.write_meta(tmp, meta)
 
 

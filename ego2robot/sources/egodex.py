@@ -50,6 +50,10 @@ JOINTS: tuple[str, ...] = (
     *[f"{f}Finger{part}" for f in _FINGERS for part in ("Knuckle", "IntermediateBase", "IntermediateTip", "Tip")],
 )  # fmt: skip
 
+# The arm chain the segmenter draws (docs/visual.md): shoulder, upper arm (at the shoulder
+# joint), forearm (at the elbow), then the wrist, which is the hand's keypoint 0.
+ARM_CHAIN: tuple[str, ...] = ("Shoulder", "Arm", "Forearm", "Hand")
+
 # The real files' camera is OpenCV-axed; ARKit's own (OpenGL) axes stay a fallback, and the
 # data check (hands in front of the camera) decides, so a re-exported file cannot flip us.
 CONVENTIONS = ("opencv", "opengl")
@@ -219,6 +223,17 @@ def _hands(h5: h5py.File, path: Path, n: int) -> tuple[dict[str, np.ndarray], di
     return world, confidence
 
 
+def _arms(h5: h5py.File, path: Path, n: int, sides: list[str]) -> dict[str, np.ndarray]:
+    """Per side: (T, k, 3) world positions of the :data:`ARM_CHAIN` joints the file has
+    (in chain order; a side with fewer than two of them is left out)."""
+    arms = {}
+    for side in sides:
+        names = [j for j in ARM_CHAIN if f"transforms/{side}{j}" in h5]
+        if len(names) >= 2:
+            arms[side] = np.stack([_dataset(h5, path, f"transforms/{side}{j}", (n, 4, 4))[:, :3, 3] for j in names], axis=1)
+    return arms
+
+
 def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) -> None:
     entry = _find(cfg, episode)
     path, video = entry.hdf5, entry.hdf5.with_suffix(".mp4")
@@ -234,6 +249,7 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
         n = len(camera)
         K = validate_intrinsics(path, _dataset(h5, path, "camera/intrinsic", (3, 3)), width, height)
         world, confidence = _hands(h5, path, n)
+        arms_world = _arms(h5, path, n, sorted(world))
         text = instruction(h5.attrs)
         task_attr = _text(h5.attrs, "task") or None
     if not world:
@@ -248,6 +264,7 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
     for side, points in world.items():
         keypoints_cam[side] = np.stack([transform_points(T, p) for T, p in zip(T_cam_world, points)])
         valid[side] = np.isfinite(keypoints_cam[side]).all(axis=(1, 2)) & (confidence[side][:, 0] > 0)
+    arms_cam = {side: np.stack([transform_points(T, p) for T, p in zip(T_cam_world, chain)]) for side, chain in arms_world.items()}
     meta = EpisodeMeta(
         source=source, episode=episode, fps=fps, width=width, height=height, num_frames=n,
         instruction=text, hands=sorted(world), K=K.tolist(), has_sensor_depth=False,
@@ -259,5 +276,5 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
     write_episode_folder(
         out_dir, meta, video, T_world_cam, keypoints_cam, valid,
         confidence={s: c.mean(axis=1) for s, c in confidence.items()}, keypoint_confidence=confidence,
-        max_side_px=cfg.get("max_side_px"),
+        max_side_px=cfg.get("max_side_px"), arm_joints_cam=arms_cam,
     )  # fmt: skip

@@ -33,6 +33,7 @@ A.4 post-processing (:mod:`ego2robot.visual.mask_postprocess`) then cleans.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -53,6 +54,7 @@ BONES: tuple[tuple[int, int], ...] = (
     (5, 9), (9, 13), (13, 17),
 )  # fmt: skip
 WRIST = 0
+log = logging.getLogger(__name__)
 GRABCUT_RNG_SEED = 0  # OpenCV RNG seed before each GrabCut (see grabcut)
 # Step 2's homographies: corners 7 px (a 15 × 15 square) clear of the bones, a fit from 8 tracks.
 MOTION_TRACKER = TrackerSettings(max_corners=400, exclude_margin_px=7, ransac_px=1.5, min_tracks=8, min_inliers=0)
@@ -73,6 +75,14 @@ class BuiltinSegmenterSettings:
     colour_prob: float = 0.5  # colour posterior above which a corridor pixel is probably person
     grabcut_iterations: int = 4  # GrabCut iterations per frame
     passes: int = 2  # colour-model passes (the second learns from the first's masks)
+    person_prior: bool = True  # use the learned person prior (MediaPipe selfie segmentation)
+    prior_seed: float = 0.8  # prior above which a pixel seeds the person (with colour support)
+    prior_probable: float = 0.4  # prior above which a pixel is probably the person
+    prior_region: float = 0.15  # prior above which (grown by region_grow) GrabCut may put the person
+    region_grow: float = 0.06  # growth of the prior's region, fraction of min(H, W)
+    arm_radius_m: float = 0.045  # half-width of a drawn forearm / upper-arm bone, metres
+    prior_min_precision: float = 0.5  # the prior is trusted in a chunk only if this share of it lies in the arm corridors
+    propagate_frames: int = 15  # a mask is carried by optical flow into at most this many seedless frames either side
 
 
 def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
@@ -95,6 +105,11 @@ def resolve_settings(settings: dict[str, Any] | None) -> BuiltinSegmenterSetting
             if key == "background_offsets":
                 value = tuple(int(v) for v in value)
                 positive = bool(value) and all(v > 0 for v in value)
+            elif key == "person_prior":
+                value, positive = bool(value), True
+            elif key == "propagate_frames":
+                value = int(value)
+                positive = value >= 0
             else:
                 value = type(getattr(defaults, key))(value)
                 positive = value > 0
@@ -319,22 +334,24 @@ def keep_touching(mask: np.ndarray, seed: np.ndarray) -> np.ndarray:
 
 def segment_frame(
     frame: np.ndarray,
-    bones: np.ndarray,
+    seeds: np.ndarray,
     region: np.ndarray,
     diff: np.ndarray,
     colour: np.ndarray,
+    prior: np.ndarray,
     cfg: BuiltinSegmenterSettings,
 ) -> np.ndarray:
-    """One frame's person mask: GrabCut inside ``region`` seeded by bones, motion and the
-    colour posterior ``colour`` (h, w)."""
-    if not bones.any():
-        return np.zeros(bones.shape, bool)
-    labels = np.full(bones.shape, cv2.GC_BGD, np.uint8)
+    """One frame's person mask: GrabCut inside ``region`` seeded by ``seeds`` (certain
+    person: bones, confident prior), motion, the colour posterior ``colour`` (h, w) and the
+    person prior ``prior`` (h, w); only the components that touch the seeds are kept."""
+    if not seeds.any():
+        return np.zeros(seeds.shape, bool)
+    labels = np.full(seeds.shape, cv2.GC_BGD, np.uint8)
     labels[region] = cv2.GC_PR_BGD
-    likely = region & ((diff > cfg.motion_weak) | (colour > cfg.colour_prob))
+    likely = region & ((diff > cfg.motion_weak) | (colour > cfg.colour_prob) | (prior > cfg.prior_probable))
     labels[likely] = cv2.GC_PR_FGD
-    labels[(region & (diff > cfg.motion_strong) & (colour > 0.5 * cfg.colour_prob)) | bones] = cv2.GC_FGD
-    return keep_touching(grabcut(frame, labels, cfg.grabcut_iterations), bones)
+    labels[(region & (diff > cfg.motion_strong) & (colour > 0.5 * cfg.colour_prob)) | seeds] = cv2.GC_FGD
+    return keep_touching(grabcut(frame, labels, cfg.grabcut_iterations), seeds)
 
 
 # ---------------------------------------------------------------------------------------
@@ -384,32 +401,117 @@ def spatial_priors(
     return region, wide
 
 
+def prior_regions(prior: np.ndarray, cfg: BuiltinSegmenterSettings) -> tuple[np.ndarray, np.ndarray]:
+    """(T, h, w) bool ``region`` and ``wide`` from the person prior: where it exceeds
+    ``prior_region``, grown by ``region_grow`` (the prior is blurry and misses the dark or
+    foreshortened parts of an arm next to what it finds), and twice that for ``wide``."""
+    radius = max(1, round(cfg.region_grow * min(prior.shape[1:])))
+    near = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    far = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (4 * radius + 1, 4 * radius + 1))
+    found = (prior > cfg.prior_region).astype(np.uint8)
+    region = np.stack([cv2.dilate(m, near) > 0 for m in found])
+    wide = np.stack([cv2.dilate(m, far) > 0 for m in found])
+    return region, wide
+
+
+def prior_precision(prior: np.ndarray, bones: np.ndarray, region: np.ndarray, cfg: BuiltinSegmenterSettings) -> float:
+    """Share of the prior's person pixels (> ``prior_probable``) that fall inside the arm
+    corridors, over the frames with a drawn hand or arm: how far the prior agrees with the
+    keypoints in this chunk. NaN when no frame has both."""
+    tracked = bones.reshape(len(bones), -1).any(axis=1)
+    found = prior[tracked] > cfg.prior_probable
+    total = found.sum()
+    return float((found & region[tracked]).sum() / total) if total else float("nan")
+
+
 def segment_episode(
     frames: np.ndarray,
     bones: np.ndarray,
     region: np.ndarray,
     wide: np.ndarray,
     diffs: np.ndarray,
+    prior: np.ndarray,
     cfg: BuiltinSegmenterSettings,
 ) -> np.ndarray:
     """(T, h, w) bool masks at the working resolution: ``cfg.passes`` rounds of (learn the
-    episode's colour model, GrabCut every frame)."""
+    episode's colour model, find the seeds, GrabCut every frame).
+
+    Seeds are the bones (certain) and, in every frame, the pixels the person prior is
+    confident about that also move against the camera-compensated background and have the
+    person's colour: the prior alone fires on skin-coloured floors and pans, which do not
+    move with the arm. Around those seeds the prior's region (grown) is where GrabCut may
+    put the person; a frame without bones and without such seeds gets an empty mask."""
     index = colour_index(frames, cfg.colour_bins)
-    # First colour labels: bones and strong motion inside the corridors vs. outside the
-    # widened corridors (static sleeve pixels are in neither, so they do not vote).
-    person = bones | (region & (diffs > cfg.motion_strong))
+    moving = diffs > cfg.motion_weak
+    # First colour labels: bones, strong motion inside the corridors, and the moving part
+    # of the prior's confident pixels vs. outside the widened regions (static sleeve pixels
+    # are in neither, so they do not vote).
+    person = bones | (region & (diffs > cfg.motion_strong)) | ((prior > cfg.prior_seed) & moving)
     scene = ~wide
     masks = np.zeros(bones.shape, bool)
     erode, dilate = np.ones((3, 3), np.uint8), np.ones((7, 7), np.uint8)
+    seeded = np.zeros(len(frames), bool)
     for _ in range(cfg.passes):
         table = colour_posterior(index, person, scene, cfg.colour_bins)
         for t in range(len(frames)):
-            masks[t] = segment_frame(frames[t], bones[t], region[t], diffs[t], table[index[t]], cfg)
+            colour = table[index[t]]
+            seeds = bones[t] | ((prior[t] > cfg.prior_seed) & moving[t] & (colour > cfg.colour_prob))
+            seeded[t] = seeds.any()
+            masks[t] = segment_frame(frames[t], seeds, region[t] | seeds, diffs[t], colour, prior[t], cfg)
         # Self-training: the next colour model learns from this pass's masks, away from
         # their uncertain boundaries; now the static sleeve votes for the person too.
         person = bones | np.stack([cv2.erode(m.astype(np.uint8), erode) > 0 for m in masks])
         scene = ~np.stack([cv2.dilate(m.astype(np.uint8), dilate) > 0 for m in masks])
-    return masks
+    return propagate_masks(frames, masks, seeded, diffs, table[index], cfg)
+
+
+def warp_mask(mask: np.ndarray, flow: np.ndarray) -> np.ndarray:
+    """``mask`` (of frame s) carried into frame t by the flow t → s ((h, w, 2), pixels):
+    m_t(x) = m_s(x + flow(x))."""
+    h, w = mask.shape
+    grid = np.mgrid[0:h, 0:w].astype(np.float32)
+    mx, my = grid[1] + flow[..., 0], grid[0] + flow[..., 1]
+    return cv2.remap(mask.astype(np.float32), mx, my, cv2.INTER_LINEAR, borderValue=0) > 0.5
+
+
+def propagate_masks(frames: np.ndarray, masks: np.ndarray, seeded: np.ndarray, diffs: np.ndarray, colour: np.ndarray,
+                    cfg: BuiltinSegmenterSettings) -> np.ndarray:  # fmt: skip
+    """Masks carried into the frames without seeds (no tracked hand, no trusted prior):
+    from the nearest seeded frame, one frame at a time by DIS optical flow, for at most
+    ``propagate_frames`` frames, each step refined by GrabCut (the carried mask eroded is
+    certain, the mask itself probable, a band around it possible). Forward and backward
+    results are united. A hand the landmarker loses for a moment keeps its arm masked.
+
+    ``colour``: (T, h, w) colour posterior; ``seeded``: (T,) frames segmented from seeds."""
+    T = len(frames)
+    if cfg.propagate_frames <= 0 or seeded.all() or not seeded.any():
+        return masks
+    grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
+    dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST)
+    radius = max(2, round(0.04 * min(frames.shape[1:3])))
+    band = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    core = np.ones((5, 5), np.uint8)
+    out = masks.copy()
+    for order in (range(T), range(T - 1, -1, -1)):
+        carried, age, previous = None, 0, None
+        for t in order:
+            if seeded[t]:
+                carried, age, previous = masks[t], 0, t
+                continue
+            if carried is None or not carried.any() or age >= cfg.propagate_frames:
+                carried, previous = None, t
+                continue
+            flow = dis.calc(grey[t], grey[previous], None)
+            predicted = warp_mask(carried, flow).astype(np.uint8)
+            labels = np.full(predicted.shape, cv2.GC_BGD, np.uint8)
+            labels[cv2.dilate(predicted, band) > 0] = cv2.GC_PR_BGD
+            labels[(predicted > 0) | ((labels == cv2.GC_PR_BGD) & (colour[t] > cfg.colour_prob) & (diffs[t] > cfg.motion_weak))] = cv2.GC_PR_FGD
+            certain = cv2.erode(predicted, core) > 0
+            labels[certain] = cv2.GC_FGD
+            mask = keep_touching(grabcut(frames[t], labels, cfg.grabcut_iterations), certain) if certain.any() else np.zeros_like(carried)
+            out[t] |= mask
+            carried, age, previous = mask, age + 1, t
+    return out
 
 
 def upsample_masks(masks: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -424,23 +526,54 @@ def upsample_masks(masks: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return out
 
 
+def draw_arms(shape: tuple[int, int], chain: np.ndarray, K: np.ndarray, radius_m: float) -> np.ndarray:
+    """(h, w) bool: one frame's arm chain (k, 3) (e.g. shoulder, elbow, wrist in the camera
+    frame) drawn as thick bones of ``radius_m``; a bone behind the camera is skipped, one
+    leaving the image is drawn to where it crosses the border (OpenCV clips the line)."""
+    canvas = np.zeros(shape, np.uint8)
+    f = float(K[1, 1])
+    for a, b in zip(chain[:-1], chain[1:]):
+        if not (np.isfinite(a).all() and np.isfinite(b).all()) or min(a[2], b[2]) <= 0.02:
+            continue
+        uv = project(np.stack([a, b]), K)
+        z = 0.5 * (a[2] + b[2])
+        thickness = int(np.clip(round(2 * f * radius_m / z), 1, max(shape)))
+        cv2.line(canvas, _pixel(uv[0], shape), _pixel(uv[1], shape), 1, thickness)
+    return canvas.astype(bool)
+
+
+def person_prior_maps(frames: np.ndarray) -> np.ndarray:
+    """(T, h, w) float32 P(person) of each frame (:class:`PersonPrior`)."""
+    from ego2robot.visual.person_prior import PersonPrior
+
+    with PersonPrior() as prior:
+        return np.stack([prior(f) for f in frames]) if len(frames) else np.zeros(frames.shape[:3], np.float32)
+
+
 def segment_arms(
     frames: np.ndarray,
     keypoints_cam: dict[str, np.ndarray],
     valid: dict[str, np.ndarray],
     K: np.ndarray,
     settings: dict | None = None,
+    arm_joints: dict[str, np.ndarray] | None = None,
 ) -> np.ndarray:
     """frames (T,H,W,3) uint8 RGB; keypoints_cam[hand] (T,21,3) float metres in the OpenCV
     camera frame (x right, y down, z forward), NaN where missing; valid[hand] (T,) bool; K 3x3
-    pixel intrinsics. Returns (T,H,W) bool raw masks (before A.4 post-processing)."""
+    pixel intrinsics; ``arm_joints[hand]`` (T, k, 3), when the source records the arm (e.g.
+    EgoDex's shoulder, elbow and wrist), drawn as certain person. Returns (T,H,W) bool raw
+    masks (before A.4 post-processing).
+
+    With the person prior on, frames without a tracked hand are segmented too (every arm of
+    the person, not only the tracked ones, as A.4's "person" prompt): the prior's confident
+    pixels seed GrabCut there. Without it such frames get an empty mask."""
     cfg = resolve_settings(settings)
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3:
         raise ShapeError("frames", "(T, H, W, 3)", frames.shape)
     T, H, W = frames.shape[:3]
     hands = usable_hands(keypoints_cam, valid, T)
-    if T == 0 or not hands:
+    if T == 0 or not (hands or arm_joints or cfg.person_prior):
         return np.zeros((T, H, W), bool)
 
     scale = working_scale(H, W, cfg.max_side_px)
@@ -452,7 +585,28 @@ def segment_arms(
     for kp, ok in hands.values():
         for t in np.flatnonzero(ok):
             bones[t] |= draw_bones(shape, kp[t], Ks, cfg.bone_radius_m)
-    diffs = motion_maps(small, bones, cfg.background_offsets)
+    for side, chain in (arm_joints or {}).items():
+        chain = np.asarray(chain, float)
+        if chain.ndim != 3 or chain.shape[0] != T or chain.shape[2] != 3:
+            raise ShapeError(f"arm_joints[{side!r}]", f"({T}, k, 3)", chain.shape)
+        for t in range(T):
+            bones[t] |= draw_arms(shape, chain[t], Ks, cfg.arm_radius_m)
+    if not bones.any():
+        # Nothing to check the prior against (a chunk without a tracked hand): it is not
+        # used alone, since on egocentric frames it fires on skin-coloured floors and pans.
+        return np.zeros((T, H, W), bool)
+    prior = person_prior_maps(small) if cfg.person_prior else np.zeros((T, *shape), np.float32)
+    diffs = motion_maps(small, bones | (prior > cfg.prior_region), cfg.background_offsets)
     region, wide = spatial_priors(shape, hands, Ks, diffs, cfg)
-    masks = segment_episode(small, bones, region, wide, diffs, cfg)
+    region |= bones
+    if cfg.person_prior:
+        precision = prior_precision(prior, bones, region, cfg)
+        if precision >= cfg.prior_min_precision:
+            near, far = prior_regions(prior, cfg)
+            region |= near
+            wide |= far
+        else:  # the prior disagrees with the keypoints here (e.g. it calls the scene a person)
+            prior = np.zeros_like(prior)
+        log.debug("person prior: %.2f of it inside the arm corridors, %s", precision, "used" if prior.any() else "not used")
+    masks = segment_episode(small, bones, region, wide, diffs, prior, cfg)
     return upsample_masks(masks, (H, W))

@@ -55,6 +55,8 @@ class BuiltinInpainterSettings:
     ransac_px: float = 1.5  # RANSAC reprojection threshold of the homography (px)
     min_inliers: int = 25  # homographies with fewer inlier tracks are not trusted
     spatial_radius_px: int = 5  # cv2.inpaint neighbourhood for never-seen pixels
+    spatial_guard_px: int = 4  # pixels this close outside the region are not spatial context (a missed arm edge)
+    unmasked_source_max_person: float = 0.002  # a frame without a mask is a source only if the person prior finds less of the frame than this
 
     @classmethod
     def from_dict(cls, settings: dict[str, Any] | None, key: str = "inpaint.settings.builtin") -> BuiltinInpainterSettings:
@@ -129,12 +131,16 @@ class InpaintResult(NamedTuple):
 
 
 def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any] | None = None,
-                  targets: range | None = None) -> InpaintResult:  # fmt: skip
+                  targets: range | None = None, sources: np.ndarray | None = None) -> InpaintResult:  # fmt: skip
     """Built-in inpainter (see the module docstring).
 
     ``frames`` (T, H, W, 3) uint8, ``masks`` (T, H, W) bool arm masks. Outside the returned
     regions the output equals the input bit for bit. Only the frames in ``targets`` (default
     all) are filled; the others are sources only (the stage fills an episode block by block).
+    ``sources`` (T,) bool: the frames whose background may be copied (default all). A frame
+    whose mask is empty because the segmenter had nothing to go on is not known to be free
+    of the person; copying from it would paste the arm back (a ghost), so the stage leaves
+    such frames out (:func:`person_free`).
     """
     s = BuiltinInpainterSettings.from_dict(settings)
     frames = np.asarray(frames)
@@ -157,6 +163,8 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
         samples = np.zeros((s.samples_per_pixel, len(ys), 3), np.uint8)
         count = np.zeros(len(ys), np.int32)
         for source in _source_order(t, num_frames, s):
+            if sources is not None and not sources[source]:
+                continue
             H = registration.homography(source, t)
             if H is None:
                 continue
@@ -180,13 +188,43 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
         unseen[ys[count == 0], xs[count == 0]] = True
         never[t] = unseen
         if unseen.any():
-            # The spatial fill sees the temporally filled pixels as known context.
-            spatial = cv2.inpaint(out[t], unseen.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA)
-            out[t][unseen] = spatial[unseen]
+            out[t][unseen] = fill_unseen(out[t], unseen, target, s)[unseen]
     filled_px = int(regions.sum()) if targets is None else int(regions[targets.start : targets.stop].sum())
     log.debug("inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
               filled_px, 100.0 * never.sum() / max(filled_px, 1))  # fmt: skip
     return InpaintResult(out, regions, never)
+
+
+def person_free(frames: np.ndarray, masks: np.ndarray, max_person: float, prior=None) -> np.ndarray:
+    """(T,) bool: the frames that may serve as sources. A frame with a mask is (its mask
+    says where the person is); a frame without one only where the person prior
+    (:class:`~ego2robot.visual.person_prior.PersonPrior`) calls less than ``max_person``
+    of it a person: an empty mask may mean "no arm" or "arm not found"."""
+    empty = ~masks.reshape(len(masks), -1).any(axis=1)
+    usable = ~empty
+    if not empty.any():
+        return usable
+    if prior is None:
+        from ego2robot.visual.person_prior import PersonPrior
+
+        prior = PersonPrior()
+    for t in np.flatnonzero(empty):
+        usable[t] = float((prior(frames[t]) > 0.5).mean()) < max_person
+    return usable
+
+
+def fill_unseen(frame: np.ndarray, unseen: np.ndarray, region: np.ndarray, s: BuiltinInpainterSettings) -> np.ndarray:
+    """Spatial fill (Telea) of the pixels no frame saw. The temporally filled pixels are
+    known context; the ``spatial_guard_px`` band just outside the fill region is not: where
+    the mask missed the arm's edge, that band holds skin or sleeve, and Telea would spread
+    it inward as a blurred arm. The band is filled too, from farther out, but only
+    ``unseen`` pixels are kept by the caller."""
+    unknown = unseen
+    if s.spatial_guard_px > 0:
+        size = 2 * s.spatial_guard_px + 1
+        grown = cv2.dilate(region.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))) > 0
+        unknown = unseen | (grown & ~region)
+    return cv2.inpaint(frame, unknown.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA)
 
 
 def psnr(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:

@@ -33,8 +33,10 @@ def anchor_index(length: int, anchor: str) -> int:
     return {"first": 0, "middle": length // 2, "last": length - 1}[anchor]
 
 
-def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, params: dict[str, Any]):
-    """``segment(start, frames) -> (n, H, W) bool`` for the segmenter ``params`` names."""
+def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, params: dict[str, Any],
+                     arms: dict[str, np.ndarray] | None = None):  # fmt: skip
+    """``segment(start, frames) -> (n, H, W) bool`` for the segmenter ``params`` names;
+    ``arms`` (side → (T, k, 3) camera-frame arm chain) where the source records the arm."""
     name = params["segmenter"]
     if name == "builtin":
         from ego2robot.visual.arm_segmentation import segment_arms
@@ -44,7 +46,8 @@ def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, par
         def segment(start: int, frames: np.ndarray) -> np.ndarray:
             end = start + len(frames)
             return segment_arms(frames, {h: a["keypoints"][start:end] for h, a in hands.items()},
-                                {h: a["valid"][start:end] for h, a in hands.items()}, K, settings)  # fmt: skip
+                                {h: a["valid"][start:end] for h, a in hands.items()}, K, settings,
+                                {h: a[start:end] for h, a in (arms or {}).items()})  # fmt: skip
     else:
         model = plugins.make("ego2robot.segmenters", name, params.get("settings"), "masks.segmenter")
 
@@ -55,12 +58,12 @@ def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, par
 
 
 def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, hands: dict[str, dict[str, np.ndarray]],
-                   K: np.ndarray, params: dict[str, Any]) -> np.ndarray:  # fmt: skip
+                   K: np.ndarray, params: dict[str, Any], arms: dict[str, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
     """Bit-packed person masks ((T, H, ⌈W/8⌉) uint8) of an episode given as its A.4 chunks
     ``(start, frames)``: each chunk segmented, the overlaps OR-merged (an OR of packed bits
     is the OR of the masks), then the A.4 post-processing. Only one chunk's frames and
     masks are unpacked at a time."""
-    segment = _chunk_segmenter(hands, K, params)
+    segment = _chunk_segmenter(hands, K, params, arms)
     bits = None
     for start, frames in chunks:
         masks = segment(start, frames)
@@ -110,7 +113,8 @@ def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, A
             decoded = start + len(frames)
             yield start, frames
 
-    bits = segment_chunks(chunks(), meta.num_frames, hands, meta.intrinsics, params)
+    arms = episode_io.read_arm_joints(episode_dir, meta.num_frames)
+    bits = segment_chunks(chunks(), meta.num_frames, hands, meta.intrinsics, params, arms)
     if decoded != meta.num_frames:
         raise InputError(path, f"decoded {decoded} frames, episode.json says {meta.num_frames}")
     masks = visual_io.PackedMasks(bits, meta.width)
@@ -122,14 +126,18 @@ def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, A
 
 
 def inpaint_frames(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any],
-                   targets: range | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+                   targets: range | None = None, sources: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """(filled frames, fill regions) by the inpainter ``params['method']`` names; only the
-    frames in ``targets`` (default all) are filled, the others serve as sources."""
-    from ego2robot.visual.inpaint import fill_regions, inpaint_video
+    frames in ``targets`` (default all) are filled, the others serve as sources. The
+    built-in copies only from the frames ``sources`` allows (default: :func:`person_free`)."""
+    from ego2robot.visual.inpaint import BuiltinInpainterSettings, fill_regions, inpaint_video, person_free
 
     name = params["method"]
     if name == "builtin":
-        result = inpaint_video(frames, masks, (params.get("settings") or {}).get("builtin"), targets=targets)
+        settings = (params.get("settings") or {}).get("builtin")
+        if sources is None:
+            sources = person_free(frames, masks, BuiltinInpainterSettings.from_dict(settings).unmasked_source_max_person)
+        result = inpaint_video(frames, masks, settings, targets=targets, sources=sources)
         return result.frames, result.regions
     settings = (params.get("settings") or {}).get(name) or {}
     model = plugins.make("ego2robot.inpainters", name, params.get("settings"), "inpaint.method")
@@ -164,6 +172,7 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
     if masks.shape != (meta.num_frames, meta.height, meta.width):
         raise InputError(masks_file, f"masks {masks.shape} do not match the video ({meta.num_frames}, {meta.height}, {meta.width})")
     blocks = inpaint_blocks(meta.num_frames, int(params["block_frames"]), config.inpaint_context_frames(params))
+    free = _SourceFrames(params)  # which frames may be copied from, decided once per frame
     region_bits = np.zeros_like(masks.bits)
     pixels: list[np.ndarray] = []
     windows = video.iter_chunks(path, [window for _, window in blocks])
@@ -171,12 +180,42 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
         if len(frames) != w1 - w0:
             raise InputError(path, f"decoded {w0 + len(frames)} frames, episode.json says {meta.num_frames}")
         local = range(targets.start - w0, targets.stop - w0)
-        filled, regions = inpaint_frames(frames, masks.frames(w0, w1), params, targets=local)
+        window_masks = masks.frames(w0, w1)
+        filled, regions = inpaint_frames(frames, window_masks, params, targets=local, sources=free(w0, frames, window_masks))
         for t in local:
             region_bits[w0 + t] = visual_io.pack(regions[t])
             pixels.append(filled[t][regions[t]])
     visual_io.write_inpainted_parts(out_file, region_bits, pixels, meta.width)
     log.info("inpaint: %.2f s/frame", (time.perf_counter() - start) / max(meta.num_frames, 1))
+
+
+class _SourceFrames:
+    """:func:`~ego2robot.visual.inpaint.person_free` of the frames of overlapping windows,
+    each frame judged once (the person prior runs only on frames with an empty mask)."""
+
+    def __init__(self, params: dict[str, Any]) -> None:
+        from ego2robot.visual.inpaint import BuiltinInpainterSettings
+
+        self.builtin = params["method"] == "builtin"
+        settings = (params.get("settings") or {}).get("builtin") if self.builtin else None
+        self.max_person = BuiltinInpainterSettings.from_dict(settings).unmasked_source_max_person
+        self.known: dict[int, bool] = {}
+        self.prior = None
+
+    def __call__(self, start: int, frames: np.ndarray, masks: np.ndarray) -> np.ndarray | None:
+        if not self.builtin:
+            return None
+        from ego2robot.visual.inpaint import person_free
+
+        todo = [t for t in range(len(frames)) if start + t not in self.known]
+        if todo:
+            if self.prior is None and not masks[todo].reshape(len(todo), -1).any(axis=1).all():
+                from ego2robot.visual.person_prior import PersonPrior
+
+                self.prior = PersonPrior()
+            for t, ok in zip(todo, person_free(frames[todo], masks[todo], self.max_person, self.prior)):
+                self.known[start + t] = bool(ok)
+        return np.array([self.known[start + t] for t in range(len(frames))])
 
 
 def support_plane(gripper_file: str | Path, world_up: np.ndarray) -> tuple[np.ndarray, float] | None:

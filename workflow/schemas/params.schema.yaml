@@ -438,6 +438,14 @@ properties:
                     maximum: 1
                   grabcut_iterations: {$ref: "#/definitions/count"}
                   passes: {$ref: "#/definitions/count"}
+                  person_prior: {type: boolean}
+                  prior_seed: {$ref: "#/definitions/fraction"}
+                  prior_probable: {$ref: "#/definitions/fraction"}
+                  prior_region: {$ref: "#/definitions/fraction"}
+                  region_grow: {$ref: "#/definitions/fraction"}
+                  prior_min_precision: {$ref: "#/definitions/fraction"}
+                  propagate_frames: {$ref: "#/definitions/nonnegative_int"}
+                  arm_radius_m: {$ref: "#/definitions/positive_number"}
       text_prompt: {$ref: "#/definitions/nonempty_string"}
       anchor: {enum: [first, middle, last]}
       chunk_frames: {$ref: "#/definitions/count"}
@@ -483,6 +491,8 @@ properties:
                   ransac_px: {$ref: "#/definitions/positive_number"}
                   min_inliers: {$ref: "#/definitions/count"}
                   spatial_radius_px: {$ref: "#/definitions/nonnegative_int"}
+                  spatial_guard_px: {$ref: "#/definitions/nonnegative_int"}
+                  unmasked_source_max_person: {$ref: "#/definitions/fraction"}
               propainter:
                 type: object
                 additionalProperties: false
