@@ -298,11 +298,11 @@ curation:
     erosion_min_run_s: 0.3         # A.5 Stability erosion: valid runs shorter than ⌊0.3 × fps⌋ frames → invalid
     check_person_visible: true     # not from the paper (issue 20, "no anchor does this"): frames where a person is still visible outside the robot → invalid (person_visible)
     max_person_fraction: 0.02      # not from the paper (issue 20): person_fraction above this share of the image → person_visible (docs/curation.md: measured choice)
-    person_visible_skip_sources: [synthetic]  # not from the paper: sources the check skips; the prior calls 46–83 % of the synthetic clean plate a person (docs/curation.md)
   person_visible:                  # not from the paper (issue 20): how the render stage measures person_fraction on each composite frame
     model: general                 # ego2robot.visual.person_prior model: general (256 × 256) or landscape (144 × 256)
     probability_threshold: 0.5     # a pixel is the person where the prior's P(person) exceeds this
     robot_margin_fraction: 0.02    # the shown robot mask grows by this share of the image's shorter side before person pixels are counted (the prior's edges are blurry)
+    skip_sources: [synthetic]      # sources not measured (person_fraction NaN, never person_visible), like every episode of synthetic-renderer pixels: the prior calls 41–83 % of those frames a person, clean plate included (docs/curation.md)
   l2:
     quantiles: [0.01, 0.99]        # A.5 L2: per-dimension Q1/Q99 over frames not yet invalid
     iqr_factor: 3.0                # A.5 L2: flag outside [Q1 − 3(Q99 − Q1), Q99 + 3(Q99 − Q1)]

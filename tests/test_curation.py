@@ -294,14 +294,14 @@ def test_l3_prompt_is_the_papers_verbatim():
     assert prompt.rstrip().endswith('Respond in JSON: {"is_consistent": true/false, "confidence": 0.0-1.0, "reasoning": "..."}')
 
 
-def test_person_visible_frames_are_counted_in_the_report_and_skipped_for_listed_sources():
+def test_person_visible_frames_are_counted_in_the_report_and_unmeasured_frames_pass():
     n = 60
     seen = facts(n, person_fraction=with_frames(np.zeros(n), range(20, 30), 0.5))
+    unmeasured = facts(n, person_fraction=np.full(n, np.nan))  # a source of curation.person_visible.skip_sources
     params = copy.deepcopy(CURATION)
     params["l2"]["sudden_change"]["enabled"] = False
-    inputs = [EpisodeInput("real", 30.0, ["right"], seen, smooth_motion(n, 0), source="my_videos"),
-              EpisodeInput("synth", 30.0, ["right"], seen, smooth_motion(n, 1), source="synthetic")]  # fmt: skip
-    assert "synthetic" in params["l1"]["person_visible_skip_sources"]
+    inputs = [EpisodeInput("real", 30.0, ["right"], seen, smooth_motion(n, 0)),
+              EpisodeInput("synth", 30.0, ["right"], unmeasured, smooth_motion(n, 1))]  # fmt: skip
     cur = curate(inputs, params)
     assert not cur.episodes[0].flags.valid[20:30].any() and cur.episodes[1].flags.valid.all()
     rep = report(cur)

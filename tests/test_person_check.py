@@ -10,7 +10,7 @@ import pytest
 
 from ego2robot.config import load_params
 from ego2robot.curation import l1
-from ego2robot.curation.person_check import PersonCheck, grow, margin_px, person_fraction
+from ego2robot.curation.person_check import PersonCheck, grow, margin_px, person_fraction, skipped
 from ego2robot.io import video
 from ego2robot.visual.person_prior import PersonPrior
 from tests.helpers import SHARED_DATA
@@ -32,6 +32,16 @@ def test_robot_pixels_and_their_margin_do_not_count():
     assert person_fraction(probability, robot, 0.95, 0) == 0.0  # below the probability threshold
     assert margin_px((360, 640), 0.02) == 7 and margin_px((120, 160), 0.02) == 2
     assert grow(np.zeros((5, 5), bool), 2).sum() == 0
+
+
+
+def test_a_skipped_source_is_not_measured():
+    params = PARAMS["person_visible"]
+    assert skipped(params, "synthetic", {}) and not skipped(params, "my_videos", {"adapter": "video"})
+    assert skipped(params, "mine", {"adapter": "folder", "seed": 3, "kind": "right", "index": 0})  # a copied synthetic episode
+    with PersonCheck(params, skip=True) as check:
+        assert check.prior is None and np.isnan(check(np.zeros((8, 8, 3), np.uint8), None))
+    assert not _invalid(float("nan"))
 
 
 def _invalid(fraction: float) -> bool:

@@ -95,8 +95,9 @@ def test_episode_renders_and_composites(rendered_episode):
     fraction = np.asarray(facts["robot_mask_fraction"])
     assert np.allclose(fraction, np.asarray(facts["robot_pixels"]) / (120 * 160))
     assert (np.asarray(facts["gripper_pixels"]) <= np.asarray(facts["robot_pixels"])).all()
-    person = np.asarray(facts["person_fraction"])  # the L1 person_visible measure, per composite frame
-    assert person.shape == (n,) and ((person >= 0) & (person <= 1)).all()
+    # The L1 person_visible measure: not taken on synthetic-renderer pixels (NaN; measured on
+    # a real video in tests/test_workflow.py's Path B run).
+    assert np.isnan(np.asarray(facts["person_fraction"])).all()
     # The table reads back through the curation reader, and an older file without the column still reads.
     assert set(tables.read_render_frames(tmp / "out/frames.parquet")) == set(tables.RENDER_FRAMES_SCHEMA.names)
     pq.write_table(facts.drop_columns(["person_fraction"]), tmp / "old_frames.parquet")

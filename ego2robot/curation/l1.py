@@ -6,7 +6,9 @@ position error is below ``max_tracking_error_m``, the composited robot shows at 
 bimanual cross-arm contacts exceed ``max_cross_arm_contacts`` or the robot mask covers more
 than ``max_robot_mask_fraction`` of the image, and (not from the paper: issue 20) when a
 person is still visible where no robot is drawn: the render stage's ``person_fraction``
-above ``max_person_fraction`` (``person_visible``; switched by ``check_person_visible``).
+above ``max_person_fraction`` (``person_visible``; switched by ``check_person_visible``). A
+NaN fraction means not measured (a source of ``curation.person_visible.skip_sources``) and
+never fails the check.
 
 Stability erosion: a valid run shorter than ``⌊erosion_min_run_s · fps⌋`` frames that is
 bounded by invalid frames becomes invalid. The episode's first and last frame count as

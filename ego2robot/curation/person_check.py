@@ -40,20 +40,36 @@ def person_fraction(probability: np.ndarray, robot_shown: np.ndarray | None, thr
     return float(person.mean())
 
 
-class PersonCheck:
-    """Per composite frame, :func:`person_fraction`; ``params`` is ``curation.person_visible``."""
+def synthetic_pixels(provenance: dict[str, Any]) -> bool:
+    """Whether an episode's frames come from the synthetic renderer: its own adapter, or its
+    generator's ``seed`` and ``kind`` kept through a copy (the folder adapter keeps them)."""
+    return provenance.get("adapter") == "synthetic" or {"seed", "kind"} <= set(provenance)
 
-    def __init__(self, params: dict[str, Any]) -> None:
+
+def skipped(params: dict[str, Any], source: str, provenance: dict[str, Any]) -> bool:
+    """Whether the check leaves this episode unmeasured: a source of ``skip_sources``, or
+    synthetic-renderer pixels (docs/curation.md: the prior calls most of them a person)."""
+    return source in params.get("skip_sources", ()) or synthetic_pixels(provenance)
+
+
+class PersonCheck:
+    """Per composite frame, :func:`person_fraction`; ``params`` is ``curation.person_visible``.
+    With ``skip`` (:func:`skipped`) no prior is loaded and every frame reads NaN (not measured)."""
+
+    def __init__(self, params: dict[str, Any], skip: bool = False) -> None:
         self.threshold = float(params["probability_threshold"])
         self.margin_fraction = float(params["robot_margin_fraction"])
-        self.prior = PersonPrior(params["model"])
+        self.prior = None if skip else PersonPrior(params["model"])
 
     def __call__(self, composite: np.ndarray, robot_shown: np.ndarray | None) -> float:
+        if self.prior is None:
+            return float("nan")
         radius = margin_px(composite.shape, self.margin_fraction)
         return person_fraction(self.prior(composite), robot_shown, self.threshold, radius)
 
     def close(self) -> None:
-        self.prior.close()
+        if self.prior is not None:
+            self.prior.close()
 
     def __enter__(self) -> PersonCheck:
         return self

@@ -55,7 +55,6 @@ class EpisodeInput:
     facts: dict[str, np.ndarray]  # frames.parquet columns
     motion: StateAction  # full-rate state and action
     audit: dict[str, Any] = field(default_factory=lambda: {"status": l3.UNAUDITED, "why": "no audit"})
-    source: str = ""  # the episode's source (episode.json)
 
 
 @dataclass
@@ -103,19 +102,10 @@ def _masked(x: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return out
 
 
-def l1_params(p1: dict[str, Any], source: str) -> dict[str, Any]:
-    """``curation.l1`` for an episode of ``source``: the person_visible check is off for the
-    sources of ``person_visible_skip_sources`` (docs/curation.md: the prior fires on the
-    synthetic renderer's own scene)."""
-    if source in p1["person_visible_skip_sources"]:
-        return {**p1, "check_person_visible": False}
-    return p1
-
-
 def curate(inputs: list[EpisodeInput], params: dict[str, Any]) -> DatasetCuration:
     """L1, L2 and L3 over one dataset; ``params`` is the ``curation`` section."""
     p1, p2, p3 = params["l1"], params["l2"], params["l3"]
-    flags = [l1.l1_flags(e.facts, e.hands, e.fps, l1_params(p1, e.source)) for e in inputs]
+    flags = [l1.l1_flags(e.facts, e.hands, e.fps, p1) for e in inputs]
     quantiles = tuple(p2["quantiles"])
     streams = {"state": [state_stream(e.motion) for e in inputs], "action": [action_stream(e.motion) for e in inputs]}
     streams = {k: [_masked(x, f.valid) for x, f in zip(v, flags)] for k, v in streams.items()}
@@ -259,7 +249,7 @@ def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_fil
                                    "or set curation.l1.check_person_visible: false)")  # fmt: skip
     if len(facts["frame"]) != meta.num_frames:
         raise InputError(path, f"has {len(facts['frame'])} rows, the episode {meta.num_frames}")
-    return EpisodeInput(meta.episode, meta.fps, list(meta.hands), facts, motion, read_audit(audit_file), meta.source)
+    return EpisodeInput(meta.episode, meta.fps, list(meta.hands), facts, motion, read_audit(audit_file))
 
 
 def needed_columns(params: dict[str, Any]) -> tuple[str, ...]:

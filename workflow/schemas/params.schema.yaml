@@ -627,7 +627,7 @@ properties:
         additionalProperties: false
         required: [max_tracking_error_m, min_robot_visible_px, reject_self_collision,
                    max_cross_arm_contacts, max_robot_mask_fraction, erosion_min_run_s,
-                   check_person_visible, max_person_fraction, person_visible_skip_sources]
+                   check_person_visible, max_person_fraction]
         properties:
           max_tracking_error_m: {$ref: "#/definitions/positive_number"}
           min_robot_visible_px: {$ref: "#/definitions/nonnegative_int"}
@@ -637,18 +637,18 @@ properties:
           erosion_min_run_s: {$ref: "#/definitions/nonnegative_number"}
           check_person_visible: {type: boolean}
           max_person_fraction: {$ref: "#/definitions/fraction"}
-          person_visible_skip_sources:
-            type: array
-            uniqueItems: true
-            items: {$ref: "#/definitions/nonempty_string"}
       person_visible:
         type: object
         additionalProperties: false
-        required: [model, probability_threshold, robot_margin_fraction]
+        required: [model, probability_threshold, robot_margin_fraction, skip_sources]
         properties:
           model: {enum: [general, landscape]}
           probability_threshold: {$ref: "#/definitions/fraction"}
           robot_margin_fraction: {$ref: "#/definitions/fraction"}
+          skip_sources:
+            type: array
+            uniqueItems: true
+            items: {$ref: "#/definitions/nonempty_string"}
       l2:
         type: object
         additionalProperties: false
