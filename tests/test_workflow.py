@@ -177,3 +177,38 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
         assert meta["num_frames"] == seg["end_frame"] - seg["start_frame"] and meta["hands"] == ["right"]
         assert meta["camera_motion"] == "estimated" and meta["provenance"]["path"] == "B"
         assert (repo / f"data/robot/my_videos/{seg['episode']}/viperx/composite.mp4").is_file()
+    _no_exported_frame_shows_the_person(repo, [seg["episode"] for seg in segments])
+
+
+def _no_exported_frame_shows_the_person(repo, episodes) -> None:
+    """The L1 check person_visible, recomputed on the frames curation kept for export (the
+    composite's frames; the robot's pixels are where the composite differs from the inpainted
+    frame), and the curation report's count of the frames it removed."""
+    import numpy as np
+
+    from ego2robot.config import load_params
+    from ego2robot.curation.person_check import PersonCheck
+    from ego2robot.curation.stage import read_curated
+    from ego2robot.io import video
+    from ego2robot.io import visual as visual_io
+
+    params = load_params(repo / "params.yaml")["curation"]
+    report = json.loads((repo / "data/curate/my_videos/viperx/report.json").read_text())
+    assert "person_visible" in report["frames"]["by_reason"]
+    assert "| person_visible |" in (repo / "data/curate/my_videos/viperx/report.md").read_text()
+    curated = read_curated(repo / "data/curate/my_videos/viperx")
+    exported = 0
+    with PersonCheck(params["person_visible"]) as check:
+        for episode in episodes:
+            kept = np.flatnonzero(curated[episode]).tolist()
+            if not kept:
+                continue
+            inpainted = visual_io.read_inpainted(repo / f"data/visual/my_videos/{episode}/inpaint.npz")
+            source = video.iter_frames_at(repo / f"data/episodes/my_videos/{episode}/rgb.mp4", kept)
+            composite = video.iter_frames_at(repo / f"data/robot/my_videos/{episode}/viperx/composite.mp4", kept)
+            for t, frame, out in zip(kept, source, composite):
+                robot = np.abs(out.astype(int) - inpainted.apply(t, frame).astype(int)).max(axis=2) > 40
+                fraction = check(out, robot)
+                assert fraction <= params["l1"]["max_person_fraction"], (episode, t, fraction)
+                exported += 1
+    print(f"person_visible: {report['frames']['by_reason']['person_visible']} frames removed, {exported} exported checked")
