@@ -238,6 +238,33 @@ def entry_point(side: str, wrists: np.ndarray, moving: np.ndarray, shape: tuple[
     return np.array([np.average(xs[top], weights=weights[top]), np.average(ys[top], weights=weights[top])])
 
 
+MIDDLE_MCP = 9  # the middle finger's knuckle: wrist → knuckle is the hand's axis
+
+
+def forearm_exit(uv: np.ndarray, shape: tuple[int, int], min_axis_px: float = 3.0) -> np.ndarray | None:
+    """Where the forearm leaves the image, from one frame's projected keypoints ``uv``
+    (21, 2): the forearm continues the hand's axis (middle knuckle → wrist) past the wrist,
+    so the ray from the wrist in that direction meets the border there. None when the axis
+    is too short in the image to give a direction (a hand seen end-on) or unknown."""
+    wrist, knuckle = uv[WRIST], uv[MIDDLE_MCP]
+    if not (np.isfinite(wrist).all() and np.isfinite(knuckle).all()):
+        return None
+    axis = wrist - knuckle
+    length = float(np.linalg.norm(axis))
+    if length < min_axis_px:
+        return None
+    d = axis / length
+    h, w = shape
+    steps = []
+    for k, limit in ((0, w - 1), (1, h - 1)):
+        if d[k] > 1e-9:
+            steps.append((limit - wrist[k]) / d[k])
+        elif d[k] < -1e-9:
+            steps.append(-wrist[k] / d[k])
+    step = max(min(steps), 0.0) if steps else 0.0
+    return np.clip(wrist + step * d, 0, [w - 1, h - 1])
+
+
 def corridor(
     shape: tuple[int, int],
     uv: np.ndarray,
@@ -394,8 +421,12 @@ def spatial_priors(
     wide = np.zeros((T, *shape), bool)
     for side, (kp, ok) in hands.items():
         uv = project(kp, K)
-        entry = entry_point(side, uv[ok, WRIST], moving, shape, len(hands))
+        episode_entry = entry_point(side, uv[ok, WRIST], moving, shape, len(hands))
         for t in np.flatnonzero(ok):
+            # The hand's own axis says where its forearm goes; the border that moves most
+            # often is the fallback for a hand seen end-on.
+            exit_t = forearm_exit(uv[t], shape)
+            entry = episode_entry if exit_t is None else exit_t
             region[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg)
             wide[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg, widen=1.5)
     return region, wide
