@@ -202,6 +202,9 @@ inpaint:
       ransac_px: 1.5           # RANSAC reprojection threshold of the homography, pixels
       min_inliers: 25          # homographies with fewer inlier tracks than this are not trusted
       spatial_radius_px: 5     # cv2.inpaint (Telea) neighbourhood radius, pixels, for pixels no frame saw
+      flow_refine: true        # align each warped source to the target by DIS optical flow, measured around the region and carried into it (the parallax a homography leaves)
+      gain_compensation: true  # per-channel gain matching each warped source to the target on the ring around the region (exposure, speculars)
+      context_px: 24           # width of the band around the region that the flow refinement and the gain read, pixels
       unmasked_source_max_person: 0.002  # a frame with an empty mask is copied from only if the person prior finds less than this share of it a person (an empty mask may be an arm not found: a ghost)
       spatial_guard_px: 4      # the band this wide just outside the fill region is not spatial context (a missed arm edge would be spread inward)
     propainter:              # A.4 Hand removal (ProPainter settings)

@@ -109,3 +109,40 @@ def test_missing_plugin_is_a_config_error():
     params = {"method": "propainter", "settings": {"propainter": {"mask_dilation": 4}}}
     with pytest.raises(ConfigError, match="inpaint.method.*propainter"):
         stage.inpaint_frames(np.zeros((1, 4, 4, 3), np.uint8), np.zeros((1, 4, 4), bool), params)
+
+
+def _texture(h: int, w: int, seed: int = 0) -> np.ndarray:
+    """Smooth random RGB texture (structure at a few pixels, as real surfaces have)."""
+    import cv2
+
+    noise = np.random.default_rng(seed).uniform(0, 255, (h, w, 3)).astype(np.float32)
+    return np.clip(cv2.GaussianBlur(noise, (0, 0), 2.0) * 3 - 255, 0, 255).astype(np.uint8)
+
+
+def test_flow_refinement_corrects_what_the_homography_left():
+    """A source that the homography misregisters by (2.5, 1.5) px (parallax, in a real
+    clip): the flow measured around the region, carried into it, brings the source's
+    pixels inside the region back onto the target's."""
+    import cv2
+
+    from ego2robot.visual.inpaint import BuiltinInpainterSettings, refine_source
+
+    target = _texture(96, 128)
+    shifted = cv2.warpAffine(target, np.float32([[1, 0, 2.5], [0, 1, 1.5]]), (128, 96), borderMode=cv2.BORDER_REFLECT)
+    region = np.zeros((96, 128), bool)
+    region[36:60, 50:80] = True
+    seen = np.ones((96, 128), np.uint8)
+    settings = BuiltinInpainterSettings(gain_compensation=False)
+    refined, _ = refine_source(target, region, shifted, seen, settings, cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST))
+    assert psnr(refined, target, region) > psnr(shifted, target, region) + 4.0
+
+
+def test_gain_compensation_matches_the_exposure():
+    from ego2robot.visual.inpaint import BuiltinInpainterSettings, refine_source
+
+    target = _texture(64, 64, seed=1)
+    darker = (target * 0.8).astype(np.uint8)
+    region = np.zeros((64, 64), bool)
+    region[24:40, 24:40] = True
+    refined, _ = refine_source(target, region, darker, np.ones((64, 64), np.uint8), BuiltinInpainterSettings(flow_refine=False))
+    assert psnr(refined, target, region) > psnr(darker, target, region) + 10.0

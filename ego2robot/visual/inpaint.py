@@ -38,6 +38,7 @@ from ego2robot.errors import ConfigError, ShapeError
 from ego2robot.visual.homography import FrameTracker, TrackerSettings
 
 log = logging.getLogger(__name__)
+FLOW_MIN_PX = 0.5  # flow refinement is skipped where the median flow around the region is below this (registered)
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,9 @@ class BuiltinInpainterSettings:
     min_inliers: int = 25  # homographies with fewer inlier tracks are not trusted
     spatial_radius_px: int = 5  # cv2.inpaint neighbourhood for never-seen pixels
     spatial_guard_px: int = 4  # pixels this close outside the region are not spatial context (a missed arm edge)
+    flow_refine: bool = True  # align each warped source to the target by DIS optical flow (parallax the homography leaves)
+    gain_compensation: bool = True  # match each warped source's colour to the target's around the region (exposure, speculars)
+    context_px: int = 24  # the band around the region that registration refinement and gain read
     unmasked_source_max_person: float = 0.002  # a frame without a mask is a source only if the person prior finds less of the frame than this
 
     @classmethod
@@ -155,11 +159,16 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     registration = FrameTracker(gray, regions, _tracker_settings(s))
     out = frames.copy()
     never = np.zeros_like(regions)
+    dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST) if s.flow_refine else None
     for t in range(num_frames) if targets is None else targets:
         target = regions[t]
         if not target.any():
             continue
         ys, xs = np.nonzero(target)
+        box = _crop_box(ys, xs, s.context_px, height, width)
+        y0, x0 = box[0], box[2]
+        py, px = ys - y0, xs - x0
+        crop_target = target[box[0] : box[1], box[2] : box[3]]
         samples = np.zeros((s.samples_per_pixel, len(ys), 3), np.uint8)
         count = np.zeros(len(ys), np.int32)
         for source in _source_order(t, num_frames, s):
@@ -168,13 +177,14 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
             H = registration.homography(source, t)
             if H is None:
                 continue
-            warped = cv2.warpPerspective(frames[source], H, (width, height), flags=cv2.INTER_LINEAR)
-            seen = cv2.warpPerspective((~occluded[source]).astype(np.uint8), H, (width, height), flags=cv2.INTER_NEAREST)
+            warped, seen = _warp_source(frames[source], ~occluded[source], H, box)
+            if s.flow_refine or s.gain_compensation:
+                warped, seen = refine_source(frames[t][box[0] : box[1], box[2] : box[3]], crop_target, warped, seen, s, dis)
             # Shrink what counts as seen by a pixel: bilinear samples at its edge mix in
             # the arm and the black outside the image.
-            seen = cv2.erode(seen, np.ones((3, 3), np.uint8))[ys, xs] > 0
+            seen = cv2.erode(seen, np.ones((3, 3), np.uint8))[py, px] > 0
             take = seen & (count < s.samples_per_pixel)
-            samples[count[take], np.flatnonzero(take)] = warped[ys[take], xs[take]]
+            samples[count[take], np.flatnonzero(take)] = warped[py[take], px[take]]
             count[take] += 1
             if (count >= s.samples_per_pixel).all():
                 break
@@ -193,6 +203,71 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     log.debug("inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
               filled_px, 100.0 * never.sum() / max(filled_px, 1))  # fmt: skip
     return InpaintResult(out, regions, never)
+
+
+def _crop_box(ys: np.ndarray, xs: np.ndarray, margin: int, height: int, width: int) -> tuple[int, int, int, int]:
+    """[y0, y1) × [x0, x1): the region's bounding box grown by ``margin``, inside the image."""
+    return (max(int(ys.min()) - margin, 0), min(int(ys.max()) + margin + 1, height),
+            max(int(xs.min()) - margin, 0), min(int(xs.max()) + margin + 1, width))  # fmt: skip
+
+
+def _warp_source(frame: np.ndarray, free: np.ndarray, H: np.ndarray, box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The source frame and its person-free pixels warped by ``H`` into the target's crop
+    ``box`` only (the homography composed with the crop's translation)."""
+    y0, y1, x0, x1 = box
+    shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ H
+    warped = cv2.warpPerspective(frame, shift, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR)
+    seen = cv2.warpPerspective(free.astype(np.uint8), shift, (x1 - x0, y1 - y0), flags=cv2.INTER_NEAREST)
+    return warped, seen
+
+
+def refine_source(target: np.ndarray, region: np.ndarray, warped: np.ndarray, seen: np.ndarray,
+                  s: BuiltinInpainterSettings, dis=None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """A homography-warped source crop made to fit the target crop better.
+
+    - **Flow**: the homography is exact only for a rotating camera or a plane; the rest is
+      parallax. DIS optical flow from the target to the warped source is measured where
+      both are known (outside the region, seen in the source) and carried into the region
+      by Telea interpolation of each flow component (parallax varies smoothly across a
+      surface), then the source is resampled along it: w'(x) = w(x + f(x)).
+    - **Gain**: the exposure and the speculars of steel and glass change with the view; a
+      per-channel gain, the ratio of the target's to the source's mean over the ring of
+      known pixels around the region (clipped to [0.67, 1.5]), matches them.
+    """
+    known = (seen > 0) & ~region
+    if known.sum() < 16:
+        return warped, seen
+    if s.flow_refine and dis is not None:
+        flow = dis.calc(cv2.cvtColor(target, cv2.COLOR_RGB2GRAY), cv2.cvtColor(warped, cv2.COLOR_RGB2GRAY), None)
+        if np.median(np.linalg.norm(flow[known], axis=1)) < FLOW_MIN_PX:
+            return _gain(target, region, warped, seen, known, s), seen  # registered already: flow would add noise
+        unknown = (~known).astype(np.uint8)
+        for k in range(2):
+            flow[..., k] = cv2.inpaint(np.ascontiguousarray(flow[..., k]), unknown, 5, cv2.INPAINT_TELEA)
+        h, w = region.shape
+        grid = np.mgrid[0:h, 0:w].astype(np.float32)
+        mx, my = grid[1] + flow[..., 0], grid[0] + flow[..., 1]
+        warped = cv2.remap(warped, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        seen = cv2.remap(seen, mx, my, cv2.INTER_NEAREST, borderValue=0)
+        known = (seen > 0) & ~region
+        if known.sum() < 16:
+            return warped, seen
+    return _gain(target, region, warped, seen, known, s), seen
+
+
+def _gain(target: np.ndarray, region: np.ndarray, warped: np.ndarray, seen: np.ndarray, known: np.ndarray,
+          s: BuiltinInpainterSettings) -> np.ndarray:  # fmt: skip
+    """``warped`` times the per-channel gain of :func:`refine_source` (unchanged when the
+    gain is off or within 2 % of 1, where rounding would only add noise)."""
+    if not s.gain_compensation:
+        return warped
+    ring = known & (cv2.dilate(region.astype(np.uint8), np.ones((2 * s.context_px + 1,) * 2, np.uint8)) > 0)
+    if ring.sum() < 16:
+        return warped
+    gain = (target[ring].astype(np.float64).mean(axis=0) + 1.0) / (warped[ring].astype(np.float64).mean(axis=0) + 1.0)
+    if np.abs(gain - 1.0).max() < 0.02:
+        return warped
+    return np.clip(warped * np.clip(gain, 0.67, 1.5), 0, 255).astype(np.uint8)
 
 
 def person_free(frames: np.ndarray, masks: np.ndarray, max_person: float, prior=None) -> np.ndarray:

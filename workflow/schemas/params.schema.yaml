@@ -493,6 +493,9 @@ properties:
                   spatial_radius_px: {$ref: "#/definitions/nonnegative_int"}
                   spatial_guard_px: {$ref: "#/definitions/nonnegative_int"}
                   unmasked_source_max_person: {$ref: "#/definitions/fraction"}
+                  flow_refine: {type: boolean}
+                  gain_compensation: {type: boolean}
+                  context_px: {$ref: "#/definitions/count"}
               propainter:
                 type: object
                 additionalProperties: false
