@@ -85,6 +85,14 @@ hands:
       min_tracking_confidence: 0.5
       max_hands: 2
       mirrored_input: false    # true only for selfie-mirrored footage (MediaPipe labels hands as in a mirror)
+      recover: true            # second look for small/partial hands the full frame misses: crops about the hands seen lately, tile scans when none (docs/path-b.md)
+      recover_min_confidence: 0.5  # palm-detection threshold of the second look (its detections are confirmed over time: hands.confirm)
+      recover_frames: 30       # a hand seen within this many frames is looked for around its last position
+      recover_crop_scale: 3.0  # crop side, multiple of the hand's last size in the image
+      recover_min_crop_px: 128 # crop side at least this many pixels
+      recover_rotations: []    # degrees (90, 180, 270) the crop is also tried at when upright finds nothing
+      scan_every: 3            # with no hand seen lately, search overlapping square tiles every k-th frame (0 = never)
+      scan_tile_fraction: 1.0  # tile side, fraction of the frame's short side
   default_fovy_deg: 60.0     # vertical field of view assumed when a video comes without intrinsics
   mask_drop_fraction: 0.8    # A.1 Detection filtering: drop a detection when > 80 % of its projected keypoints fall outside the hand mask
   association:
@@ -99,6 +107,12 @@ hands:
     lambda_bio: 100.0        # weight of the biomechanical joint-limit penalty; our default, the paper gives none
     depth_range_m: [0.05, 0.9]  # A.1 Temporal optimisation: the paper constrains hand depth to [0.05, 0.4] m; widened to an arm's reach from a head camera (the synthetic rig's hands sit 0.45–0.75 m away)
     max_iterations: 200      # optimiser iteration cap per video
+  confirm:                   # the second look's detections kept only when consistent with their neighbours over time (ego2robot.hands.association.confirm_recovered)
+    max_gap_frames: 5        # detections up to this many frames apart can link
+    gate_hand_sizes: 1.0     # wrists within (gate + gate_per_frame × frames apart) hand sizes link
+    gate_per_frame: 0.5
+    max_size_ratio: 2.0      # and their sizes within this ratio
+    min_frames: 5            # a chain without a confident (full-frame) detection is kept when it spans this many frames
 
 # ---------------------------------------------------------------------------------------
 # Path B: long videos → subtask episodes with instructions (checkpoint `segment`).

@@ -112,3 +112,47 @@ def jump_filter(wrist: np.ndarray, valid: np.ndarray, median_factor: float = 4.0
     bad = np.concatenate([[False], speed > limit])
     valid[idx[bad]] = False
     return valid
+
+
+def confirm_recovered(frames: list[list[Detection]], max_gap_frames: int = 5, gate: float = 1.0,
+                      gate_per_frame: float = 0.5, max_size_ratio: float = 2.0,
+                      min_frames: int = 5) -> list[list[Detection]]:  # fmt: skip
+    """The detections with those ``recovered`` ones dropped that are not consistent with
+    their neighbours over time (a low threshold confirmed by the neighbours).
+
+    Two detections at frames t ≠ t' (|t − t'| ≤ ``max_gap_frames``) are linked when their
+    wrists lie within (``gate`` + ``gate_per_frame`` · |t − t'|) hand sizes of each other
+    and their sizes within ``max_size_ratio``; the links make chains. Every detection not
+    marked ``recovered`` is kept; a recovered one is kept when its chain holds a confident
+    detection or spans at least ``min_frames`` frames. On the kitchen clip every chain of
+    recovered detections over 4 frames was on a real hand, the 1–2-frame ones on a pot
+    handle, the floor mat or a tray (docs/path-b.md)."""
+    nodes = [(t, i) for t, dets in enumerate(frames) for i in range(len(dets))]
+    index = {node: k for k, node in enumerate(nodes)}
+    parent = list(range(len(nodes)))
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for (t, i), k in index.items():
+        a = frames[t][i]
+        for u in range(t + 1, min(len(frames), t + max_gap_frames + 1)):
+            for j, b in enumerate(frames[u]):
+                size = max(a.size_px, b.size_px, 1.0)
+                ratio = max(a.size_px, 1.0) / max(b.size_px, 1.0)
+                near = np.linalg.norm(a.keypoints_2d[0] - b.keypoints_2d[0]) <= (gate + gate_per_frame * (u - t)) * size
+                if near and 1.0 / max_size_ratio <= ratio <= max_size_ratio:
+                    parent[root(k)] = root(index[(u, j)])
+    confident: set[int] = set()
+    spans: dict[int, set[int]] = {}
+    for (t, i), k in index.items():
+        r = root(k)
+        spans.setdefault(r, set()).add(t)
+        if not frames[t][i].recovered:
+            confident.add(r)
+    keep = {r for r, ts in spans.items() if r in confident or len(ts) >= min_frames}
+    return [[d for i, d in enumerate(dets) if not d.recovered or root(index[(t, i)]) in keep]
+            for t, dets in enumerate(frames)]  # fmt: skip

@@ -33,6 +33,12 @@ class Detection:
     score: float
     shape_m: np.ndarray  # (21, 3) metres, wrist-relative, camera-aligned axes
     keypoints_cam: np.ndarray | None = None  # (21, 3) after lift_to_camera
+    recovered: bool = False  # found by a second look (a crop, a rotation): kept only if confirmed over time
+
+    @property
+    def size_px(self) -> float:
+        """The hand's extent in the image: the larger side of its keypoints' bounding box."""
+        return float(np.ptp(self.keypoints_2d, axis=0).max())
 
 
 def _linear_translation(shape: np.ndarray, uv: np.ndarray, K: np.ndarray) -> np.ndarray:

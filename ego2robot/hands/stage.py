@@ -30,7 +30,7 @@ from ego2robot.action import retarget
 from ego2robot.action.trajectory import keypoints_to_world
 from ego2robot.geometry.ego_motion import estimate_camera_motion
 from ego2robot.hands import make_estimator
-from ego2robot.hands.association import associate, jump_filter
+from ego2robot.hands.association import associate, confirm_recovered, jump_filter
 from ego2robot.hands.detection import Detection, lift_assigned
 from ego2robot.hands.temporal import TemporalSettings, optimise_track
 from ego2robot.io import episode as episode_io
@@ -135,7 +135,13 @@ def tracks_from_detections(detections: list[list[Detection]], frames: Callable[[
                            K: np.ndarray, params: dict[str, Any],
                            masks_params: dict[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
     """The tracks of :func:`track_hands` from the detections already made; ``frames`` gives
-    a fresh pass over the frames (``width`` wide) when the mask filter needs one."""
+    a fresh pass over the frames (``width`` wide) when the mask filter needs one. The
+    estimator's second-look detections are confirmed over time first
+    (:func:`~ego2robot.hands.association.confirm_recovered`, ``hands.confirm``)."""
+    c = params.get("confirm") or {}
+    detections = confirm_recovered(detections, c.get("max_gap_frames", 5), c.get("gate_hand_sizes", 1.0),
+                                   c.get("gate_per_frame", 0.5), c.get("max_size_ratio", 2.0),
+                                   c.get("min_frames", 5))  # fmt: skip
     assigned = associate(detections)
     if masks_params is not None and any(assigned):
         detections = _mask_filter(detections, assigned, frames, width, K, params, masks_params)
@@ -252,6 +258,27 @@ def grasp_cycles(folder: str | Path) -> list[tuple[int, int]]:
     return [(a, b) for a, b in zip(cuts, cuts[1:]) if b > a]
 
 
+def merge_short_pieces(pieces: list[tuple[int, int]], min_frames: int) -> list[tuple[int, int]]:
+    """Consecutive [start, end) pieces with each one shorter than ``min_frames`` joined to
+    its shorter neighbour (the previous one at the end, the next at the start), so that a
+    track found in runs of a few frames, whose grasp signal flickers, gives a few episodes
+    rather than many tiny ones dropped; a video shorter than ``min_frames`` gives none."""
+    pieces = [tuple(p) for p in pieces if p[1] > p[0]]
+    while len(pieces) > 1:
+        k = min(range(len(pieces)), key=lambda i: pieces[i][1] - pieces[i][0])
+        if pieces[k][1] - pieces[k][0] >= min_frames:
+            break
+        if k == 0:
+            j = 1
+        elif k == len(pieces) - 1:
+            j = k - 1
+        else:
+            j = k - 1 if pieces[k - 1][1] - pieces[k - 1][0] <= pieces[k + 1][1] - pieces[k + 1][0] else k + 1
+        a, b = min(k, j), max(k, j)
+        pieces[a:b + 1] = [(pieces[a][0], pieces[b][1])]
+    return [p for p in pieces if p[1] - p[0] >= min_frames]
+
+
 def run_segment(folder: str | Path, out_file: str | Path, segment: dict[str, Any], vlm: dict[str, Any]) -> list[dict[str, Any]]:
     """Checkpoint ``segment_video``: ``segments.json`` = [{episode, start_frame, end_frame,
     instruction}] for one tracked video ([] with a reason when it has no hand)."""
@@ -265,7 +292,7 @@ def run_segment(folder: str | Path, out_file: str | Path, segment: dict[str, Any
         result["method"] = "vlm"
     else:
         min_frames = max(1, int(round(segment["min_subtask_s"] * meta.fps)))
-        pieces = [(a, b) for a, b in grasp_cycles(folder) if b - a >= min_frames]
+        pieces = merge_short_pieces(grasp_cycles(folder), min_frames)
         result["segments"] = [{"start_frame": a, "end_frame": b, "instruction": meta.instruction} for a, b in pieces]
         result["method"] = "grasp_cycles"
     for k, seg in enumerate(result["segments"]):

@@ -19,6 +19,11 @@ over the camera-frame keypoints X ∈ R^{T×21×3}:
 
 Each term is a mean of squared normalised residuals, so the λ weigh comparable numbers.
 L-BFGS minimises L from the per-frame lifts (linearly interpolated across gaps).
+
+It runs on one thread (``torch.set_num_threads(1)`` for the call, as the ``hands`` rule
+asks one core): the tensors are small (T × 21 × 3), and on a busy machine PyTorch's
+intra-op threads wait on each other — on the 2 shared cores of the development machine a
+900-frame track took 63 s with 2 threads, against ~3 s with one.
 """
 
 from __future__ import annotations
@@ -116,11 +121,11 @@ def optimise_track(initial: np.ndarray, keypoints_2d: np.ndarray, confidence: np
         data = (w * (reproj + shape)).sum() / w_sum + (w[:, 0] * wrist).sum() / w[:, 0].sum().clamp(min=1.0)
         acc = X[2:] - 2 * X[1:-1] + X[:-2]
         smooth = (acc**2).sum(-1).mean() / s.sigma_acc_m**2 if T > 2 else X.sum() * 0
-        bones = X[:, child] - X[:, parent]
+        bones = X.index_select(1, child) - X.index_select(1, parent)
         length = bones.norm(dim=-1)
         bio = ((length - reference) ** 2).mean() / s.sigma_bone_m**2
         unit = bones / length.clamp(min=1e-6)[..., None]
-        cosine = (unit[:, joint_a] * unit[:, joint_b]).sum(-1)
+        cosine = (unit.index_select(1, joint_a) * unit.index_select(1, joint_b)).sum(-1)
         bio = bio + (torch.relu(cos_limit - cosine) ** 2).mean() * 100.0
         depth = X[:, 0, 2]
         hinge = ((torch.relu(near - depth) + torch.relu(depth - far)) ** 2).mean() / 1e-4
@@ -135,5 +140,10 @@ def optimise_track(initial: np.ndarray, keypoints_2d: np.ndarray, confidence: np
         value.backward()
         return value
 
-    optimiser.step(closure)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        optimiser.step(closure)
+    finally:
+        torch.set_num_threads(threads)
     return X.detach().numpy()

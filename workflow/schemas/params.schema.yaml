@@ -319,6 +319,15 @@ properties:
             maxItems: 2
             items: {$ref: "#/definitions/positive_number"}
           max_iterations: {$ref: "#/definitions/count"}
+      confirm:
+        type: object
+        additionalProperties: false
+        properties:
+          max_gap_frames: {$ref: "#/definitions/count"}
+          gate_hand_sizes: {$ref: "#/definitions/positive_number"}
+          gate_per_frame: {$ref: "#/definitions/nonnegative_number"}
+          max_size_ratio: {type: number, minimum: 1}
+          min_frames: {$ref: "#/definitions/count"}
 
   segment:
     type: object
