@@ -184,6 +184,7 @@ masks:
       prior_probable: 0.4      # prior above which a pixel inside the region is probably the person
       prior_region: 0.15       # prior above which (grown by region_grow) GrabCut may put the person
       region_grow: 0.06        # growth of the prior's region, fraction of min(H, W)
+      shoulder_offset_m: [0.18, 0.25, 0.0]  # where the right shoulder sits in a head camera's frame (x right, y down, z forward; x mirrored for the left), metres: the forearm leaves the image toward it when the wrist is bent
       propagate_frames: 15     # a mask is carried by optical flow (DIS) into at most this many frames without a tracked hand, either side
       prior_min_precision: 0.5 # the prior is used in a chunk only when this share of its person pixels lies in the tracked arms' corridors
       arm_radius_m: 0.045      # half-width of a drawn forearm / upper-arm bone (arms.npz, e.g. EgoDex's shoulder-elbow-wrist), metres

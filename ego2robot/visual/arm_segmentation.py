@@ -82,6 +82,7 @@ class BuiltinSegmenterSettings:
     region_grow: float = 0.06  # growth of the prior's region, fraction of min(H, W)
     arm_radius_m: float = 0.045  # half-width of a drawn forearm / upper-arm bone, metres
     prior_min_precision: float = 0.5  # the prior is trusted in a chunk only if this share of it lies in the arm corridors
+    shoulder_offset_m: tuple[float, ...] = (0.18, 0.25, 0.0)  # right shoulder in a head camera's frame (x mirrored for the left), metres
     propagate_frames: int = 15  # a mask is carried by optical flow into at most this many seedless frames either side
 
 
@@ -105,6 +106,9 @@ def resolve_settings(settings: dict[str, Any] | None) -> BuiltinSegmenterSetting
             if key == "background_offsets":
                 value = tuple(int(v) for v in value)
                 positive = bool(value) and all(v > 0 for v in value)
+            elif key == "shoulder_offset_m":
+                value = tuple(float(v) for v in value)
+                positive = len(value) == 3
             elif key == "person_prior":
                 value, positive = bool(value), True
             elif key == "propagate_frames":
@@ -241,28 +245,59 @@ def entry_point(side: str, wrists: np.ndarray, moving: np.ndarray, shape: tuple[
 MIDDLE_MCP = 9  # the middle finger's knuckle: wrist → knuckle is the hand's axis
 
 
-def forearm_exit(uv: np.ndarray, shape: tuple[int, int], min_axis_px: float = 3.0) -> np.ndarray | None:
-    """Where the forearm leaves the image, from one frame's projected keypoints ``uv``
-    (21, 2): the forearm continues the hand's axis (middle knuckle → wrist) past the wrist,
-    so the ray from the wrist in that direction meets the border there. None when the axis
-    is too short in the image to give a direction (a hand seen end-on) or unknown."""
-    wrist, knuckle = uv[WRIST], uv[MIDDLE_MCP]
-    if not (np.isfinite(wrist).all() and np.isfinite(knuckle).all()):
+def shoulder_direction(wrist: np.ndarray, K: np.ndarray, side: str, cfg: BuiltinSegmenterSettings) -> np.ndarray | None:
+    """Unit image direction at the wrist pixel of the 3-D line from the wrist (camera
+    frame, metres) toward where that side's shoulder sits relative to a head camera
+    (``shoulder_offset_m``, x mirrored for the left): the derivative of the projection,
+    d/ds π(w + s v) at s = 0 = (fx (v_x w_z − w_x v_z), fy (v_y w_z − w_y v_z)) / w_z²."""
+    if not (np.isfinite(wrist).all() and wrist[2] > 0):
         return None
-    axis = wrist - knuckle
-    length = float(np.linalg.norm(axis))
-    if length < min_axis_px:
-        return None
-    d = axis / length
+    x, y, z = cfg.shoulder_offset_m
+    v = np.array([x if side == "right" else -x, y, z]) - wrist
+    d = np.array([K[0, 0] * (v[0] * wrist[2] - wrist[0] * v[2]), K[1, 1] * (v[1] * wrist[2] - wrist[1] * v[2])])
+    norm = float(np.linalg.norm(d))
+    return d / norm if norm > 1e-9 else None
+
+
+def border_exit(start: np.ndarray, d: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Where the ray from ``start`` (x, y) in unit direction ``d`` leaves the image."""
     h, w = shape
     steps = []
     for k, limit in ((0, w - 1), (1, h - 1)):
         if d[k] > 1e-9:
-            steps.append((limit - wrist[k]) / d[k])
+            steps.append((limit - start[k]) / d[k])
         elif d[k] < -1e-9:
-            steps.append(-wrist[k] / d[k])
+            steps.append(-start[k] / d[k])
     step = max(min(steps), 0.0) if steps else 0.0
-    return np.clip(wrist + step * d, 0, [w - 1, h - 1])
+    return np.clip(start + step * d, 0, [w - 1, h - 1])
+
+
+def entry_on_shoulder_side(entry: np.ndarray, wrists_uv: np.ndarray, wrists: np.ndarray, K: np.ndarray, side: str,
+                           cfg: BuiltinSegmenterSettings) -> bool:  # fmt: skip
+    """Whether the episode's entry point lies within 90° of the shoulder's direction as
+    seen from the median wrist (True when that direction is unknown)."""
+    toward = shoulder_direction(np.nanmedian(wrists, axis=0), K, side, cfg)
+    if toward is None:
+        return True
+    return float((entry - np.nanmedian(wrists_uv, axis=0)) @ toward) >= 0.0
+
+
+def forearm_exit(uv: np.ndarray, wrist: np.ndarray, K: np.ndarray, side: str, shape: tuple[int, int],
+                 cfg: BuiltinSegmenterSettings, min_axis_px: float = 3.0) -> np.ndarray | None:  # fmt: skip
+    """Where the forearm leaves the image, from one frame's projected keypoints ``uv``
+    (21, 2) and 3-D wrist: along the hand's axis (middle knuckle → wrist) continued past the
+    wrist when that points within 90° of the shoulder's direction (a straight wrist),
+    else toward the shoulder (a bent wrist: in a grasp from the side the hand's axis is
+    across the forearm). None when neither direction is known."""
+    if not np.isfinite(uv[WRIST]).all():
+        return None
+    toward_shoulder = shoulder_direction(wrist, K, side, cfg)
+    axis = uv[WRIST] - uv[MIDDLE_MCP]
+    length = float(np.linalg.norm(axis)) if np.isfinite(axis).all() else 0.0
+    d = axis / length if length >= min_axis_px else None
+    if d is None or (toward_shoulder is not None and float(d @ toward_shoulder) < 0.0):
+        d = toward_shoulder
+    return None if d is None else border_exit(uv[WRIST], d, shape)
 
 
 def corridor(
@@ -422,10 +457,12 @@ def spatial_priors(
     for side, (kp, ok) in hands.items():
         uv = project(kp, K)
         episode_entry = entry_point(side, uv[ok, WRIST], moving, shape, len(hands))
+        # The border that moves most often is where the arm enters, unless it lies away
+        # from the shoulder (on the kitchen clip it was the floor mat's parallax, on the
+        # other side): then each frame's forearm direction decides.
+        per_frame = not entry_on_shoulder_side(episode_entry, uv[ok, WRIST], kp[ok, WRIST], K, side, cfg)
         for t in np.flatnonzero(ok):
-            # The hand's own axis says where its forearm goes; the border that moves most
-            # often is the fallback for a hand seen end-on.
-            exit_t = forearm_exit(uv[t], shape)
+            exit_t = forearm_exit(uv[t], kp[t, WRIST], K, side, shape, cfg) if per_frame else None
             entry = episode_entry if exit_t is None else exit_t
             region[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg)
             wide[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg, widen=1.5)
@@ -595,16 +632,18 @@ def segment_arms(
     EgoDex's shoulder, elbow and wrist), drawn as certain person. Returns (T,H,W) bool raw
     masks (before A.4 post-processing).
 
-    With the person prior on, frames without a tracked hand are segmented too (every arm of
-    the person, not only the tracked ones, as A.4's "person" prompt): the prior's confident
-    pixels seed GrabCut there. Without it such frames get an empty mask."""
+    Frames without a tracked hand get the mask of the nearest tracked one carried by optical
+    flow (``propagate_frames``), and, where the person prior agrees with the keypoints in the
+    chunk (``prior_min_precision``), its confident pixels seed GrabCut in every frame: every
+    arm of the person, not only the tracked ones, as A.4's "person" prompt. A chunk without
+    any tracked hand or recorded arm gets empty masks."""
     cfg = resolve_settings(settings)
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3:
         raise ShapeError("frames", "(T, H, W, 3)", frames.shape)
     T, H, W = frames.shape[:3]
     hands = usable_hands(keypoints_cam, valid, T)
-    if T == 0 or not (hands or arm_joints or cfg.person_prior):
+    if T == 0 or not (hands or arm_joints):
         return np.zeros((T, H, W), bool)
 
     scale = working_scale(H, W, cfg.max_side_px)
@@ -630,6 +669,7 @@ def segment_arms(
     diffs = motion_maps(small, bones | (prior > cfg.prior_region), cfg.background_offsets)
     region, wide = spatial_priors(shape, hands, Ks, diffs, cfg)
     region |= bones
+    wide |= bones
     if cfg.person_prior:
         precision = prior_precision(prior, bones, region, cfg)
         if precision >= cfg.prior_min_precision:

@@ -454,6 +454,7 @@ properties:
                   region_grow: {$ref: "#/definitions/fraction"}
                   prior_min_precision: {$ref: "#/definitions/fraction"}
                   propagate_frames: {$ref: "#/definitions/nonnegative_int"}
+                  shoulder_offset_m: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
                   arm_radius_m: {$ref: "#/definitions/positive_number"}
       text_prompt: {$ref: "#/definitions/nonempty_string"}
       anchor: {enum: [first, middle, last]}
