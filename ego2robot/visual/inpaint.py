@@ -38,6 +38,7 @@ from ego2robot.errors import ConfigError, ShapeError
 from ego2robot.visual.homography import FrameTracker, TrackerSettings
 
 log = logging.getLogger(__name__)
+REFINE_MIN_PX = 64  # a source that would fill fewer open pixels is used as the homography warps it (cost)
 FLOW_MIN_PX = 0.5  # flow refinement is skipped where the median flow around the region is below this (registered)
 
 
@@ -169,6 +170,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
         y0, x0 = box[0], box[2]
         py, px = ys - y0, xs - x0
         crop_target = target[box[0] : box[1], box[2] : box[3]]
+        ring = cv2.dilate(crop_target.astype(np.uint8), np.ones((2 * s.context_px + 1,) * 2, np.uint8)) > 0
         samples = np.zeros((s.samples_per_pixel, len(ys), 3), np.uint8)
         count = np.zeros(len(ys), np.int32)
         for source in _source_order(t, num_frames, s):
@@ -178,8 +180,11 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
             if H is None:
                 continue
             warped, seen = _warp_source(frames[source], ~occluded[source], H, box)
-            if s.flow_refine or s.gain_compensation:
-                warped, seen = refine_source(frames[t][box[0] : box[1], box[2] : box[3]], crop_target, warped, seen, s, dis)
+            opens = int((seen[py, px] > 0)[count < s.samples_per_pixel].sum())
+            if not opens:
+                continue  # this source sees none of the pixels still open
+            if (s.flow_refine or s.gain_compensation) and opens >= REFINE_MIN_PX:
+                warped, seen = refine_source(frames[t][box[0] : box[1], box[2] : box[3]], crop_target, warped, seen, s, dis, ring)
             # Shrink what counts as seen by a pixel: bilinear samples at its edge mix in
             # the arm and the black outside the image.
             seen = cv2.erode(seen, np.ones((3, 3), np.uint8))[py, px] > 0
@@ -222,47 +227,71 @@ def _warp_source(frame: np.ndarray, free: np.ndarray, H: np.ndarray, box: tuple[
 
 
 def refine_source(target: np.ndarray, region: np.ndarray, warped: np.ndarray, seen: np.ndarray,
-                  s: BuiltinInpainterSettings, dis=None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+                  s: BuiltinInpainterSettings, dis=None, near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """A homography-warped source crop made to fit the target crop better.
 
     - **Flow**: the homography is exact only for a rotating camera or a plane; the rest is
       parallax. DIS optical flow from the target to the warped source is measured where
       both are known (outside the region, seen in the source) and carried into the region
-      by Telea interpolation of each flow component (parallax varies smoothly across a
-      surface), then the source is resampled along it: w'(x) = w(x + f(x)).
+      by :func:`fill_flow` (parallax varies smoothly across a surface), then the source is
+      resampled along it: w'(x) = w(x + f(x)).
     - **Gain**: the exposure and the speculars of steel and glass change with the view; a
       per-channel gain, the ratio of the target's to the source's mean over the ring of
       known pixels around the region (clipped to [0.67, 1.5]), matches them.
+
+    ``near``: the region grown by ``context_px`` (the gain's ring), computed when not given.
     """
+    if near is None:
+        near = cv2.dilate(region.astype(np.uint8), np.ones((2 * s.context_px + 1,) * 2, np.uint8)) > 0
     known = (seen > 0) & ~region
     if known.sum() < 16:
         return warped, seen
     if s.flow_refine and dis is not None:
         flow = dis.calc(cv2.cvtColor(target, cv2.COLOR_RGB2GRAY), cv2.cvtColor(warped, cv2.COLOR_RGB2GRAY), None)
         if np.median(np.linalg.norm(flow[known], axis=1)) < FLOW_MIN_PX:
-            return _gain(target, region, warped, seen, known, s), seen  # registered already: flow would add noise
-        unknown = (~known).astype(np.uint8)
-        for k in range(2):
-            flow[..., k] = cv2.inpaint(np.ascontiguousarray(flow[..., k]), unknown, 5, cv2.INPAINT_TELEA)
+            return _gain(target, warped, known & near, s), seen  # registered already: flow would add noise
+        flow = fill_flow(flow, known)
         h, w = region.shape
-        grid = np.mgrid[0:h, 0:w].astype(np.float32)
-        mx, my = grid[1] + flow[..., 0], grid[0] + flow[..., 1]
+        mx = flow[..., 0] + np.arange(w, dtype=np.float32)[None, :]
+        my = flow[..., 1] + np.arange(h, dtype=np.float32)[:, None]
         warped = cv2.remap(warped, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         seen = cv2.remap(seen, mx, my, cv2.INTER_NEAREST, borderValue=0)
         known = (seen > 0) & ~region
         if known.sum() < 16:
             return warped, seen
-    return _gain(target, region, warped, seen, known, s), seen
+    return _gain(target, warped, known & near, s), seen
 
 
-def _gain(target: np.ndarray, region: np.ndarray, warped: np.ndarray, seen: np.ndarray, known: np.ndarray,
-          s: BuiltinInpainterSettings) -> np.ndarray:  # fmt: skip
+FLOW_FILL_SIGMAS_PX = (3.0, 9.0, 27.0, 81.0)  # normalised-convolution scales, finest first
+
+
+def fill_flow(flow: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """(h, w, 2) flow with the unknown pixels interpolated from the known ones by
+    normalised convolution, f(x) = (G_σ * (k f))(x) / (G_σ * k)(x), at the finest σ of
+    :data:`FLOW_FILL_SIGMAS_PX` whose support reaches x (k = 1 where known). Much cheaper
+    than an inpainting of each component and as smooth; pixels no scale reaches take the
+    median known flow."""
+    out = flow.copy()
+    weight = known.astype(np.float32)
+    done = known.copy()
+    weighted = flow * weight[..., None]
+    for sigma in FLOW_FILL_SIGMAS_PX:
+        den = cv2.GaussianBlur(weight, (0, 0), sigma)
+        take = ~done & (den > 1e-3)
+        if take.any():
+            num = cv2.GaussianBlur(weighted, (0, 0), sigma)
+            out[take] = num[take] / den[take][:, None]
+            done |= take
+        if done.all():
+            return out
+    out[~done] = np.median(flow[known], axis=0)
+    return out
+
+
+def _gain(target: np.ndarray, warped: np.ndarray, ring: np.ndarray, s: BuiltinInpainterSettings) -> np.ndarray:
     """``warped`` times the per-channel gain of :func:`refine_source` (unchanged when the
     gain is off or within 2 % of 1, where rounding would only add noise)."""
-    if not s.gain_compensation:
-        return warped
-    ring = known & (cv2.dilate(region.astype(np.uint8), np.ones((2 * s.context_px + 1,) * 2, np.uint8)) > 0)
-    if ring.sum() < 16:
+    if not s.gain_compensation or ring.sum() < 16:
         return warped
     gain = (target[ring].astype(np.float64).mean(axis=0) + 1.0) / (warped[ring].astype(np.float64).mean(axis=0) + 1.0)
     if np.abs(gain - 1.0).max() < 0.02:
