@@ -12,6 +12,7 @@ import zarr
 from scipy.spatial.transform import Rotation
 
 from ego2robot.io.video import write_video
+from ego2robot.sim.motion import SHOULDER
 from ego2robot.sources import egodex, synthetic
 
 OPENGL = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -43,6 +44,11 @@ def build_egodex(root: Path, ep, task: str = "basic pick place", index: int = 0,
                 T[:, :3, 3] = world[:, k]
                 h5[f"transforms/{side}{joint}"] = T
                 h5[f"confidences/{side}{joint}"] = np.full(n, 0.9)
+            # The arm as EgoDex records it: shoulder, upper arm (at the shoulder joint), forearm (at the elbow).
+            for joint, position in (("Shoulder", SHOULDER[side]), ("Arm", SHOULDER[side]), ("Forearm", ep.animation.elbow[side])):
+                T = np.tile(np.eye(4), (n, 1, 1))
+                T[:, :3, 3] = position
+                h5[f"transforms/{side}{joint}"] = T
         h5.attrs["llm_description"] = "the first description"
         h5.attrs["llm_description2"] = "the reversed description"
         h5.attrs["llm_type"] = "reversible"

@@ -59,6 +59,13 @@ def test_egodex(episode, tmp_path):
     meta = _assert_matches_ground_truth(out, episode)
     assert meta.instruction == "the reversed description"  # reversible + which_llm_description 2
     assert meta.provenance["camera_convention"] == "opengl"
+    # the arm chain, in the camera frame, ends at the hand's wrist keypoint
+    arms = episode_io.read_arm_joints(out, meta.num_frames)
+    hands = tables.read_table(out / "hands.parquet", tables.HANDS_SCHEMA)
+    for side in meta.hands:
+        assert arms[side].shape == (meta.num_frames, 4, 3)
+        wrist = tables.hand_arrays(hands, side, meta.num_frames)["keypoints"][:, 0]
+        np.testing.assert_allclose(arms[side][:, -1], wrist, atol=1e-5)
 
 
 @pytest.mark.parametrize(
