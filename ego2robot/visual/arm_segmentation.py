@@ -666,7 +666,8 @@ def segment_arms(
         # used alone, since on egocentric frames it fires on skin-coloured floors and pans.
         return np.zeros((T, H, W), bool)
     prior = person_prior_maps(small) if cfg.person_prior else np.zeros((T, *shape), np.float32)
-    diffs = motion_maps(small, bones | (prior > cfg.prior_region), cfg.background_offsets)
+    # The tracker avoids the bones only: an untrusted prior may cover most of the scene.
+    diffs = motion_maps(small, bones, cfg.background_offsets)
     region, wide = spatial_priors(shape, hands, Ks, diffs, cfg)
     region |= bones
     wide |= bones
