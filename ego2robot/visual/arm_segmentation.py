@@ -34,6 +34,7 @@ A.4 post-processing (:mod:`ego2robot.visual.mask_postprocess`) then cleans.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -530,7 +531,7 @@ def segment_episode(
         # their uncertain boundaries; now the static sleeve votes for the person too.
         person = bones | np.stack([cv2.erode(m.astype(np.uint8), erode) > 0 for m in masks])
         scene = ~np.stack([cv2.dilate(m.astype(np.uint8), dilate) > 0 for m in masks])
-    return propagate_masks(frames, masks, seeded, diffs, table[index], cfg)
+    return propagate_masks(frames, masks, seeded, diffs, lambda t: table[index[t]], cfg)
 
 
 def warp_mask(mask: np.ndarray, flow: np.ndarray) -> np.ndarray:
@@ -542,7 +543,7 @@ def warp_mask(mask: np.ndarray, flow: np.ndarray) -> np.ndarray:
     return cv2.remap(mask.astype(np.float32), mx, my, cv2.INTER_LINEAR, borderValue=0) > 0.5
 
 
-def propagate_masks(frames: np.ndarray, masks: np.ndarray, seeded: np.ndarray, diffs: np.ndarray, colour: np.ndarray,
+def propagate_masks(frames: np.ndarray, masks: np.ndarray, seeded: np.ndarray, diffs: np.ndarray, colour: Callable[[int], np.ndarray],
                     cfg: BuiltinSegmenterSettings) -> np.ndarray:  # fmt: skip
     """Masks carried into the frames without seeds (no tracked hand, no trusted prior):
     from the nearest seeded frame, one frame at a time by DIS optical flow, for at most
@@ -550,7 +551,8 @@ def propagate_masks(frames: np.ndarray, masks: np.ndarray, seeded: np.ndarray, d
     certain, the mask itself probable, a band around it possible). Forward and backward
     results are united. A hand the landmarker loses for a moment keeps its arm masked.
 
-    ``colour``: (T, h, w) colour posterior; ``seeded``: (T,) frames segmented from seeds."""
+    ``colour``: t → (h, w) colour posterior of frame t (looked up per frame: the whole
+    chunk's would be T × h × w float64); ``seeded``: (T,) frames segmented from seeds."""
     T = len(frames)
     if cfg.propagate_frames <= 0 or seeded.all() or not seeded.any():
         return masks
@@ -573,7 +575,7 @@ def propagate_masks(frames: np.ndarray, masks: np.ndarray, seeded: np.ndarray, d
             predicted = warp_mask(carried, flow).astype(np.uint8)
             labels = np.full(predicted.shape, cv2.GC_BGD, np.uint8)
             labels[cv2.dilate(predicted, band) > 0] = cv2.GC_PR_BGD
-            labels[(predicted > 0) | ((labels == cv2.GC_PR_BGD) & (colour[t] > cfg.colour_prob) & (diffs[t] > cfg.motion_weak))] = cv2.GC_PR_FGD
+            labels[(predicted > 0) | ((labels == cv2.GC_PR_BGD) & (colour(t) > cfg.colour_prob) & (diffs[t] > cfg.motion_weak))] = cv2.GC_PR_FGD
             certain = cv2.erode(predicted, core) > 0
             labels[certain] = cv2.GC_FGD
             mask = keep_touching(grabcut(frames[t], labels, cfg.grabcut_iterations), certain) if certain.any() else np.zeros_like(carried)

@@ -308,12 +308,12 @@ def person_free(frames: np.ndarray, masks: np.ndarray, max_person: float, prior=
     usable = ~empty
     if not empty.any():
         return usable
-    if prior is None:
-        from ego2robot.visual.person_prior import PersonPrior
+    from ego2robot.visual.person_prior import PersonPrior, person_pixels
 
+    if prior is None:
         prior = PersonPrior()
     for t in np.flatnonzero(empty):
-        usable[t] = float((prior(frames[t]) > 0.5).mean()) < max_person
+        usable[t] = float(person_pixels(prior(frames[t])).mean()) < max_person
     return usable
 
 
