@@ -180,16 +180,26 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
     _no_exported_frame_shows_the_person(repo, [seg["episode"] for seg in segments])
 
 
+# Share of the frame by which the person fraction recomputed on the encoded composite may exceed
+# the bar (see _no_exported_frame_shows_the_person).
+RECOMPUTE_SLACK = 0.01
+
+
 def _no_exported_frame_shows_the_person(repo, episodes) -> None:
-    """The L1 check person_visible, recomputed on the frames curation kept for export (the
-    composite's frames; the robot's pixels are where the composite differs from the inpainted
-    frame), and the curation report's count of the frames it removed."""
+    """The L1 check person_visible on the frames curation kept for export: the render stage's
+    recorded ``person_fraction`` is under the bar, and recomputed on the decoded composite (the
+    robot's pixels approximated as where it differs from the inpainted frame) it stays within
+    ``RECOMPUTE_SLACK`` of it; plus the curation report's count of the frames it removed.
+
+    The slack is there because the render stage measures the frame before MP4 encoding with the
+    exact robot mask, and the test can only see the encoded frame and a thresholded difference:
+    CI saw 0.0205 recomputed on a frame the stage had measured under 0.02."""
     import numpy as np
 
     from ego2robot.config import load_params
     from ego2robot.curation.person_check import PersonCheck
     from ego2robot.curation.stage import read_curated
-    from ego2robot.io import video
+    from ego2robot.io import tables, video
     from ego2robot.io import visual as visual_io
 
     params = load_params(repo / "params.yaml")["curation"]
@@ -197,18 +207,21 @@ def _no_exported_frame_shows_the_person(repo, episodes) -> None:
     assert "person_visible" in report["frames"]["by_reason"]
     assert "| person_visible |" in (repo / "data/curate/my_videos/viperx/report.md").read_text()
     curated = read_curated(repo / "data/curate/my_videos/viperx")
+    bar = params["l1"]["max_person_fraction"]
     exported = 0
     with PersonCheck(params["person_visible"]) as check:
         for episode in episodes:
             kept = np.flatnonzero(curated[episode]).tolist()
             if not kept:
                 continue
+            recorded = tables.read_render_frames(repo / f"data/robot/my_videos/{episode}/viperx/frames.parquet")
+            assert (recorded["person_fraction"][kept] <= bar).all(), (episode, recorded["person_fraction"][kept].max())
             inpainted = visual_io.read_inpainted(repo / f"data/visual/my_videos/{episode}/inpaint.npz")
             source = video.iter_frames_at(repo / f"data/episodes/my_videos/{episode}/rgb.mp4", kept)
             composite = video.iter_frames_at(repo / f"data/robot/my_videos/{episode}/viperx/composite.mp4", kept)
             for t, frame, out in zip(kept, source, composite):
                 robot = np.abs(out.astype(int) - inpainted.apply(t, frame).astype(int)).max(axis=2) > 40
                 fraction = check(out, robot)
-                assert fraction <= params["l1"]["max_person_fraction"], (episode, t, fraction)
+                assert fraction <= bar + RECOMPUTE_SLACK, (episode, t, fraction)
                 exported += 1
     print(f"person_visible: {report['frames']['by_reason']['person_visible']} frames removed, {exported} exported checked")
