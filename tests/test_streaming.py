@@ -115,3 +115,76 @@ def test_masks_of_a_video_shorter_than_its_episode_json_fail_in_one_line(tmp_pat
     with pytest.raises(InputError, match="decoded 10 frames, episode.json says 12"):
         stage.run_masks(tmp_path, tmp_path / "masks.npz", load_params()["masks"])
     assert not (tmp_path / "masks.npz").exists()
+
+
+def _episode_folder(folder, frames, provenance, hands=()):
+    from ego2robot.io import tables
+
+    folder.mkdir()
+    video.write_video(folder / "rgb.mp4", frames, 10.0)
+    meta = {"source": "s", "episode": "e", "fps": 10.0, "width": frames.shape[2], "height": frames.shape[1],
+            "num_frames": len(frames), "instruction": "", "hands": list(hands),
+            "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]], "provenance": provenance}  # fmt: skip
+    (folder / "episode.json").write_text(json.dumps(meta))
+    tables.write_table(folder / "hands.parquet", tables.hands_table({}, {}))
+    return folder
+
+
+@pytest.mark.parametrize("provenance", [{"adapter": "synthetic"}, {"adapter": "folder", "seed": 1, "kind": "right"}])
+def test_rendered_pixels_never_load_the_person_prior(tmp_path, monkeypatch, provenance):
+    """On synthetic-renderer frames the masks stage switches the prior off and the inpainter
+    copies from frames with an empty mask without asking it (person_prior.synthetic_pixels)."""
+    from ego2robot.config import load_params
+    from ego2robot.visual import arm_segmentation, person_prior
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the person prior was loaded for rendered pixels")
+
+    monkeypatch.setattr(person_prior.PersonPrior, "__init__", refuse)
+    frames, masks = _moving_square_video()
+    masks[8:16] = False  # frames the segmenter found nothing in
+    folder = _episode_folder(tmp_path / "episode", frames, provenance)
+    seen = []
+    real_segment = arm_segmentation.segment_arms
+    monkeypatch.setattr(arm_segmentation, "segment_arms", lambda *a: seen.append(a[4]) or real_segment(*a))
+    stage.run_masks(folder, tmp_path / "masks.npz", load_params()["masks"])
+    assert seen and all(settings["person_prior"] is False for settings in seen)
+    visual_io.write_masks(tmp_path / "masks.npz", masks)
+    settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
+    params = {"method": "builtin", "block_frames": 24, "settings": {"builtin": settings}}
+    stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
+    decoded = video.read_frames(folder / "rgb.mp4")
+    whole = inpaint_video(decoded, masks, settings)  # every frame a source
+    store = visual_io.read_inpainted(tmp_path / "inpaint.npz")
+    for t in range(len(frames)):
+        assert np.array_equal(store.apply(t, decoded[t]), whole.frames[t]), t
+
+
+def test_real_pixels_ask_the_person_prior_before_copying_from_an_empty_mask(tmp_path, monkeypatch):
+    """Recorded video: a frame with an empty mask is a source only where the prior sees no
+    person; a prior that sees one everywhere leaves those frames out."""
+    from ego2robot.visual import person_prior
+
+    class EverywhereAPerson:
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def __call__(self, rgb):
+            return np.ones(rgb.shape[:2], np.float32)
+
+    monkeypatch.setattr(person_prior, "PersonPrior", EverywhereAPerson)
+    frames, masks = _moving_square_video()
+    masks[8:16] = False
+    folder = _episode_folder(tmp_path / "episode", frames, {"adapter": "video"})
+    visual_io.write_masks(tmp_path / "masks.npz", masks)
+    settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
+    params = {"method": "builtin", "block_frames": 24, "settings": {"builtin": settings}}
+    stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
+    decoded = video.read_frames(folder / "rgb.mp4")
+    sources = masks.reshape(len(masks), -1).any(axis=1)
+    expected = inpaint_video(decoded, masks, settings, sources=sources)
+    anywhere = inpaint_video(decoded, masks, settings)
+    store = visual_io.read_inpainted(tmp_path / "inpaint.npz")
+    assert any(not np.array_equal(e, a) for e, a in zip(expected.frames, anywhere.frames))  # the choice matters here
+    for t in range(len(frames)):
+        assert np.array_equal(store.apply(t, decoded[t]), expected.frames[t]), t

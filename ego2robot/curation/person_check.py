@@ -16,7 +16,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ego2robot.visual.person_prior import PersonPrior, person_pixels
+from ego2robot.visual.person_prior import PersonPrior, person_pixels, synthetic_pixels
 
 
 def margin_px(shape: tuple[int, int], margin_fraction: float) -> int:
@@ -38,12 +38,6 @@ def person_fraction(probability: np.ndarray, robot_shown: np.ndarray | None, thr
     if robot_shown is not None:
         person &= ~grow(robot_shown, radius)
     return float(person.mean())
-
-
-def synthetic_pixels(provenance: dict[str, Any]) -> bool:
-    """Whether an episode's frames come from the synthetic renderer: its own adapter, or its
-    generator's ``seed`` and ``kind`` kept through a copy (the folder adapter keeps them)."""
-    return provenance.get("adapter") == "synthetic" or {"seed", "kind"} <= set(provenance)
 
 
 def skipped(params: dict[str, Any], source: str, provenance: dict[str, Any]) -> bool:

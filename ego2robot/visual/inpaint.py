@@ -293,7 +293,8 @@ def _gain(target: np.ndarray, warped: np.ndarray, ring: np.ndarray, s: BuiltinIn
     gain is off or within 2 % of 1, where rounding would only add noise)."""
     if not s.gain_compensation or ring.sum() < 16:
         return warped
-    gain = (target[ring].astype(np.float64).mean(axis=0) + 1.0) / (warped[ring].astype(np.float64).mean(axis=0) + 1.0)
+    ring_u8 = ring.astype(np.uint8)  # cv2.mean over a mask: a tenth of the time of boolean indexing
+    gain = (np.array(cv2.mean(target, ring_u8)[:3]) + 1.0) / (np.array(cv2.mean(warped, ring_u8)[:3]) + 1.0)
     if np.abs(gain - 1.0).max() < 0.02:
         return warped
     return np.clip(warped * np.clip(gain, 0.67, 1.5), 0, 255).astype(np.uint8)
@@ -322,13 +323,29 @@ def fill_unseen(frame: np.ndarray, unseen: np.ndarray, region: np.ndarray, s: Bu
     known context; the ``spatial_guard_px`` band just outside the fill region is not: where
     the mask missed the arm's edge, that band holds skin or sleeve, and Telea would spread
     it inward as a blurred arm. The band is filled too, from farther out, but only
-    ``unseen`` pixels are kept by the caller."""
-    unknown = unseen
+    ``unseen`` pixels are kept by the caller.
+
+    Only the crop around ``unseen`` that can reach it is filled (its box grown by the guard
+    band, Telea's radius and a pixel): the fill of a pixel reads known pixels within the
+    radius, so the rest of the frame only cost time (a frame's Telea was most of the
+    inpainting time on small frames). Outside that crop the frame is returned unchanged."""
+    ys, xs = np.nonzero(unseen)
+    if not len(ys):
+        return frame.copy()
+    reach = max(s.spatial_guard_px, 0) + s.spatial_radius_px + 1
+    y0, y1, x0, x1 = _crop_box(ys, xs, reach, *unseen.shape)
+    crop = (slice(y0, y1), slice(x0, x1))
+    unknown = unseen[crop]
     if s.spatial_guard_px > 0:
-        size = 2 * s.spatial_guard_px + 1
-        grown = cv2.dilate(region.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))) > 0
-        unknown = unseen | (grown & ~region)
-    return cv2.inpaint(frame, unknown.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA)
+        g, size = s.spatial_guard_px, 2 * s.spatial_guard_px + 1
+        wide = region[max(y0 - g, 0) : y1 + g, max(x0 - g, 0) : x1 + g].astype(np.uint8)  # the band of region pixels just outside the crop too
+        grown = cv2.dilate(wide, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))) > 0
+        oy, ox = y0 - max(y0 - g, 0), x0 - max(x0 - g, 0)
+        grown = grown[oy : oy + (y1 - y0), ox : ox + (x1 - x0)]
+        unknown = unknown | (grown & ~region[crop])
+    out = frame.copy()
+    out[crop] = cv2.inpaint(np.ascontiguousarray(frame[crop]), unknown.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA)
+    return out
 
 
 def psnr(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:

@@ -18,11 +18,24 @@ misses dark sleeves and bare forearms seen from above (docs/visual.md has the fi
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ego2robot.errors import ConfigError
 
 GENERAL, LANDSCAPE = 0, 1  # MediaPipe's model_selection values
+
+
+def synthetic_pixels(provenance: dict[str, Any]) -> bool:
+    """Whether an episode's frames come from the synthetic renderer: its own adapter, or its
+    generator's ``seed`` and ``kind`` kept through a copy (the folder adapter keeps them).
+
+    The prior is not consulted on such frames anywhere (masks, inpainting, the L1 check):
+    it calls 41–83 % of the rendered clean plate a person (docs/visual.md), so the masks
+    stage would reject it in every chunk and the inpainter would refuse every frame without
+    an arm as a source; leaving it out gives the same masks at less cost."""
+    return provenance.get("adapter") == "synthetic" or {"seed", "kind"} <= set(provenance)
 
 
 class PersonPrior:

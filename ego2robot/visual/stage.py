@@ -22,6 +22,7 @@ from ego2robot.io import visual as visual_io
 from ego2robot.progress import progress
 from ego2robot.visual import depth as depth_lib
 from ego2robot.visual.mask_postprocess import chunk_ranges, postprocess_packed
+from ego2robot.visual.person_prior import synthetic_pixels
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +97,14 @@ def _video_matches(episode_dir: Path, meta: episode_io.EpisodeMeta) -> Path:
     return path
 
 
+def _without_person_prior(params: dict[str, Any]) -> dict[str, Any]:
+    """The ``masks`` section with the built-in segmenter's person prior switched off
+    (:func:`~ego2robot.visual.person_prior.synthetic_pixels`); other segmenters unchanged."""
+    settings = dict(params.get("settings") or {})
+    settings["builtin"] = {**(settings.get("builtin") or {}), "person_prior": False}
+    return {**params, "settings": settings}
+
+
 def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, Any]) -> visual_io.PackedMasks:
     """Rule ``masks``: the episode is decoded once, chunk by chunk (A.4's 400-frame chunks)."""
     episode_dir = Path(episode_dir)
@@ -114,6 +123,8 @@ def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, A
             yield start, frames
 
     arms = episode_io.read_arm_joints(episode_dir, meta.num_frames)
+    if synthetic_pixels(meta.provenance):
+        params = _without_person_prior(params)
     bits = segment_chunks(chunks(), meta.num_frames, hands, meta.intrinsics, params, arms)
     if decoded != meta.num_frames:
         raise InputError(path, f"decoded {decoded} frames, episode.json says {meta.num_frames}")
@@ -172,7 +183,9 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
     if masks.shape != (meta.num_frames, meta.height, meta.width):
         raise InputError(masks_file, f"masks {masks.shape} do not match the video ({meta.num_frames}, {meta.height}, {meta.width})")
     blocks = inpaint_blocks(meta.num_frames, int(params["block_frames"]), config.inpaint_context_frames(params))
-    free = _SourceFrames(params)  # which frames may be copied from, decided once per frame
+    # Which frames may be copied from, decided once per frame (every frame on rendered pixels,
+    # where the prior cannot tell: person_prior.synthetic_pixels).
+    free = _SourceFrames(params, check_person=not synthetic_pixels(meta.provenance))
     region_bits = np.zeros_like(masks.bits)
     pixels: list[np.ndarray] = []
     windows = video.iter_chunks(path, [window for _, window in blocks])
@@ -191,12 +204,14 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
 
 class _SourceFrames:
     """:func:`~ego2robot.visual.inpaint.person_free` of the frames of overlapping windows,
-    each frame judged once (the person prior runs only on frames with an empty mask)."""
+    each frame judged once (the person prior runs only on frames with an empty mask).
+    Without ``check_person`` every frame may be a source."""
 
-    def __init__(self, params: dict[str, Any]) -> None:
+    def __init__(self, params: dict[str, Any], check_person: bool = True) -> None:
         from ego2robot.visual.inpaint import BuiltinInpainterSettings
 
         self.builtin = params["method"] == "builtin"
+        self.check_person = check_person
         settings = (params.get("settings") or {}).get("builtin") if self.builtin else None
         self.max_person = BuiltinInpainterSettings.from_dict(settings).unmasked_source_max_person
         self.known: dict[int, bool] = {}
@@ -205,6 +220,8 @@ class _SourceFrames:
     def __call__(self, start: int, frames: np.ndarray, masks: np.ndarray) -> np.ndarray | None:
         if not self.builtin:
             return None
+        if not self.check_person:
+            return np.ones(len(frames), bool)
         from ego2robot.visual.inpaint import person_free
 
         todo = [t for t in range(len(frames)) if start + t not in self.known]
