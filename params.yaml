@@ -95,6 +95,7 @@ hands:
       scan_tile_fraction: 1.0  # tile side, fraction of the frame's short side
   default_fovy_deg: 60.0     # vertical field of view assumed when a video comes without intrinsics
   mask_drop_fraction: 0.8    # A.1 Detection filtering: drop a detection when > 80 % of its projected keypoints fall outside the hand mask
+  mask_filter_max_side_px: 240  # the mask filter's built-in segmentation works at most this size (long side, px): it only asks which keypoints lie on the person, and GrabCut's cost follows the pixels (not from the paper; docs/path-b.md)
   association:
     seed: max_combined_score # A.1 Association: seed frame = highest combined left+right detection score
     assign: nearest_wrist_l2 # A.1 Association: each detection goes to the hand with the nearest previous wrist (image space)

@@ -30,6 +30,7 @@ The last line holds the medians over clips:
     path_b tracked_share=<x> curated_share=<y> ms_per_frame=<z>
 
     python benchmarks/path_b.py [--videos A.mp4 ...] [--max-duration-s 8] [--no-mask-filter]
+        [--mask-filter-max-side-px 480]
         [--sheet DIR] [--curated [--robots panda] [--cores 2]]
 """
 
@@ -192,6 +193,8 @@ def main() -> None:
     parser.add_argument("--no-mask-filter", action="store_true", help="leave out A.1's mask filter (the segmenter)")
     parser.add_argument("--no-recover", action="store_true",
                         help="the estimator without its second look (hands.settings.builtin.recover: false), the baseline")
+    parser.add_argument("--mask-filter-max-side-px", type=int, default=None,
+                        help="the mask filter's working size (hands.mask_filter_max_side_px); 480, the masks stage's, is the baseline")
     parser.add_argument("--sheet", type=Path, default=None, help="write a keypoint contact sheet per clip here")
     parser.add_argument("--curated", action="store_true", help="run the workflow for curated_share (slow)")
     parser.add_argument("--robots", nargs="+", default=["panda"])
@@ -199,6 +202,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.no_recover:
         PARAMS["hands"]["settings"].setdefault("builtin", {})["recover"] = False
+    if args.mask_filter_max_side_px is not None:
+        PARAMS["hands"]["mask_filter_max_side_px"] = args.mask_filter_max_side_px
     videos = [v for v in args.videos if v.is_file()]
     if not videos:
         sys.exit(f"no video found among {args.videos}")

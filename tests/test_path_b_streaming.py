@@ -200,3 +200,19 @@ def test_memory_does_not_follow_the_video_length(tmp_path, plugins_registered):
     assert meta.num_frames == n
     frame_bytes = width * height * 3
     assert peak < 30 * frame_bytes, f"peak {peak / 1e6:.1f} MB = {peak / frame_bytes:.0f} frames"
+
+
+def test_the_mask_filter_segments_at_its_coarser_working_size():
+    """hands.mask_filter_max_side_px caps the built-in segmenter's working size for A.1's
+    mask filter only; a smaller size already set and a plug-in's settings are kept."""
+    masks = PARAMS["masks"]
+    cap = PARAMS["hands"]["mask_filter_max_side_px"]
+    assert cap < masks["settings"]["builtin"]["max_side_px"]
+    coarse = stage._coarse_segmentation(masks, cap)
+    assert coarse["settings"]["builtin"]["max_side_px"] == cap
+    assert masks["settings"]["builtin"]["max_side_px"] != cap  # the caller's section is not changed
+    assert {k: v for k, v in coarse["settings"]["builtin"].items() if k != "max_side_px"} == {
+        k: v for k, v in masks["settings"]["builtin"].items() if k != "max_side_px"
+    }
+    small = {**masks, "settings": {"builtin": {"max_side_px": 100}, "sam3": {"model_dir": "m"}}}
+    assert stage._coarse_segmentation(small, cap)["settings"] == {"builtin": {"max_side_px": 100}, "sam3": {"model_dir": "m"}}

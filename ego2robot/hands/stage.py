@@ -113,17 +113,30 @@ def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any]) -> tuple[
     return detections, width
 
 
+def _coarse_segmentation(masks_params: dict[str, Any], max_side_px: int) -> dict[str, Any]:
+    """The ``masks`` section with the built-in segmenter's working size capped at
+    ``max_side_px``; a plug-in segmenter's settings are left as they are."""
+    settings = dict(masks_params.get("settings") or {})
+    builtin = dict(settings.get("builtin") or {})
+    builtin["max_side_px"] = min(int(builtin.get("max_side_px", max_side_px)), max_side_px)
+    settings["builtin"] = builtin
+    return {**masks_params, "settings": settings}
+
+
 def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames: Callable[[], Iterable[np.ndarray]],
                  width: int, K: np.ndarray, params: dict[str, Any], masks_params: dict[str, Any]) -> list[list[Detection]]:  # fmt: skip
     """A.1's mask filter: the person masks of the visual stage's segmenter (seeded by the
     first association), chunk by chunk (A.4's ranges) from a fresh pass over the frames and
     kept bit-packed; a detection with more than ``mask_drop_fraction`` of its keypoints
-    outside its frame's mask is dropped."""
+    outside its frame's mask is dropped. The built-in segmenter runs at most
+    ``hands.mask_filter_max_side_px`` wide here: the filter only asks which keypoints lie on
+    the person, and at the masks stage's working size GrabCut was two thirds of this stage."""
     from ego2robot.hands.association import drop_outside_mask
     from ego2robot.io.visual import PackedMasks
     from ego2robot.visual.mask_postprocess import chunk_ranges
     from ego2robot.visual.stage import segment_chunks
 
+    masks_params = _coarse_segmentation(masks_params, int(params["mask_filter_max_side_px"]))
     n = len(detections)
     ranges = chunk_ranges(n, masks_params["chunk_frames"], masks_params["chunk_overlap_frames"])
     bits = segment_chunks(frame_chunks(frames(), ranges), n, _first_lift(assigned, K), K, masks_params)

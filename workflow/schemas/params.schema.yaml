@@ -281,8 +281,8 @@ properties:
   hands:
     type: object
     additionalProperties: false
-    required: [estimator, settings, default_fovy_deg, mask_drop_fraction, association,
-               jump_filter, temporal]
+    required: [estimator, settings, default_fovy_deg, mask_drop_fraction, mask_filter_max_side_px,
+               association, jump_filter, temporal]
     properties:
       estimator: {$ref: "#/definitions/plugin_name"}
       settings: {$ref: "#/definitions/plugin_settings"}
@@ -291,6 +291,9 @@ properties:
         minimum: 10
         maximum: 150
       mask_drop_fraction: {$ref: "#/definitions/fraction"}
+      mask_filter_max_side_px:
+        type: integer
+        minimum: 16
       association:
         type: object
         additionalProperties: false
