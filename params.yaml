@@ -189,6 +189,11 @@ masks:
       propagate_frames: 15     # a mask is carried by optical flow (DIS) into at most this many frames without a tracked hand, either side
       prior_min_precision: 0.5 # the prior is used in a chunk only when this share of its person pixels lies in the tracked arms' corridors
       arm_radius_m: 0.045      # half-width of a drawn forearm / upper-arm bone (arms.npz, e.g. EgoDex's shoulder-elbow-wrist), metres
+    sam3:                    # SAM 3 video (ego2robot.models.sam3_video; `make models`; docs/models.md)
+      checkpoint: null         # local folder of facebook/sam3 as save_pretrained writes it (nothing is downloaded)
+      prompt: text             # text = masks.text_prompt (A.4); points = the tracked hand keypoints; text+points = both
+      device: auto             # auto = CUDA when present, else CPU
+      dtype: auto              # auto = bfloat16 on CUDA, float32 on the CPU
   text_prompt: person        # A.4 Arm segmentation: text prompt
   anchor: middle             # A.4 Arm segmentation: middle frame as prompt anchor for temporal propagation
   chunk_frames: 400          # A.4 Arm segmentation: chunk length
@@ -223,7 +228,10 @@ inpaint:
       context_px: 24           # width of the band around the region that the flow refinement and the gain read, pixels
       unmasked_source_max_person: 0.002  # a frame with an empty mask is copied from only if the person prior finds less than this share of it a person (an empty mask may be an arm not found: a ghost)
       spatial_guard_px: 4      # the band this wide just outside the fill region is not spatial context (a missed arm edge would be spread inward)
-    propainter:              # A.4 Hand removal (ProPainter settings)
+    propainter:              # A.4 Hand removal (ProPainter settings; ego2robot.models.propainter, docs/models.md)
+      repo: null             # local checkout of github.com/sczhou/ProPainter (it has no installable package)
+      weights: null          # folder holding raft-things.pth, recurrent_flow_completion.pth, ProPainter.pth
+      device: auto           # auto = CUDA when present, else CPU
       fp16: true             # A.4 Hand removal: half precision
       neighbor_length: 10    # A.4 Hand removal: local neighbour frames
       ref_stride: 10         # A.4 Hand removal: reference frame stride
@@ -237,6 +245,10 @@ depth:
   estimator: builtin         # monocular-depth plug-in name (entry point); builtin = CPU, offline
   settings:                  # per-plug-in settings, keyed by plug-in name; the named one is used
     builtin: {}                # settings of the built-in implementation (none yet)
+    depth_anything:            # Depth Anything V1/V2 (ego2robot.models.depth_anything; `make models`; docs/models.md)
+      checkpoint: null         # local folder, e.g. depth-anything/Depth-Anything-V2-Small-hf as save_pretrained writes it
+      device: auto             # auto = CUDA when present, else CPU
+      dtype: auto              # auto = float16 on CUDA, float32 on the CPU
   use_sensor_depth: true     # A.4 Compositing: D_scene from sensors when the episode has them, else the estimator
 
 # ---------------------------------------------------------------------------------------

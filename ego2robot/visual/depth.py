@@ -86,7 +86,11 @@ def plane_depth_at(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam
 
 
 class DepthModel(Protocol):
-    """A monocular depth plug-in: RGB (H, W, 3) uint8 → depth (H, W), metric or relative."""
+    """A monocular depth plug-in: RGB (H, W, 3) uint8 → depth (H, W), metric or relative.
+
+    ``relative``: the output is known only up to scale (the stage scales it to the support
+    plane); ``disparity`` (optional, default false): the output is inverse depth up to
+    scale and shift (Depth Anything, MiDaS), aligned by :func:`align_disparity_to_plane`."""
 
     relative: bool
 
@@ -128,3 +132,25 @@ def scale_to_plane(relative: np.ndarray, plane: np.ndarray, exclude: np.ndarray)
     if not usable.any():
         return np.full_like(relative, np.inf)
     return relative * float(np.median(plane[usable] / relative[usable]))
+
+
+def align_disparity_to_plane(disparity: np.ndarray, plane: np.ndarray, exclude: np.ndarray) -> np.ndarray:
+    """Metric depth from an affine-invariant inverse depth d (scale and shift unknown).
+
+    On the pixels where the support plane's depth z_p is finite and ``exclude`` (the hand
+    mask) is false, least squares gives s, t with s·d + t ≈ 1 / z_p; then z = 1 / (s·d + t)
+    where that is positive, +inf (nothing occludes) elsewhere. Inverting first and scaling
+    after would keep the model's shift as a depth-dependent error. Fewer than 16 usable
+    pixels, or a fit that is not increasing in d, give +inf everywhere."""
+    d = np.asarray(disparity, np.float64)
+    usable = np.isfinite(plane) & (plane > 0) & np.isfinite(d) & ~exclude
+    if usable.sum() < 16:
+        return np.full(d.shape, np.inf, np.float32)
+    A = np.stack([d[usable], np.ones(int(usable.sum()))], axis=1)
+    (scale, shift), *_ = np.linalg.lstsq(A, 1.0 / plane[usable].astype(np.float64), rcond=None)
+    if not scale > 0:
+        return np.full(d.shape, np.inf, np.float32)
+    inverse = scale * d + shift
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(inverse > 0, 1.0 / inverse, np.inf)
+    return z.astype(np.float32)

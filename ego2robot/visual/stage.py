@@ -16,6 +16,7 @@ import numpy as np
 
 from ego2robot import config, plugins
 from ego2robot.errors import ConfigError, InputError
+from ego2robot.geometry.camera import project
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables, video
 from ego2robot.io import visual as visual_io
@@ -53,9 +54,27 @@ def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, par
         model = plugins.make("ego2robot.segmenters", name, params.get("settings"), "masks.segmenter")
 
         def segment(start: int, frames: np.ndarray) -> np.ndarray:
-            return np.asarray(model(frames, params["text_prompt"], anchor_index(len(frames), params["anchor"])), bool)
+            anchor = anchor_index(len(frames), params["anchor"])
+            if getattr(model, "wants_points", False):  # prompted with the tracked hands too (SAM 3's points mode)
+                points = hand_pixels(hands, K, start, start + len(frames))
+                return np.asarray(model(frames, params["text_prompt"], anchor, points=points), bool)
+            return np.asarray(model(frames, params["text_prompt"], anchor), bool)
 
     return segment
+
+
+def hand_pixels(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, start: int, end: int) -> dict[str, np.ndarray]:
+    """side → (end − start, 21, 2) pixel coordinates of the tracked keypoints of frames
+    [start, end), NaN where the hand is not valid or a keypoint lies behind the camera."""
+    out = {}
+    for side, arrays in hands.items():
+        keypoints = np.asarray(arrays["keypoints"][start:end], float)
+        valid = np.asarray(arrays["valid"][start:end], bool)
+        uv = np.full((*keypoints.shape[:2], 2), np.nan)
+        ahead = valid[:, None] & np.isfinite(keypoints).all(axis=2) & (keypoints[..., 2] > 1e-6)
+        uv[ahead] = project(keypoints[ahead], K)
+        out[side] = uv
+    return out
 
 
 def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, hands: dict[str, dict[str, np.ndarray]],
@@ -287,7 +306,10 @@ def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str
             if plane is None:
                 raise InputError(gripper_file, "a relative depth model needs a support plane to scale it, and no gripper pose is valid")
             reference = depth_lib.plane_depth(plane[0], plane[1], meta.intrinsics, T_world_cam[t], meta.width, meta.height)
-            estimate = depth_lib.scale_to_plane(estimate, reference, masks[t])
+            if getattr(model, "disparity", False):
+                estimate = depth_lib.align_disparity_to_plane(estimate, reference, masks[t])
+            else:
+                estimate = depth_lib.scale_to_plane(estimate, reference, masks[t])
         out[t] = estimate
     result = visual_io.SceneDepth("model", depth=out)
     visual_io.write_depth(out_file, result)

@@ -43,6 +43,8 @@ definitions:
     description: a plug-in registered under the step's entry-point group; builtin = the CPU implementation
     type: string
     pattern: "^[A-Za-z_][A-Za-z0-9_.-]*$"
+  model_device: {enum: [auto, cpu, cuda]}
+  model_dtype: {enum: [auto, float32, float16, bfloat16]}
   plugin_settings:
     description: settings per plug-in name; the entry for the plug-in named by the step is passed to it
     type: object
@@ -459,6 +461,14 @@ properties:
                   propagate_frames: {$ref: "#/definitions/nonnegative_int"}
                   shoulder_offset_m: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
                   arm_radius_m: {$ref: "#/definitions/positive_number"}
+              sam3:  # ego2robot.models.sam3_video
+                type: object
+                additionalProperties: false
+                properties:
+                  checkpoint: {type: [string, "null"]}
+                  prompt: {enum: [text, points, text+points]}
+                  device: {$ref: "#/definitions/model_device"}
+                  dtype: {$ref: "#/definitions/model_dtype"}
       text_prompt: {$ref: "#/definitions/nonempty_string"}
       anchor: {enum: [first, middle, last]}
       chunk_frames: {$ref: "#/definitions/count"}
@@ -515,6 +525,9 @@ properties:
                 required: [fp16, neighbor_length, ref_stride, subvideo_length, mask_dilation,
                            raft_iter]
                 properties:
+                  repo: {type: [string, "null"]}
+                  weights: {type: [string, "null"]}
+                  device: {$ref: "#/definitions/model_device"}
                   fp16: {type: boolean}
                   neighbor_length: {$ref: "#/definitions/count"}
                   ref_stride: {$ref: "#/definitions/count"}
@@ -528,7 +541,17 @@ properties:
     required: [estimator, settings, use_sensor_depth]
     properties:
       estimator: {$ref: "#/definitions/plugin_name"}
-      settings: {$ref: "#/definitions/plugin_settings"}
+      settings:
+        allOf:
+          - $ref: "#/definitions/plugin_settings"
+          - properties:
+              depth_anything:  # ego2robot.models.depth_anything
+                type: object
+                additionalProperties: false
+                properties:
+                  checkpoint: {type: [string, "null"]}
+                  device: {$ref: "#/definitions/model_device"}
+                  dtype: {$ref: "#/definitions/model_dtype"}
       use_sensor_depth: {type: boolean}
 
   base_search:
