@@ -141,6 +141,7 @@ vlm:
   max_image_side_px: 640     # frames are downscaled so their longer side is at most this
   temperature: 0.0           # deterministic decoding
   max_tokens: 2048           # reply length cap
+  frames_as: images          # images = one image_url part per frame (any OpenAI-compatible VLM); video = one video_url part of JPEG frames, as vLLM / SGLang serve Qwen VL (docs/path-b.md)
 
 # ---------------------------------------------------------------------------------------
 # Hand poses → gripper TCP trajectory (stage `action`).

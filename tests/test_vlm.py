@@ -53,6 +53,33 @@ def test_good_answer_with_images_and_the_key_header(serve, monkeypatch):
     assert script.headers[0]["Authorization"] == "Bearer sekret" and not sleeps
 
 
+def test_qwen_vl_video_request_carries_the_frames_as_one_video(serve):
+    """vlm.frames_as: video gives the request vLLM's (and SGLang's) OpenAI-compatible server
+    takes for Qwen VL video input: one video_url part, a data:video/jpeg;base64 URL of the
+    frames' JPEGs joined by commas, each decoding to its frame; temperature and max_tokens
+    from params.yaml."""
+    import base64
+    import dataclasses
+
+    import cv2
+
+    client, script, _ = serve(("ok", GOOD))
+    client.settings = dataclasses.replace(client.settings, frames_as="video", temperature=0.0, max_tokens=512)
+    frames = [np.full((16, 24, 3), (40 * i, 200 - 40 * i, 90), np.uint8) for i in range(4)]
+    client.ask("segment", frames, parse)
+    body = script.requests[0]
+    assert body["temperature"] == 0.0 and body["max_tokens"] == 512
+    text, video = body["messages"][0]["content"]
+    assert text == {"type": "text", "text": "segment"} and video["type"] == "video_url"
+    prefix = "data:video/jpeg;base64,"
+    assert video["video_url"]["url"].startswith(prefix)
+    jpegs = video["video_url"]["url"][len(prefix) :].split(",")
+    assert len(jpegs) == 4
+    for frame, jpeg in zip(frames, jpegs):
+        decoded = cv2.cvtColor(cv2.imdecode(np.frombuffer(base64.b64decode(jpeg), np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        assert decoded.shape == frame.shape and np.abs(decoded.astype(int) - frame).max() <= 8
+
+
 def test_garbage_then_good_is_retried(serve):
     client, script, sleeps = serve(("garbage",), ("ok", "I cannot see any task."), ("ok", GOOD))
     assert len(client.ask("p", (), parse)) == 2

@@ -47,13 +47,18 @@ class VLMSettings:
     timeout_s: float = 120.0
     max_retries: int = 3
     backoff_s: float = 2.0
+    temperature: float = 0.0
+    max_tokens: int = 2048
+    frames_as: str = "images"  # images: one image_url part per frame; video: one video_url part
 
     @classmethod
     def from_params(cls, vlm: dict[str, Any]) -> VLMSettings:
         if not vlm.get("endpoint"):
             raise ConfigError("vlm.endpoint", "no VLM endpoint configured (an OpenAI-compatible base URL)")
         return cls(str(vlm["endpoint"]).rstrip("/"), str(vlm["model"]), vlm.get("api_key_env"),
-                   float(vlm["timeout_s"]), int(vlm["max_retries"]), float(vlm["backoff_s"]))  # fmt: skip
+                   float(vlm["timeout_s"]), int(vlm["max_retries"]), float(vlm["backoff_s"]),
+                   float(vlm.get("temperature", 0.0)), int(vlm.get("max_tokens", 2048)),
+                   str(vlm.get("frames_as", "images")))  # fmt: skip
 
 
 _FENCE = re.compile(r"```(?:json)?\s*(.*?)```", re.S | re.I)
@@ -85,12 +90,24 @@ def downscale(rgb: np.ndarray, max_side_px: int) -> np.ndarray:
     return cv2.resize(rgb, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA)
 
 
-def image_part(rgb: np.ndarray, quality: int = 85) -> dict[str, Any]:
-    """One RGB frame as an ``image_url`` content part (base64 JPEG data URL)."""
+def jpeg_base64(rgb: np.ndarray, quality: int = 85) -> str:
+    """One RGB frame as base64 JPEG."""
     ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
     if not ok:
         raise ValueError("could not encode a frame as JPEG")
-    return {"type": "image_url", "image_url": {"url": "data:image/jpeg;base64," + base64.b64encode(jpeg.tobytes()).decode()}}
+    return base64.b64encode(jpeg.tobytes()).decode()
+
+
+def image_part(rgb: np.ndarray, quality: int = 85) -> dict[str, Any]:
+    """One RGB frame as an ``image_url`` content part (base64 JPEG data URL)."""
+    return {"type": "image_url", "image_url": {"url": "data:image/jpeg;base64," + jpeg_base64(rgb, quality)}}
+
+
+def video_part(frames: Sequence[np.ndarray], quality: int = 85) -> dict[str, Any]:
+    """Frames as one ``video_url`` content part: a ``data:video/jpeg;base64,`` URL of the
+    frames' base64 JPEGs joined by commas, the form vLLM's OpenAI-compatible server reads
+    as a video of those frames (Qwen VL then sees them with its temporal encoding)."""
+    return {"type": "video_url", "video_url": {"url": "data:video/jpeg;base64," + ",".join(jpeg_base64(f, quality) for f in frames)}}
 
 
 def fill_prompt(template: str, **values: Any) -> str:
@@ -118,8 +135,12 @@ class ChatClient:
 
     def _request(self, prompt: str, images: Sequence[np.ndarray]) -> str:
         content: list[dict[str, Any]] = [{"type": "text", "text": prompt}]
-        content.extend(image_part(im) for im in images)
-        body = {"model": self.settings.model, "messages": [{"role": "user", "content": content}], "temperature": 0.0}
+        if self.settings.frames_as == "video" and len(images) > 1:
+            content.append(video_part(images))
+        else:
+            content.extend(image_part(im) for im in images)
+        body = {"model": self.settings.model, "messages": [{"role": "user", "content": content}],
+                "temperature": self.settings.temperature, "max_tokens": self.settings.max_tokens}  # fmt: skip
         response = self.session.post(f"{self.settings.endpoint}/chat/completions", json=body, headers=self._headers(),
                                      timeout=self.settings.timeout_s)  # fmt: skip
         if response.status_code == 429 or response.status_code >= 500:

@@ -357,6 +357,7 @@ properties:
           - type: string
             pattern: "^https?://"
       model: {$ref: "#/definitions/nonempty_string"}
+      frames_as: {enum: [images, video]}
       api_key_env:
         description: name of the environment variable that holds the API key (never the key)
         type: string
