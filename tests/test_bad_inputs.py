@@ -23,8 +23,9 @@ from tests.vlm_server import Script, serve_script
 
 PROFILE = ("--cores", "2", "--workflow-profile", "workflow/profiles/default", "--configfile", "bad.yaml")
 # Every shell construct a file name could smuggle in (spaces, both quotes, a semicolon, a
-# command substitution, backticks), two names holding them all.
-SHELL_NAMES = ["has space; quote'd \"name\"", "$(touch pwned) semi;colon `touch pwned2`"]
+# command substitution, backticks), one name holding them all (each name is an episode that
+# runs the whole workflow, so one costs a tenth of this module's run less than two).
+SHELL_NAMES = ["has space; quote'd \"name\" $(touch pwned) semi;colon `touch pwned2`"]
 
 # (source, episode id or its prefix) → the one-line error its ingest job must log.
 EXPECTED_FAILURES = {
