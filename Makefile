@@ -53,13 +53,16 @@ install: $(STAMP) system-deps
 # torch, not against the CPU-only wheel `install` takes from this machine's disk, so torch is
 # reinstalled from the registry too (the same 2.13.0; it runs on CPUs and GPUs alike, about
 # 4 GB with its CUDA libraries). Not part of `install` or `make demo`; `make test` runs it
-# because the plug-in tests need it.
+# because the plug-in tests need it. Triton (torch.compile's GPU compiler, which the plug-ins
+# do not use) is removed again: importing it in a process that has rendered with Mesa's EGL
+# (MuJoCo) crashes it, both bundling LLVM, and torch imports it whenever it is there.
 MODELS_STAMP := $(VENV)/.ego2robot-models
 MODELS_PINS := torch==2.13.0 torchvision==0.28.0 transformers==5.23.0
 $(MODELS_STAMP): $(STAMP)
 	grep -v '^torch==' requirements.lock > $(VENV)/models-constraints.txt
 	$(UV) pip install --quiet --compile-bytecode --python $(PY) --constraint $(VENV)/models-constraints.txt \
 	  --reinstall-package torch --editable '.[models]' $(MODELS_PINS)
+	$(UV) pip uninstall --quiet --python $(PY) triton
 	touch $(MODELS_STAMP)
 
 models: $(MODELS_STAMP)
