@@ -37,9 +37,10 @@ def segmented(request):
     episode = generated_episode(GT_CONFIG, name)
     T = episode.meta.num_frames
     valid = {side: np.ones(T, bool) for side in episode.meta.hands}
-    masks = segment_arms(
-        episode.rendered.rgb, episode.keypoints_cam, valid, np.asarray(episode.meta.K), {**SHIPPED, **overrides}
-    )
+    # As the masks stage runs it on rendered pixels: without the person prior
+    # (person_prior.synthetic_pixels; the masks are bit-identical with it, docs/visual.md).
+    settings = {**SHIPPED, **overrides, "person_prior": False}
+    masks = segment_arms(episode.rendered.rgb, episode.keypoints_cam, valid, np.asarray(episode.meta.K), settings)
     return episode, masks
 
 

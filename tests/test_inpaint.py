@@ -106,8 +106,8 @@ def test_inpaint_file_round_trip(tmp_path):
 
 
 def test_missing_plugin_is_a_config_error():
-    params = {"method": "propainter", "settings": {"propainter": {"mask_dilation": 4}}}
-    with pytest.raises(ConfigError, match="inpaint.method.*propainter"):
+    params = {"method": "no_such_inpainter", "settings": {"no_such_inpainter": {"mask_dilation": 4}}}
+    with pytest.raises(ConfigError, match="inpaint.method.*no_such_inpainter"):
         stage.inpaint_frames(np.zeros((1, 4, 4, 3), np.uint8), np.zeros((1, 4, 4), bool), params)
 
 

@@ -9,7 +9,7 @@ from tests import slurm_cluster
 from tests.helpers import SMALL_SYNTHETIC, assert_same_outputs, copy_repo, set_params, snakemake
 
 WHY_NOT = slurm_cluster.missing()
-SMALL = {"sources": {"synthetic": {**SMALL_SYNTHETIC, "duration_s": 2.0}}, "robots": {"use": ["viperx"]}}
+SMALL = {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": ["viperx"]}}
 
 
 @pytest.mark.slow

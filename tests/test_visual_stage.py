@@ -55,8 +55,8 @@ def test_segmenter_plugin_gets_chunks_prompt_and_middle_anchor(monkeypatch):
 
 
 def test_missing_segmenter_plugin_names_the_key():
-    params = {**PARAMS["masks"], "segmenter": "sam3"}
-    with pytest.raises(ConfigError, match="masks.segmenter.*sam3"):
+    params = {**PARAMS["masks"], "segmenter": "no_such_segmenter"}
+    with pytest.raises(ConfigError, match="masks.segmenter.*no_such_segmenter"):
         stage.segment_episode(np.zeros((3, 8, 8, 3), np.uint8), {}, np.eye(3), params)
 
 
