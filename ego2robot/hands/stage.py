@@ -116,11 +116,10 @@ def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any]) -> tuple[
 def _coarse_segmentation(masks_params: dict[str, Any], max_side_px: int) -> dict[str, Any]:
     """The ``masks`` section with the built-in segmenter's working size capped at
     ``max_side_px``; a plug-in segmenter's settings are left as they are."""
-    settings = dict(masks_params.get("settings") or {})
-    builtin = dict(settings.get("builtin") or {})
-    builtin["max_side_px"] = min(int(builtin.get("max_side_px", max_side_px)), max_side_px)
-    settings["builtin"] = builtin
-    return {**masks_params, "settings": settings}
+    from ego2robot.visual.stage import with_builtin_segmenter
+
+    working = int(((masks_params.get("settings") or {}).get("builtin") or {}).get("max_side_px", max_side_px))
+    return with_builtin_segmenter(masks_params, max_side_px=min(working, max_side_px))
 
 
 def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames: Callable[[], Iterable[np.ndarray]],

@@ -68,11 +68,8 @@ def hand_pixels(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, start: i
     [start, end), NaN where the hand is not valid or a keypoint lies behind the camera."""
     out = {}
     for side, arrays in hands.items():
-        keypoints = np.asarray(arrays["keypoints"][start:end], float)
-        valid = np.asarray(arrays["valid"][start:end], bool)
-        uv = np.full((*keypoints.shape[:2], 2), np.nan)
-        ahead = valid[:, None] & np.isfinite(keypoints).all(axis=2) & (keypoints[..., 2] > 1e-6)
-        uv[ahead] = project(keypoints[ahead], K)
+        uv = project(arrays["keypoints"][start:end], K)  # NaN behind the camera and for NaN keypoints
+        uv[~np.asarray(arrays["valid"][start:end], bool)] = np.nan
         out[side] = uv
     return out
 
@@ -116,11 +113,11 @@ def _video_matches(episode_dir: Path, meta: episode_io.EpisodeMeta) -> Path:
     return path
 
 
-def _without_person_prior(params: dict[str, Any]) -> dict[str, Any]:
-    """The ``masks`` section with the built-in segmenter's person prior switched off
-    (:func:`~ego2robot.visual.person_prior.synthetic_pixels`); other segmenters unchanged."""
+def with_builtin_segmenter(params: dict[str, Any], **overrides: Any) -> dict[str, Any]:
+    """A copy of the ``masks`` section with the built-in segmenter's settings updated by
+    ``overrides``; the caller's section and other segmenters' settings are left as they are."""
     settings = dict(params.get("settings") or {})
-    settings["builtin"] = {**(settings.get("builtin") or {}), "person_prior": False}
+    settings["builtin"] = {**(settings.get("builtin") or {}), **overrides}
     return {**params, "settings": settings}
 
 
@@ -143,7 +140,7 @@ def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, A
 
     arms = episode_io.read_arm_joints(episode_dir, meta.num_frames)
     if synthetic_pixels(meta.provenance):
-        params = _without_person_prior(params)
+        params = with_builtin_segmenter(params, person_prior=False)
     bits = segment_chunks(chunks(), meta.num_frames, hands, meta.intrinsics, params, arms)
     if decoded != meta.num_frames:
         raise InputError(path, f"decoded {decoded} frames, episode.json says {meta.num_frames}")
