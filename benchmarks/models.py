@@ -51,11 +51,11 @@ def full_size_sam3(folder: Path) -> Path:
         Sam3VideoProcessor,
     )
 
-    from tests.tiny_models import _clip_tokenizer
+    from tests.tiny_models import clip_tokenizer
 
     Sam3VideoModel(Sam3VideoConfig()).save_pretrained(folder)
     Sam3VideoProcessor(image_processor=Sam3ImageProcessor(), video_processor=Sam2VideoVideoProcessor(size={"height": 1008, "width": 1008}),
-                       tokenizer=_clip_tokenizer(folder / "tokenizer_files")).save_pretrained(folder)  # fmt: skip
+                       tokenizer=clip_tokenizer(folder / "tokenizer_files")).save_pretrained(folder)  # fmt: skip
     return folder
 
 

@@ -30,7 +30,7 @@ def depth_anything(folder: Path, metric: bool = False) -> Path:
     return folder
 
 
-def _clip_tokenizer(folder: Path):
+def clip_tokenizer(folder: Path):
     """A CLIP BPE tokenizer over single letters (SAM 3's text encoder reads CLIP tokens)."""
     from transformers import CLIPTokenizer
 
@@ -103,7 +103,7 @@ def sam3_video(folder: Path) -> Path:
     processor = Sam3VideoProcessor(
         image_processor=Sam3ImageProcessor(size={"height": size, "width": size}, mask_size={"height": 4 * grid, "width": 4 * grid}),
         video_processor=Sam2VideoVideoProcessor(size={"height": size, "width": size}),
-        tokenizer=_clip_tokenizer(folder / "tokenizer_files"),
+        tokenizer=clip_tokenizer(folder / "tokenizer_files"),
     )
     processor.save_pretrained(folder)
     return folder

@@ -8,7 +8,7 @@ and ``post_process_depth_estimation`` back to the frame's size.
 What comes out depends on the checkpoint's ``depth_estimation_type``:
 
 - ``relative`` (the V2 ``-hf`` releases): affine-invariant *inverse* depth d. The stage
-  fits d ≈ s / z_plane + t on the support plane's pixels and returns z = s' / (d − t)
+  fits s·d + t ≈ 1 / z_plane on the support plane's pixels and returns z = 1 / (s·d + t)
   (:func:`ego2robot.visual.depth.align_disparity_to_plane`), so the model's shift is
   removed before inverting.
 - ``metric`` (the ``Metric-Indoor``/``-Outdoor`` fine-tunes): depth in metres, used as is.

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +56,14 @@ def reference_frames(t: int, neighbours: list[int], length: int, ref_stride: int
     return refs[:ref_num]
 
 
+def subvideos(length: int, step: int, pad: int) -> Iterator[tuple[int, int, int, int]]:
+    """ProPainter's sub-videos: windows [s, e) of ``step`` frames grown by ``pad`` either side
+    (context), and [keep0, keep1), the part of a window's result that is its own."""
+    for f in range(0, length, step):
+        s, e = max(0, f - pad), min(length, f + step + pad)
+        yield s, e, f - s, min(length, f + step) - s
+
+
 class ProPainterInpainter:
     """``inpaint(frames (T, H, W, 3) uint8, regions (T, H, W) bool) → (T, H, W, 3) uint8``."""
 
@@ -69,11 +78,12 @@ class ProPainterInpainter:
                 raise ConfigError(f"{KEY}.weights", f"{weights} has no {name} (ProPainter's three checkpoints)")
         raft, flow, painter = _import_checkout(repo)
         self.device = loading.resolve_device(str(settings.get("device", "auto")), KEY)
-        self.half = bool(settings.get("fp16", True)) and self.device.type == "cuda"
-        self.neighbor_length = int(settings.get("neighbor_length", 10))
-        self.ref_stride = int(settings.get("ref_stride", 10))
-        self.subvideo_length = int(settings.get("subvideo_length", 80))
-        self.raft_iter = int(settings.get("raft_iter", 20))
+        # The A.4 settings as params.yaml gives them (the schema requires each).
+        self.half = bool(settings["fp16"]) and self.device.type == "cuda"
+        self.neighbor_length = int(settings["neighbor_length"])
+        self.ref_stride = int(settings["ref_stride"])
+        self.subvideo_length = int(settings["subvideo_length"])
+        self.raft_iter = int(settings["raft_iter"])
         self.raft = raft.RAFT_bi(str(weights / "raft-things.pth"), self.device)
         self.flow_complete = flow.RecurrentFlowCompleteNet(str(weights / "recurrent_flow_completion.pth"))
         self.flow_complete.to(self.device).eval()
@@ -121,9 +131,7 @@ class ProPainterInpainter:
     def _complete_flows(self, flows: tuple[Any, Any], masks: Any) -> tuple[Any, Any]:
         torch, length, pad = self.torch, flows[0].shape[1], 5
         forward, backward = [], []
-        for f in range(0, length, self.subvideo_length):
-            s, e = max(0, f - pad), min(length, f + self.subvideo_length + pad)
-            keep0, keep1 = f - s, e - s - (e - min(length, f + self.subvideo_length))
+        for s, e, keep0, keep1 in subvideos(length, self.subvideo_length, pad):
             piece = (flows[0][:, s:e], flows[1][:, s:e])
             predicted, _ = self.flow_complete.forward_bidirect_flow(piece, masks[:, s : e + 1])
             combined = self.flow_complete.combine_flow(piece, predicted, masks[:, s : e + 1])
@@ -136,9 +144,7 @@ class ProPainterInpainter:
         step = min(100, self.subvideo_length)
         h, w = video.shape[-2:]
         frames_out, masks_out = [], []
-        for f in range(0, length, step):
-            s, e = max(0, f - pad), min(length, f + step + pad)
-            keep0, keep1 = f - s, e - s - (e - min(length, f + step))
+        for s, e, keep0, keep1 in subvideos(length, step, pad):
             piece_masks = masks[:, s:e]
             images, local = self.generator.img_propagation(video[:, s:e] * (1 - piece_masks),
                                                            (flows[0][:, s : e - 1], flows[1][:, s : e - 1]),

@@ -57,8 +57,7 @@ class VLMSettings:
             raise ConfigError("vlm.endpoint", "no VLM endpoint configured (an OpenAI-compatible base URL)")
         return cls(str(vlm["endpoint"]).rstrip("/"), str(vlm["model"]), vlm.get("api_key_env"),
                    float(vlm["timeout_s"]), int(vlm["max_retries"]), float(vlm["backoff_s"]),
-                   float(vlm.get("temperature", 0.0)), int(vlm.get("max_tokens", 2048)),
-                   str(vlm.get("frames_as", "images")))  # fmt: skip
+                   float(vlm["temperature"]), int(vlm["max_tokens"]), str(vlm["frames_as"]))  # fmt: skip
 
 
 _FENCE = re.compile(r"```(?:json)?\s*(.*?)```", re.S | re.I)

@@ -348,7 +348,7 @@ properties:
     type: object
     additionalProperties: false
     required: [endpoint, model, api_key_env, timeout_s, max_retries, backoff_s, sample_fps,
-               max_image_side_px, temperature, max_tokens]
+               max_image_side_px, temperature, max_tokens, frames_as]
     properties:
       endpoint:
         description: OpenAI-compatible base URL (http or https), or null for no VLM
