@@ -60,6 +60,7 @@ sources:
     speed_factor: 1.0        # no slow-down; set it to match how fast your demonstrators move
     task: null               # task description handed to the subtask segmentation VLM; null = file name
     intrinsics: null         # {fx, fy, cx, cy} in pixels of the original video; null = from hands.default_fovy_deg
+    distortion: null         # null = frames are pinhole; {model: radtan|fisheye, coeffs, balance} = undistorted at the source (docs/sources.md; uncalibrated wide-angle: {model: fisheye})
     camera_motion: estimate  # estimate (from the background) | static (a fixed camera)
     max_side_px: 640         # videos with a longer side are downscaled to this (null = keep the size)
     max_duration_s: null     # use only the first seconds of each video (null = all of it)

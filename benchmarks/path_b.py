@@ -30,13 +30,14 @@ The last line holds the medians over clips:
     path_b tracked_share=<x> curated_share=<y> ms_per_frame=<z>
 
     python benchmarks/path_b.py [--videos A.mp4 ...] [--max-duration-s 8] [--no-mask-filter]
-        [--mask-filter-max-side-px 480]
+        [--mask-filter-max-side-px 480] [--distortion '{"model": "fisheye"}' --fovy-deg 60]
         [--sheet DIR] [--curated [--robots panda] [--cores 2]]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import tempfile
@@ -83,8 +84,9 @@ class Timer:
         setattr(self.module, self.name, self.original)
 
 
-def measure_clip(path: Path, max_side_px: int, max_duration_s: float | None, mask_filter: bool) -> dict:
-    cfg = {"max_side_px": max_side_px, "max_duration_s": max_duration_s}
+def measure_clip(path: Path, max_side_px: int, max_duration_s: float | None, mask_filter: bool,
+                 distortion: dict | None = None) -> dict:  # fmt: skip
+    cfg = {"max_side_px": max_side_px, "max_duration_s": max_duration_s, "distortion": distortion}
     hands = PARAMS["hands"]
     stream = video_source.open_video(cfg, path, hands["default_fovy_deg"])
     start = time.perf_counter()
@@ -153,17 +155,20 @@ def contact_sheet(result: dict, out: Path, rows: int = 4, cols: int = 4) -> None
     cv2.imwrite(str(out), grid)
 
 
-def curated_shares(videos: list[Path], max_duration_s: float | None, robots: list[str], cores: int) -> dict[str, float]:
+def curated_shares(videos: list[Path], max_duration_s: float | None, robots: list[str], cores: int,
+                   distortion: dict | None = None) -> dict[str, float]:  # fmt: skip
     """Per clip name, the share of its frames kept by L1 (see the module docstring)."""
-    import json
-
     import pyarrow.parquet as pq
 
     sys.path.insert(0, str(REPO / "benchmarks"))
     from real_visual import SOURCE, first_morphology, prepare_workdir, run_workflow
 
+    from tests.helpers import set_params
+
     with tempfile.TemporaryDirectory(prefix="path_b_") as tmp:
         repo = prepare_workdir(Path(tmp), videos, max_duration_s, robots)
+        set_params(repo, {"sources": {SOURCE: {"distortion": distortion}},
+                          "hands": {"default_fovy_deg": PARAMS["hands"]["default_fovy_deg"]}})  # fmt: skip
         run_workflow(repo, cores)
         morphology = first_morphology(repo)
         frames_file = repo / "data" / "curate" / SOURCE / morphology / "frames.parquet"
@@ -195,6 +200,9 @@ def main() -> None:
                         help="the estimator without its second look (hands.settings.builtin.recover: false), the baseline")
     parser.add_argument("--mask-filter-max-side-px", type=int, default=None,
                         help="the mask filter's working size (hands.mask_filter_max_side_px); 480, the masks stage's, is the baseline")
+    parser.add_argument("--distortion", type=json.loads, default=None,
+                        help='the source\'s lens as JSON, e.g. \'{"model": "fisheye"}\' (sources.<name>.distortion; default none)')
+    parser.add_argument("--fovy-deg", type=float, default=None, help="hands.default_fovy_deg (the uncalibrated lens's field of view)")
     parser.add_argument("--sheet", type=Path, default=None, help="write a keypoint contact sheet per clip here")
     parser.add_argument("--curated", action="store_true", help="run the workflow for curated_share (slow)")
     parser.add_argument("--robots", nargs="+", default=["panda"])
@@ -202,6 +210,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.no_recover:
         PARAMS["hands"]["settings"].setdefault("builtin", {})["recover"] = False
+    if args.fovy_deg is not None:
+        PARAMS["hands"]["default_fovy_deg"] = args.fovy_deg
     if args.mask_filter_max_side_px is not None:
         PARAMS["hands"]["mask_filter_max_side_px"] = args.mask_filter_max_side_px
     videos = [v for v in args.videos if v.is_file()]
@@ -209,7 +219,7 @@ def main() -> None:
         sys.exit(f"no video found among {args.videos}")
     tracked, ms = [], []
     for path in videos:
-        r = measure_clip(path, args.max_side_px, args.max_duration_s, not args.no_mask_filter)
+        r = measure_clip(path, args.max_side_px, args.max_duration_s, not args.no_mask_filter, args.distortion)
         runs = runs_of(r["tracked"])
         t = r["ms"]
         print(f"{path.name}: frames={r['frames']} detected_share={r['detected_share']:.3f} "
@@ -222,7 +232,7 @@ def main() -> None:
         ms.append(t["total"])
     curated = float("nan")
     if args.curated:
-        shares = curated_shares(videos, args.max_duration_s, args.robots, args.cores)
+        shares = curated_shares(videos, args.max_duration_s, args.robots, args.cores, args.distortion)
         for name, share in shares.items():
             print(f"{name}: curated_share={share:.3f}")
         curated = float(np.nanmedian(list(shares.values()))) if shares else float("nan")

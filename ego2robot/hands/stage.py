@@ -220,7 +220,7 @@ def run_hands(source: str, video_id: str, cfg: dict[str, Any], params: dict[str,
     per-frame estimator, the mask filter's chunks, the camera motion, the episode video —
     so memory follows the longest window a pass keeps (a mask chunk), not the video."""
     path = video_source.video_file(cfg, video_id)
-    stream = video_source.open_video(cfg, path, params["default_fovy_deg"])
+    stream = video_source.open_video(cfg, path, params["default_fovy_deg"], source)
     (width, height), fps, K = stream.size, stream.fps, stream.K
     detections, _ = detect_hands(stream.frames(), params)
     n = len(detections)

@@ -190,6 +190,26 @@ definitions:
           fy: {$ref: "#/definitions/positive_number"}
           cx: {type: number}
           cy: {type: number}
+      distortion:
+        description: >-
+          null (frames taken as pinhole), or the lens the video was recorded through: its
+          frames are undistorted at the source (ego2robot.geometry.lens, docs/sources.md)
+        type: ["null", object]
+        additionalProperties: false
+        required: [model]
+        properties:
+          model:
+            description: radtan (OpenCV k1 k2 p1 p2 [k3 [k4 k5 k6]]) | fisheye (Kannala-Brandt k1..k4)
+            enum: [radtan, fisheye]
+          coeffs:
+            description: the model's coefficients (null = all zero, the ideal lens of that model)
+            type: ["null", array]
+            items: {type: number}
+          balance:
+            description: 0 = keep only pixels the lens saw (no empty corners), 1 = keep every recorded pixel
+            type: number
+            minimum: 0
+            maximum: 1
     allOf:
       - if:
           properties: {adapter: {const: synthetic}}
@@ -211,8 +231,9 @@ definitions:
           required: [adapter]
         then: {}
         else:
-          description: task, intrinsics, camera_motion, max_duration_s are video-only keys
+          description: task, intrinsics, distortion, camera_motion, max_duration_s are video-only keys
           properties:
+            distortion: {not: {description: video-only key}}
             task: {not: {description: video-only key}}
             intrinsics: {not: {description: video-only key}}
             camera_motion: {not: {description: video-only key}}
@@ -287,7 +308,19 @@ properties:
                association, jump_filter, temporal]
     properties:
       estimator: {$ref: "#/definitions/plugin_name"}
-      settings: {$ref: "#/definitions/plugin_settings"}
+      settings:
+        allOf:
+          - $ref: "#/definitions/plugin_settings"
+          - properties:
+              wilor:  # ego2robot.models.wilor
+                type: object
+                additionalProperties: false
+                properties:
+                  weights: {type: [string, "null"]}
+                  device: {$ref: "#/definitions/model_device"}
+                  dtype: {$ref: "#/definitions/model_dtype"}
+                  detection_confidence: {$ref: "#/definitions/fraction"}
+                  rescale_factor: {$ref: "#/definitions/positive_number"}
       default_fovy_deg:
         type: number
         minimum: 10
