@@ -94,6 +94,12 @@ hands:
       recover_rotations: [90, 180, 270]  # degrees the crop is also tried at when upright finds nothing (hands seen from above or upside down in a head camera)
       scan_every: 3            # with no hand seen lately, search overlapping square tiles every k-th frame (0 = never)
       scan_tile_fraction: 1.0  # tile side, fraction of the frame's short side
+    wilor:                   # WiLoR via wilor-mini (ego2robot.models.wilor; not on PyPI, docs/path-b.md)
+      weights: null            # local folder holding pretrained_models/ (wilor_final.ckpt, detector.pt, mano_mean_params.npz, MANO_RIGHT.pkl); nothing is downloaded
+      device: auto             # auto | cpu | cuda
+      dtype: auto              # auto = float16 on CUDA, float32 on the CPU
+      detection_confidence: 0.3  # YOLO hand-box threshold (WiLoR-mini's default)
+      rescale_factor: 2.5      # crop side over the hand box's side (WiLoR-mini's default)
   default_fovy_deg: 60.0     # vertical field of view assumed when a video comes without intrinsics
   mask_drop_fraction: 0.8    # A.1 Detection filtering: drop a detection when > 80 % of its projected keypoints fall outside the hand mask
   mask_filter_max_side_px: 240  # the mask filter's built-in segmentation works at most this size (long side, px): it only asks which keypoints lie on the person, and GrabCut's cost follows the pixels (not from the paper; docs/path-b.md)
