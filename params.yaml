@@ -335,6 +335,7 @@ curation:
     max_cross_arm_contacts: 1      # A.5 L1: bimanual cross-arm contacts > 1 → invalid
     max_robot_mask_fraction: 0.7   # A.5 L1: robot mask > 70 % of the image → invalid
     erosion_min_run_s: 0.3         # A.5 Stability erosion: valid runs shorter than ⌊0.3 × fps⌋ frames → invalid
+    small_gaps_detected: true      # our reading of A.5 L1 "hand detected" with A.1's gaps: a frame inside a gap A.1 interpolates (≤ action.max_interp_frames) has a hand pose and counts as detected; false = only frames the estimator tracked (docs/curation.md)
     check_person_visible: true     # not from the paper (issue 20, "no anchor does this"): frames where a person is still visible outside the robot → invalid (person_visible)
     max_person_fraction: 0.02      # not from the paper (issue 20): person_fraction above this share of the image → person_visible (docs/curation.md: measured choice)
   person_visible:                  # not from the paper (issue 20): how the render stage measures person_fraction on each composite frame

@@ -32,6 +32,7 @@ def facts(n: int, hands=("right",), **overrides) -> dict[str, np.ndarray]:
     for hand in ("left", "right"):
         out[f"detected_{hand}"] = np.full(n, hand in hands)
         out[f"tracking_error_{hand}_m"] = np.full(n, 0.01 if hand in hands else np.nan)
+        out[f"interpolated_{hand}"] = np.zeros(n, bool)
     out.update(overrides)
     return out
 
@@ -67,6 +68,25 @@ def test_each_l1_rule_invalidates_its_frames_with_its_reason(column, value, reas
     assert not flags.valid[20:30].any() and flags.valid[:20].all() and flags.valid[30:].all()
     assert flags.reasons[reason][20:30].all() and not flags.reasons[reason][:20].any()
     assert reason in flags.reason_lists()[25]
+
+
+def test_frames_a_short_gap_interpolates_count_as_detected():
+    """Runs of 4 tracked frames 3 frames apart (Path B on a head camera): A.1 interpolates the
+    gaps, so with small_gaps_detected the episode is one valid run; without, every frame is
+    either no_hand or eroded as a fragment shorter than ⌊0.3 fps⌋."""
+    n = 42
+    tracked = np.zeros(n, bool)
+    for start in range(0, n, 7):
+        tracked[start:start + 4] = True
+    interpolated = ~tracked
+    interpolated[-3:] = False  # a gap at the end is large (no detection after it): never interpolated
+    f = facts(n, detected_right=tracked, interpolated_right=interpolated)
+    flags = l1.l1_flags(f, ["right"], FPS, L1 | {"small_gaps_detected": True})
+    assert flags.valid[:-3].all() and not flags.valid[-3:].any()
+    assert flags.reasons[l1.NO_HAND][-3:].all() and not flags.reasons[l1.NO_HAND][:-3].any()
+    strict = l1.l1_flags(f, ["right"], FPS, L1 | {"small_gaps_detected": False})
+    assert not strict.valid.any()
+    assert strict.reasons[l1.NO_HAND][~tracked].all() and strict.reasons[l1.UNSTABLE][tracked].all()
 
 
 @pytest.mark.parametrize(

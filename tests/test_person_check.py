@@ -48,7 +48,7 @@ def _invalid(fraction: float) -> bool:
     n = 20
     facts = {"frame": np.arange(n), "visible_pixels": np.full(n, 500), "robot_mask_fraction": np.full(n, 0.1),
              "self_contacts": np.zeros(n, int), "cross_arm_contacts": np.zeros(n, int),
-             "detected_right": np.ones(n, bool), "tracking_error_right_m": np.full(n, 0.01),
+             "detected_right": np.ones(n, bool), "interpolated_right": np.zeros(n, bool), "tracking_error_right_m": np.full(n, 0.01),
              "person_fraction": np.full(n, fraction)}  # fmt: skip
     flags = l1.l1_flags(facts, ["right"], 30.0, PARAMS["l1"])
     return bool(flags.reasons[l1.PERSON_VISIBLE].all())

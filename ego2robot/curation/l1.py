@@ -1,6 +1,9 @@
 """L1 frame validity (App. A.5) from the render stage's per-frame facts (``frames.parquet``).
 
-A frame is valid when every hand the episode follows was detected, every tracked arm's IK
+A frame is valid when every hand the episode follows was detected (with
+``small_gaps_detected``, also a frame inside a gap that A.1 interpolates, ≤
+``action.max_interp_frames``: the hand has a pose there, and runs found a few frames apart
+are then one run, not fragments for the erosion to remove), every tracked arm's IK
 position error is below ``max_tracking_error_m``, the composited robot shows at least
 ``min_robot_visible_px`` pixels, and no self-collision occurs. It is also invalid when the
 bimanual cross-arm contacts exceed ``max_cross_arm_contacts`` or the robot mask covers more
@@ -80,14 +83,17 @@ def l1_flags(facts: dict[str, np.ndarray], hands: list[str], fps: float, params:
 
     ``facts`` are the columns of ``frames.parquet`` as arrays (``detected_<hand>``,
     ``tracking_error_<hand>_m``, ``visible_pixels``, ``robot_mask_fraction``, ``self_contacts``,
-    ``cross_arm_contacts``, ``person_fraction``); ``hands`` the hands the episode follows; ``params`` is
+    ``cross_arm_contacts``, ``person_fraction``, ``interpolated_<hand>``); ``hands`` the hands the episode follows; ``params`` is
     ``curation.l1``.
     """
     n = len(facts["visible_pixels"])
     flags = FrameFlags(np.ones(n, bool))
     detected = np.ones(n, bool)
     for hand in hands:
-        detected &= np.asarray(facts[f"detected_{hand}"], bool)
+        seen = np.asarray(facts[f"detected_{hand}"], bool)
+        if params["small_gaps_detected"]:
+            seen = seen | np.asarray(facts[f"interpolated_{hand}"], bool)
+        detected &= seen
     flags.add(NO_HAND, ~detected)
     ik_bad = np.zeros(n, bool)
     for hand in hands:

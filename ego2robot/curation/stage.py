@@ -245,8 +245,9 @@ def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_fil
     facts = tables.read_render_frames(path)
     for name in need:
         if name not in facts:
+            switch = "check_person_visible" if name == "person_fraction" else "small_gaps_detected"
             raise InputError(path, f"has no column {name!r} (written by an older render stage; rerun render, "
-                                   "or set curation.l1.check_person_visible: false)")  # fmt: skip
+                                   f"or set curation.l1.{switch}: false)")  # fmt: skip
     if len(facts["frame"]) != meta.num_frames:
         raise InputError(path, f"has {len(facts['frame'])} rows, the episode {meta.num_frames}")
     return EpisodeInput(meta.episode, meta.fps, list(meta.hands), facts, motion, read_audit(audit_file))
@@ -255,7 +256,10 @@ def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_fil
 def needed_columns(params: dict[str, Any]) -> tuple[str, ...]:
     """The later ``frames.parquet`` columns (``tables.RENDER_FRAMES_LATER``) that the
     ``curation`` params make L1 read."""
-    return ("person_fraction",) if params["l1"]["check_person_visible"] else ()
+    l1_params = params["l1"]
+    person = ("person_fraction",) if l1_params["check_person_visible"] else ()
+    gaps = ("interpolated_left", "interpolated_right") if l1_params["small_gaps_detected"] else ()
+    return person + gaps
 
 
 def read_audit(audit_file: str | Path | None) -> dict[str, Any]:

@@ -315,10 +315,12 @@ RENDER_FRAMES_SCHEMA = pa.schema(
         pa.field("self_contacts", pa.int64(), nullable=False),
         pa.field("cross_arm_contacts", pa.int64(), nullable=False),
         pa.field("person_fraction", pa.float64(), nullable=False),
+        pa.field("interpolated_left", pa.bool_(), nullable=False),
+        pa.field("interpolated_right", pa.bool_(), nullable=False),
     ]
 )
 # Columns a frames.parquet of an older render stage lacks: read_render_frames leaves them out.
-RENDER_FRAMES_LATER = ("person_fraction",)
+RENDER_FRAMES_LATER = ("person_fraction", "interpolated_left", "interpolated_right")
 
 
 def render_frames_table(facts, sides: list[str]) -> pa.Table:
@@ -333,6 +335,7 @@ def render_frames_table(facts, sides: list[str]) -> pa.Table:
         k = sides.index(side) if side in sides else None
         columns[f"detected_{side}"] = facts.detected[:, k] if k is not None else np.zeros(n, bool)
         columns[f"tracking_error_{side}_m"] = facts.tracking_error[:, k] if k is not None else np.full(n, np.nan)
+        columns[f"interpolated_{side}"] = facts.interpolated[:, k] if k is not None else np.zeros(n, bool)
     columns.update(
         home_blend=facts.home_blend, robot_pixels=facts.robot_pixels, gripper_pixels=facts.gripper_pixels,
         visible_pixels=facts.visible_pixels, robot_mask_fraction=facts.mask_fraction,

@@ -33,7 +33,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ego2robot.action.gaps import LARGE, blend_gaps_to_home, home_blend_frames, runs
+from ego2robot.action.gaps import LARGE, SMALL, blend_gaps_to_home, home_blend_frames, runs
 from ego2robot.base_search.stage import ARM_OF_SIDE, world_tcp
 from ego2robot.curation.person_check import PersonCheck
 from ego2robot.curation.person_check import skipped as person_skipped
@@ -199,6 +199,7 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
     q_all = np.concatenate([m.qpos for m in motions], axis=1) if motions else np.zeros((n, 0))
     for k, side in enumerate(meta.hands):
         facts.detected[:, k] = hands[side]["detected"]
+        facts.interpolated[:, k] = (np.asarray(hands[side]["gap"]) == SMALL) & ~facts.detected[:, k]
     for inst, motion in zip(instances, motions):
         for k, side in enumerate(inst.sides):
             facts.tracking_error[:, meta.hands.index(side)] = motion.position_error[:, k]
@@ -256,6 +257,7 @@ class _FrameFacts:
 
     def __init__(self, n: int, sides: list[str]) -> None:
         self.detected = np.zeros((n, len(sides)), bool)
+        self.interpolated = np.zeros((n, len(sides)), bool)  # inside a short gap A.1 interpolates
         self.tracking_error = np.full((n, len(sides)), np.nan)
         self.home_blend = np.zeros(n, bool)
         self.robot_pixels = np.zeros(n, np.int64)

@@ -700,7 +700,7 @@ properties:
         additionalProperties: false
         required: [max_tracking_error_m, min_robot_visible_px, reject_self_collision,
                    max_cross_arm_contacts, max_robot_mask_fraction, erosion_min_run_s,
-                   check_person_visible, max_person_fraction]
+                   small_gaps_detected, check_person_visible, max_person_fraction]
         properties:
           max_tracking_error_m: {$ref: "#/definitions/positive_number"}
           min_robot_visible_px: {$ref: "#/definitions/nonnegative_int"}
@@ -708,6 +708,7 @@ properties:
           max_cross_arm_contacts: {$ref: "#/definitions/nonnegative_int"}
           max_robot_mask_fraction: {$ref: "#/definitions/fraction"}
           erosion_min_run_s: {$ref: "#/definitions/nonnegative_number"}
+          small_gaps_detected: {type: boolean}
           check_person_visible: {type: boolean}
           max_person_fraction: {$ref: "#/definitions/fraction"}
       person_visible:
