@@ -18,8 +18,10 @@ leaves it out; ``--no-recover`` turns off the estimator's second look, the basel
   a copy of the repository runs ``snakemake all`` on the clips like
   ``benchmarks/real_visual.py`` does (``robots.use`` = ``--robots``, default ``panda``) and
   the share is the clip's frames that lie in one of its episodes and carry no L1 reason in
-  ``data/curate/my_videos/<morphology>/frames.parquet`` for the first morphology. Without
-  ``--curated`` it is printed as ``nan``.
+  ``data/curate/my_videos/<morphology>/frames.parquet`` for the first morphology, with the
+  L1 reasons of the dropped frames as ``#`` lines. Without ``--curated`` it is printed as
+  ``nan``. ``--keep DIR`` keeps the run; ``--workdir DIR`` measures a kept run, and with
+  ``--update`` first copies the working tree over it and lets Snakemake rerun what changed.
 
 ``--sheet DIR`` writes, per clip, a PNG of evenly spaced frames with the tracked keypoints
 drawn (green: kept, red: detected but dropped by the filters), to check by eye that the
@@ -31,7 +33,8 @@ The last line holds the medians over clips:
 
     python benchmarks/path_b.py [--videos A.mp4 ...] [--max-duration-s 8] [--no-mask-filter]
         [--mask-filter-max-side-px 480] [--distortion '{"model": "fisheye"}' --fovy-deg 60]
-        [--sheet DIR] [--curated [--robots panda] [--cores 2]]
+        [--sheet DIR] [--curated [--robots panda] [--cores 2] [--keep DIR]]
+        [--workdir DIR [--update]] [--curated-only]
 """
 
 from __future__ import annotations
@@ -155,39 +158,94 @@ def contact_sheet(result: dict, out: Path, rows: int = 4, cols: int = 4) -> None
     cv2.imwrite(str(out), grid)
 
 
-def curated_shares(videos: list[Path], max_duration_s: float | None, robots: list[str], cores: int,
-                   distortion: dict | None = None) -> dict[str, float]:  # fmt: skip
-    """Per clip name, the share of its frames kept by L1 (see the module docstring)."""
-    import pyarrow.parquet as pq
-
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    from real_visual import SOURCE, first_morphology, prepare_workdir, run_workflow
+def configure_workdir(repo: Path, videos_folder: Path, max_duration_s: float | None, robots: list[str],
+                      distortion: dict | None) -> None:  # fmt: skip
+    """The clips as the copy's only (video) source, with this run's hands settings."""
+    from real_visual import SOURCE
 
     from tests.helpers import set_params
 
-    with tempfile.TemporaryDirectory(prefix="path_b_") as tmp:
-        repo = prepare_workdir(Path(tmp), videos, max_duration_s, robots)
-        set_params(repo, {"sources": {SOURCE: {"distortion": distortion}},
-                          "hands": {"default_fovy_deg": PARAMS["hands"]["default_fovy_deg"]}})  # fmt: skip
-        run_workflow(repo, cores)
-        morphology = first_morphology(repo)
-        frames_file = repo / "data" / "curate" / SOURCE / morphology / "frames.parquet"
-        table = pq.read_table(frames_file).to_pylist() if frames_file.is_file() else []
-        out = {}
-        for clip in videos:
-            name = safe_id(clip.stem)
-            meta_file = repo / "data" / "hands" / SOURCE / name / "episode.json"
-            segments_file = repo / "data" / "segments" / SOURCE / f"{name}.json"
-            if not meta_file.is_file() or not segments_file.is_file():
-                out[name] = float("nan")
-                continue
-            total = json.loads(meta_file.read_text())["num_frames"]
-            episodes = {s["episode"] for s in json.loads(segments_file.read_text())["segments"]}
-            kept = sum(1 for row in table if row["episode"] in episodes and not L1_REASONS & set(row["reasons"] or []))
-            segments = json.loads(segments_file.read_text())["segments"]
-            print(f"# {name}: {len(segments)} episode(s), lengths {[s['end_frame'] - s['start_frame'] for s in segments]}")
-            out[name] = kept / total if total else float("nan")
-        return out
+    set_params(repo, {"sources": {"synthetic": {"enabled": False},
+                                  SOURCE: {"enabled": True, "path": str(videos_folder), "max_duration_s": max_duration_s,
+                                           "distortion": distortion}},
+                      "robots": {"use": robots},
+                      "hands": {"default_fovy_deg": PARAMS["hands"]["default_fovy_deg"]}})  # fmt: skip
+
+
+def update_workdir(repo: Path) -> None:
+    """Copy the working tree's files over a kept run's copy (``--update``): Snakemake then
+    reruns only the jobs whose code or parameters changed."""
+    import shutil
+    import subprocess
+
+    listing = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"], cwd=REPO,
+                             check=True, capture_output=True, text=True).stdout.split("\0")  # fmt: skip
+    for name in filter(None, listing):
+        if name.split("/")[0] in ("data", "logs") and not name.startswith("data/raw/"):
+            continue
+        if (REPO / name).is_file():
+            (repo / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / name, repo / name)
+
+
+def curated_shares(repo: Path, videos: list[Path]) -> dict[str, float]:
+    """Per clip name, the share of its frames kept by L1 in a finished run (module docstring),
+    with the L1 reasons of the frames dropped printed as ``#`` lines."""
+    import collections
+
+    import pyarrow.parquet as pq
+    from real_visual import SOURCE, first_morphology
+
+    morphology = first_morphology(repo)
+    frames_file = repo / "data" / "curate" / SOURCE / morphology / "frames.parquet"
+    if not frames_file.is_file():
+        print(f"# no {frames_file.relative_to(repo)}: curation did not run")
+        return {safe_id(clip.stem): float("nan") for clip in videos}
+    table = pq.read_table(frames_file).to_pylist()
+    out = {}
+    for clip in videos:
+        name = safe_id(clip.stem)
+        meta_file = repo / "data" / "hands" / SOURCE / name / "episode.json"
+        segments_file = repo / "data" / "segments" / SOURCE / f"{name}.json"
+        if not meta_file.is_file() or not segments_file.is_file():
+            out[name] = float("nan")
+            continue
+        total = json.loads(meta_file.read_text())["num_frames"]
+        segments = json.loads(segments_file.read_text())["segments"]
+        episodes = {s["episode"] for s in segments}
+        rows = [row for row in table if row["episode"] in episodes]
+        kept = sum(1 for row in rows if not L1_REASONS & set(row["reasons"] or []))
+        reasons = collections.Counter(r for row in rows for r in (row["reasons"] or []) if r in L1_REASONS)
+        print(f"# {name}: {len(segments)} episode(s), lengths {[s['end_frame'] - s['start_frame'] for s in segments]}; "
+              f"L1 reasons among {len(rows)} frames: {dict(reasons.most_common())}")  # fmt: skip
+        out[name] = kept / total if total else float("nan")
+    return out
+
+
+def run_curated(args: argparse.Namespace, videos: list[Path]) -> dict[str, float]:
+    """``curated_shares`` of a fresh workflow run (a temporary copy, or ``--keep DIR``), or
+    of a kept one (``--workdir DIR``, brought up to date first with ``--update``)."""
+    import shutil
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from real_visual import prepare_workdir, run_workflow
+
+    if args.workdir is not None:
+        repo = args.workdir / "repo"
+        if args.update:
+            update_workdir(repo)
+            configure_workdir(repo, args.workdir / "videos", args.max_duration_s, args.robots, args.distortion)
+            run_workflow(repo, args.cores)
+        return curated_shares(repo, videos)
+    work = Path(tempfile.mkdtemp(prefix="path_b_")) if args.keep is None else args.keep
+    try:
+        repo = prepare_workdir(work, videos, args.max_duration_s, args.robots)
+        configure_workdir(repo, work / "videos", args.max_duration_s, args.robots, args.distortion)
+        run_workflow(repo, args.cores)
+        return curated_shares(repo, videos)
+    finally:
+        if args.keep is None:
+            shutil.rmtree(work, ignore_errors=True)
 
 
 def main() -> None:
@@ -205,6 +263,10 @@ def main() -> None:
     parser.add_argument("--fovy-deg", type=float, default=None, help="hands.default_fovy_deg (the uncalibrated lens's field of view)")
     parser.add_argument("--sheet", type=Path, default=None, help="write a keypoint contact sheet per clip here")
     parser.add_argument("--curated", action="store_true", help="run the workflow for curated_share (slow)")
+    parser.add_argument("--keep", type=Path, default=None, help="run the workflow in this (new) folder and keep it")
+    parser.add_argument("--workdir", type=Path, default=None, help="curated_share of a kept run (a --keep folder)")
+    parser.add_argument("--update", action="store_true", help="with --workdir: copy the working tree over it and rerun what changed")
+    parser.add_argument("--curated-only", action="store_true", help="skip the tracked_share pass (printed as nan)")
     parser.add_argument("--robots", nargs="+", default=["panda"])
     parser.add_argument("--cores", type=int, default=2)
     args = parser.parse_args()
@@ -218,7 +280,7 @@ def main() -> None:
     if not videos:
         sys.exit(f"no video found among {args.videos}")
     tracked, ms = [], []
-    for path in videos:
+    for path in [] if args.curated_only else videos:
         r = measure_clip(path, args.max_side_px, args.max_duration_s, not args.no_mask_filter, args.distortion)
         runs = runs_of(r["tracked"])
         t = r["ms"]
@@ -231,12 +293,14 @@ def main() -> None:
         tracked.append(r["tracked_share"])
         ms.append(t["total"])
     curated = float("nan")
-    if args.curated:
-        shares = curated_shares(videos, args.max_duration_s, args.robots, args.cores, args.distortion)
+    if args.curated or args.workdir is not None:
+        shares = run_curated(args, videos)
         for name, share in shares.items():
             print(f"{name}: curated_share={share:.3f}")
         curated = float(np.nanmedian(list(shares.values()))) if shares else float("nan")
-    print(f"path_b tracked_share={np.median(tracked):.3f} curated_share={curated:.3f} ms_per_frame={np.median(ms):.1f}")
+    tracked_median = float(np.median(tracked)) if tracked else float("nan")
+    ms_median = float(np.median(ms)) if ms else float("nan")
+    print(f"path_b tracked_share={tracked_median:.3f} curated_share={curated:.3f} ms_per_frame={ms_median:.1f}")
 
 
 if __name__ == "__main__":

@@ -139,3 +139,40 @@ def test_settings_override_by_name_and_reject_unknown_keys():
         resolve_settings({"grabcut_iters": 3})
     with pytest.raises(ConfigError, match=r"masks\.settings\.builtin\.passes"):
         resolve_settings({"passes": 0})
+
+
+def test_a_frame_ignores_an_episode_entry_off_its_shoulder_side():
+    """The kitchen clip's failure: the most-moving border (the counter's parallax at the
+    left, mid-height) lies 57° from a wrist's shoulder direction (down-left); at the shipped
+    45° the frame's corridor follows its own forearm instead, at 90° it took the border."""
+    from ego2robot.visual.arm_segmentation import entry_agrees
+
+    wrist, entry = np.array([320.0, 180.0]), np.array([20.0, 160.0])
+    toward = np.array([-0.6, 0.8])
+    assert not entry_agrees(entry, wrist, toward, 45.0)
+    assert entry_agrees(entry, wrist, toward, 90.0)
+    assert entry_agrees(entry, wrist, None, 45.0)  # no shoulder direction: the entry stands
+
+
+def test_a_swapped_label_does_not_turn_a_straight_forearm_around():
+    """A left forearm reaching right from the lower left, its hand labelled "right" (the
+    estimator's least reliable output on small hands): the exit continues the hand's axis
+    to the bottom-left border, as it does with the true label."""
+    from ego2robot.geometry.camera import intrinsics_from_fovy
+    from ego2robot.visual.arm_segmentation import WRIST, forearm_exit
+    from ego2robot.visual.arm_segmentation import shoulder_direction as shoulder_direction_of
+
+    K = intrinsics_from_fovy(640, 360, 60.0)
+    cfg = BuiltinSegmenterSettings()
+    wrist_cam = np.array([0.02, 0.12, 0.45])
+    uv = np.full((21, 2), np.nan)
+    uv[WRIST] = project(wrist_cam[None], K)[0]
+    uv[9] = uv[WRIST] + [15.0, -5.0]  # middle knuckle right of the wrist and a little up
+    axis = np.array([-15.0, 5.0]) / np.hypot(15.0, 5.0)  # the hand's axis continued past the wrist
+    # the right shoulder's direction lies more than 90° from that axis: the label alone
+    # would have sent the corridor toward the lower right, across the scene
+    assert shoulder_direction_of(wrist_cam, K, "right", cfg) @ axis < 0
+    for label in ("left", "right"):
+        exit_uv = forearm_exit(uv, wrist_cam, K, label, (360, 640), cfg)
+        direction = (exit_uv - uv[WRIST]) / np.linalg.norm(exit_uv - uv[WRIST])
+        assert direction @ axis > 0.99, (label, exit_uv)

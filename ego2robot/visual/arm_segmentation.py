@@ -84,6 +84,7 @@ class BuiltinSegmenterSettings:
     arm_radius_m: float = 0.045  # half-width of a drawn forearm / upper-arm bone, metres
     prior_min_precision: float = 0.5  # the prior is trusted in a chunk only if this share of it lies in the arm corridors
     shoulder_offset_m: tuple[float, ...] = (0.18, 0.25, 0.0)  # right shoulder in a head camera's frame (x mirrored for the left), metres
+    entry_max_angle_deg: float = 45.0  # a frame uses the episode's entry point only within this angle of its shoulder direction
     propagate_frames: int = 15  # a mask is carried by optical flow into at most this many seedless frames either side
 
 
@@ -283,6 +284,16 @@ def entry_on_shoulder_side(entry: np.ndarray, wrists_uv: np.ndarray, wrists: np.
     return float((entry - np.nanmedian(wrists_uv, axis=0)) @ toward) >= 0.0
 
 
+def entry_agrees(entry: np.ndarray, wrist_uv: np.ndarray, toward: np.ndarray | None, max_angle_deg: float) -> bool:
+    """Whether the direction from one frame's wrist pixel to the episode's entry point lies
+    within ``max_angle_deg`` of that frame's shoulder direction (True when either is unknown)."""
+    along = entry - wrist_uv
+    length = float(np.linalg.norm(along)) if np.isfinite(along).all() else 0.0
+    if toward is None or length < 1.0:
+        return True
+    return float(along @ toward) / length >= float(np.cos(np.deg2rad(max_angle_deg)))
+
+
 def forearm_exit(uv: np.ndarray, wrist: np.ndarray, K: np.ndarray, side: str, shape: tuple[int, int],
                  cfg: BuiltinSegmenterSettings, min_axis_px: float = 3.0) -> np.ndarray | None:  # fmt: skip
     """Where the forearm leaves the image, from one frame's projected keypoints ``uv``
@@ -293,10 +304,15 @@ def forearm_exit(uv: np.ndarray, wrist: np.ndarray, K: np.ndarray, side: str, sh
     if not np.isfinite(uv[WRIST]).all():
         return None
     toward_shoulder = shoulder_direction(wrist, K, side, cfg)
+    other_shoulder = shoulder_direction(wrist, K, "left" if side == "right" else "right", cfg)
     axis = uv[WRIST] - uv[MIDDLE_MCP]
     length = float(np.linalg.norm(axis)) if np.isfinite(axis).all() else 0.0
     d = axis / length if length >= min_axis_px else None
-    if d is None or (toward_shoulder is not None and float(d @ toward_shoulder) < 0.0):
+    # Either shoulder may be the hand's: a small egocentric hand's left/right label is the
+    # estimator's least reliable output, and a swapped label must not turn a straight wrist's
+    # axis around.
+    towards = [v for v in (toward_shoulder, other_shoulder) if v is not None]
+    if d is None or (towards and max(float(d @ v) for v in towards) < 0.0):
         d = toward_shoulder
     return None if d is None else border_exit(uv[WRIST], d, shape)
 
@@ -459,11 +475,15 @@ def spatial_priors(
         uv = project(kp, K)
         episode_entry = entry_point(side, uv[ok, WRIST], moving, shape, len(hands))
         # The border that moves most often is where the arm enters, unless it lies away
-        # from the shoulder (on the kitchen clip it was the floor mat's parallax, on the
-        # other side): then each frame's forearm direction decides.
+        # from the shoulder (on the kitchen clip it was the floor mat's parallax, or the
+        # counter's edge as the head turned): then each frame's forearm direction decides,
+        # for the whole episode or for the frames where the entry is off the shoulder's side.
         per_frame = not entry_on_shoulder_side(episode_entry, uv[ok, WRIST], kp[ok, WRIST], K, side, cfg)
         for t in np.flatnonzero(ok):
-            exit_t = forearm_exit(uv[t], kp[t, WRIST], K, side, shape, cfg) if per_frame else None
+            off_side = per_frame or not entry_agrees(episode_entry, uv[t, WRIST],
+                                                     shoulder_direction(kp[t, WRIST], K, side, cfg),
+                                                     cfg.entry_max_angle_deg)  # fmt: skip
+            exit_t = forearm_exit(uv[t], kp[t, WRIST], K, side, shape, cfg) if off_side else None
             entry = episode_entry if exit_t is None else exit_t
             region[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg)
             wide[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg, widen=1.5)

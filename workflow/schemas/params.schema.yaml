@@ -494,6 +494,7 @@ properties:
                   prior_min_precision: {$ref: "#/definitions/fraction"}
                   propagate_frames: {$ref: "#/definitions/nonnegative_int"}
                   shoulder_offset_m: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
+                  entry_max_angle_deg: {type: number, exclusiveMinimum: 0, maximum: 180}
                   arm_radius_m: {$ref: "#/definitions/positive_number"}
               sam3:  # ego2robot.models.sam3_video
                 type: object
