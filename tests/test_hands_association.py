@@ -107,8 +107,8 @@ def test_estimator_selection():
     from ego2robot.hands import make_estimator
 
     hands = config.load_params()["hands"]
-    with pytest.raises(ConfigError, match="hands.estimator.*wilor"):
-        make_estimator({**hands, "estimator": "wilor"})
+    with pytest.raises(ConfigError, match="hands.estimator.*no_such_estimator"):
+        make_estimator({**hands, "estimator": "no_such_estimator"})
     estimator = make_estimator(hands)
     assert estimator(np.zeros((120, 160, 3), np.uint8)) == []  # nothing in a black frame
     estimator.close()
