@@ -175,17 +175,9 @@ def configure_workdir(repo: Path, videos_folder: Path, max_duration_s: float | N
 def update_workdir(repo: Path) -> None:
     """Copy the working tree's files over a kept run's copy (``--update``): Snakemake then
     reruns only the jobs whose code or parameters changed."""
-    import shutil
-    import subprocess
+    from tests.helpers import copy_tree_files
 
-    listing = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"], cwd=REPO,
-                             check=True, capture_output=True, text=True).stdout.split("\0")  # fmt: skip
-    for name in filter(None, listing):
-        if name.split("/")[0] in ("data", "logs") and not name.startswith("data/raw/"):
-            continue
-        if (REPO / name).is_file():
-            (repo / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(REPO / name, repo / name)
+    copy_tree_files(repo)
 
 
 def curated_shares(repo: Path, videos: list[Path]) -> dict[str, float]:

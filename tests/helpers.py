@@ -64,8 +64,9 @@ def _env() -> dict[str, str]:
     return out
 
 
-def copy_repo(dest: Path) -> Path:
-    """Copy the files git tracks or would track (not ignored) into ``dest``; git-init it."""
+def copy_tree_files(dest: Path) -> None:
+    """Copy the files git tracks or would track (not ignored) into ``dest``, over what is
+    there, leaving out local runs' outputs."""
     listing = subprocess.run(
         ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
         cwd=REPO, check=True, capture_output=True, text=True,
@@ -78,6 +79,11 @@ def copy_repo(dest: Path) -> Path:
             target = dest / name
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, target)
+
+
+def copy_repo(dest: Path) -> Path:
+    """Copy the files git tracks or would track (not ignored) into ``dest``; git-init it."""
+    copy_tree_files(dest)
     for args in (["init", "-q"], ["add", "-A"], ["commit", "-qm", "copy"]):
         git(dest, *args)
     return dest

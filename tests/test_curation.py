@@ -327,3 +327,15 @@ def test_person_visible_frames_are_counted_in_the_report_and_unmeasured_frames_p
     rep = report(cur)
     assert rep["frames"]["by_reason"][l1.PERSON_VISIBLE] == 10 and rep["frames"]["removed_by_level"]["L1"] == 10
     assert f"| {l1.PERSON_VISIBLE} | 10 |" in report_markdown("x", rep)
+
+
+def test_each_switch_names_the_later_columns_l1_reads():
+    from ego2robot.curation.stage import LATER_COLUMN_SWITCHES, needed_columns
+    from ego2robot.io.tables import RENDER_FRAMES_LATER
+
+    assert set(LATER_COLUMN_SWITCHES) == set(RENDER_FRAMES_LATER)
+    gaps = ("interpolated_left", "interpolated_right")
+    for person in (True, False):
+        for small in (True, False):
+            got = needed_columns({"l1": {"check_person_visible": person, "small_gaps_detected": small}})
+            assert got == ("person_fraction",) * person + gaps * small

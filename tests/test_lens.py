@@ -151,3 +151,16 @@ def test_schema_takes_a_distortion_only_on_video_sources():
         bad["sources"][source]["distortion"] = value
         with pytest.raises(ConfigError):
             config.validate(bad)
+
+
+def test_a_border_past_the_invertible_radius_still_gives_maps():
+    """A barrel lens so strong (k1 = −0.9 at 100°) that no recorded border pixel has a ray
+    the polynomial maps back onto it: the keep-everything bound falls back to a wide view,
+    and balance 0 still reads recorded pixels everywhere."""
+    K = intrinsics_from_fovy(*SIZE, 100.0)
+    coeffs = [-0.9, 0.0, 0.0, 0.0]
+    kept = lens.undistortion(K, "radtan", coeffs, SIZE, 1.0)
+    assert np.isfinite(kept.K).all() and np.isfinite(kept.map_x).all()
+    cropped = lens.undistortion(K, "radtan", coeffs, SIZE, 0.0)
+    inside = (cropped.map_x >= -0.5) & (cropped.map_x <= SIZE[0] - 0.5) & (cropped.map_y >= -0.5) & (cropped.map_y <= SIZE[1] - 0.5)
+    assert inside.all()

@@ -245,21 +245,22 @@ def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_fil
     facts = tables.read_render_frames(path)
     for name in need:
         if name not in facts:
-            switch = "check_person_visible" if name == "person_fraction" else "small_gaps_detected"
             raise InputError(path, f"has no column {name!r} (written by an older render stage; rerun render, "
-                                   f"or set curation.l1.{switch}: false)")  # fmt: skip
+                                   f"or set curation.l1.{LATER_COLUMN_SWITCHES[name]}: false)")  # fmt: skip
     if len(facts["frame"]) != meta.num_frames:
         raise InputError(path, f"has {len(facts['frame'])} rows, the episode {meta.num_frames}")
     return EpisodeInput(meta.episode, meta.fps, list(meta.hands), facts, motion, read_audit(audit_file))
 
 
+# Each later ``frames.parquet`` column (``tables.RENDER_FRAMES_LATER``) and the
+# ``curation.l1`` switch that makes L1 read it.
+LATER_COLUMN_SWITCHES = {"person_fraction": "check_person_visible", "interpolated_left": "small_gaps_detected",
+                         "interpolated_right": "small_gaps_detected"}  # fmt: skip
+
+
 def needed_columns(params: dict[str, Any]) -> tuple[str, ...]:
-    """The later ``frames.parquet`` columns (``tables.RENDER_FRAMES_LATER``) that the
-    ``curation`` params make L1 read."""
-    l1_params = params["l1"]
-    person = ("person_fraction",) if l1_params["check_person_visible"] else ()
-    gaps = ("interpolated_left", "interpolated_right") if l1_params["small_gaps_detected"] else ()
-    return person + gaps
+    """The later ``frames.parquet`` columns that the ``curation`` params make L1 read."""
+    return tuple(name for name, switch in LATER_COLUMN_SWITCHES.items() if params["l1"][switch])
 
 
 def read_audit(audit_file: str | Path | None) -> dict[str, Any]:

@@ -107,15 +107,17 @@ def undistortion(K: np.ndarray, model: str, coeffs: np.ndarray, size: tuple[int,
     rays = undistort_points(border, K, model, coeffs)
     back = distort_points(np.column_stack([rays, np.ones(len(rays))]), K, model, coeffs)
     rays = rays[np.linalg.norm(back - border, axis=1) < 0.5]
-    with np.errstate(divide="ignore"):
-        f_keep = float(np.min(np.minimum(centre[0] / np.abs(rays[:, 0]), centre[1] / (aspect * np.abs(rays[:, 1])))))
+    f_keep = np.inf
+    if len(rays):
+        with np.errstate(divide="ignore"):
+            f_keep = float(np.min(np.minimum(centre[0] / np.abs(rays[:, 0]), centre[1] / (aspect * np.abs(rays[:, 1])))))
 
     # f_crop: the smallest f whose pinhole border the lens saw (larger f only zooms in)
     def sees_all(f: float) -> bool:
         uv = distort_points(np.column_stack([border, np.ones(len(border))]) @ np.linalg.inv(pinhole(f)).T, K, model, coeffs)
         return bool(((uv >= -0.5) & (uv <= [width - 0.5, height - 0.5])).all())
 
-    if not np.isfinite(f_keep) or not len(rays):
+    if not np.isfinite(f_keep):  # no border pixel has a ray: start the search well below K's f
         f_keep = 0.25 * K[0, 0]
     lo, hi = f_keep, max(K[0, 0], f_keep) * 4.0
     while not sees_all(hi):

@@ -96,8 +96,9 @@ class WiLoRHands:
             raise ConfigError(KEY, f"needs wilor-mini (pip install git+https://github.com/warmshao/WiLoR-mini): {exc}") from None
         device = loading.resolve_device(settings.get("device", "auto"), KEY)
         dtype = loading.resolve_dtype(settings.get("dtype", "auto"), device, KEY, "float16")
-        self.confidence = float(settings.get("detection_confidence", 0.3))
-        self.rescale_factor = float(settings.get("rescale_factor", 2.5))
+        # WiLoR-mini's defaults as params.yaml gives them (the schema requires each).
+        self.confidence = float(settings["detection_confidence"])
+        self.rescale_factor = float(settings["rescale_factor"])
         self.pipeline = module.WiLorHandPose3dEstimationPipeline(
             device=device, dtype=dtype, wilor_pretrained_dir=str(folder), verbose=False)  # fmt: skip
 

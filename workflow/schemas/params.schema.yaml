@@ -315,6 +315,7 @@ properties:
               wilor:  # ego2robot.models.wilor
                 type: object
                 additionalProperties: false
+                required: [detection_confidence, rescale_factor]
                 properties:
                   weights: {type: [string, "null"]}
                   device: {$ref: "#/definitions/model_device"}
