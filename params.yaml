@@ -198,6 +198,10 @@ masks:
       propagate_frames: 15     # a mask is carried by optical flow (DIS) into at most this many frames without a tracked hand, either side
       prior_min_precision: 0.5 # the prior is used in a chunk only when this share of its person pixels lies in the tracked arms' corridors
       arm_radius_m: 0.045      # half-width of a drawn forearm / upper-arm bone (arms.npz, e.g. EgoDex's shoulder-elbow-wrist), metres
+      forearm_colour: true     # a frame's corridor follows its own pixels where the hand's colour runs on to the border in another direction than the geometric one (issue 20; docs/visual.md)
+      forearm_length_m: 0.25   # length of each candidate forearm strip scored from the wrist, metres at the wrist's depth
+      forearm_colour_min: 0.5  # every third of a strip must average at least this hand-colour posterior to be taken for the forearm
+      forearm_colour_margin: 0.15  # ...and the strip must beat the one along the geometric direction by this much
     sam3:                    # SAM 3 video (ego2robot.models.sam3_video; `make models`; docs/models.md)
       checkpoint: null         # local folder of facebook/sam3 as save_pretrained writes it (nothing is downloaded)
       prompt: text             # text = masks.text_prompt (A.4); points = the tracked hand keypoints; text+points = both

@@ -176,3 +176,89 @@ def test_a_swapped_label_does_not_turn_a_straight_forearm_around():
         exit_uv = forearm_exit(uv, wrist_cam, K, label, (360, 640), cfg)
         direction = (exit_uv - uv[WRIST]) / np.linalg.norm(exit_uv - uv[WRIST])
         assert direction @ axis > 0.99, (label, exit_uv)
+
+
+def _hand_scene(forearm_colour: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(frame, uv, wrist_cam): a grey, textured 360 × 640 frame with a skin-coloured hand
+    whose fingers point up, its wrist at (400, 250), and a forearm of ``forearm_colour``
+    running from the wrist down-right to the right border (the hand's axis points straight
+    down: a bent wrist, the geometric corridor's guess)."""
+    import cv2
+
+    from ego2robot.geometry.camera import intrinsics_from_fovy
+
+    rng = np.random.default_rng(3)
+    frame = rng.integers(60, 110, (360, 640, 3)).astype(np.uint8)  # grey scene, a little noise
+    skin = (205, 150, 120)
+    wrist = np.array([400.0, 250.0])
+    uv = np.full((21, 2), np.nan)
+    uv[0] = wrist
+    for k in range(1, 21):  # a fan of keypoints above the wrist: the hand's hull
+        uv[k] = wrist + [(k % 5 - 2) * 9.0, -12.0 - 2.0 * (k // 5) * 6.0]
+    uv[9] = wrist + [0.0, -30.0]  # the middle knuckle straight above the wrist: the axis points down
+    cv2.line(frame, (400, 250), (660, 330), forearm_colour, 30)
+    cv2.fillConvexPoly(frame, cv2.convexHull(np.round(uv).astype(np.int32)), skin)
+    K = intrinsics_from_fovy(640, 360, 60.0)
+    z = 0.45
+    wrist_cam = np.array([(wrist[0] - K[0, 2]) * z / K[0, 0], (wrist[1] - K[1, 2]) * z / K[1, 1], z])
+    return frame, uv, wrist_cam
+
+
+def test_the_corridor_follows_a_bare_forearm_not_a_sleeve():
+    """The hand's colour continued to the border decides where a bare forearm leaves the
+    image (the right border, where the drawn forearm ends, not the bottom the bent wrist's
+    axis points to); a sleeve of another colour leaves the geometric guess alone."""
+    from ego2robot.geometry.camera import intrinsics_from_fovy
+    from ego2robot.visual.arm_segmentation import colour_entry
+
+    cfg = resolve_settings(SHIPPED)
+    K = intrinsics_from_fovy(640, 360, 60.0)
+    geometric = np.array([400.0, 359.0])
+    frame, uv, wrist_cam = _hand_scene((200, 148, 118))
+    projected = {"right": (uv[None], np.ones(1, bool))}
+    exit_uv = colour_entry(frame, "right", 0, projected, geometric, wrist_cam[2], float(K[1, 1]), cfg)
+    assert exit_uv[0] == pytest.approx(639, abs=1), exit_uv
+    assert 280 < exit_uv[1] < 340, exit_uv
+    frame, uv, wrist_cam = _hand_scene((40, 60, 160))  # a blue sleeve
+    assert colour_entry(frame, "right", 0, projected, geometric, wrist_cam[2], float(K[1, 1]), cfg) is geometric
+
+
+def test_the_other_hand_and_a_skin_patch_do_not_pull_the_corridor():
+    """The other tracked hand shares the skin's colour but is not this hand's forearm, and a
+    strip whose last two thirds cross a skin-coloured patch is not one either (every third
+    of a strip must have the hand's colour, not its mean)."""
+    import cv2
+
+    from ego2robot.geometry.camera import intrinsics_from_fovy
+    from ego2robot.visual.arm_segmentation import colour_entry, hand_colour_posterior, keypoint_hull, strip_score
+
+    cfg = resolve_settings(SHIPPED)
+    K = intrinsics_from_fovy(640, 360, 60.0)
+    f = float(K[1, 1])
+    geometric = np.array([400.0, 359.0])
+    skin = (205, 150, 120)
+    d = np.array([260.0, 80.0]) / np.hypot(260.0, 80.0)  # where the sleeve runs
+    frame, uv, wrist_cam = _hand_scene((40, 60, 160))
+    alone = {"right": (uv[None], np.ones(1, bool))}
+
+    # A skin-coloured patch over the strip's last two thirds (past a sleeved first third).
+    patched = frame.copy()
+    a, b = uv[0] + 90 * d, uv[0] + 230 * d
+    cv2.line(patched, tuple(np.round(a).astype(int)), tuple(np.round(b).astype(int)), skin, 30)
+    posterior = hand_colour_posterior(patched, keypoint_hull((360, 640), uv), uv[0], f, wrist_cam[2], 16)
+    halfwidth, length = 0.5 * f * cfg.wrist_radius_m / wrist_cam[2], f * cfg.forearm_length_m / wrist_cam[2]
+    start = uv[0] + halfwidth * d
+    along = start[None] + np.linspace(0, length, 60)[:, None] * d[None]
+    inside = (along[:, 0] < 640) & (along[:, 1] < 360)
+    mean = posterior[np.round(along[inside, 1]).astype(int), np.round(along[inside, 0]).astype(int)].mean()
+    assert mean > cfg.forearm_colour_min  # a mean alone would take it
+    assert strip_score(posterior, start, d, length, halfwidth) < cfg.forearm_colour_min
+    assert colour_entry(patched, "right", 0, alone, geometric, wrist_cam[2], f, cfg) is geometric
+
+    # The other hand lying along that direction from just past the wrist: its own hull.
+    other = uv[0] + np.linspace(15, 200, 21)[:, None] * d[None] + np.tile([[0, -24], [0, 24], [0, 0]], (7, 1))
+    crossed = frame.copy()
+    cv2.fillConvexPoly(crossed, cv2.convexHull(np.round(other).astype(np.int32)), skin)
+    both = {"right": (uv[None], np.ones(1, bool)), "left": (other[None], np.ones(1, bool))}
+    assert colour_entry(crossed, "right", 0, both, geometric, wrist_cam[2], f, cfg) is geometric
+    assert colour_entry(crossed, "right", 0, alone, geometric, wrist_cam[2], f, cfg) is not geometric  # untracked, it would

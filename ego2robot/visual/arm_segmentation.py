@@ -86,6 +86,10 @@ class BuiltinSegmenterSettings:
     shoulder_offset_m: tuple[float, ...] = (0.18, 0.25, 0.0)  # right shoulder in a head camera's frame (x mirrored for the left), metres
     entry_max_angle_deg: float = 45.0  # a frame uses the episode's entry point only within this angle of its shoulder direction
     propagate_frames: int = 15  # a mask is carried by optical flow into at most this many seedless frames either side
+    forearm_colour: bool = True  # a frame's corridor may follow the hand's colour on to the border
+    forearm_length_m: float = 0.25  # strip scored per candidate forearm direction, metres at the wrist's depth
+    forearm_colour_min: float = 0.5  # hand-colour posterior every third of a strip must average to be the forearm
+    forearm_colour_margin: float = 0.15  # ...and by which it must beat the strip along the geometric direction
 
 
 def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
@@ -111,7 +115,7 @@ def resolve_settings(settings: dict[str, Any] | None) -> BuiltinSegmenterSetting
             elif key == "shoulder_offset_m":
                 value = tuple(float(v) for v in value)
                 positive = len(value) == 3
-            elif key == "person_prior":
+            elif key in ("person_prior", "forearm_colour"):
                 value, positive = bool(value), True
             elif key == "propagate_frames":
                 value = int(value)
@@ -317,6 +321,100 @@ def forearm_exit(uv: np.ndarray, wrist: np.ndarray, K: np.ndarray, side: str, sh
     return None if d is None else border_exit(uv[WRIST], d, shape)
 
 
+FOREARM_DIRECTIONS = 36  # candidate forearm directions scored per frame, every 10°
+FOREARM_SAMPLES = (12, 5)  # points per strip: along the forearm, across it
+STRIP_PARTS = 3  # pieces along a strip, each of which must have the hand's colour
+
+
+def keypoint_hull(shape: tuple[int, int], uv: np.ndarray) -> np.ndarray:
+    """(h, w) bool: the convex hull of one frame's projected keypoints ``uv`` (21, 2) (empty
+    with fewer than three known)."""
+    hull = np.zeros(shape, np.uint8)
+    good = np.isfinite(uv).all(axis=1)
+    if good.sum() >= 3:
+        cv2.fillConvexPoly(hull, cv2.convexHull(np.round(uv[good]).astype(np.int32)), 1)
+    return hull > 0
+
+
+def hand_colour_posterior(frame: np.ndarray, hull: np.ndarray, wrist_uv: np.ndarray, f: float, wrist_z: float,
+                          bins: int) -> np.ndarray | None:  # fmt: skip
+    """(h, w) float P(the hand's colour | pixel colour) in one frame: a colour model
+    (:func:`colour_posterior`) of the pixels inside the hand's keypoint ``hull`` (eroded by a
+    pixel, away from its edge) against the frame's pixels more than 20 cm (at the wrist's
+    depth) from the wrist. A bare forearm has its hand's colour; a sleeve does not, and then
+    no strip scores. None when the hull is too small to learn from."""
+    inner = cv2.erode(hull.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    if inner.sum() < 20:
+        return None
+    far = np.ones(hull.shape, np.uint8)
+    cv2.circle(far, _pixel(wrist_uv, hull.shape), int(round(max(f * 0.2 / wrist_z, 4.0))), 0, -1)
+    index = colour_index(frame[None], bins)[0]
+    return colour_posterior(index, inner, far > 0, bins)[index]
+
+
+def strip_score(posterior: np.ndarray, start: np.ndarray, d: np.ndarray, length: float, halfwidth: float) -> float:
+    """How surely a strip is the forearm: the strip from ``start`` along unit ``d`` for
+    ``length`` pixels, ``halfwidth`` either side, cut into ``STRIP_PARTS`` pieces along its
+    length; the lowest of the pieces' mean ``posterior`` (a forearm is the hand's colour all
+    the way, a strip that crosses one skin-coloured patch is not). Points outside the image
+    do not count; NaN when none is inside."""
+    h, w = posterior.shape
+    n_along, n_across = FOREARM_SAMPLES
+    s = np.linspace(0.0, length, n_along)[:, None]
+    c = np.linspace(-halfwidth, halfwidth, n_across)[None, :]
+    normal = np.array([-d[1], d[0]])
+    x = start[0] + s * d[0] + c * normal[0]
+    y = start[1] + s * d[1] + c * normal[1]
+    inside = (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
+    if not inside.any():
+        return float("nan")
+    values = np.zeros(x.shape)
+    values[inside] = posterior[np.round(y[inside]).astype(int), np.round(x[inside]).astype(int)]
+    means = [values[part][inside[part]].mean() for part in np.array_split(np.arange(n_along), STRIP_PARTS)
+             if inside[part].any()]  # fmt: skip
+    return float(min(means))
+
+
+def forearm_exit_by_colour(posterior: np.ndarray, uv: np.ndarray, wrist_z: float, entry: np.ndarray, f: float,
+                           cfg: BuiltinSegmenterSettings) -> np.ndarray | None:  # fmt: skip
+    """Where one frame's forearm leaves the image judged by its pixels: of
+    ``FOREARM_DIRECTIONS`` directions from the wrist pixel (the half-plane facing away from
+    the fingers: the forearm continues the hand, it does not run back over it), the one whose
+    strip (``forearm_length_m`` long, a forearm's half-width ``wrist_radius_m`` / 2 wide, from
+    the wrist's edge outward) scores highest (:func:`strip_score`: the hand's colour along every
+    third of it), when that score is at least ``forearm_colour_min`` and beats the strip toward
+    the geometric ``entry`` by ``forearm_colour_margin``. None otherwise: the geometric
+    direction stands."""
+    wrist = uv[WRIST]
+    if not (np.isfinite(wrist).all() and wrist_z > 0):
+        return None
+    length = f * cfg.forearm_length_m / wrist_z
+    halfwidth = 0.5 * f * cfg.wrist_radius_m / wrist_z
+    start_gap = halfwidth  # begin past the wrist crease, where the hand's own pixels end
+
+    def score(d: np.ndarray) -> float:
+        return strip_score(posterior, wrist + start_gap * d, d, length, halfwidth)
+
+    along = entry - wrist
+    norm = float(np.linalg.norm(along))
+    geometric = score(along / norm) if norm > 1.0 else float("nan")
+    axis = wrist - uv[MIDDLE_MCP]
+    axis_norm = float(np.linalg.norm(axis)) if np.isfinite(axis).all() else 0.0
+    best, best_d = -1.0, None
+    for angle in np.arange(FOREARM_DIRECTIONS) * (2 * np.pi / FOREARM_DIRECTIONS):
+        d = np.array([np.cos(angle), np.sin(angle)])
+        if axis_norm >= 3.0 and float(d @ axis) < 0.0:
+            continue
+        value = score(d)
+        if np.isfinite(value) and value > best:
+            best, best_d = value, d
+    if best_d is None or best < cfg.forearm_colour_min:
+        return None
+    if np.isfinite(geometric) and best < geometric + cfg.forearm_colour_margin:
+        return None
+    return border_exit(wrist, best_d, posterior.shape)
+
+
 def corridor(
     shape: tuple[int, int],
     uv: np.ndarray,
@@ -463,16 +561,21 @@ def spatial_priors(
     K: np.ndarray,
     diffs: np.ndarray,
     cfg: BuiltinSegmenterSettings,
+    frames: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(T, h, w) bool ``region`` (the arm corridors, where GrabCut may put the person) and
-    ``wide`` (the corridors widened by half: outside them is surely the scene)."""
+    ``wide`` (the corridors widened by half: outside them is surely the scene). With
+    ``frames`` (T, h, w, 3) and ``forearm_colour``, a frame whose hand colour runs on to the
+    border in another direction than the geometric one follows its pixels
+    (:func:`forearm_exit_by_colour`)."""
     T = len(diffs)
     f = float(K[1, 1])
     moving = (diffs > cfg.motion_strong).sum(axis=0)
     region = np.zeros((T, *shape), bool)
     wide = np.zeros((T, *shape), bool)
+    projected = {side: (project(kp, K), ok) for side, (kp, ok) in hands.items()}
     for side, (kp, ok) in hands.items():
-        uv = project(kp, K)
+        uv = projected[side][0]
         episode_entry = entry_point(side, uv[ok, WRIST], moving, shape, len(hands))
         # The border that moves most often is where the arm enters, unless it lies away
         # from the shoulder (on the kitchen clip it was the floor mat's parallax, or the
@@ -485,9 +588,36 @@ def spatial_priors(
                                                      cfg.entry_max_angle_deg)  # fmt: skip
             exit_t = forearm_exit(uv[t], kp[t, WRIST], K, side, shape, cfg) if off_side else None
             entry = episode_entry if exit_t is None else exit_t
+            if frames is not None and cfg.forearm_colour:
+                entry = colour_entry(frames[t], side, t, projected, entry, kp[t, WRIST, 2], f, cfg)
             region[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg)
             wide[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg, widen=1.5)
     return region, wide
+
+
+def colour_entry(frame: np.ndarray, side: str, t: int, projected: dict[str, tuple[np.ndarray, np.ndarray]],
+                 entry: np.ndarray, wrist_z: float, f: float, cfg: BuiltinSegmenterSettings) -> np.ndarray:  # fmt: skip
+    """One frame's border point for ``side``'s corridor: ``entry`` (the geometric one) unless
+    the hand's colour runs on to the border elsewhere (:func:`forearm_exit_by_colour`). The
+    frame's other tracked hands, grown by a third of their size, are kept out of the colour
+    evidence: they share the hand's skin, and a strip toward them is not the forearm."""
+    shape = frame.shape[:2]
+    uv = projected[side][0][t]
+    posterior = hand_colour_posterior(frame, keypoint_hull(shape, uv), uv[WRIST], f, wrist_z,
+                                      max(cfg.colour_bins // 2, 4))  # fmt: skip
+    if posterior is None:
+        return entry
+    for other, (other_uv, other_ok) in projected.items():
+        if other == side or not other_ok[t]:
+            continue
+        hull = keypoint_hull(shape, other_uv[t]).astype(np.uint8)
+        ys, xs = np.nonzero(hull)
+        if len(ys):
+            grow = max(3, int(round(max(np.ptp(ys), np.ptp(xs)) / 3)))
+            disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * grow + 1, 2 * grow + 1))
+            posterior[cv2.dilate(hull, disk) > 0] = 0.0
+    by_colour = forearm_exit_by_colour(posterior, uv, wrist_z, entry, f, cfg)
+    return entry if by_colour is None else by_colour
 
 
 def prior_regions(prior: np.ndarray, cfg: BuiltinSegmenterSettings) -> tuple[np.ndarray, np.ndarray]:
@@ -690,7 +820,7 @@ def segment_arms(
     prior = person_prior_maps(small) if cfg.person_prior else np.zeros((T, *shape), np.float32)
     # The tracker avoids the bones only: an untrusted prior may cover most of the scene.
     diffs = motion_maps(small, bones, cfg.background_offsets)
-    region, wide = spatial_priors(shape, hands, Ks, diffs, cfg)
+    region, wide = spatial_priors(shape, hands, Ks, diffs, cfg, small)
     region |= bones
     wide |= bones
     if cfg.person_prior:

@@ -497,6 +497,10 @@ properties:
                   shoulder_offset_m: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
                   entry_max_angle_deg: {type: number, exclusiveMinimum: 0, maximum: 180}
                   arm_radius_m: {$ref: "#/definitions/positive_number"}
+                  forearm_colour: {type: boolean}
+                  forearm_length_m: {$ref: "#/definitions/positive_number"}
+                  forearm_colour_min: {$ref: "#/definitions/fraction"}
+                  forearm_colour_margin: {$ref: "#/definitions/fraction"}
               sam3:  # ego2robot.models.sam3_video
                 type: object
                 additionalProperties: false
