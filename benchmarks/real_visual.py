@@ -17,7 +17,10 @@ morphology:
   in the inpainted video, over those it calls person in the episode video, each summed over
   all frames of the clip's episodes. 0 = the person is gone, 1 = nothing was removed. The
   segmenter is not a reference: it spills onto skin-coloured surfaces and misses sleeves
-  (docs/visual.md), so the ratio is an indication, not an error rate.
+  (docs/visual.md), so the ratio is an indication, not an error rate. The column
+  ``untouch`` is the part of it on pixels more than ``UNTOUCHED_MARGIN_PX`` from the frame's
+  fill region, which removal left as they were: an arm the masks missed, or a surface
+  (a red floor mat) the segmenter calls person in both videos; the rest is in or at the fill.
 - ``residual inpainted_rate`` / ``composite_rate``: among the frames where MediaPipe's hand
   landmarker finds a hand in the episode video, the share where it still finds one in the
   inpainted (composite) frame near an original detection: a detection counts when the
@@ -237,6 +240,7 @@ class ClipResidual:
 
     person_original: int = 0
     person_inpainted: int = 0
+    untouched_inpainted: int = 0  # of those, away from the fill region (pixels the fill left as they were)
     hand_frames: int = 0  # frames with a hand in the original
     kept_inpainted: int = 0
     kept_composite: int = 0
@@ -252,6 +256,13 @@ class ClipResidual:
     @property
     def person_ratio(self) -> float:
         return self.person_inpainted / max(self.person_original, 1)
+
+    @property
+    def untouched_ratio(self) -> float:
+        """The part of ``person_ratio`` on pixels more than ``UNTOUCHED_MARGIN_PX`` from the
+        frame's fill region: what the segmenter calls person where removal changed nothing
+        (an arm the masks missed, or a scene surface it calls person in both videos)."""
+        return self.untouched_inpainted / max(self.person_original, 1)
 
     @property
     def inpainted_rate(self) -> float:
@@ -276,11 +287,21 @@ def episode_videos(
     return original, filled, composite
 
 
+UNTOUCHED_MARGIN_PX = 15  # the segmenter's person blob spreads past a filled region's edge by about this much
+
+
+def near_fill(region: np.ndarray) -> np.ndarray:
+    """``region`` (H, W) bool grown by ``UNTOUCHED_MARGIN_PX``."""
+    size = 2 * UNTOUCHED_MARGIN_PX + 1
+    return cv2.dilate(region.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))) > 0
+
+
 def measure_episode(episode: Path, repo: Path, morphology: str, tracking: bool, counts: ClipResidual) -> None:
     """Add one episode's person pixels and hand detections to ``counts``."""
     settings = PARAMS["hands"]["settings"].get("builtin")
     make: Callable[[], Detector] = (lambda: TrackingHands(settings)) if tracking else (lambda: StaticHands(settings))
     original, filled, composite = episode_videos(episode, repo, morphology)
+    regions = visual_io.read_inpainted(repo / "data" / "visual" / SOURCE / episode.name / "inpaint.npz").region_masks
     detectors = [make(), make(), make()]  # one fresh landmarker per video
     with PersonPrior() as prior:
         for t, frame in enumerate(original):
@@ -289,7 +310,9 @@ def measure_episode(episode: Path, repo: Path, morphology: str, tracking: bool, 
             counts.frames += 1
             counts.every.append((episode, t))
             counts.person_original += int(person_pixels(prior(frame)).sum())
-            counts.person_inpainted += int(person_pixels(prior(inpainted)).sum())
+            left = person_pixels(prior(inpainted))
+            counts.person_inpainted += int(left.sum())
+            counts.untouched_inpainted += int((left & ~near_fill(regions[t])).sum())
             hands = detectors[0](frame)
             if not hands:
                 continue
@@ -354,9 +377,8 @@ def residuals(repo: Path, clips: list[Path], tracking: bool, out: Path) -> None:
     """The residual figures of every clip, and its contact sheet."""
     morphology = first_morphology(repo)
     ratios, inpainted_rates, composite_rates = [], [], []
-    print(
-        f"{'clip':<22} {'episodes':>8} {'frames':>6} {'hand fr':>7} {'person':>7} {'inpaint':>7} {'compos':>7} {'s':>5}"
-    )
+    print(f"{'clip':<22} {'episodes':>8} {'frames':>6} {'hand fr':>7} {'person':>7} {'untouch':>7} {'inpaint':>7}"
+          f" {'compos':>7} {'s':>5}")  # fmt: skip
     for clip in clips:
         name, episodes = clip_episodes(repo, clip)
         if not episodes:
@@ -373,8 +395,10 @@ def residuals(repo: Path, clips: list[Path], tracking: bool, out: Path) -> None:
         if counts.composite_frames:
             composite_rates.append(counts.composite_rate)
         print(f"{name:<22} {len(episodes):>8} {counts.frames:>6} {counts.hand_frames:>7} {counts.person_ratio:>7.3f}"
-              f" {counts.inpainted_rate:>7.3f} {counts.composite_rate:>7.3f} {time.perf_counter() - start:>5.0f}",
+              f" {counts.untouched_ratio:>7.3f} {counts.inpainted_rate:>7.3f} {counts.composite_rate:>7.3f} {time.perf_counter() - start:>5.0f}",
               flush=True)  # fmt: skip
+    print("# untouch: the part of person on pixels more than"
+          f" {UNTOUCHED_MARGIN_PX} px from the fill region (a missed arm, or a surface called person in both videos)")
     print(f"# contact sheets: {out}/<clip>.png; composites of {morphology}; hand rates over the {len(inpainted_rates)}"
           " clips where the landmarker found a hand in the original")  # fmt: skip
     print(f"residual person_ratio={median(ratios):.3f}")
