@@ -262,3 +262,28 @@ def test_the_other_hand_and_a_skin_patch_do_not_pull_the_corridor():
     both = {"right": (uv[None], np.ones(1, bool)), "left": (other[None], np.ones(1, bool))}
     assert colour_entry(crossed, "right", 0, both, geometric, wrist_cam[2], f, cfg) is geometric
     assert colour_entry(crossed, "right", 0, alone, geometric, wrist_cam[2], f, cfg) is not geometric  # untracked, it would
+
+
+def test_a_shadowed_forearm_is_found_by_the_skin_the_episode_has_seen():
+    """A lit hand whose forearm lies in shadow shares no colour with it (the kitchen clip's
+    right counter); the episode's skin model, learnt from every tracked hand, knows the
+    shaded skin from the other hand and the corridor follows the forearm to the border."""
+    import cv2
+
+    from ego2robot.geometry.camera import intrinsics_from_fovy
+    from ego2robot.visual.arm_segmentation import colour_entry, episode_skin_table
+
+    cfg = resolve_settings(SHIPPED)
+    K = intrinsics_from_fovy(640, 360, 60.0)
+    f = float(K[1, 1])
+    geometric = np.array([400.0, 359.0])
+    shade = (70, 48, 36)
+    frame, uv, wrist_cam = _hand_scene(shade)
+    other = uv - [300.0, 0.0]  # the other hand, in the shade at the left
+    cv2.fillConvexPoly(frame, cv2.convexHull(np.round(other).astype(np.int32)), shade)
+    projected = {"right": (uv[None], np.ones(1, bool)), "left": (other[None], np.ones(1, bool))}
+    hands = {side: (np.broadcast_to(wrist_cam, (1, 21, 3)), np.ones(1, bool)) for side in projected}
+    assert colour_entry(frame, "right", 0, projected, geometric, wrist_cam[2], f, cfg) is geometric
+    skin = episode_skin_table(frame[None], projected, hands, f, max(cfg.colour_bins // 2, 4))
+    exit_uv = colour_entry(frame, "right", 0, projected, geometric, wrist_cam[2], f, cfg, skin)
+    assert exit_uv[0] == pytest.approx(639, abs=1) and 280 < exit_uv[1] < 340, exit_uv

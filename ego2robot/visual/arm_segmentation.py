@@ -574,6 +574,9 @@ def spatial_priors(
     region = np.zeros((T, *shape), bool)
     wide = np.zeros((T, *shape), bool)
     projected = {side: (project(kp, K), ok) for side, (kp, ok) in hands.items()}
+    skin = None
+    if frames is not None and cfg.forearm_colour:
+        skin = episode_skin_table(frames, projected, hands, f, max(cfg.colour_bins // 2, 4))
     for side, (kp, ok) in hands.items():
         uv = projected[side][0]
         episode_entry = entry_point(side, uv[ok, WRIST], moving, shape, len(hands))
@@ -589,24 +592,60 @@ def spatial_priors(
             exit_t = forearm_exit(uv[t], kp[t, WRIST], K, side, shape, cfg) if off_side else None
             entry = episode_entry if exit_t is None else exit_t
             if frames is not None and cfg.forearm_colour:
-                entry = colour_entry(frames[t], side, t, projected, entry, kp[t, WRIST, 2], f, cfg)
+                entry = colour_entry(frames[t], side, t, projected, entry, kp[t, WRIST, 2], f, cfg, skin)
             region[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg)
             wide[t] |= corridor(shape, uv[t], kp[t, WRIST, 2], entry, f, cfg, widen=1.5)
     return region, wide
 
 
+def episode_skin_table(frames: np.ndarray, projected: dict[str, tuple[np.ndarray, np.ndarray]],
+                       hands: dict[str, tuple[np.ndarray, np.ndarray]], f: float, bins: int) -> np.ndarray:  # fmt: skip
+    """Lookup table bin → P(skin | colour) over the episode (:func:`colour_posterior`):
+    every tracked hand's keypoint hull (eroded by a pixel) in every frame, against every 4th
+    pixel more than 20 cm (at the wrist's depth) from all of that frame's wrists. All zero
+    without a tracked hand."""
+    person, scene = [], []
+    for t in range(len(frames)):
+        hull = np.zeros(frames.shape[1:3], bool)
+        far = np.ones(frames.shape[1:3], np.uint8)
+        for side, (uv, ok) in projected.items():
+            if not ok[t]:
+                continue
+            hull |= cv2.erode(keypoint_hull(hull.shape, uv[t]).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+            z = float(hands[side][0][t, WRIST, 2])
+            cv2.circle(far, _pixel(uv[t, WRIST], hull.shape), int(round(max(f * 0.2 / z, 4.0))), 0, -1)
+        if not hull.any():
+            continue
+        index = colour_index(frames[t][None], bins)[0]
+        person.append(index[hull])
+        scene.append(index[far > 0][::4])
+    if not person:
+        return np.zeros(bins**3)
+    p, q = np.concatenate(person), np.concatenate(scene)
+    labels = np.concatenate([p, q])
+    is_person = np.zeros(len(labels), bool)
+    is_person[: len(p)] = True
+    return colour_posterior(labels, is_person, ~is_person, bins)
+
+
 def colour_entry(frame: np.ndarray, side: str, t: int, projected: dict[str, tuple[np.ndarray, np.ndarray]],
-                 entry: np.ndarray, wrist_z: float, f: float, cfg: BuiltinSegmenterSettings) -> np.ndarray:  # fmt: skip
+                 entry: np.ndarray, wrist_z: float, f: float, cfg: BuiltinSegmenterSettings,
+                 skin: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """One frame's border point for ``side``'s corridor: ``entry`` (the geometric one) unless
     the hand's colour runs on to the border elsewhere (:func:`forearm_exit_by_colour`). The
-    frame's other tracked hands, grown by a third of their size, are kept out of the colour
-    evidence: they share the hand's skin, and a strip toward them is not the forearm."""
+    colour evidence is the larger of this frame's hand model and the episode's ``skin`` table
+    (:func:`episode_skin_table`; a lit hand's forearm in shadow shares no colour with the
+    hand, but the episode has seen shaded skin). The frame's other tracked hands, grown by a
+    third of their size, are kept out of it: they share the hand's skin, and a strip toward
+    them is not the forearm."""
     shape = frame.shape[:2]
     uv = projected[side][0][t]
     posterior = hand_colour_posterior(frame, keypoint_hull(shape, uv), uv[WRIST], f, wrist_z,
                                       max(cfg.colour_bins // 2, 4))  # fmt: skip
     if posterior is None:
         return entry
+    if skin is not None:
+        posterior = np.maximum(posterior, skin[colour_index(frame[None], max(cfg.colour_bins // 2, 4))[0]])
     for other, (other_uv, other_ok) in projected.items():
         if other == side or not other_ok[t]:
             continue
