@@ -230,7 +230,13 @@ def test_the_other_hand_and_a_skin_patch_do_not_pull_the_corridor():
     import cv2
 
     from ego2robot.geometry.camera import intrinsics_from_fovy
-    from ego2robot.visual.arm_segmentation import colour_entry, hand_colour_posterior, keypoint_hull, strip_score
+    from ego2robot.visual.arm_segmentation import (
+        colour_entry,
+        colour_index,
+        hand_colour_posterior,
+        keypoint_hull,
+        strip_score,
+    )
 
     cfg = resolve_settings(SHIPPED)
     K = intrinsics_from_fovy(640, 360, 60.0)
@@ -245,7 +251,8 @@ def test_the_other_hand_and_a_skin_patch_do_not_pull_the_corridor():
     patched = frame.copy()
     a, b = uv[0] + 90 * d, uv[0] + 230 * d
     cv2.line(patched, tuple(np.round(a).astype(int)), tuple(np.round(b).astype(int)), skin, 30)
-    posterior = hand_colour_posterior(patched, keypoint_hull((360, 640), uv), uv[0], f, wrist_cam[2], 16)
+    index = colour_index(patched[None], 16)[0]
+    posterior = hand_colour_posterior(index, keypoint_hull((360, 640), uv), uv[0], f, wrist_cam[2], 16)
     halfwidth, length = 0.5 * f * cfg.wrist_radius_m / wrist_cam[2], f * cfg.forearm_length_m / wrist_cam[2]
     start = uv[0] + halfwidth * d
     along = start[None] + np.linspace(0, length, 60)[:, None] * d[None]

@@ -324,6 +324,22 @@ def forearm_exit(uv: np.ndarray, wrist: np.ndarray, K: np.ndarray, side: str, sh
 FOREARM_DIRECTIONS = 36  # candidate forearm directions scored per frame, every 10°
 FOREARM_SAMPLES = (12, 5)  # points per strip: along the forearm, across it
 STRIP_PARTS = 3  # pieces along a strip, each of which must have the hand's colour
+SCENE_DISTANCE_M = 0.2  # pixels farther than this from every wrist (at its depth) stand for the scene in the skin models
+
+
+def skin_bins(cfg: BuiltinSegmenterSettings) -> int:
+    """Bins per channel of the skin models: half the episode model's (a hand has few pixels)."""
+    return max(cfg.colour_bins // 2, 4)
+
+
+def hand_interior(hull: np.ndarray) -> np.ndarray:
+    """``hull`` eroded by a pixel: the hand's own colour, away from its edge."""
+    return cv2.erode(hull.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+
+
+def clear_wrist(far: np.ndarray, wrist_uv: np.ndarray, f: float, wrist_z: float) -> None:
+    """Zero, in place, the disk of ``SCENE_DISTANCE_M`` around a wrist pixel in ``far``."""
+    cv2.circle(far, _pixel(wrist_uv, far.shape), int(round(max(f * SCENE_DISTANCE_M / wrist_z, 4.0))), 0, -1)
 
 
 def keypoint_hull(shape: tuple[int, int], uv: np.ndarray) -> np.ndarray:
@@ -336,19 +352,19 @@ def keypoint_hull(shape: tuple[int, int], uv: np.ndarray) -> np.ndarray:
     return hull > 0
 
 
-def hand_colour_posterior(frame: np.ndarray, hull: np.ndarray, wrist_uv: np.ndarray, f: float, wrist_z: float,
+def hand_colour_posterior(index: np.ndarray, hull: np.ndarray, wrist_uv: np.ndarray, f: float, wrist_z: float,
                           bins: int) -> np.ndarray | None:  # fmt: skip
-    """(h, w) float P(the hand's colour | pixel colour) in one frame: a colour model
-    (:func:`colour_posterior`) of the pixels inside the hand's keypoint ``hull`` (eroded by a
-    pixel, away from its edge) against the frame's pixels more than 20 cm (at the wrist's
-    depth) from the wrist. A bare forearm has its hand's colour; a sleeve does not, and then
-    no strip scores. None when the hull is too small to learn from."""
-    inner = cv2.erode(hull.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    """(h, w) float P(the hand's colour | pixel colour) in one frame, given its pixels' colour
+    bins ``index`` (:func:`colour_index` at ``bins``): a colour model (:func:`colour_posterior`)
+    of the pixels inside the hand's keypoint ``hull`` (:func:`hand_interior`) against the
+    frame's pixels more than ``SCENE_DISTANCE_M`` (at the wrist's depth) from the wrist. A bare
+    forearm has its hand's colour; a sleeve does not, and then no strip scores. None when the
+    hull is too small to learn from."""
+    inner = hand_interior(hull)
     if inner.sum() < 20:
         return None
     far = np.ones(hull.shape, np.uint8)
-    cv2.circle(far, _pixel(wrist_uv, hull.shape), int(round(max(f * 0.2 / wrist_z, 4.0))), 0, -1)
-    index = colour_index(frame[None], bins)[0]
+    clear_wrist(far, wrist_uv, f, wrist_z)
     return colour_posterior(index, inner, far > 0, bins)[index]
 
 
@@ -426,10 +442,7 @@ def corridor(
 ) -> np.ndarray:
     """(h, w) bool: tapered polygon from the wrist pixel to (and past) the border entry
     point, united with the hull of the projected keypoints ``uv`` (21, 2)."""
-    canvas = np.zeros(shape, np.uint8)
-    good = np.isfinite(uv).all(axis=1)
-    if good.sum() >= 3:
-        cv2.fillConvexPoly(canvas, cv2.convexHull(np.round(uv[good]).astype(np.int32)), 1)
+    canvas = keypoint_hull(shape, uv).astype(np.uint8)
     wrist = uv[WRIST]
     if np.isfinite(wrist).all() and wrist_z > 0:
         along = entry - wrist
@@ -576,7 +589,7 @@ def spatial_priors(
     projected = {side: (project(kp, K), ok) for side, (kp, ok) in hands.items()}
     skin = None
     if frames is not None and cfg.forearm_colour:
-        skin = episode_skin_table(frames, projected, hands, f, max(cfg.colour_bins // 2, 4))
+        skin = episode_skin_table(frames, projected, hands, f, skin_bins(cfg))
     for side, (kp, ok) in hands.items():
         uv = projected[side][0]
         episode_entry = entry_point(side, uv[ok, WRIST], moving, shape, len(hands))
@@ -601,9 +614,9 @@ def spatial_priors(
 def episode_skin_table(frames: np.ndarray, projected: dict[str, tuple[np.ndarray, np.ndarray]],
                        hands: dict[str, tuple[np.ndarray, np.ndarray]], f: float, bins: int) -> np.ndarray:  # fmt: skip
     """Lookup table bin → P(skin | colour) over the episode (:func:`colour_posterior`):
-    every tracked hand's keypoint hull (eroded by a pixel) in every frame, against every 4th
-    pixel more than 20 cm (at the wrist's depth) from all of that frame's wrists. All zero
-    without a tracked hand."""
+    every tracked hand's keypoint hull (:func:`hand_interior`) in every frame, against every 4th
+    pixel more than ``SCENE_DISTANCE_M`` (at the wrist's depth) from all of that frame's wrists.
+    All zero without a tracked hand."""
     person, scene = [], []
     for t in range(len(frames)):
         hull = np.zeros(frames.shape[1:3], bool)
@@ -611,9 +624,8 @@ def episode_skin_table(frames: np.ndarray, projected: dict[str, tuple[np.ndarray
         for side, (uv, ok) in projected.items():
             if not ok[t]:
                 continue
-            hull |= cv2.erode(keypoint_hull(hull.shape, uv[t]).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-            z = float(hands[side][0][t, WRIST, 2])
-            cv2.circle(far, _pixel(uv[t, WRIST], hull.shape), int(round(max(f * 0.2 / z, 4.0))), 0, -1)
+            hull |= hand_interior(keypoint_hull(hull.shape, uv[t]))
+            clear_wrist(far, uv[t, WRIST], f, float(hands[side][0][t, WRIST, 2]))
         if not hull.any():
             continue
         index = colour_index(frames[t][None], bins)[0]
@@ -640,12 +652,12 @@ def colour_entry(frame: np.ndarray, side: str, t: int, projected: dict[str, tupl
     them is not the forearm."""
     shape = frame.shape[:2]
     uv = projected[side][0][t]
-    posterior = hand_colour_posterior(frame, keypoint_hull(shape, uv), uv[WRIST], f, wrist_z,
-                                      max(cfg.colour_bins // 2, 4))  # fmt: skip
+    index = colour_index(frame[None], skin_bins(cfg))[0]
+    posterior = hand_colour_posterior(index, keypoint_hull(shape, uv), uv[WRIST], f, wrist_z, skin_bins(cfg))
     if posterior is None:
         return entry
     if skin is not None:
-        posterior = np.maximum(posterior, skin[colour_index(frame[None], max(cfg.colour_bins // 2, 4))[0]])
+        posterior = np.maximum(posterior, skin[index])
     for other, (other_uv, other_ok) in projected.items():
         if other == side or not other_ok[t]:
             continue
