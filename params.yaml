@@ -228,12 +228,15 @@ inpaint:
       mask_dilation_px: 4      # fill region = arm mask grown by this many pixels (swallows the mask's blended edge)
       max_offset_frames: 90    # farthest source frame considered, frames either side of the target
       min_offset_frames: 2     # nearest source frame considered, frames either side (nearer ones mostly show the arm where it is now)
-      max_sources: 16          # at most this many source frames warped per target frame (more in range: geometrically spaced, densest near it)
+      max_sources: 48          # at most this many source frames warped per target frame (docs/visual.md: 16 → 48 with near_sources, +1.9 dB on the real kitchen clip)
+      near_sources: 16         # of those, every one of this many nearest in time; the rest geometrically spaced out to max_offset_frames
       samples_per_pixel: 3     # source frames whose background is median-combined per fill pixel
       source_margin_px: 2      # a source pixel within this many pixels of its own frame's arm mask is not used
       max_corners: 400         # at most this many Shi–Tomasi corners per frame, tracked into the other frame of a pair
       corner_margin_px: 6      # corners within this many pixels of a fill region are skipped (occluder edges move with it)
       ransac_px: 1.5           # RANSAC reprojection threshold of the homography, pixels
+      ransac_max_iters: 300    # RANSAC iterations at most per homography (OpenCV's 2000 took 40 % of the fill's time, for the same fill)
+      max_context_error: 14.0  # a refined source whose band around the region differs from the target's by more (mean |Δ|, grey levels) is misregistered and not copied; 0 = off
       min_inliers: 25          # homographies with fewer inlier tracks than this are not trusted
       spatial_radius_px: 5     # cv2.inpaint (Telea) neighbourhood radius, pixels, for pixels no frame saw
       flow_refine: true        # align each warped source to the target by DIS optical flow, measured around the region and carried into it (the parallax a homography leaves)

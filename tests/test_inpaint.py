@@ -146,3 +146,23 @@ def test_gain_compensation_matches_the_exposure():
     region[24:40, 24:40] = True
     refined, _ = refine_source(target, region, darker, np.ones((64, 64), np.uint8), BuiltinInpainterSettings(flow_refine=False))
     assert psnr(refined, target, region) > psnr(darker, target, region) + 10.0
+
+
+def test_flow_carried_into_a_large_hole_follows_a_smooth_field(monkeypatch):
+    """Parallax varies smoothly over a surface: an affine flow field known around a hole
+    70 px across is carried in with no more than a normalised convolution's bias
+    (|∇f| ≈ 0.022 px/px times the 35 px to the nearest known pixel), the known pixels are
+    kept, and blurring the coarse scales on a coarse grid changes the result by under
+    0.01 px on average against blurring them at full resolution."""
+    from ego2robot.visual import inpaint
+
+    v, u = np.mgrid[0:160, 0:240].astype(np.float32)
+    flow = np.stack([0.02 * u - 0.01 * v + 1.5, 0.015 * v + 0.005 * u - 2.0], axis=-1)
+    known = (u - 120) ** 2 + (v - 80) ** 2 > 35**2
+    observed = np.where(known[..., None], flow, 0.0).astype(np.float32)
+    filled = inpaint.fill_flow(observed, known)
+    assert np.array_equal(filled[known], flow[known])
+    assert np.abs(filled - flow)[~known].max() < 0.8
+    monkeypatch.setattr(inpaint, "FLOW_FILL_GRID_SIGMA_PX", float("inf"))  # every scale at full resolution
+    exact = inpaint.fill_flow(observed, known)
+    assert np.abs(filled - exact)[~known].mean() < 0.01

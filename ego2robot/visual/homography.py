@@ -54,6 +54,7 @@ class TrackerSettings:
     window_px: int = 21  # side of the Lucas–Kanade window
     pyramid_levels: int = 3  # Lucas–Kanade pyramid levels above full resolution
     ransac_px: float = 1.5  # RANSAC reprojection threshold
+    ransac_max_iters: int = 2000  # RANSAC iterations at most (OpenCV's default); fewer when the inliers are many
     min_tracks: int = 8  # fewer corners, or tracks after filtering: no homography
     min_inliers: int = 0  # fewer RANSAC inliers: no homography
     drop_excluded_landings: bool = False  # drop tracks ending outside the target or on its exclusion mask
@@ -105,7 +106,7 @@ class FrameTracker:
             keep = keep[~self.exclude[target][px[:, 1], px[:, 0]]]
         if len(keep) < s.min_tracks:
             return None
-        H, inliers = cv2.findHomography(points[keep], tracked[keep], cv2.RANSAC, s.ransac_px)
+        H, inliers = cv2.findHomography(points[keep], tracked[keep], cv2.RANSAC, s.ransac_px, maxIters=s.ransac_max_iters)
         if H is None or inliers.sum() < s.min_inliers:
             return None
         return H

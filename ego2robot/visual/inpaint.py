@@ -4,15 +4,20 @@ The built-in is a temporally consistent video inpainter for a moving head camera
 
 1. The fill region of frame t is the arm mask dilated by ``mask_dilation_px`` (the masks'
    edges blend skin into background; ProPainter dilates for the same reason).
-2. For source frames s at growing temporal distance, the image motion s → t is a
-   homography fitted (RANSAC) to Lucas–Kanade tracks of corners outside both fill regions
-   (:mod:`ego2robot.visual.homography`).
+2. For source frames s at growing temporal distance (every one of the ``near_sources``
+   nearest, then the rest of ``max_sources`` spread geometrically to ``max_offset_frames``),
+   the image motion s → t is a homography fitted (RANSAC) to Lucas–Kanade tracks of corners
+   outside both fill regions (:mod:`ego2robot.visual.homography`). A source that cannot see
+   any still-open pixel by the chained frame-to-frame motion is not fitted at all.
    A homography is exact for a rotating camera and close for the small head translations
    of egocentric video relative to a tabletop at arm's length.
 3. Frame s, warped into t, contributes wherever its own pixels are more than
    ``source_margin_px`` from its arm mask. That margin is smaller than the fill region's
    growth: the fill region must swallow the mask's blended edge in t, but in s only the
    edge itself is spoilt, and a narrower margin lets more of the background be copied.
+   A warped source whose band around the region still differs from the target's by more
+   than ``max_context_error`` (mean absolute, after the flow and gain refinement) is
+   misregistered and not copied from: it would paste a shifted scene.
    Every fill pixel takes the per-channel median of the first ``samples_per_pixel`` frames
    that saw its background (nearest in time first), so codec noise and small registration
    errors average out and neighbouring frames get the same fill (no flicker).
@@ -48,13 +53,16 @@ class BuiltinInpainterSettings:
 
     mask_dilation_px: int = 4  # fill-region growth around the arm mask (px)
     max_offset_frames: int = 90  # farthest source frame considered, either side
-    max_sources: int = 16  # source frames warped per target frame, nearest first
+    max_sources: int = 48  # source frames warped per target frame at most
+    near_sources: int = 16  # of which the nearest in time, all of them; the rest spread geometrically over the range
     samples_per_pixel: int = 3  # frames whose background is median-combined per pixel
     source_margin_px: int = 2  # a source pixel this close to its own frame's arm mask is not used
     min_offset_frames: int = 2  # nearer frames mostly show the arm where it is now
     max_corners: int = 400  # corners tracked per frame pair
     corner_margin_px: int = 6  # corners this close to a fill region are skipped (occluder edges move with it)
     ransac_px: float = 1.5  # RANSAC reprojection threshold of the homography (px)
+    ransac_max_iters: int = 300  # RANSAC iterations at most per homography (OpenCV's 2000 cost most of the fill's time, for no better fill)
+    max_context_error: float = 14.0  # a warped source whose band around the region differs from the target's by more (mean |Δ|, grey levels) is misregistered: not copied
     min_inliers: int = 25  # homographies with fewer inlier tracks are not trusted
     spatial_radius_px: int = 5  # cv2.inpaint neighbourhood for never-seen pixels
     spatial_guard_px: int = 4  # pixels this close outside the region are not spatial context (a missed arm edge)
@@ -111,9 +119,14 @@ def _source_order(t: int, num_frames: int, s: BuiltinInpainterSettings) -> list[
                 order.append(source)
     if len(order) <= s.max_sources:
         return order
-    # Spread the budget over the whole range: far frames are where the arm has moved away.
-    picks = np.unique(np.round(np.geomspace(1, len(order), s.max_sources)).astype(int) - 1)
-    return [order[i] for i in picks]
+    # Every near frame (the least parallax and lighting change, so the best registered),
+    # then the rest of the budget spread geometrically over the range: far frames are
+    # where the arm has moved away from pixels it covers for long.
+    near, rest = order[: min(s.near_sources, s.max_sources)], order[min(s.near_sources, s.max_sources) :]
+    if len(near) == s.max_sources:
+        return near
+    picks = np.unique(np.round(np.geomspace(1, len(rest), s.max_sources - len(near))).astype(int) - 1)
+    return near + [rest[i] for i in picks]
 
 
 def _tracker_settings(s: BuiltinInpainterSettings) -> TrackerSettings:
@@ -123,6 +136,7 @@ def _tracker_settings(s: BuiltinInpainterSettings) -> TrackerSettings:
         max_corners=s.max_corners,
         exclude_margin_px=s.corner_margin_px,
         ransac_px=s.ransac_px,
+        ransac_max_iters=s.ransac_max_iters,
         min_tracks=s.min_inliers,
         min_inliers=s.min_inliers,
         drop_excluded_landings=True,
@@ -176,6 +190,8 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
         for source in _source_order(t, num_frames, s):
             if sources is not None and not sources[source]:
                 continue
+            if not _opens_any(~occluded[source], registration.chained(source, t), box, py, px, count < s.samples_per_pixel):
+                continue  # by the chained frame-to-frame motion, this source sees none of the open pixels: not worth a fit
             H = registration.homography(source, t)
             if H is None:
                 continue
@@ -185,6 +201,8 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
                 continue  # this source sees none of the pixels still open
             if (s.flow_refine or s.gain_compensation) and opens >= REFINE_MIN_PX:
                 warped, seen = refine_source(frames[t][box[0] : box[1], box[2] : box[3]], crop_target, warped, seen, s, dis, ring)
+            if s.max_context_error > 0 and context_error(frames[t][box[0] : box[1], box[2] : box[3]], warped, (seen > 0) & ring & ~crop_target) > s.max_context_error:
+                continue  # misregistered (a wrong homography, parallax the flow did not follow): it would paste a shifted scene
             # Shrink what counts as seen by a pixel: bilinear samples at its edge mix in
             # the arm and the black outside the image.
             seen = cv2.erode(seen, np.ones((3, 3), np.uint8))[py, px] > 0
@@ -226,6 +244,25 @@ def _warp_source(frame: np.ndarray, free: np.ndarray, H: np.ndarray, box: tuple[
     return warped, seen
 
 
+def context_error(target: np.ndarray, warped: np.ndarray, band: np.ndarray) -> float:
+    """Mean absolute difference (grey levels, over the RGB channels) between the target
+    crop and a warped source on ``band``, the known pixels around the fill region; 0 where
+    fewer than 16 are known (nothing to judge by)."""
+    if int(band.sum()) < 16:
+        return 0.0
+    return float(np.mean(cv2.mean(cv2.absdiff(target, warped), band.astype(np.uint8))[:3]))
+
+
+def _opens_any(free: np.ndarray, H: np.ndarray, box: tuple[int, int, int, int], py: np.ndarray, px: np.ndarray,
+               open_: np.ndarray) -> bool:  # fmt: skip
+    """Whether the person-free pixels ``free`` of a source, warped by ``H`` into the crop
+    ``box``, land on any of the open fill pixels (``py``, ``px`` in the crop, ``open_``)."""
+    y0, y1, x0, x1 = box
+    shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ H
+    seen = cv2.warpPerspective(free.astype(np.uint8), shift, (x1 - x0, y1 - y0), flags=cv2.INTER_NEAREST)
+    return bool(seen[py[open_], px[open_]].any())
+
+
 def refine_source(target: np.ndarray, region: np.ndarray, warped: np.ndarray, seen: np.ndarray,
                   s: BuiltinInpainterSettings, dis=None, near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """A homography-warped source crop made to fit the target crop better.
@@ -263,6 +300,7 @@ def refine_source(target: np.ndarray, region: np.ndarray, warped: np.ndarray, se
 
 
 FLOW_FILL_SIGMAS_PX = (3.0, 9.0, 27.0, 81.0)  # normalised-convolution scales, finest first
+FLOW_FILL_GRID_SIGMA_PX = 3.0  # a scale σ is blurred on a grid σ / this times coarser (the blur is then 3 px there)
 
 
 def fill_flow(flow: np.ndarray, known: np.ndarray) -> np.ndarray:
@@ -270,22 +308,40 @@ def fill_flow(flow: np.ndarray, known: np.ndarray) -> np.ndarray:
     normalised convolution, f(x) = (G_σ * (k f))(x) / (G_σ * k)(x), at the finest σ of
     :data:`FLOW_FILL_SIGMAS_PX` whose support reaches x (k = 1 where known). Much cheaper
     than an inpainting of each component and as smooth; pixels no scale reaches take the
-    median known flow."""
+    median known flow.
+
+    The coarse scales are computed on a grid coarsened by σ / :data:`FLOW_FILL_GRID_SIGMA_PX`
+    (area averages of k f and k, blurred there, bilinearly brought back): a Gaussian of σ
+    passes nothing finer than its grid would hold, and a full-resolution blur of σ = 81 px
+    cost most of the refinement's time."""
     out = flow.copy()
     weight = known.astype(np.float32)
     done = known.copy()
     weighted = flow * weight[..., None]
+    height, width = known.shape
     for sigma in FLOW_FILL_SIGMAS_PX:
-        den = cv2.GaussianBlur(weight, (0, 0), sigma)
+        den = _blurred(weight, sigma, (width, height))
         take = ~done & (den > 1e-3)
         if take.any():
-            num = cv2.GaussianBlur(weighted, (0, 0), sigma)
+            num = _blurred(weighted, sigma, (width, height))
             out[take] = num[take] / den[take][:, None]
             done |= take
         if done.all():
             return out
     out[~done] = np.median(flow[known], axis=0)
     return out
+
+
+def _blurred(image: np.ndarray, sigma: float, size: tuple[int, int]) -> np.ndarray:
+    """``image`` convolved with G_σ, on a grid coarsened by σ / FLOW_FILL_GRID_SIGMA_PX when
+    that is at least 2 (see :func:`fill_flow`); ``size`` = (w, h) of ``image``."""
+    factor = int(sigma // FLOW_FILL_GRID_SIGMA_PX)
+    if factor < 2:
+        return cv2.GaussianBlur(image, (0, 0), sigma)
+    coarse = (max(1, -(-size[0] // factor)), max(1, -(-size[1] // factor)))
+    small = cv2.resize(image, coarse, interpolation=cv2.INTER_AREA)
+    small = cv2.GaussianBlur(small, (0, 0), sigma / factor)
+    return cv2.resize(small, size, interpolation=cv2.INTER_LINEAR)
 
 
 def _gain(target: np.ndarray, warped: np.ndarray, ring: np.ndarray, s: BuiltinInpainterSettings) -> np.ndarray:

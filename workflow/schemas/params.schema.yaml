@@ -547,11 +547,14 @@ properties:
                   max_offset_frames: {$ref: "#/definitions/count"}
                   min_offset_frames: {$ref: "#/definitions/count"}
                   max_sources: {$ref: "#/definitions/count"}
+                  near_sources: {$ref: "#/definitions/nonnegative_int"}
                   samples_per_pixel: {$ref: "#/definitions/count"}
                   source_margin_px: {$ref: "#/definitions/nonnegative_int"}
                   max_corners: {$ref: "#/definitions/count"}
                   corner_margin_px: {$ref: "#/definitions/nonnegative_int"}
                   ransac_px: {$ref: "#/definitions/positive_number"}
+                  ransac_max_iters: {$ref: "#/definitions/count"}
+                  max_context_error: {$ref: "#/definitions/nonnegative_number"}
                   min_inliers: {$ref: "#/definitions/count"}
                   spatial_radius_px: {$ref: "#/definitions/nonnegative_int"}
                   spatial_guard_px: {$ref: "#/definitions/nonnegative_int"}
