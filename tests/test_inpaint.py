@@ -17,7 +17,9 @@ def inpainted(request):
     from tests.helpers import generated_episode
 
     ep = generated_episode(GT_CONFIG, "right-000")
-    return ep, inpaint_video(ep.rendered.rgb, ep.rendered.arm_mask)
+    # Every third frame filled (the others are sources only, returned unchanged): the
+    # baseline comparison reads every sixth, and a third of the fill's time is enough.
+    return ep, inpaint_video(ep.rendered.rgb, ep.rendered.arm_mask, targets=range(0, ep.meta.num_frames, 3))
 
 
 def test_pixels_outside_the_fill_region_are_bit_identical(inpainted):
@@ -25,6 +27,8 @@ def test_pixels_outside_the_fill_region_are_bit_identical(inpainted):
     assert result.regions.shape == ep.rendered.arm_mask.shape
     assert (result.regions >= ep.rendered.arm_mask).all()  # the region covers the mask
     assert np.array_equal(result.frames[~result.regions], ep.rendered.rgb[~result.regions])
+    filled = result.regions[::3]
+    assert filled.any() and not np.array_equal(result.frames[::3][filled], ep.rendered.rgb[::3][filled])  # the targets were filled
 
 
 def test_background_seen_elsewhere_beats_the_spatial_baseline(inpainted):
