@@ -61,7 +61,7 @@ class BuiltinInpainterSettings:
     max_corners: int = 400  # corners tracked per frame pair
     corner_margin_px: int = 6  # corners this close to a fill region are skipped (occluder edges move with it)
     ransac_px: float = 1.5  # RANSAC reprojection threshold of the homography (px)
-    ransac_max_iters: int = 300  # RANSAC iterations at most per homography (OpenCV's 2000 cost most of the fill's time, for no better fill)
+    ransac_max_iters: int = 300  # RANSAC iterations at most per homography (OpenCV's 2000 took 40 % of the fill's time, for the same fill)
     max_context_error: float = 14.0  # a warped source whose band around the region differs from the target's by more (mean |Δ|, grey levels) is misregistered: not copied
     min_inliers: int = 25  # homographies with fewer inlier tracks are not trusted
     spatial_radius_px: int = 5  # cv2.inpaint neighbourhood for never-seen pixels
@@ -122,8 +122,9 @@ def _source_order(t: int, num_frames: int, s: BuiltinInpainterSettings) -> list[
     # Every near frame (the least parallax and lighting change, so the best registered),
     # then the rest of the budget spread geometrically over the range: far frames are
     # where the arm has moved away from pixels it covers for long.
-    near, rest = order[: min(s.near_sources, s.max_sources)], order[min(s.near_sources, s.max_sources) :]
-    if len(near) == s.max_sources:
+    n = min(s.near_sources, s.max_sources)
+    near, rest = order[:n], order[n:]
+    if n == s.max_sources:
         return near
     picks = np.unique(np.round(np.geomspace(1, len(rest), s.max_sources - len(near))).astype(int) - 1)
     return near + [rest[i] for i in picks]
@@ -184,15 +185,17 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
         y0, x0 = box[0], box[2]
         py, px = ys - y0, xs - x0
         crop_target = target[box[0] : box[1], box[2] : box[3]]
+        target_crop = frames[t][box[0] : box[1], box[2] : box[3]]
         ring = cv2.dilate(crop_target.astype(np.uint8), np.ones((2 * s.context_px + 1,) * 2, np.uint8)) > 0
         samples = np.zeros((s.samples_per_pixel, len(ys), 3), np.uint8)
         count = np.zeros(len(ys), np.int32)
         for source in _source_order(t, num_frames, s):
             if sources is not None and not sources[source]:
                 continue
-            if not _opens_any(~occluded[source], registration.chained(source, t), box, py, px, count < s.samples_per_pixel):
+            guess = registration.chained(source, t)
+            if not _warp_free(~occluded[source], guess, box)[py, px][count < s.samples_per_pixel].any():
                 continue  # by the chained frame-to-frame motion, this source sees none of the open pixels: not worth a fit
-            H = registration.homography(source, t)
+            H = registration.fit(source, t, guess)  # = registration.homography(source, t), the chain computed once
             if H is None:
                 continue
             warped, seen = _warp_source(frames[source], ~occluded[source], H, box)
@@ -200,8 +203,8 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
             if not opens:
                 continue  # this source sees none of the pixels still open
             if (s.flow_refine or s.gain_compensation) and opens >= REFINE_MIN_PX:
-                warped, seen = refine_source(frames[t][box[0] : box[1], box[2] : box[3]], crop_target, warped, seen, s, dis, ring)
-            if s.max_context_error > 0 and context_error(frames[t][box[0] : box[1], box[2] : box[3]], warped, (seen > 0) & ring & ~crop_target) > s.max_context_error:
+                warped, seen = refine_source(target_crop, crop_target, warped, seen, s, dis, ring)
+            if s.max_context_error > 0 and context_error(target_crop, warped, (seen > 0) & ring & ~crop_target) > s.max_context_error:
                 continue  # misregistered (a wrong homography, parallax the flow did not follow): it would paste a shifted scene
             # Shrink what counts as seen by a pixel: bilinear samples at its edge mix in
             # the arm and the black outside the image.
@@ -234,14 +237,23 @@ def _crop_box(ys: np.ndarray, xs: np.ndarray, margin: int, height: int, width: i
             max(int(xs.min()) - margin, 0), min(int(xs.max()) + margin + 1, width))  # fmt: skip
 
 
+def _crop_homography(H: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
+    """``H`` composed with the translation into the target's crop ``box`` = (y0, y1, x0, x1)."""
+    return np.array([[1.0, 0.0, -box[2]], [0.0, 1.0, -box[0]], [0.0, 0.0, 1.0]]) @ H
+
+
+def _warp_free(free: np.ndarray, H: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
+    """(h, w) uint8: a source's person-free pixels ``free`` warped by ``H`` into the crop ``box``."""
+    y0, y1, x0, x1 = box
+    return cv2.warpPerspective(free.astype(np.uint8), _crop_homography(H, box), (x1 - x0, y1 - y0), flags=cv2.INTER_NEAREST)
+
+
 def _warp_source(frame: np.ndarray, free: np.ndarray, H: np.ndarray, box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray]:
     """The source frame and its person-free pixels warped by ``H`` into the target's crop
     ``box`` only (the homography composed with the crop's translation)."""
     y0, y1, x0, x1 = box
-    shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ H
-    warped = cv2.warpPerspective(frame, shift, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR)
-    seen = cv2.warpPerspective(free.astype(np.uint8), shift, (x1 - x0, y1 - y0), flags=cv2.INTER_NEAREST)
-    return warped, seen
+    warped = cv2.warpPerspective(frame, _crop_homography(H, box), (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR)
+    return warped, _warp_free(free, H, box)
 
 
 def context_error(target: np.ndarray, warped: np.ndarray, band: np.ndarray) -> float:
@@ -251,16 +263,6 @@ def context_error(target: np.ndarray, warped: np.ndarray, band: np.ndarray) -> f
     if int(band.sum()) < 16:
         return 0.0
     return float(np.mean(cv2.mean(cv2.absdiff(target, warped), band.astype(np.uint8))[:3]))
-
-
-def _opens_any(free: np.ndarray, H: np.ndarray, box: tuple[int, int, int, int], py: np.ndarray, px: np.ndarray,
-               open_: np.ndarray) -> bool:  # fmt: skip
-    """Whether the person-free pixels ``free`` of a source, warped by ``H`` into the crop
-    ``box``, land on any of the open fill pixels (``py``, ``px`` in the crop, ``open_``)."""
-    y0, y1, x0, x1 = box
-    shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ H
-    seen = cv2.warpPerspective(free.astype(np.uint8), shift, (x1 - x0, y1 - y0), flags=cv2.INTER_NEAREST)
-    return bool(seen[py[open_], px[open_]].any())
 
 
 def refine_source(target: np.ndarray, region: np.ndarray, warped: np.ndarray, seen: np.ndarray,
