@@ -9,7 +9,14 @@ import yaml
 from ego2robot.errors import ConfigError
 from ego2robot.geometry.camera import invert_transform, project, transform_points
 from ego2robot.sim.motion import SHOULDER
-from ego2robot.visual.arm_segmentation import BuiltinSegmenterSettings, resolve_settings, segment_arms
+from ego2robot.visual.arm_segmentation import (
+    ARM_NEAR_PLANE_M,
+    BuiltinSegmenterSettings,
+    clip_to_near_plane,
+    draw_arms,
+    resolve_settings,
+    segment_arms,
+)
 from ego2robot.visual.mask_postprocess import postprocess
 from tests.conftest import GT_CONFIG
 from tests.helpers import REPO, generated_episode
@@ -129,6 +136,27 @@ def test_recorded_arm_joints_lie_inside_the_mask(clip_truth, arm_chain):
             total += seen.sum()
             inside += masks[t, points[seen, 1], points[seen, 0]].sum()
     assert total > 0 and inside / total >= 0.95
+
+
+def test_an_upper_arm_from_behind_the_lens_is_drawn_to_the_border_and_widens():
+    """A head-mounted camera has the shoulder about level with the lens (EgoDex: z ≤ 0): the
+    upper arm is visible from the image border to the elbow. Its in-image centre line lies
+    inside the drawn arm, and the arm is wider where it is nearer the camera."""
+    K = np.array([[450.0, 0, 320], [0, 450, 180], [0, 0, 1]])
+    shoulder, elbow, wrist = np.array([0.10, 0.30, -0.05]), np.array([0.05, 0.12, 0.35]), np.array([-0.05, 0.05, 0.45])
+    drawn = draw_arms((360, 640), np.stack([shoulder, elbow, wrist]), K, 0.045)
+    a, b = clip_to_near_plane(shoulder, elbow, ARM_NEAR_PLANE_M)
+    assert a[2] == pytest.approx(ARM_NEAR_PLANE_M) and np.array_equal(b, elbow)
+    line = project(a + np.linspace(0, 1, 2000)[:, None] * (b - a), K)
+    uv = np.round(line).astype(int)
+    seen = (uv[:, 0] >= 0) & (uv[:, 0] < 640) & (uv[:, 1] >= 0) & (uv[:, 1] < 360)
+    assert seen.sum() > 100 and drawn[uv[seen, 1], uv[seen, 0]].all()
+    # In perspective: where the bone crosses the bottom row it is nearer than the elbow, and
+    # drawn at least its projected width there.
+    points = a + np.linspace(0, 1, 2000)[:, None] * (b - a)
+    z_bottom = points[np.argmin(np.abs(line[:, 1] - 359)), 2]
+    assert drawn[-1].sum() >= 2 * 450 * 0.045 / z_bottom > 2 * 450 * 0.045 / elbow[2]
+    assert not draw_arms((360, 640), np.stack([shoulder, shoulder - [0, 0, 0.1]]), K, 0.045).any()  # all behind the lens
 
 
 def test_settings_override_by_name_and_reject_unknown_keys():

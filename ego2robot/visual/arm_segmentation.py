@@ -797,19 +797,89 @@ def upsample_masks(masks: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return out
 
 
+# A recorded arm point nearer the camera plane than this is cut off its bone. A bone point
+# at depth z and lateral offset d reaches the image only if d ≲ z + r (r the arm radius), so
+# at 5 cm it would have to pass the lens within about 10 cm: the arm at the face. Cutting
+# there keeps projected coordinates within what OpenCV draws (|u| < 2^15).
+ARM_NEAR_PLANE_M = 0.05
+
+
+def clip_to_near_plane(a: np.ndarray, b: np.ndarray, near: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The part of the camera-frame segment a–b with z ≥ ``near`` (None when there is none).
+    On a head-mounted camera the shoulder is often level with or behind the lens
+    (z ≤ 0): the upper arm's visible part is then the stretch from where the bone crosses
+    the near plane to the elbow, not nothing."""
+    za, zb = float(a[2]), float(b[2])
+    if za < near and zb < near:
+        return None
+    if za < near:
+        a = a + (near - za) / (zb - za) * (b - a)
+    elif zb < near:
+        b = b + (near - zb) / (za - zb) * (a - b)
+    return a, b
+
+
+def clip_segment_to_box(p: np.ndarray, q: np.ndarray, low: np.ndarray, high: np.ndarray) -> tuple[float, float] | None:
+    """Liang–Barsky: the parameters (s0, s1) ⊂ [0, 1] of the part of the 2-D segment
+    p + s (q − p) inside the box [low, high], or None where it misses the box."""
+    s0, s1 = 0.0, 1.0
+    d = q - p
+    for axis in range(2):
+        for num, den in ((p[axis] - low[axis], -d[axis]), (high[axis] - p[axis], d[axis])):
+            if den == 0:
+                if num < 0:
+                    return None
+                continue
+            s = num / den
+            if den < 0:
+                s0 = max(s0, s)
+            else:
+                s1 = min(s1, s)
+    return (s0, s1) if s0 <= s1 else None
+
+
+def draw_tapered_bone(canvas: np.ndarray, a: np.ndarray, b: np.ndarray, K: np.ndarray, radius_m: float) -> None:
+    """Draw (in place, value 1) the image of a camera-frame bone a–b swept by a sphere of
+    ``radius_m``: both ends in front of ``ARM_NEAR_PLANE_M`` (:func:`clip_to_near_plane`).
+
+    Along the projected segment, inverse depth is linear in the image parameter, so the
+    projected radius f r / z is too: the bone is a tapered capsule, the quad between the two
+    end discs of radii f r / z_a and f r / z_b. A bone reaching towards the camera widens to
+    the image border, as the sleeve does, instead of one width at its mean depth."""
+    h, w = canvas.shape
+    f = float(K[1, 1])
+    ua, ub = project(np.stack([a, b]), K)
+    ra, rb = f * radius_m / float(a[2]), f * radius_m / float(b[2])
+    # Cut the centre line to the image grown by the larger radius: nothing beyond can touch
+    # the image, and what is left has coordinates OpenCV can draw.
+    margin = max(ra, rb) + 2.0
+    span = clip_segment_to_box(ua, ub, np.array([-margin, -margin]), np.array([w + margin, h + margin]))
+    if span is None:
+        return
+    (s0, s1), d = span, ub - ua
+    p, q = ua + s0 * d, ua + s1 * d
+    rp, rq = ra + s0 * (rb - ra), ra + s1 * (rb - ra)
+    for centre, r in ((p, rp), (q, rq)):
+        cv2.circle(canvas, (int(round(centre[0])), int(round(centre[1]))), max(1, int(round(r))), 1, -1)
+    length = float(np.hypot(*(q - p)))
+    if length > 1e-6:
+        n = np.array([-(q - p)[1], (q - p)[0]]) / length
+        quad = np.stack([p + rp * n, q + rq * n, q - rq * n, p - rp * n])
+        cv2.fillConvexPoly(canvas, np.round(quad).astype(np.int32), 1)
+
+
 def draw_arms(shape: tuple[int, int], chain: np.ndarray, K: np.ndarray, radius_m: float) -> np.ndarray:
     """(h, w) bool: one frame's arm chain (k, 3) (e.g. shoulder, elbow, wrist in the camera
-    frame) drawn as thick bones of ``radius_m``; a bone behind the camera is skipped, one
-    leaving the image is drawn to where it crosses the border (OpenCV clips the line)."""
+    frame) drawn as bones of ``radius_m`` in perspective (:func:`draw_tapered_bone`); the part
+    of a bone behind :data:`ARM_NEAR_PLANE_M` is cut off (:func:`clip_to_near_plane`)."""
     canvas = np.zeros(shape, np.uint8)
-    f = float(K[1, 1])
+    chain = np.asarray(chain, float)
     for a, b in zip(chain[:-1], chain[1:]):
-        if not (np.isfinite(a).all() and np.isfinite(b).all()) or min(a[2], b[2]) <= 0.02:
+        if not (np.isfinite(a).all() and np.isfinite(b).all()):
             continue
-        uv = project(np.stack([a, b]), K)
-        z = 0.5 * (a[2] + b[2])
-        thickness = int(np.clip(round(2 * f * radius_m / z), 1, max(shape)))
-        cv2.line(canvas, _pixel(uv[0], shape), _pixel(uv[1], shape), 1, thickness)
+        clipped = clip_to_near_plane(a, b, ARM_NEAR_PLANE_M)
+        if clipped is not None:
+            draw_tapered_bone(canvas, *clipped, K, radius_m)
     return canvas.astype(bool)
 
 
