@@ -81,9 +81,17 @@ def copy_tree_files(dest: Path) -> None:
             shutil.copy2(src, target)
 
 
+# Every workflow a test runs fills with a third of the shipped source budget: the fill took
+# a sixth of a test workflow's CPU time at the shipped 48 sources, and no workflow test reads
+# the fill's quality (tests/test_inpaint.py runs the shipped settings on its own fixture).
+TEST_INPAINT = {"inpaint": {"settings": {"builtin": {"max_sources": 16, "near_sources": 8}}}}
+
+
 def copy_repo(dest: Path) -> Path:
-    """Copy the files git tracks or would track (not ignored) into ``dest``; git-init it."""
+    """Copy the files git tracks or would track (not ignored) into ``dest``, with
+    ``TEST_INPAINT`` set in its ``params.yaml``; git-init it."""
     copy_tree_files(dest)
+    set_params(dest, TEST_INPAINT)
     for args in (["init", "-q"], ["add", "-A"], ["commit", "-qm", "copy"]):
         git(dest, *args)
     return dest
