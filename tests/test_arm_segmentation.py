@@ -147,13 +147,13 @@ def test_an_upper_arm_from_behind_the_lens_is_drawn_to_the_border_and_widens():
     drawn = draw_arms((360, 640), np.stack([shoulder, elbow, wrist]), K, 0.045)
     a, b = clip_to_near_plane(shoulder, elbow, ARM_NEAR_PLANE_M)
     assert a[2] == pytest.approx(ARM_NEAR_PLANE_M) and np.array_equal(b, elbow)
-    line = project(a + np.linspace(0, 1, 2000)[:, None] * (b - a), K)
+    points = a + np.linspace(0, 1, 2000)[:, None] * (b - a)
+    line = project(points, K)
     uv = np.round(line).astype(int)
     seen = (uv[:, 0] >= 0) & (uv[:, 0] < 640) & (uv[:, 1] >= 0) & (uv[:, 1] < 360)
     assert seen.sum() > 100 and drawn[uv[seen, 1], uv[seen, 0]].all()
     # In perspective: where the bone crosses the bottom row it is nearer than the elbow, and
     # drawn at least its projected width there.
-    points = a + np.linspace(0, 1, 2000)[:, None] * (b - a)
     z_bottom = points[np.argmin(np.abs(line[:, 1] - 359)), 2]
     assert drawn[-1].sum() >= 2 * 450 * 0.045 / z_bottom > 2 * 450 * 0.045 / elbow[2]
     assert not draw_arms((360, 640), np.stack([shoulder, shoulder - [0, 0, 0.1]]), K, 0.045).any()  # all behind the lens

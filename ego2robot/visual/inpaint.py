@@ -320,12 +320,11 @@ def fill_flow(flow: np.ndarray, known: np.ndarray) -> np.ndarray:
     weight = known.astype(np.float32)
     done = known.copy()
     weighted = flow * weight[..., None]
-    height, width = known.shape
     for sigma in FLOW_FILL_SIGMAS_PX:
-        den = _blurred(weight, sigma, (width, height))
+        den = _blurred(weight, sigma)
         take = ~done & (den > 1e-3)
         if take.any():
-            num = _blurred(weighted, sigma, (width, height))
+            num = _blurred(weighted, sigma)
             out[take] = num[take] / den[take][:, None]
             done |= take
         if done.all():
@@ -334,12 +333,13 @@ def fill_flow(flow: np.ndarray, known: np.ndarray) -> np.ndarray:
     return out
 
 
-def _blurred(image: np.ndarray, sigma: float, size: tuple[int, int]) -> np.ndarray:
+def _blurred(image: np.ndarray, sigma: float) -> np.ndarray:
     """``image`` convolved with G_σ, on a grid coarsened by σ / FLOW_FILL_GRID_SIGMA_PX when
-    that is at least 2 (see :func:`fill_flow`); ``size`` = (w, h) of ``image``."""
+    that is at least 2 (see :func:`fill_flow`)."""
     factor = int(sigma // FLOW_FILL_GRID_SIGMA_PX)
     if factor < 2:
         return cv2.GaussianBlur(image, (0, 0), sigma)
+    size = (image.shape[1], image.shape[0])
     coarse = (max(1, -(-size[0] // factor)), max(1, -(-size[1] // factor)))
     small = cv2.resize(image, coarse, interpolation=cv2.INTER_AREA)
     small = cv2.GaussianBlur(small, (0, 0), sigma / factor)
