@@ -121,6 +121,34 @@ def test_propagation_carries_the_arm_into_frames_the_tracker_lost(clip_truth):
     assert median_iou(carried[lost], truth[lost]) >= 0.7
 
 
+@pytest.fixture(scope="module")
+def two_hands():
+    """20 frames of a bimanual episode with its ground-truth person masks (both arms)."""
+    episode = generated_episode(GT_CONFIG, "bimanual-000")
+    keypoints = {side: kp[:20] for side, kp in episode.keypoints_cam.items()}
+    return episode.rendered.rgb[:20], keypoints, np.asarray(episode.meta.K), episode.rendered.arm_mask[:20]
+
+
+def test_a_hand_lost_while_the_other_is_tracked_keeps_its_arm_masked(two_hands):
+    """The left hand is tracked in every frame, the right only in every 5th (a hand resting
+    still that the landmarker finds only now and then, as on the kitchen clip): the right
+    arm's mask is carried into the frames that track only the left one, about as well as if
+    it were tracked there. Without it those frames are seeded by the left hand alone and
+    nothing carries the right arm."""
+    frames, keypoints, K, truth = two_hands
+    T = len(frames)
+    valid = {"left": np.ones(T, bool), "right": np.arange(T) % 5 == 0}
+    lost = ~valid["right"]
+    settings = {"person_prior": False, "max_side_px": 160}  # raw masks (no post-processing), downscaled for speed
+    tracked = segment_arms(frames, keypoints, {side: np.ones(T, bool) for side in valid}, K, settings)
+    alone = segment_arms(frames, keypoints, valid, K, {**settings, "propagate_frames": 0})
+    carried = segment_arms(frames, keypoints, valid, K, settings)
+    reference = median_iou(tracked[lost], truth[lost])
+    assert median_iou(carried[lost], truth[lost]) >= 0.95 * reference
+    assert median_iou(alone[lost], truth[lost]) <= 0.5 * reference  # the right arm is missing there
+    assert (carried[valid["right"]] == alone[valid["right"]]).all()  # a frame that tracks both is left as it was
+
+
 def test_recorded_arm_joints_lie_inside_the_mask(clip_truth, arm_chain):
     """Where the source records the arm (EgoDex's shoulder, elbow, wrist), the projected
     upper arm and forearm lie inside the person mask for ≥ 95 % of their in-image length."""

@@ -702,6 +702,7 @@ def segment_episode(
     diffs: np.ndarray,
     prior: np.ndarray,
     cfg: BuiltinSegmenterSettings,
+    hand_bones: dict[str, np.ndarray] | None = None,
 ) -> np.ndarray:
     """(T, h, w) bool masks at the working resolution: ``cfg.passes`` rounds of (learn the
     episode's colour model, find the seeds, GrabCut every frame).
@@ -732,7 +733,7 @@ def segment_episode(
         # their uncertain boundaries; now the static sleeve votes for the person too.
         person = bones | np.stack([cv2.erode(m.astype(np.uint8), erode) > 0 for m in masks])
         scene = ~np.stack([cv2.dilate(m.astype(np.uint8), dilate) > 0 for m in masks])
-    return propagate_masks(frames, masks, seeded, diffs, lambda t: table[index[t]], cfg)
+    return propagate_masks(frames, masks, seeded, diffs, lambda t: table[index[t]], cfg, hand_bones)
 
 
 def warp_mask(mask: np.ndarray, flow: np.ndarray) -> np.ndarray:
@@ -744,44 +745,94 @@ def warp_mask(mask: np.ndarray, flow: np.ndarray) -> np.ndarray:
     return cv2.remap(mask.astype(np.float32), mx, my, cv2.INTER_LINEAR, borderValue=0) > 0.5
 
 
+class _Carrier:
+    """One step of mask propagation: a mask of frame ``previous`` carried into frame ``t`` by
+    DIS optical flow and refined there by GrabCut (the carried mask eroded is certain, the
+    mask itself probable, a band around it possible; moving pixels of the person's colour in
+    the band probable too)."""
+
+    def __init__(self, frames: np.ndarray, diffs: np.ndarray, colour: Callable[[int], np.ndarray],
+                 cfg: BuiltinSegmenterSettings) -> None:  # fmt: skip
+        self.frames, self.diffs, self.colour, self.cfg = frames, diffs, colour, cfg
+        self._grey: dict[int, np.ndarray] = {}
+        self.dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST)
+        radius = max(2, round(0.04 * min(frames.shape[1:3])))
+        self.band = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+        self.core = np.ones((5, 5), np.uint8)
+
+    def grey(self, t: int) -> np.ndarray:
+        if t not in self._grey:
+            self._grey[t] = cv2.cvtColor(self.frames[t], cv2.COLOR_RGB2GRAY)
+        return self._grey[t]
+
+    def __call__(self, carried: np.ndarray, previous: int, t: int) -> np.ndarray:
+        cfg = self.cfg
+        flow = self.dis.calc(self.grey(t), self.grey(previous), None)
+        predicted = warp_mask(carried, flow).astype(np.uint8)
+        labels = np.full(predicted.shape, cv2.GC_BGD, np.uint8)
+        labels[cv2.dilate(predicted, self.band) > 0] = cv2.GC_PR_BGD
+        labels[(predicted > 0) | ((labels == cv2.GC_PR_BGD) & (self.colour(t) > cfg.colour_prob) & (self.diffs[t] > cfg.motion_weak))] = cv2.GC_PR_FGD
+        certain = cv2.erode(predicted, self.core) > 0
+        labels[certain] = cv2.GC_FGD
+        if not certain.any():
+            return np.zeros_like(carried)
+        return keep_touching(grabcut(self.frames[t], labels, cfg.grabcut_iterations), certain)
+
+
+def _carry(out: np.ndarray, start: Callable[[int], np.ndarray | None], into: np.ndarray, limit: int, step: _Carrier) -> None:
+    """Forward and backward over the frames: where ``start(t)`` gives a mask the chain
+    restarts from it; through the frames ``into`` marks it is carried (``step``) for at most
+    ``limit`` frames and united into ``out``; any other frame ends the chain."""
+    T = len(out)
+    for order in (range(T), range(T - 1, -1, -1)):
+        carried, age, previous = None, 0, 0
+        for t in order:
+            begin = start(t)
+            if begin is not None:
+                carried, age, previous = begin, 0, t
+                continue
+            if not into[t] or carried is None or not carried.any() or age >= limit:
+                carried = None
+                continue
+            mask = step(carried, previous, t)
+            out[t] |= mask
+            carried, age, previous = mask, age + 1, t
+
+
 def propagate_masks(frames: np.ndarray, masks: np.ndarray, seeded: np.ndarray, diffs: np.ndarray, colour: Callable[[int], np.ndarray],
-                    cfg: BuiltinSegmenterSettings) -> np.ndarray:  # fmt: skip
-    """Masks carried into the frames without seeds (no tracked hand, no trusted prior):
-    from the nearest seeded frame, one frame at a time by DIS optical flow, for at most
-    ``propagate_frames`` frames, each step refined by GrabCut (the carried mask eroded is
-    certain, the mask itself probable, a band around it possible). Forward and backward
-    results are united. A hand the landmarker loses for a moment keeps its arm masked.
+                    cfg: BuiltinSegmenterSettings, hand_bones: dict[str, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
+    """Masks carried by optical flow, one frame at a time for at most ``propagate_frames``
+    frames, each step refined by GrabCut (:class:`_Carrier`); forward and backward results
+    are united. A hand the landmarker loses for a moment keeps its arm masked:
+
+    - into the frames without seeds (no tracked hand, no trusted prior), the whole mask of the
+      nearest seeded frame;
+    - into the frames where one hand is lost while another is still tracked, that hand's own
+      mask (the components touching its bones ``hand_bones[side]``, (T, h, w) bool) from the
+      nearest frame that tracks it. Without this a hand resting still while the landmarker
+      finds only the other one (kitchen clip 012, 013, 018) stays in the frame, and the fill
+      copies it from there into the frames where it is masked.
 
     ``colour``: t → (h, w) colour posterior of frame t (looked up per frame: the whole
     chunk's would be T × h × w float64); ``seeded``: (T,) frames segmented from seeds."""
     T = len(frames)
-    if cfg.propagate_frames <= 0 or seeded.all() or not seeded.any():
+    if cfg.propagate_frames <= 0 or not seeded.any():
         return masks
-    grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
-    dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST)
-    radius = max(2, round(0.04 * min(frames.shape[1:3])))
-    band = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-    core = np.ones((5, 5), np.uint8)
     out = masks.copy()
-    for order in (range(T), range(T - 1, -1, -1)):
-        carried, age, previous = None, 0, None
-        for t in order:
-            if seeded[t]:
-                carried, age, previous = masks[t], 0, t
-                continue
-            if carried is None or not carried.any() or age >= cfg.propagate_frames:
-                carried, previous = None, t
-                continue
-            flow = dis.calc(grey[t], grey[previous], None)
-            predicted = warp_mask(carried, flow).astype(np.uint8)
-            labels = np.full(predicted.shape, cv2.GC_BGD, np.uint8)
-            labels[cv2.dilate(predicted, band) > 0] = cv2.GC_PR_BGD
-            labels[(predicted > 0) | ((labels == cv2.GC_PR_BGD) & (colour(t) > cfg.colour_prob) & (diffs[t] > cfg.motion_weak))] = cv2.GC_PR_FGD
-            certain = cv2.erode(predicted, core) > 0
-            labels[certain] = cv2.GC_FGD
-            mask = keep_touching(grabcut(frames[t], labels, cfg.grabcut_iterations), certain) if certain.any() else np.zeros_like(carried)
-            out[t] |= mask
-            carried, age, previous = mask, age + 1, t
+    step = _Carrier(frames, diffs, colour, cfg)
+    if not seeded.all():
+        _carry(out, lambda t: masks[t] if seeded[t] else None, ~seeded, cfg.propagate_frames, step)
+    tracked = {side: b.reshape(T, -1).any(axis=1) for side, b in (hand_bones or {}).items()}
+    for side, bones in (hand_bones or {}).items():
+        others = np.zeros(T, bool)
+        for other, found in tracked.items():
+            if other != side:
+                others |= found
+        lost = ~tracked[side] & others
+        if tracked[side].any() and lost.any():
+            found = tracked[side]
+            _carry(out, lambda t, bones=bones, found=found: keep_touching(masks[t], bones[t]) if found[t] else None,
+                   lost, cfg.propagate_frames, step)  # fmt: skip
     return out
 
 
@@ -906,7 +957,8 @@ def segment_arms(
     masks (before A.4 post-processing).
 
     Frames without a tracked hand get the mask of the nearest tracked one carried by optical
-    flow (``propagate_frames``), and, where the person prior agrees with the keypoints in the
+    flow (``propagate_frames``), a hand lost while another is tracked its own mask the same
+    way (:func:`propagate_masks`), and, where the person prior agrees with the keypoints in the
     chunk (``prior_min_precision``), its confident pixels seed GrabCut in every frame: every
     arm of the person, not only the tracked ones, as A.4's "person" prompt. A chunk without
     any tracked hand or recorded arm gets empty masks."""
@@ -924,10 +976,13 @@ def segment_arms(
     small = resize_frames(frames.astype(np.uint8), shape)
     Ks = scale_intrinsics(K, scale)
 
-    bones = np.zeros((T, *shape), bool)
-    for kp, ok in hands.values():
+    hand_bones = {side: np.zeros((T, *shape), bool) for side in hands}
+    for side, (kp, ok) in hands.items():
         for t in np.flatnonzero(ok):
-            bones[t] |= draw_bones(shape, kp[t], Ks, cfg.bone_radius_m)
+            hand_bones[side][t] = draw_bones(shape, kp[t], Ks, cfg.bone_radius_m)
+    bones = np.zeros((T, *shape), bool)
+    for drawn in hand_bones.values():
+        bones |= drawn
     for side, chain in (arm_joints or {}).items():
         chain = np.asarray(chain, float)
         if chain.ndim != 3 or chain.shape[0] != T or chain.shape[2] != 3:
@@ -953,5 +1008,5 @@ def segment_arms(
         else:  # the prior disagrees with the keypoints here (e.g. it calls the scene a person)
             prior = np.zeros_like(prior)
         log.debug("person prior: %.2f of it inside the arm corridors, %s", precision, "used" if prior.any() else "not used")
-    masks = segment_episode(small, bones, region, wide, diffs, prior, cfg)
+    masks = segment_episode(small, bones, region, wide, diffs, prior, cfg, hand_bones)
     return upsample_masks(masks, (H, W))
