@@ -215,6 +215,7 @@ masks:
     max_gap_fill_frames: 3   # A.4 Post-processing (i): gaps ≤ 3 frames filled from neighbouring masks
     min_area_ratio: 0.5      # A.4 Post-processing (ii): area < 50 % of the local median → nearest valid mask
     median_window_frames: 11 # A.4 Post-processing (ii): local median window
+    keep_own_pixels: true    # not from the paper: a frame replaced by (ii) keeps its own mask too, united with the nearest valid one (a recorded arm drawn as certain person is never dropped; docs/decisions.md); false = the paper's replacement
     close_kernel_px: 5       # A.4 Post-processing (iii): morphological close kernel size (5×5)
     close_kernel_shape: ellipse  # A.4 Post-processing (iii): elliptical kernel
 

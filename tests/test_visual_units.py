@@ -47,6 +47,20 @@ def test_small_masks_take_the_nearest_valid_one():
     assert np.array_equal(out[5], masks[5])
 
 
+def test_a_replaced_small_mask_keeps_its_own_pixels():
+    """With ``keep_own`` (params.yaml's ``keep_own_pixels``) a small frame takes the nearest
+    valid mask united with its own: a part of the arm found only in that frame (here a patch
+    away from the neighbours' disc, as a recorded arm that moved) stays masked."""
+    masks = np.stack([_disc((30, 30), (15, 15), 8)] * 12)
+    masks[6] = False
+    masks[6, 2:5, 25:28] = True  # 9 px where no neighbour has the person
+    paper = mp.replace_small(masks, 0.5, 11)
+    kept = mp.replace_small(masks, 0.5, 11, keep_own=True)
+    assert not paper[6, 2:5, 25:28].any()  # the paper's replacement drops it
+    assert np.array_equal(kept[6], masks[5] | masks[6])
+    assert np.array_equal(kept[5], masks[5])
+
+
 def test_close_fills_a_thin_crack():
     mask = np.zeros((1, 30, 30), bool)
     mask[0, 5:25, 5:25] = True

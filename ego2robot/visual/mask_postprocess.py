@@ -7,7 +7,10 @@ chunks are merged by bitwise OR (:func:`merge_chunks`). Then, in order:
       the neighbouring masks as shapes — their signed distance fields are blended linearly
       in time and thresholded at zero — not by averaging pixels (:func:`fill_gaps`);
 (ii)  frames whose mask area is below 50 % of the local median (window 11) are replaced by
-      the nearest valid mask (:func:`replace_small`);
+      the nearest valid mask (:func:`replace_small`); with ``keep_own_pixels`` (our default,
+      not the paper's) the frame keeps its own pixels as well, united with that mask: what
+      the segmenter found in a frame, such as a recorded arm drawn as certain person, is
+      never dropped for a neighbour's shape, which lies where the arm was, not where it is;
 (iii) a morphological close with a 5 × 5 elliptical kernel (:func:`close`).
 """
 
@@ -82,9 +85,9 @@ def fill_gaps(masks: np.ndarray, max_gap: int = 3) -> np.ndarray:
     return masks
 
 
-def replace_small(masks: np.ndarray, ratio: float = 0.5, window: int = 11) -> np.ndarray:
+def replace_small(masks: np.ndarray, ratio: float = 0.5, window: int = 11, keep_own: bool = False) -> np.ndarray:
     """(ii): frames with area < ``ratio`` × the local median area (``window`` frames) take
-    the nearest frame's mask that passes."""
+    the nearest frame's mask that passes (united with their own with ``keep_own``)."""
     masks = np.asarray(masks, bool)
     area = masks.reshape(len(masks), -1).sum(axis=1).astype(float)
     local = median_filter(area, size=window, mode="nearest")
@@ -94,7 +97,7 @@ def replace_small(masks: np.ndarray, ratio: float = 0.5, window: int = 11) -> np
     good = np.flatnonzero(ok)
     out = masks.copy()
     for t in np.flatnonzero(~ok):
-        out[t] = masks[good[np.argmin(np.abs(good - t))]]
+        out[t] = masks[good[np.argmin(np.abs(good - t))]] | (masks[t] if keep_own else False)
     return out
 
 
@@ -107,7 +110,7 @@ def close(masks: np.ndarray, kernel: int = 5) -> np.ndarray:
 def postprocess(masks: np.ndarray, params: dict) -> np.ndarray:
     """(i) → (ii) → (iii) with ``params`` = params.yaml's ``masks.postprocess``."""
     masks = fill_gaps(masks, params["max_gap_fill_frames"])
-    masks = replace_small(masks, params["min_area_ratio"], params["median_window_frames"])
+    masks = replace_small(masks, params["min_area_ratio"], params["median_window_frames"], params["keep_own_pixels"])
     return close(masks, params["close_kernel_px"])
 
 
@@ -132,14 +135,16 @@ def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray
         for k in range(start, end):
             w = (k - start + 1) / (end - start + 1)
             store(k, (1 - w) * before + w * after > 0)
-    # (ii) small frames take the nearest passing frame's mask (passing frames are not rewritten)
+    # (ii) small frames take the nearest passing frame's mask, with their own pixels if
+    # keep_own_pixels (passing frames are not rewritten, so the order does not matter)
     area = np.bitwise_count(bits.reshape(len(bits), -1)).sum(axis=1).astype(float)
     local = median_filter(area, size=params["median_window_frames"], mode="nearest")
     ok = area >= params["min_area_ratio"] * local
     if ok.any() and not ok.all():
         good = np.flatnonzero(ok)
         for t in np.flatnonzero(~ok):
-            bits[t] = bits[good[np.argmin(np.abs(good - t))]]
+            nearest = bits[good[np.argmin(np.abs(good - t))]]
+            bits[t] = nearest | bits[t] if params["keep_own_pixels"] else nearest
     # (iii) close, frame by frame
     element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params["close_kernel_px"],) * 2)
     for t in range(len(bits)):

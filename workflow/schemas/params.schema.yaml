@@ -516,12 +516,13 @@ properties:
       postprocess:
         type: object
         additionalProperties: false
-        required: [max_gap_fill_frames, min_area_ratio, median_window_frames, close_kernel_px,
-                   close_kernel_shape]
+        required: [max_gap_fill_frames, min_area_ratio, median_window_frames, keep_own_pixels,
+                   close_kernel_px, close_kernel_shape]
         properties:
           max_gap_fill_frames: {$ref: "#/definitions/nonnegative_int"}
           min_area_ratio: {$ref: "#/definitions/fraction"}
           median_window_frames: {$ref: "#/definitions/count"}
+          keep_own_pixels: {type: boolean}
           close_kernel_px: {$ref: "#/definitions/count"}
           close_kernel_shape: {enum: [ellipse, rect, cross]}
 
