@@ -769,13 +769,13 @@ class _Carrier:
         cfg = self.cfg
         flow = self.dis.calc(self.grey(t), self.grey(previous), None)
         predicted = warp_mask(carried, flow).astype(np.uint8)
+        certain = cv2.erode(predicted, self.core) > 0
+        if not certain.any():
+            return np.zeros_like(carried)
         labels = np.full(predicted.shape, cv2.GC_BGD, np.uint8)
         labels[cv2.dilate(predicted, self.band) > 0] = cv2.GC_PR_BGD
         labels[(predicted > 0) | ((labels == cv2.GC_PR_BGD) & (self.colour(t) > cfg.colour_prob) & (self.diffs[t] > cfg.motion_weak))] = cv2.GC_PR_FGD
-        certain = cv2.erode(predicted, self.core) > 0
         labels[certain] = cv2.GC_FGD
-        if not certain.any():
-            return np.zeros_like(carried)
         return keep_touching(grabcut(self.frames[t], labels, cfg.grabcut_iterations), certain)
 
 
@@ -823,14 +823,11 @@ def propagate_masks(frames: np.ndarray, masks: np.ndarray, seeded: np.ndarray, d
     if not seeded.all():
         _carry(out, lambda t: masks[t] if seeded[t] else None, ~seeded, cfg.propagate_frames, step)
     tracked = {side: b.reshape(T, -1).any(axis=1) for side, b in (hand_bones or {}).items()}
+    hands_tracked = sum(tracked.values(), np.zeros(T, int))  # per frame
     for side, bones in (hand_bones or {}).items():
-        others = np.zeros(T, bool)
-        for other, found in tracked.items():
-            if other != side:
-                others |= found
-        lost = ~tracked[side] & others
-        if tracked[side].any() and lost.any():
-            found = tracked[side]
+        found = tracked[side]
+        lost = ~found & (hands_tracked > found)  # this hand lost, another one tracked
+        if found.any() and lost.any():
             _carry(out, lambda t, bones=bones, found=found: keep_touching(masks[t], bones[t]) if found[t] else None,
                    lost, cfg.propagate_frames, step)  # fmt: skip
     return out
