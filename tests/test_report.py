@@ -4,10 +4,14 @@ figures (not blank)."""
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
+import os
 import re
 import shutil
+import signal
 import subprocess
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -38,12 +42,37 @@ def test_report_opens_in_chromium_with_non_empty_images(finished_run, tmp_path):
     for category in ("Visual alignment", "Gripper trajectories", "Base search", "Curation", "Robot gallery"):
         assert category in html
     shot = tmp_path / "report.png"
-    subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                    "--window-size=1280,900", "--virtual-time-budget=10000", f"--screenshot={shot}",
-                    report.as_uri()], check=True, capture_output=True, timeout=120)  # fmt: skip
+    headless(["--hide-scrollbars", "--window-size=1280,900", f"--screenshot={shot}", report.as_uri()], tmp_path)
     page = cv2.imread(str(shot))
     assert page is not None and page.std() > 5  # the report rendered, not a blank page
-    dom = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=10000",
-                          "--dump-dom", report.as_uri()], check=True, capture_output=True, text=True,
-                         timeout=120).stdout  # fmt: skip
+    dom = headless(["--dump-dom", report.as_uri()], tmp_path)
     assert "Ego2Robot" in dom or "Curation" in dom
+
+
+def headless(args: list[str], tmp_path: Path, timeout_s: float = 120.0) -> str:
+    """Run headless Chromium on ``args``; return what it printed on stdout.
+
+    Chromium's output goes to files, not pipes, its stdin is closed, and it runs in its own
+    session: on a machine whose sandboxed kernel leaves Chromium's processes spinning (seen here,
+    where they outlived SIGKILL), a pipe they hold open would block the test, its xdist worker
+    and ``make test`` for good. On a timeout the whole process group is killed and the test
+    fails, without waiting on processes that do not die. ``--no-zygote`` starts no zygote
+    processes, the ones seen spinning.
+    """
+    profile = tmp_path / "chromium-profile"
+    out, err = tmp_path / "chromium.out", tmp_path / "chromium.err"
+    command = [CHROMIUM, "--headless", "--no-sandbox", "--no-zygote", "--disable-gpu", "--disable-dev-shm-usage",
+               f"--user-data-dir={profile}", "--virtual-time-budget=10000", *args]  # fmt: skip
+    with open(out, "wb") as stdout, open(err, "wb") as stderr:
+        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr,
+                                   start_new_session=True)  # fmt: skip
+        try:
+            returncode = process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                process.wait(timeout=5)
+            pytest.fail(f"headless Chromium did not finish in {timeout_s:.0f} s: {' '.join(args[-2:])}")
+    assert returncode == 0, f"Chromium exited {returncode}: {err.read_text()[-2000:]}"
+    return out.read_text(errors="replace")
