@@ -50,12 +50,16 @@ def test_packed_postprocess_equals_the_unpacked_one():
     masks[5:7] = False  # a gap that (i) fills
     masks[30:35] = False  # one too long to fill
     masks[12] &= yy < 8  # a small frame that (ii) replaces
-    for keep_own in (True, False):
+    closed = {}
+    for keep_own, shape in ((True, "ellipse"), (False, "ellipse"), (True, "rect")):
         params = {"max_gap_fill_frames": 3, "min_area_ratio": 0.5, "median_window_frames": 11,
-                  "keep_own_pixels": keep_own, "close_kernel_px": 5}  # fmt: skip
+                  "keep_own_pixels": keep_own, "close_kernel_px": 5, "close_kernel_shape": shape}  # fmt: skip
         expected = postprocess(masks, params)
         got = visual_io.unpack(postprocess_packed(visual_io.pack(masks), W, params), W)
         assert np.array_equal(got, expected)
+        if keep_own:
+            closed[shape] = expected
+    assert not np.array_equal(closed["ellipse"], closed["rect"])  # the kernel's shape is read
 
 
 def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path):

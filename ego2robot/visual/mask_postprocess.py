@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 from scipy.ndimage import distance_transform_edt, median_filter
 
-from ego2robot.errors import ShapeError
+from ego2robot.errors import ConfigError, ShapeError
 
 
 def chunk_ranges(num_frames: int, chunk: int = 400, overlap: int = 50) -> list[tuple[int, int]]:
@@ -101,9 +101,22 @@ def replace_small(masks: np.ndarray, ratio: float = 0.5, window: int = 11, keep_
     return out
 
 
-def close(masks: np.ndarray, kernel: int = 5) -> np.ndarray:
-    """(iii): morphological close of every frame with a ``kernel``×``kernel`` ellipse."""
-    element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (kernel, kernel))
+# params.yaml's masks.postprocess.close_kernel_shape → OpenCV's structuring element
+KERNEL_SHAPES = {"ellipse": cv2.MORPH_ELLIPSE, "rect": cv2.MORPH_RECT, "cross": cv2.MORPH_CROSS}
+
+
+def close_element(kernel: int, shape: str) -> np.ndarray:
+    """The (iii) close's ``kernel``×``kernel`` structuring element of ``shape`` (a key of
+    :data:`KERNEL_SHAPES`; A.4 uses an ellipse); an unknown shape is a ConfigError."""
+    if shape not in KERNEL_SHAPES:
+        raise ConfigError("masks.postprocess.close_kernel_shape", f"{shape!r} is not one of {sorted(KERNEL_SHAPES)}")
+    return cv2.getStructuringElement(KERNEL_SHAPES[shape], (kernel, kernel))
+
+
+def close(masks: np.ndarray, kernel: int, shape: str) -> np.ndarray:
+    """(iii): morphological close of every frame with a ``kernel``×``kernel`` element of
+    ``shape`` (:func:`close_element`)."""
+    element = close_element(kernel, shape)
     return np.stack([cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_CLOSE, element) > 0 for m in masks])
 
 
@@ -111,7 +124,7 @@ def postprocess(masks: np.ndarray, params: dict) -> np.ndarray:
     """(i) → (ii) → (iii) with ``params`` = params.yaml's ``masks.postprocess``."""
     masks = fill_gaps(masks, params["max_gap_fill_frames"])
     masks = replace_small(masks, params["min_area_ratio"], params["median_window_frames"], params["keep_own_pixels"])
-    return close(masks, params["close_kernel_px"])
+    return close(masks, params["close_kernel_px"], params["close_kernel_shape"])
 
 
 def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray:
@@ -146,7 +159,7 @@ def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray
             nearest = bits[good[np.argmin(np.abs(good - t))]]
             bits[t] = nearest | bits[t] if params["keep_own_pixels"] else nearest
     # (iii) close, frame by frame
-    element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params["close_kernel_px"],) * 2)
+    element = close_element(params["close_kernel_px"], params["close_kernel_shape"])
     for t in range(len(bits)):
         store(t, cv2.morphologyEx(frame(t).astype(np.uint8), cv2.MORPH_CLOSE, element) > 0)
     return bits
