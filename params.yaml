@@ -195,8 +195,11 @@ masks:
       region_grow: 0.06        # growth of the prior's region, fraction of min(H, W)
       shoulder_offset_m: [0.18, 0.25, 0.0]  # where the right shoulder sits in a head camera's frame (x right, y down, z forward; x mirrored for the left), metres: the forearm leaves the image toward it when the wrist is bent
       entry_max_angle_deg: 45.0  # a frame's arm corridor heads for the episode's most-moving border only within this angle of its shoulder direction, else along its own forearm (90 let the kitchen clip's parallax at the counter pull corridors away from the arm; docs/visual.md)
-      propagate_frames: 15     # a mask is carried by optical flow (DIS) into at most this many frames without a tracked hand, either side; a hand lost while the other is tracked carries its own mask the same way
+      propagate_frames: 15     # a mask is carried by optical flow (DIS) into at most this many frames without a tracked hand, either side
+      lost_hand_carry_frames: 45  # a hand lost while the other is tracked carries its own mask the same way, at most this many frames (the kitchen clip's resting hands are up to 24 frames from a frame that tracks them; docs/visual.md)
       prior_min_precision: 0.5 # the prior is used in a chunk only when this share of its person pixels lies in the tracked arms' corridors
+      prior_attached: true     # where the prior is not trusted in a chunk, its components touching a tracked hand are still used (a shadowed forearm, kitchen 017; docs/visual.md)
+      prior_attached_max_area: 0.2  # ...unless the component covers more than this share of the frame (then it is the scene merged with the arm)
       arm_radius_m: 0.045      # half-width of a drawn forearm / upper-arm bone (arms.npz, e.g. EgoDex's shoulder-elbow-wrist), metres
       forearm_colour: true     # a frame's corridor follows its own pixels where the hand's colour runs on to the border in another direction than the geometric one (issue 20; docs/visual.md)
       forearm_length_m: 0.25   # length of each candidate forearm strip scored from the wrist, metres at the wrist's depth

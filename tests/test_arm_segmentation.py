@@ -12,6 +12,7 @@ from ego2robot.sim.motion import SHOULDER
 from ego2robot.visual.arm_segmentation import (
     ARM_NEAR_PLANE_M,
     BuiltinSegmenterSettings,
+    attached_prior,
     clip_to_near_plane,
     draw_arms,
     resolve_settings,
@@ -130,23 +131,50 @@ def two_hands():
 
 
 def test_a_hand_lost_while_the_other_is_tracked_keeps_its_arm_masked(two_hands):
-    """The left hand is tracked in every frame, the right only in every 5th (a hand resting
+    """The left hand is tracked in every frame, the right only in every 8th (a hand resting
     still that the landmarker finds only now and then, as on the kitchen clip): the right
     arm's mask is carried into the frames that track only the left one, about as well as if
-    it were tracked there. Without it those frames are seeded by the left hand alone and
-    nothing carries the right arm."""
+    it were tracked there, by ``lost_hand_carry_frames`` even where the carry into frames
+    without any hand (``propagate_frames``) is one frame. Without it those frames are seeded
+    by the left hand alone and nothing carries the right arm."""
     frames, keypoints, K, truth = two_hands
     T = len(frames)
-    valid = {"left": np.ones(T, bool), "right": np.arange(T) % 5 == 0}
+    valid = {"left": np.ones(T, bool), "right": np.arange(T) % 8 == 0}
     lost = ~valid["right"]
-    settings = {"person_prior": False, "max_side_px": 160}  # raw masks (no post-processing), downscaled for speed
+    # raw masks (no post-processing), downscaled for speed
+    settings = {"person_prior": False, "max_side_px": 160, "propagate_frames": 1}
     tracked = segment_arms(frames, keypoints, {side: np.ones(T, bool) for side in valid}, K, settings)
-    alone = segment_arms(frames, keypoints, valid, K, {**settings, "propagate_frames": 0})
+    alone = segment_arms(frames, keypoints, valid, K, {**settings, "propagate_frames": 0, "lost_hand_carry_frames": 0})
     carried = segment_arms(frames, keypoints, valid, K, settings)
     reference = median_iou(tracked[lost], truth[lost])
     assert median_iou(carried[lost], truth[lost]) >= 0.95 * reference
     assert median_iou(alone[lost], truth[lost]) <= 0.5 * reference  # the right arm is missing there
     assert (carried[valid["right"]] == alone[valid["right"]]).all()  # a frame that tracks both is left as it was
+
+
+def test_an_untrusted_prior_is_kept_only_where_it_touches_a_hand():
+    """In a chunk where the person prior is not trusted, its component that touches the
+    frame's bones is kept with its values; a component away from the hand, one that covers
+    more than ``prior_attached_max_area`` of the frame though it touches the hand, and every
+    frame without bones lose it."""
+    cfg = BuiltinSegmenterSettings()
+    h, w = 60, 80
+    prior = np.zeros((3, h, w), np.float32)
+    bones = np.zeros((3, h, w), bool)
+    bones[0, 20:24, 10:14] = True
+    prior[0, 18:40, 12:20] = 0.9  # a forearm running on from the hand
+    prior[0, 5:15, 60:75] = 0.9  # a red tray across the frame
+    bones[1, 20:24, 10:14] = True
+    prior[1, 10:55, 5:75] = 0.9  # the scene merged with the arm: 66 % of the frame
+    prior[2, 18:40, 12:20] = 0.9  # no hand drawn in this frame
+    kept = attached_prior(prior, bones, cfg)
+    assert kept.dtype == np.float32 and kept.shape == prior.shape
+    assert np.array_equal(kept[0, 18:40, 12:20], prior[0, 18:40, 12:20])
+    assert not kept[0, 5:15, 60:75].any()
+    assert not kept[1:].any()
+    # the same frame with the cap lifted above the component's share keeps it
+    lifted = attached_prior(prior[1:2], bones[1:2], BuiltinSegmenterSettings(prior_attached_max_area=0.7))
+    assert np.array_equal(lifted[0], prior[1])
 
 
 def test_recorded_arm_joints_lie_inside_the_mask(clip_truth, arm_chain):

@@ -83,9 +83,12 @@ class BuiltinSegmenterSettings:
     region_grow: float = 0.06  # growth of the prior's region, fraction of min(H, W)
     arm_radius_m: float = 0.045  # half-width of a drawn forearm / upper-arm bone, metres
     prior_min_precision: float = 0.5  # the prior is trusted in a chunk only if this share of it lies in the arm corridors
+    prior_attached: bool = True  # in a chunk where it is not trusted, keep the prior's components touching a hand
+    prior_attached_max_area: float = 0.2  # ...unless such a component covers more than this share of the frame
     shoulder_offset_m: tuple[float, ...] = (0.18, 0.25, 0.0)  # right shoulder in a head camera's frame (x mirrored for the left), metres
     entry_max_angle_deg: float = 45.0  # a frame uses the episode's entry point only within this angle of its shoulder direction
     propagate_frames: int = 15  # a mask is carried by optical flow into at most this many seedless frames either side
+    lost_hand_carry_frames: int = 45  # a hand lost while another is tracked: its own mask is carried at most this far
     forearm_colour: bool = True  # a frame's corridor may follow the hand's colour on to the border
     forearm_length_m: float = 0.25  # strip scored per candidate forearm direction, metres at the wrist's depth
     forearm_colour_min: float = 0.5  # hand-colour posterior every third of a strip must average to be the forearm
@@ -115,9 +118,9 @@ def resolve_settings(settings: dict[str, Any] | None) -> BuiltinSegmenterSetting
             elif key == "shoulder_offset_m":
                 value = tuple(float(v) for v in value)
                 positive = len(value) == 3
-            elif key in ("person_prior", "forearm_colour"):
+            elif key in ("person_prior", "forearm_colour", "prior_attached"):
                 value, positive = bool(value), True
-            elif key == "propagate_frames":
+            elif key in ("propagate_frames", "lost_hand_carry_frames"):
                 value = int(value)
                 positive = value >= 0
             else:
@@ -694,6 +697,31 @@ def prior_precision(prior: np.ndarray, bones: np.ndarray, region: np.ndarray, cf
     return float((found & region[tracked]).sum() / total) if total else float("nan")
 
 
+def attached_prior(prior: np.ndarray, bones: np.ndarray, cfg: BuiltinSegmenterSettings) -> np.ndarray:
+    """(T, h, w) float32: the person prior ``prior`` kept only in its connected components
+    above ``prior_probable`` that touch the frame's drawn hand or arm ``bones`` (T, h, w) and
+    cover at most ``prior_attached_max_area`` of the frame; 0 elsewhere.
+
+    For a chunk whose prior fails :func:`prior_precision` (it calls the scene a person: kitchen
+    017's red tray and floor mat), the prior is still right next to the hand it found, where a
+    shadowed forearm has neither the hand's colour nor motion. A component that large is the
+    scene the prior merged with the arm (017 frame 12: 93 % of the frame), and propagation
+    would carry it into the frames around."""
+    out = np.zeros(prior.shape, np.float32)
+    limit = cfg.prior_attached_max_area * prior[0].size if len(prior) else 0.0
+    for t in np.flatnonzero(bones.reshape(len(bones), -1).any(axis=1)):
+        found = prior[t] > cfg.prior_probable
+        if not (found & bones[t]).any():
+            continue
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(found.astype(np.uint8))
+        touching = np.unique(labels[found & bones[t]])
+        keep = [k for k in touching if k > 0 and stats[k, cv2.CC_STAT_AREA] <= limit]
+        if keep:
+            kept = np.isin(labels, keep)
+            out[t][kept] = prior[t][kept]
+    return out
+
+
 def segment_episode(
     frames: np.ndarray,
     bones: np.ndarray,
@@ -801,35 +829,38 @@ def _carry(out: np.ndarray, start: Callable[[int], np.ndarray | None], into: np.
 
 def propagate_masks(frames: np.ndarray, masks: np.ndarray, seeded: np.ndarray, diffs: np.ndarray, colour: Callable[[int], np.ndarray],
                     cfg: BuiltinSegmenterSettings, hand_bones: dict[str, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
-    """Masks carried by optical flow, one frame at a time for at most ``propagate_frames``
-    frames, each step refined by GrabCut (:class:`_Carrier`); forward and backward results
-    are united. A hand the landmarker loses for a moment keeps its arm masked:
+    """Masks carried by optical flow, one frame at a time, each step refined by GrabCut
+    (:class:`_Carrier`); forward and backward results are united. A hand the landmarker loses
+    keeps its arm masked:
 
     - into the frames without seeds (no tracked hand, no trusted prior), the whole mask of the
-      nearest seeded frame;
+      nearest seeded frame, for at most ``propagate_frames`` frames;
     - into the frames where one hand is lost while another is still tracked, that hand's own
       mask (the components touching its bones ``hand_bones[side]``, (T, h, w) bool) from the
-      nearest frame that tracks it. Without this a hand resting still while the landmarker
-      finds only the other one (kitchen clip 012, 013, 018) stays in the frame, and the fill
-      copies it from there into the frames where it is masked.
+      nearest frame that tracks it, for at most ``lost_hand_carry_frames``. Without this a hand
+      resting still while the landmarker finds only the other one (kitchen clip 012, 013, 018)
+      stays in the frame, and the fill copies it from there into the frames where it is masked.
+      Such a hand rests: on the kitchen clip it is up to 24 frames from the nearest frame that
+      tracks it, hence the longer limit. A carried mask the frame does not support still dies
+      away, since each step keeps only its eroded core certain.
 
     ``colour``: t → (h, w) colour posterior of frame t (looked up per frame: the whole
     chunk's would be T × h × w float64); ``seeded``: (T,) frames segmented from seeds."""
     T = len(frames)
-    if cfg.propagate_frames <= 0 or not seeded.any():
+    if max(cfg.propagate_frames, cfg.lost_hand_carry_frames) <= 0 or not seeded.any():
         return masks
     out = masks.copy()
     step = _Carrier(frames, diffs, colour, cfg)
-    if not seeded.all():
+    if cfg.propagate_frames > 0 and not seeded.all():
         _carry(out, lambda t: masks[t] if seeded[t] else None, ~seeded, cfg.propagate_frames, step)
     tracked = {side: b.reshape(T, -1).any(axis=1) for side, b in (hand_bones or {}).items()}
     hands_tracked = sum(tracked.values(), np.zeros(T, int))  # per frame
     for side, bones in (hand_bones or {}).items():
         found = tracked[side]
         lost = ~found & (hands_tracked > found)  # this hand lost, another one tracked
-        if found.any() and lost.any():
+        if cfg.lost_hand_carry_frames > 0 and found.any() and lost.any():
             _carry(out, lambda t, bones=bones, found=found: keep_touching(masks[t], bones[t]) if found[t] else None,
-                   lost, cfg.propagate_frames, step)  # fmt: skip
+                   lost, cfg.lost_hand_carry_frames, step)  # fmt: skip
     return out
 
 
@@ -955,9 +986,11 @@ def segment_arms(
 
     Frames without a tracked hand get the mask of the nearest tracked one carried by optical
     flow (``propagate_frames``), a hand lost while another is tracked its own mask the same
-    way (:func:`propagate_masks`), and, where the person prior agrees with the keypoints in the
-    chunk (``prior_min_precision``), its confident pixels seed GrabCut in every frame: every
-    arm of the person, not only the tracked ones, as A.4's "person" prompt. A chunk without
+    way (``lost_hand_carry_frames``, :func:`propagate_masks`), and, where the person prior
+    agrees with the keypoints in the chunk (``prior_min_precision``), its confident pixels seed
+    GrabCut in every frame: every arm of the person, not only the tracked ones, as A.4's
+    "person" prompt. Where it does not agree, only its components touching a hand are kept
+    (``prior_attached``, :func:`attached_prior`). A chunk without
     any tracked hand or recorded arm gets empty masks."""
     cfg = resolve_settings(settings)
     frames = np.asarray(frames)
@@ -998,12 +1031,14 @@ def segment_arms(
     wide |= bones
     if cfg.person_prior:
         precision = prior_precision(prior, bones, region, cfg)
-        if precision >= cfg.prior_min_precision:
+        trusted = precision >= cfg.prior_min_precision
+        if not trusted:  # the prior disagrees with the keypoints here (e.g. it calls the scene a person)
+            prior = attached_prior(prior, bones, cfg) if cfg.prior_attached else np.zeros_like(prior)
+        if prior.any():
             near, far = prior_regions(prior, cfg)
             region |= near
             wide |= far
-        else:  # the prior disagrees with the keypoints here (e.g. it calls the scene a person)
-            prior = np.zeros_like(prior)
-        log.debug("person prior: %.2f of it inside the arm corridors, %s", precision, "used" if prior.any() else "not used")
+        log.debug("person prior: %.2f of it inside the arm corridors, %s", precision,
+                  "used" if trusted else "used where it touches a hand" if prior.any() else "not used")  # fmt: skip
     masks = segment_episode(small, bones, region, wide, diffs, prior, cfg, hand_bones)
     return upsample_masks(masks, (H, W))

@@ -493,7 +493,10 @@ properties:
                   prior_region: {$ref: "#/definitions/fraction"}
                   region_grow: {$ref: "#/definitions/fraction"}
                   prior_min_precision: {$ref: "#/definitions/fraction"}
+                  prior_attached: {type: boolean}
+                  prior_attached_max_area: {$ref: "#/definitions/fraction"}
                   propagate_frames: {$ref: "#/definitions/nonnegative_int"}
+                  lost_hand_carry_frames: {$ref: "#/definitions/nonnegative_int"}
                   shoulder_offset_m: {type: array, items: {type: number}, minItems: 3, maxItems: 3}
                   entry_max_angle_deg: {type: number, exclusiveMinimum: 0, maximum: 180}
                   arm_radius_m: {$ref: "#/definitions/positive_number"}
