@@ -58,7 +58,7 @@ def main() -> None:
     parser.add_argument("--timeout-s", type=float, default=600.0)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        repo = copy_repo(Path(tmp) / "repo")
+        repo = copy_repo(Path(tmp) / "repo", shipped=True)
         last = ""
         for n in args.sizes:
             seconds, peak_gb, jobs = plan(repo, n, args.episodes_per_job, args.timeout_s)

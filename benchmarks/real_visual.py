@@ -119,7 +119,7 @@ def prepare_workdir(work: Path, videos: list[Path], max_duration_s: float | None
     folder.mkdir(parents=True)
     for path in videos:
         (folder / path.name).symlink_to(path.resolve())
-    repo = copy_repo(work / "repo")
+    repo = copy_repo(work / "repo", shipped=True)
     head = subprocess.run(
         ["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True
     ).stdout.strip()

@@ -178,9 +178,9 @@ def main() -> None:
         start = time.perf_counter()
         write_egodex_episode(tmp / "egodex", args.duration_s, args.render_s, width, height, args.layout)
         print(f"# setup: rendered and wrote the {width}x{height} EgoDex-layout episode in {time.perf_counter() - start:.0f} s", flush=True)
-        runs = {"working": run_workflow(copy_repo(tmp / "repo"), tmp / "egodex", args.robots, args.cores)}
+        runs = {"working": run_workflow(copy_repo(tmp / "repo", shipped=True), tmp / "egodex", args.robots, args.cores)}
         if args.baseline:
-            runs["source size"] = run_workflow(copy_repo(tmp / "repo-source-size"), tmp / "egodex", args.robots,
+            runs["source size"] = run_workflow(copy_repo(tmp / "repo-source-size", shipped=True), tmp / "egodex", args.robots,
                                                args.cores, {"max_side_px": None})  # fmt: skip
         for name, run in runs.items():
             meta = run["meta"]

@@ -89,11 +89,13 @@ def copy_tree_files(dest: Path) -> None:
 TEST_INPAINT = {"inpaint": {"settings": {"builtin": {"max_sources": 16, "near_sources": 8, "flow_refine": False}}}}
 
 
-def copy_repo(dest: Path) -> Path:
+def copy_repo(dest: Path, shipped: bool = False) -> Path:
     """Copy the files git tracks or would track (not ignored) into ``dest``, with
-    ``TEST_INPAINT`` set in its ``params.yaml``; git-init it."""
+    ``TEST_INPAINT`` set in its ``params.yaml`` unless ``shipped`` (the benchmarks measure the
+    settings ``params.yaml`` ships); git-init it."""
     copy_tree_files(dest)
-    set_params(dest, TEST_INPAINT)
+    if not shipped:
+        set_params(dest, TEST_INPAINT)
     for args in (["init", "-q"], ["add", "-A"], ["commit", "-qm", "copy"]):
         git(dest, *args)
     return dest
