@@ -83,9 +83,10 @@ def copy_tree_files(dest: Path) -> None:
 
 # Every workflow a test runs fills with a third of the shipped source budget and without the
 # flow refinement: the fill took a sixth of a test workflow's CPU time at the shipped 48
-# sources, the refinement a third of what was left (a bimanual test episode: 1.67 CPU-s with
-# it, 1.10 without), and no workflow test reads the fill's quality (tests/test_inpaint.py runs
-# the shipped settings and the refinement on its own fixtures).
+# sources, the refinement a third of what was left (the shared run's bimanual episode:
+# 2.15 CPU-s with it, 1.35 without; benchmarks/workflow_test_fill.py), and no workflow test
+# reads the fill's quality (tests/test_inpaint.py runs the shipped settings and the
+# refinement on its own fixtures).
 TEST_INPAINT = {"inpaint": {"settings": {"builtin": {"max_sources": 16, "near_sources": 8, "flow_refine": False}}}}
 
 
