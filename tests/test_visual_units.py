@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from ego2robot.errors import ConfigError
 from ego2robot.visual import composite
 from ego2robot.visual import mask_postprocess as mp
 
@@ -65,7 +67,10 @@ def test_close_fills_a_thin_crack():
     mask = np.zeros((1, 30, 30), bool)
     mask[0, 5:25, 5:25] = True
     mask[0, 15, 5:25] = False
-    assert mp.close(mask, 5)[0, 15, 10:20].all()
+    for shape in mp.KERNEL_SHAPES:
+        assert mp.close(mask, 5, shape)[0, 15, 10:20].all(), shape
+    with pytest.raises(ConfigError, match="close_kernel_shape"):
+        mp.close(mask, 5, "disc")
 
 
 def _frames():
