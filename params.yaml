@@ -221,6 +221,7 @@ masks:
     keep_own_pixels: true    # not from the paper: a frame replaced by (ii) keeps its own mask too, united with the nearest valid one (a recorded arm drawn as certain person is never dropped; docs/decisions.md); false = the paper's replacement
     close_kernel_px: 5       # A.4 Post-processing (iii): morphological close kernel size (5×5)
     close_kernel_shape: ellipse  # A.4 Post-processing (iii): elliptical kernel
+    temporal_close_frames: 3 # not from the paper: (iv) a pixel masked in one of the 3 frames before and one of the 3 after is masked now (a forearm dropped for a frame is otherwise copied back by the fill as a ghost; docs/visual.md); 0 = off
 
 # ---------------------------------------------------------------------------------------
 # Hand/arm removal (stage `inpaint`).

@@ -161,7 +161,8 @@ def test_sam3_chunks_are_merged_like_the_builtins(checkpoints, monkeypatch):
     params = {"segmenter": "sam3", "settings": {"sam3": settings}, "text_prompt": "person", "anchor": "middle",
               "chunk_frames": 4, "chunk_overlap_frames": 1,
               "postprocess": {"max_gap_fill_frames": 0, "min_area_ratio": 0.0, "median_window_frames": 1,
-                              "keep_own_pixels": True, "close_kernel_px": 1, "close_kernel_shape": "ellipse"}}  # fmt: skip
+                              "keep_own_pixels": True, "close_kernel_px": 1, "close_kernel_shape": "ellipse",
+                              "temporal_close_frames": 0}}  # fmt: skip
     got = segment_episode(frames, {}, np.eye(3), params)
     segment = make_segmenter(settings)
     expected = np.zeros(frames.shape[:3], bool)

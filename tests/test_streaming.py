@@ -51,15 +51,17 @@ def test_packed_postprocess_equals_the_unpacked_one():
     masks[30:35] = False  # one too long to fill
     masks[12] &= yy < 8  # a small frame that (ii) replaces
     closed = {}
-    for keep_own, shape in ((True, "ellipse"), (False, "ellipse"), (True, "rect")):
+    for keep_own, shape, k in ((True, "ellipse", 3), (False, "ellipse", 3), (True, "rect", 3), (True, "ellipse", 0)):
         params = {"max_gap_fill_frames": 3, "min_area_ratio": 0.5, "median_window_frames": 11,
-                  "keep_own_pixels": keep_own, "close_kernel_px": 5, "close_kernel_shape": shape}  # fmt: skip
+                  "keep_own_pixels": keep_own, "close_kernel_px": 5, "close_kernel_shape": shape,
+                  "temporal_close_frames": k}  # fmt: skip
         expected = postprocess(masks, params)
         got = visual_io.unpack(postprocess_packed(visual_io.pack(masks), W, params), W)
         assert np.array_equal(got, expected)
         if keep_own:
-            closed[shape] = expected
-    assert not np.array_equal(closed["ellipse"], closed["rect"])  # the kernel's shape is read
+            closed[shape, k] = expected
+    assert not np.array_equal(closed["ellipse", 3], closed["rect", 3])  # the kernel's shape is read
+    assert not np.array_equal(closed["ellipse", 3], closed["ellipse", 0])  # and the temporal close
 
 
 def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path):

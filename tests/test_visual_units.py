@@ -63,6 +63,23 @@ def test_a_replaced_small_mask_keeps_its_own_pixels():
     assert np.array_equal(kept[5], masks[5])
 
 
+def test_temporal_close_restores_a_dropped_forearm_and_does_not_grow_a_moving_edge():
+    T, H, W = 9, 20, 40
+    masks = np.zeros((T, H, W), bool)
+    masks[:, 5:15, 5:15] = True  # a resting forearm...
+    masks[4, 5:15, 5:10] = False  # ...that the segmenter drops in frame 4 for half its width
+    for t in range(T):
+        masks[t, 2:4, 20 + 2 * t : 24 + 2 * t] = True  # a hand moving right, 2 px a frame
+    out = mp.temporal_close(masks, 3)
+    assert out[4, 5:15, 5:15].all()  # restored
+    assert np.array_equal(out[:, 2:4], masks[:, 2:4])  # the moving edge is where it was
+    assert np.array_equal(out[[0, -1]], masks[[0, -1]])  # no side to close with
+    assert np.array_equal(mp.temporal_close(masks, 0), masks)
+    gap = masks.copy()
+    gap[4:7, 5:15, 5:10] = False  # dropped for three frames: k = 1 sees no pixel before and after
+    assert not mp.temporal_close(gap, 1)[5, 5:15, 5:10].any() and mp.temporal_close(gap, 3)[5, 5:15, 5:10].all()
+
+
 def test_close_fills_a_thin_crack():
     mask = np.zeros((1, 30, 30), bool)
     mask[0, 5:25, 5:25] = True

@@ -11,10 +11,17 @@ chunks are merged by bitwise OR (:func:`merge_chunks`). Then, in order:
       not the paper's) the frame keeps its own pixels as well, united with that mask: what
       the segmenter found in a frame, such as a recorded arm drawn as certain person, is
       never dropped for a neighbour's shape, which lies where the arm was, not where it is;
-(iii) a morphological close with a 5 × 5 elliptical kernel (:func:`close`).
+(iii) a morphological close with a 5 × 5 elliptical kernel (:func:`close`);
+(iv)  not from the paper: a temporal close over ``temporal_close_frames`` either side
+      (:func:`temporal_close`). A pixel masked in one of the k frames before and in one of
+      the k frames after is masked now: a forearm the segmenter drops for a frame or two
+      is otherwise a person-free source for the fill, which copies it into its neighbours
+      as a ghost arm (kitchen 004; docs/visual.md).
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import cv2
 import numpy as np
@@ -120,11 +127,26 @@ def close(masks: np.ndarray, kernel: int, shape: str) -> np.ndarray:
     return np.stack([cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_CLOSE, element) > 0 for m in masks])
 
 
+def temporal_close(masks: np.ndarray, frames: int) -> np.ndarray:
+    """(iv): m'_t = m_t ∪ ((m_{t−k} ∪ … ∪ m_{t−1}) ∩ (m_{t+1} ∪ … ∪ m_{t+k})), k = ``frames``,
+    from the masks as given (no step sees another's result). An edge that moves one way
+    never satisfies both sides, so a moving arm does not grow; a pixel the arm covers
+    before and after but the mask misses now is added. The first and last frame have no
+    side to close with and stay as they are."""
+    out = masks.copy()
+    if frames <= 0:
+        return out
+    for t in range(1, len(masks) - 1):
+        out[t] |= masks[max(0, t - frames) : t].any(axis=0) & masks[t + 1 : t + 1 + frames].any(axis=0)
+    return out
+
+
 def postprocess(masks: np.ndarray, params: dict) -> np.ndarray:
-    """(i) → (ii) → (iii) with ``params`` = params.yaml's ``masks.postprocess``."""
+    """(i) → (ii) → (iii) → (iv) with ``params`` = params.yaml's ``masks.postprocess``."""
     masks = fill_gaps(masks, params["max_gap_fill_frames"])
     masks = replace_small(masks, params["min_area_ratio"], params["median_window_frames"], params["keep_own_pixels"])
-    return close(masks, params["close_kernel_px"], params["close_kernel_shape"])
+    masks = close(masks, params["close_kernel_px"], params["close_kernel_shape"])
+    return temporal_close(masks, params["temporal_close_frames"])
 
 
 def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray:
@@ -162,4 +184,14 @@ def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray
     element = close_element(params["close_kernel_px"], params["close_kernel_shape"])
     for t in range(len(bits)):
         store(t, cv2.morphologyEx(frame(t).astype(np.uint8), cv2.MORPH_CLOSE, element) > 0)
+    # (iv) temporal close on the packed bits (OR and AND act bit by bit): frames after t are
+    # not rewritten yet, the k frames before are kept as they were
+    k = params["temporal_close_frames"]
+    if k > 0:
+        before: deque[np.ndarray] = deque(maxlen=k)
+        for t in range(len(bits)):
+            own = bits[t].copy()
+            if before and t + 1 < len(bits):
+                bits[t] |= np.bitwise_or.reduce(np.stack(before), axis=0) & np.bitwise_or.reduce(bits[t + 1 : t + 1 + k], axis=0)
+            before.append(own)
     return bits

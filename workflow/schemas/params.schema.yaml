@@ -520,7 +520,7 @@ properties:
         type: object
         additionalProperties: false
         required: [max_gap_fill_frames, min_area_ratio, median_window_frames, keep_own_pixels,
-                   close_kernel_px, close_kernel_shape]
+                   close_kernel_px, close_kernel_shape, temporal_close_frames]
         properties:
           max_gap_fill_frames: {$ref: "#/definitions/nonnegative_int"}
           min_area_ratio: {$ref: "#/definitions/fraction"}
@@ -528,6 +528,7 @@ properties:
           keep_own_pixels: {type: boolean}
           close_kernel_px: {$ref: "#/definitions/count"}
           close_kernel_shape: {enum: [ellipse, rect, cross]}
+          temporal_close_frames: {$ref: "#/definitions/nonnegative_int"}
 
   inpaint:
     type: object
