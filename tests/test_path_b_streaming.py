@@ -130,7 +130,10 @@ def test_streamed_hands_stage_equals_the_in_memory_computation(tmp_path, plugins
     stacked, fps, K = video_source.read_video(cfg, videos / "clip.mp4", FOVY)
     assert np.array_equal(stacked, frames) and fps == FPS and np.array_equal(K, K_WORKING)
     detections, width = stage.detect_hands(iter(frames), hands)
-    masks = segment_episode(frames, stage._first_lift(associate(detections), K), K, masks_params)
+    # the filter's segmentation: without the temporal close (a hidden hand is not on the person
+    # because the frames around it are)
+    filter_params = {**masks_params, "postprocess": {**masks_params["postprocess"], "temporal_close_frames": 0}}
+    masks = segment_episode(frames, stage._first_lift(associate(detections), K), K, filter_params)
     detections = [drop_outside_mask(d, masks[t], hands["mask_drop_fraction"]) for t, d in enumerate(detections)]
     tracks = stage.tracks_from_detections(detections, None, width, K, hands)
     person = stage.person_masks(tracks, frames.shape[1:3])
@@ -204,7 +207,8 @@ def test_memory_does_not_follow_the_video_length(tmp_path, plugins_registered):
 
 def test_the_mask_filter_segments_at_its_coarser_working_size():
     """hands.mask_filter_max_side_px caps the built-in segmenter's working size for A.1's
-    mask filter only; a smaller size already set and a plug-in's settings are kept."""
+    mask filter only, and the temporal close is off there; a smaller size already set and a
+    plug-in's settings are kept."""
     masks = PARAMS["masks"]
     cap = PARAMS["hands"]["mask_filter_max_side_px"]
     assert cap < masks["settings"]["builtin"]["max_side_px"]
@@ -213,6 +217,10 @@ def test_the_mask_filter_segments_at_its_coarser_working_size():
     assert masks["settings"]["builtin"]["max_side_px"] != cap  # the caller's section is not changed
     assert {k: v for k, v in coarse["settings"]["builtin"].items() if k != "max_side_px"} == {
         k: v for k, v in masks["settings"]["builtin"].items() if k != "max_side_px"
+    }
+    assert masks["postprocess"]["temporal_close_frames"] > 0 and coarse["postprocess"]["temporal_close_frames"] == 0
+    assert {k: v for k, v in coarse["postprocess"].items() if k != "temporal_close_frames"} == {
+        k: v for k, v in masks["postprocess"].items() if k != "temporal_close_frames"
     }
     small = {**masks, "settings": {"builtin": {"max_side_px": 100}, "sam3": {"model_dir": "m"}}}
     assert stage._coarse_segmentation(small, cap)["settings"] == {"builtin": {"max_side_px": 100}, "sam3": {"model_dir": "m"}}

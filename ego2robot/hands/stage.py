@@ -115,11 +115,15 @@ def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any]) -> tuple[
 
 def _coarse_segmentation(masks_params: dict[str, Any], max_side_px: int) -> dict[str, Any]:
     """The ``masks`` section with the built-in segmenter's working size capped at
-    ``max_side_px``; a plug-in segmenter's settings are left as they are."""
+    ``max_side_px`` (a plug-in segmenter's settings are left as they are) and without the
+    temporal close (``postprocess.temporal_close_frames``): that adds where the person was
+    the frames before and after, to keep such pixels out of the fill's sources, and a
+    detection on them is not on the person in its own frame."""
     from ego2robot.visual.stage import with_builtin_segmenter
 
     working = int(((masks_params.get("settings") or {}).get("builtin") or {}).get("max_side_px", max_side_px))
-    return with_builtin_segmenter(masks_params, max_side_px=min(working, max_side_px))
+    coarse = with_builtin_segmenter(masks_params, max_side_px=min(working, max_side_px))
+    return {**coarse, "postprocess": {**coarse["postprocess"], "temporal_close_frames": 0}}
 
 
 def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames: Callable[[], Iterable[np.ndarray]],
