@@ -708,14 +708,14 @@ def attached_prior(prior: np.ndarray, bones: np.ndarray, cfg: BuiltinSegmenterSe
     scene the prior merged with the arm (017 frame 12: 93 % of the frame), and propagation
     would carry it into the frames around."""
     out = np.zeros(prior.shape, np.float32)
-    limit = cfg.prior_attached_max_area * prior[0].size if len(prior) else 0.0
+    limit = cfg.prior_attached_max_area * prior.shape[1] * prior.shape[2]
     for t in np.flatnonzero(bones.reshape(len(bones), -1).any(axis=1)):
         found = prior[t] > cfg.prior_probable
-        if not (found & bones[t]).any():
+        touch = found & bones[t]
+        if not touch.any():
             continue
         _, labels, stats, _ = cv2.connectedComponentsWithStats(found.astype(np.uint8))
-        touching = np.unique(labels[found & bones[t]])
-        keep = [k for k in touching if k > 0 and stats[k, cv2.CC_STAT_AREA] <= limit]
+        keep = [k for k in np.unique(labels[touch]) if stats[k, cv2.CC_STAT_AREA] <= limit]
         if keep:
             kept = np.isin(labels, keep)
             out[t][kept] = prior[t][kept]

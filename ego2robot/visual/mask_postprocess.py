@@ -1,4 +1,4 @@
-"""App. A.4 post-processing of per-frame arm masks, exactly as the paper lists it.
+"""App. A.4 post-processing of per-frame arm masks: the paper's three steps, then one of ours.
 
 Segmentation runs in chunks of 400 frames overlapping by 50; the overlapping frames of two
 chunks are merged by bitwise OR (:func:`merge_chunks`). Then, in order:
