@@ -17,12 +17,28 @@ stages:
       - hands
       - segment
       - vlm
+      # A.1's mask filter runs the masks stage's segmenter: every masks key it reads (not
+      # postprocess.temporal_close_frames, which it turns off; config.mask_filter_params).
+      - masks.segmenter
+      - masks.settings
+      - masks.text_prompt
+      - masks.anchor
+      - masks.chunk_frames
+      - masks.chunk_overlap_frames
+      - masks.postprocess.max_gap_fill_frames
+      - masks.postprocess.min_area_ratio
+      - masks.postprocess.median_window_frames
+      - masks.postprocess.keep_own_pixels
+      - masks.postprocess.close_kernel_px
+      - masks.postprocess.close_kernel_shape
     deps:
       - ego2robot/sources
       - ego2robot/sim
       - ego2robot/io
       - ego2robot/geometry
       - ego2robot/hands
+      - ego2robot/visual
+      - ego2robot/config.py
       - ego2robot/vlm
       - workflow/rules/ingest.smk
       - workflow/rules/hands.smk

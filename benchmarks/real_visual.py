@@ -21,6 +21,11 @@ morphology:
   ``untouch`` is the part of it on pixels more than ``UNTOUCHED_MARGIN_PX`` from the frame's
   fill region, which removal left as they were: an arm the masks missed, or a surface
   (a red floor mat) the segmenter calls person in both videos; the rest is in or at the fill.
+  The column ``spill`` is the share of the episode video's person pixels that lie in frames
+  where the segmenter calls more than ``SPILL_FRAME_SHARE`` of the frame a person (on the
+  kitchen clip: griddle, floor and wall in frames with no arm in view, docs/visual.md), and
+  ``rest`` the ratio over the other frames: a diagnostic of the measure, printed beside it,
+  not a replacement for it.
 - ``residual inpainted_rate`` / ``composite_rate``: among the frames where MediaPipe's hand
   landmarker finds a hand in the episode video, the share where it still finds one in the
   inpainted (composite) frame near an original detection: a detection counts when the
@@ -102,6 +107,7 @@ SOURCE = "my_videos"  # the video source params.yaml ships (adapter: video), ena
 HAND_WIDTHS = 2.0  # a processed-frame hand this close (in hand widths) to an original one is "still there"
 MIN_COMPARED_PX = 50  # completion: frames with fewer compared pixels are left out
 SHEET_ROWS = 6
+SPILL_FRAME_SHARE = 0.5  # a frame whose person pixels cover more than this share is "spill" (the ``spill`` column)
 TILE_WIDTH = 320
 
 Hand = np.ndarray  # (21, 2) image keypoints, pixels
@@ -240,6 +246,8 @@ class ClipResidual:
 
     person_original: int = 0
     person_inpainted: int = 0
+    spill_original: int = 0  # of person_original, in frames where the segmenter calls > SPILL_FRAME_SHARE a person
+    spill_inpainted: int = 0  # of person_inpainted, in the same frames
     untouched_inpainted: int = 0  # of those, away from the fill region (pixels the fill left as they were)
     hand_frames: int = 0  # frames with a hand in the original
     kept_inpainted: int = 0
@@ -256,6 +264,17 @@ class ClipResidual:
     @property
     def person_ratio(self) -> float:
         return self.person_inpainted / max(self.person_original, 1)
+
+    @property
+    def spill_share(self) -> float:
+        """The share of the original's person pixels in the frames the segmenter mostly
+        calls a person (more than ``SPILL_FRAME_SHARE`` of the frame)."""
+        return self.spill_original / max(self.person_original, 1)
+
+    @property
+    def rest_ratio(self) -> float:
+        """``person_ratio`` over the other frames."""
+        return (self.person_inpainted - self.spill_inpainted) / max(self.person_original - self.spill_original, 1)
 
     @property
     def untouched_ratio(self) -> float:
@@ -309,9 +328,13 @@ def measure_episode(episode: Path, repo: Path, morphology: str, tracking: bool, 
             composed = next(composite, None) if composite is not None else None
             counts.frames += 1
             counts.every.append((episode, t))
-            counts.person_original += int(person_pixels(prior(frame)).sum())
+            person = person_pixels(prior(frame))
+            counts.person_original += int(person.sum())
             left = person_pixels(prior(inpainted))
             counts.person_inpainted += int(left.sum())
+            if person.mean() > SPILL_FRAME_SHARE:
+                counts.spill_original += int(person.sum())
+                counts.spill_inpainted += int(left.sum())
             counts.untouched_inpainted += int((left & ~near_fill(regions[t])).sum())
             hands = detectors[0](frame)
             if not hands:
@@ -376,9 +399,9 @@ def evenly_spaced(items: list, k: int) -> list:
 def residuals(repo: Path, clips: list[Path], tracking: bool, out: Path) -> None:
     """The residual figures of every clip, and its contact sheet."""
     morphology = first_morphology(repo)
-    ratios, inpainted_rates, composite_rates = [], [], []
-    print(f"{'clip':<22} {'episodes':>8} {'frames':>6} {'hand fr':>7} {'person':>7} {'untouch':>7} {'inpaint':>7}"
-          f" {'compos':>7} {'s':>5}")  # fmt: skip
+    ratios, rest_ratios, inpainted_rates, composite_rates = [], [], [], []
+    print(f"{'clip':<22} {'episodes':>8} {'frames':>6} {'hand fr':>7} {'person':>7} {'untouch':>7} {'spill':>6}"
+          f" {'rest':>6} {'inpaint':>7} {'compos':>7} {'s':>5}")  # fmt: skip
     for clip in clips:
         name, episodes = clip_episodes(repo, clip)
         if not episodes:
@@ -390,15 +413,20 @@ def residuals(repo: Path, clips: list[Path], tracking: bool, out: Path) -> None:
             measure_episode(episode, repo, morphology, tracking, counts)
         contact_sheet(counts.sheet(), repo, morphology, out / f"{name}.png")
         ratios.append(counts.person_ratio)
+        rest_ratios.append(counts.rest_ratio)
         if counts.hand_frames:  # a clip where the landmarker never finds a hand says nothing here
             inpainted_rates.append(counts.inpainted_rate)
         if counts.composite_frames:
             composite_rates.append(counts.composite_rate)
         print(f"{name:<22} {len(episodes):>8} {counts.frames:>6} {counts.hand_frames:>7} {counts.person_ratio:>7.3f}"
-              f" {counts.untouched_ratio:>7.3f} {counts.inpainted_rate:>7.3f} {counts.composite_rate:>7.3f} {time.perf_counter() - start:>5.0f}",
+              f" {counts.untouched_ratio:>7.3f} {counts.spill_share:>6.3f} {counts.rest_ratio:>6.3f} {counts.inpainted_rate:>7.3f} {counts.composite_rate:>7.3f} {time.perf_counter() - start:>5.0f}",
               flush=True)  # fmt: skip
-    print("# untouch: the part of person on pixels more than"
-          f" {UNTOUCHED_MARGIN_PX} px from the fill region (a missed arm, or a surface called person in both videos)")
+    print(
+        "# untouch: the part of person on pixels more than"
+        f" {UNTOUCHED_MARGIN_PX} px from the fill region (a missed arm, or a surface called person in both videos)"
+    )
+    print(f"# spill: share of the original's person pixels in frames the segmenter calls more than {SPILL_FRAME_SHARE:.0%}"
+          f" a person; rest: person over the other frames; rest median={median(rest_ratios):.3f}")  # fmt: skip
     print(f"# contact sheets: {out}/<clip>.png; composites of {morphology}; hand rates over the {len(inpainted_rates)}"
           " clips where the landmarker found a hand in the original")  # fmt: skip
     print(f"residual person_ratio={median(ratios):.3f}")

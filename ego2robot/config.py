@@ -112,3 +112,35 @@ def inpaint_context_frames(inpaint: dict[str, Any]) -> int:
             return BuiltinInpainterSettings.max_offset_frames
         return int(settings["max_offset_frames"])
     return int(settings.get("context_frames", 40))
+
+
+def mask_filter_params(masks: dict[str, Any], max_side_px: int) -> dict[str, Any]:
+    """The ``masks`` section as A.1's mask filter (Path B's ``hands`` stage) runs the segmenter.
+
+    - The built-in segmenter works at most ``max_side_px`` (``hands.mask_filter_max_side_px``)
+      on its long side: the filter only asks which keypoints lie on the person. A smaller
+      size already set, and a plug-in segmenter's settings, are kept.
+    - Without the temporal close (``postprocess.temporal_close_frames``): that adds where the
+      person was in the frames around, to keep such pixels out of the fill's sources, and a
+      detection on them is not on the person in its own frame.
+
+    The ``hands_video`` rule takes this as its param, so a change to a key the filter does
+    not read (the temporal close) does not rerun the hands stage and all of Path B after it.
+    Its keys come sorted: Snakemake compares params as written, and an overlay that sets a
+    masks key reorders the merged section. The caller's section is not changed; applying it
+    twice gives the same section."""
+    settings = dict(masks.get("settings") or {})
+    builtin = dict(settings.get("builtin") or {})
+    builtin["max_side_px"] = min(int(builtin.get("max_side_px", max_side_px)), int(max_side_px))
+    settings["builtin"] = builtin
+    postprocess = {**(masks.get("postprocess") or {}), "temporal_close_frames": 0}
+    return _sorted_keys({**masks, "settings": settings, "postprocess": postprocess})
+
+
+def _sorted_keys(value: Any) -> Any:
+    """``value`` with every mapping in it rebuilt in sorted key order."""
+    if isinstance(value, dict):
+        return {k: _sorted_keys(value[k]) for k in sorted(value)}
+    if isinstance(value, list):
+        return [_sorted_keys(v) for v in value]
+    return value

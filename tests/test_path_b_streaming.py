@@ -212,7 +212,7 @@ def test_the_mask_filter_segments_at_its_coarser_working_size():
     masks = PARAMS["masks"]
     cap = PARAMS["hands"]["mask_filter_max_side_px"]
     assert cap < masks["settings"]["builtin"]["max_side_px"]
-    coarse = stage._coarse_segmentation(masks, cap)
+    coarse = config.mask_filter_params(masks, cap)
     assert coarse["settings"]["builtin"]["max_side_px"] == cap
     assert masks["settings"]["builtin"]["max_side_px"] != cap  # the caller's section is not changed
     assert {k: v for k, v in coarse["settings"]["builtin"].items() if k != "max_side_px"} == {
@@ -223,4 +223,4 @@ def test_the_mask_filter_segments_at_its_coarser_working_size():
         k: v for k, v in masks["postprocess"].items() if k != "temporal_close_frames"
     }
     small = {**masks, "settings": {"builtin": {"max_side_px": 100}, "sam3": {"model_dir": "m"}}}
-    assert stage._coarse_segmentation(small, cap)["settings"] == {"builtin": {"max_side_px": 100}, "sam3": {"model_dir": "m"}}
+    assert config.mask_filter_params(small, cap)["settings"] == {"builtin": {"max_side_px": 100}, "sam3": {"model_dir": "m"}}

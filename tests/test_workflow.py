@@ -179,6 +179,15 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
         assert (repo / f"data/robot/my_videos/{seg['episode']}/viperx/composite.mp4").is_file()
     _no_exported_frame_shows_the_person(repo, [seg["episode"] for seg in segments])
 
+    # A masks key that A.1's mask filter does not read (the temporal close) reruns the masks
+    # stage and what follows it, not Path B from the hands stage on.
+    overlay = yaml.safe_load((repo / "pb.yaml").read_text())
+    overlay["masks"] = {"postprocess": {"temporal_close_frames": 1}}
+    (repo / "pb.yaml").write_text(yaml.safe_dump(overlay))
+    planned = _job_counts(snakemake(repo, "-n", "--cores", "2", "--configfile", "pb.yaml"))
+    assert planned.get("masks_episode") == len(segments), planned
+    assert not {"hands_video", "segment_video", "episode_from_segment"} & set(planned), planned
+
 
 # Share of the frame by which the person fraction recomputed on the encoded composite may exceed
 # the bar (see _no_exported_frame_shows_the_person).

@@ -28,6 +28,7 @@ import numpy as np
 
 from ego2robot.action import retarget
 from ego2robot.action.trajectory import keypoints_to_world
+from ego2robot.config import mask_filter_params
 from ego2robot.geometry.ego_motion import estimate_camera_motion
 from ego2robot.hands import make_estimator
 from ego2robot.hands.association import associate, confirm_recovered, jump_filter
@@ -113,19 +114,6 @@ def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any]) -> tuple[
     return detections, width
 
 
-def _coarse_segmentation(masks_params: dict[str, Any], max_side_px: int) -> dict[str, Any]:
-    """The ``masks`` section with the built-in segmenter's working size capped at
-    ``max_side_px`` (a plug-in segmenter's settings are left as they are) and without the
-    temporal close (``postprocess.temporal_close_frames``): that adds where the person was
-    the frames before and after, to keep such pixels out of the fill's sources, and a
-    detection on them is not on the person in its own frame."""
-    from ego2robot.visual.stage import with_builtin_segmenter
-
-    working = int(((masks_params.get("settings") or {}).get("builtin") or {}).get("max_side_px", max_side_px))
-    coarse = with_builtin_segmenter(masks_params, max_side_px=min(working, max_side_px))
-    return {**coarse, "postprocess": {**coarse["postprocess"], "temporal_close_frames": 0}}
-
-
 def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames: Callable[[], Iterable[np.ndarray]],
                  width: int, K: np.ndarray, params: dict[str, Any], masks_params: dict[str, Any]) -> list[list[Detection]]:  # fmt: skip
     """A.1's mask filter: the person masks of the visual stage's segmenter (seeded by the
@@ -139,7 +127,7 @@ def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames
     from ego2robot.visual.mask_postprocess import chunk_ranges
     from ego2robot.visual.stage import segment_chunks
 
-    masks_params = _coarse_segmentation(masks_params, int(params["mask_filter_max_side_px"]))
+    masks_params = mask_filter_params(masks_params, int(params["mask_filter_max_side_px"]))
     n = len(detections)
     ranges = chunk_ranges(n, masks_params["chunk_frames"], masks_params["chunk_overlap_frames"])
     bits = segment_chunks(frame_chunks(frames(), ranges), n, _first_lift(assigned, K), K, masks_params)

@@ -317,6 +317,14 @@ def source_params(wildcards):
     return PARAMS["sources"][wildcards.source]
 
 
+def mask_filter_params():
+    """The masks section as the hands stage's mask filter runs it (a masks key it does not
+    read, the temporal close, then does not rerun Path B from the hands stage on)."""
+    return e2r_config.mask_filter_params(
+        PARAMS["masks"], PARAMS["hands"]["mask_filter_max_side_px"]
+    )
+
+
 def episode_mem_mb(copies, window_frames=None, whole=0.0, base_mb=1000):
     """Memory of a job (MB) that holds ``copies`` decoded frames for each of at most
     ``window_frames`` frames (None = the whole episode) plus ``whole`` of a frame for every

@@ -21,7 +21,7 @@ rule hands_video:
     params:
         source=source_params,
         hands=PARAMS["hands"],
-        masks=PARAMS["masks"],
+        masks=mask_filter_params(),
     script:
         "../scripts/hands.py"
 
