@@ -77,6 +77,22 @@ def test_a_static_camera_fills_from_the_frame_the_occluder_left(tmp_path):
     assert np.abs(result.frames[5][inside].astype(int) - texture[inside]).mean() < 1.0
 
 
+def test_the_trace_says_how_far_each_pixel_was_copied_from_and_changes_nothing():
+    texture = _smooth_texture(0)
+    frames = np.repeat(texture[None], 10, axis=0)
+    masks = np.zeros((10, 96, 128), bool)
+    for t in range(10):  # a block sliding 8 px per frame: frames 3 and 7 see all of frame 5's but its middle
+        masks[t, 20:60, 8 + 8 * t : 32 + 8 * t] = True
+        frames[t][masks[t]] = 255
+    settings = {"mask_dilation_px": 1}
+    plain, traced = inpaint_video(frames, masks, settings), inpaint_video(frames, masks, settings, trace=True)
+    assert plain.source_offset is None and np.array_equal(plain.frames, traced.frames)
+    copied = traced.regions & ~traced.unseen
+    assert (traced.source_offset[~copied] == 0).all()
+    assert (traced.source_offset[copied] >= 2).all() and (traced.source_offset[copied] <= 90).all()
+    assert (traced.source_offset[5][masks[5]] == 2).mean() > 0.9  # the nearest allowed frames saw it
+
+
 def test_a_narrower_source_margin_copies_more_of_the_background():
     texture = _smooth_texture(2)
     frames = np.repeat(texture[None], 5, axis=0)

@@ -148,10 +148,12 @@ class InpaintResult(NamedTuple):
     frames: np.ndarray  # (T, H, W, 3) uint8, the filled video
     regions: np.ndarray  # (T, H, W) bool, the pixels that were filled
     unseen: np.ndarray  # (T, H, W) bool, filled spatially: no frame saw their background
+    source_offset: np.ndarray | None = None  # (T, H, W) int16 with trace=True: |s − t| of the nearest source s that filled the pixel, 0 if none
 
 
 def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any] | None = None,
-                  targets: range | None = None, sources: np.ndarray | None = None) -> InpaintResult:  # fmt: skip
+                  targets: range | None = None, sources: np.ndarray | None = None,
+                  trace: bool = False) -> InpaintResult:  # fmt: skip
     """Built-in inpainter (see the module docstring).
 
     ``frames`` (T, H, W, 3) uint8, ``masks`` (T, H, W) bool arm masks. Outside the returned
@@ -161,6 +163,9 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     whose mask is empty because the segmenter had nothing to go on is not known to be free
     of the person; copying from it would paste the arm back (a ghost), so the stage leaves
     such frames out (:func:`person_free`).
+
+    ``trace``: also return, per fill pixel, how far in time its nearest source was
+    (``source_offset``; for benchmarks: what the fill's error is made of).
     """
     s = BuiltinInpainterSettings.from_dict(settings)
     frames = np.asarray(frames)
@@ -175,6 +180,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     registration = FrameTracker(gray, regions, _tracker_settings(s))
     out = frames.copy()
     never = np.zeros_like(regions)
+    offsets = np.zeros(regions.shape, np.int16) if trace else None
     dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST) if s.flow_refine else None
     for t in range(num_frames) if targets is None else targets:
         target = regions[t]
@@ -211,6 +217,9 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
             seen = cv2.erode(seen, np.ones((3, 3), np.uint8))[py, px] > 0
             take = seen & (count < s.samples_per_pixel)
             samples[count[take], np.flatnonzero(take)] = warped[py[take], px[take]]
+            if offsets is not None:
+                first = take & (count == 0)
+                offsets[t, ys[first], xs[first]] = abs(source - t)
             count[take] += 1
             if (count >= s.samples_per_pixel).all():
                 break
@@ -228,7 +237,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     filled_px = int(regions.sum()) if targets is None else int(regions[targets.start : targets.stop].sum())
     log.debug("inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
               filled_px, 100.0 * never.sum() / max(filled_px, 1))  # fmt: skip
-    return InpaintResult(out, regions, never)
+    return InpaintResult(out, regions, never, offsets)
 
 
 def _crop_box(ys: np.ndarray, xs: np.ndarray, margin: int, height: int, width: int) -> tuple[int, int, int, int]:
