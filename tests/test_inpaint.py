@@ -186,3 +186,55 @@ def test_flow_carried_into_a_large_hole_follows_a_smooth_field(monkeypatch):
     monkeypatch.setattr(inpaint, "FLOW_FILL_GRID_SIGMA_PX", float("inf"))  # every scale at full resolution
     exact = inpaint.fill_flow(observed, known)
     assert np.abs(filled - exact)[~known].mean() < 0.01
+
+
+def _tiles(shape=(96, 128), period=8) -> np.ndarray:
+    """Floor-mat-like texture: dark holes on a red grid, ``period`` px apart."""
+    ys, xs = np.mgrid[0 : shape[0], 0 : shape[1]]
+    holes = ((ys % period) < period // 2) & ((xs % period) < period // 2)
+    image = np.empty((*shape, 3), np.uint8)
+    image[:] = (180, 60, 40)
+    image[holes] = (60, 20, 15)
+    return image
+
+
+def test_patchmatch_fills_a_never_seen_region_with_the_scene_not_a_smear():
+    """The pixels no frame saw, filled from a periodic scene whose region is edged by a band
+    of skin the mask missed: PatchMatch puts the scene's texture back (its contrast, none of
+    the skin), Telea a smooth fill; nothing beyond the unseen pixels and that band changes,
+    and the fill is the same on every call."""
+    import cv2
+
+    from ego2robot.visual.inpaint import BuiltinInpainterSettings, fill_unseen
+
+    scene = _tiles()
+    region = np.zeros(scene.shape[:2], bool)
+    region[30:70, 40:90] = True
+    frame = scene.copy()
+    frame[region] = 0  # what the arm left: unknown
+    guard = BuiltinInpainterSettings().spatial_guard_px
+    element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * guard + 1, 2 * guard + 1))
+    band = (cv2.dilate(region.astype(np.uint8), element) > 0) & ~region  # the guard band
+    frame[band] = (225, 180, 150)  # skin just outside the mask
+    fills = {}
+    for method in ("patchmatch", "telea"):
+        s = BuiltinInpainterSettings.from_dict({"spatial_method": method})
+        fills[method] = fill_unseen(frame, region, region, s)
+        away = ~region & ~band  # the band is refilled too (the caller keeps only the unseen pixels)
+        assert np.array_equal(fills[method][away], frame[away])
+    patch = fills["patchmatch"][region].astype(float)
+    again = fill_unseen(frame, region, region, BuiltinInpainterSettings.from_dict({"spatial_method": "patchmatch"}))
+    assert np.array_equal(again, fills["patchmatch"])
+    assert patch.std(axis=0).mean() > 0.6 * scene[region].astype(float).std(axis=0).mean()  # the texture's contrast
+    assert fills["telea"][region].astype(float).std(axis=0).mean() < 0.5 * patch.std(axis=0).mean()  # Telea smears
+    skin = np.abs(patch - np.array([225, 180, 150])).max(axis=1) < 30
+    assert skin.mean() < 0.01  # the guard band is not copied in
+    # against the scene it hid (a periodic one, so its patches are all around): 41 / 17 dB here
+    assert psnr(fills["patchmatch"], scene, region) > psnr(fills["telea"], scene, region) + 10.0
+
+
+def test_an_unknown_spatial_method_is_named():
+    from ego2robot.visual.inpaint import BuiltinInpainterSettings
+
+    with pytest.raises(ConfigError, match="spatial_method"):
+        BuiltinInpainterSettings.from_dict({"spatial_method": "smear"})

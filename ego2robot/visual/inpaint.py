@@ -22,7 +22,12 @@ The built-in is a temporally consistent video inpainter for a moving head camera
    that saw its background (nearest in time first), so codec noise and small registration
    errors average out and neighbouring frames get the same fill (no flicker).
 4. Only pixels that no frame saw (the person covered them the whole episode) are filled
-   spatially by ``cv2.inpaint`` (Telea), from the boundary inward.
+   spatially: by PatchMatch (``spatial_method: patchmatch``, the PyPatchMatch package),
+   which copies patches of the surrounding scene, or by ``cv2.inpaint`` (Telea), which
+   diffuses the boundary's colours inward. On egocentric footage the arm stays in the
+   lower part of the view, so half the fill region or more can be such pixels (kitchen
+   clip: 45–73 % per episode), and Telea's smooth fill of a long region reads as a blurred
+   arm (docs/visual.md).
 
 Pixels outside the fill region are copied, so they stay bit-identical to the source.
 :class:`VideoInpainter` is the plug-in protocol (ProPainter implements it on a GPU with the
@@ -43,6 +48,7 @@ from ego2robot.errors import ConfigError, ShapeError
 from ego2robot.visual.homography import FrameTracker, TrackerSettings
 
 log = logging.getLogger(__name__)
+SPATIAL_METHODS = ("patchmatch", "telea")
 REFINE_MIN_PX = 64  # a source that would fill fewer open pixels is used as the homography warps it (cost)
 FLOW_MIN_PX = 0.5  # flow refinement is skipped where the median flow around the region is below this (registered)
 
@@ -64,7 +70,10 @@ class BuiltinInpainterSettings:
     ransac_max_iters: int = 300  # RANSAC iterations at most per homography (OpenCV's 2000 took 40 % of the fill's time, for the same fill)
     max_context_error: float = 14.0  # a warped source whose band around the region differs from the target's by more (mean |Δ|, grey levels) is misregistered: not copied
     min_inliers: int = 25  # homographies with fewer inlier tracks are not trusted
-    spatial_radius_px: int = 5  # cv2.inpaint neighbourhood for never-seen pixels
+    spatial_method: str = "patchmatch"  # never-seen pixels: "patchmatch" (scene texture) or "telea" (cv2.inpaint)
+    spatial_radius_px: int = 5  # cv2.inpaint neighbourhood for never-seen pixels (telea)
+    patch_radius_px: int = 3  # PatchMatch patch radius: (2r + 1)² pixels compared (patchmatch)
+    patch_context_px: int = 48  # PatchMatch copies from the scene this far around the never-seen pixels (patchmatch)
     spatial_guard_px: int = 4  # pixels this close outside the region are not spatial context (a missed arm edge)
     flow_refine: bool = True  # align each warped source to the target by DIS optical flow (parallax the homography leaves)
     gain_compensation: bool = True  # match each warped source's colour to the target's around the region (exposure, speculars)
@@ -78,7 +87,10 @@ class BuiltinInpainterSettings:
         for name in settings or {}:
             if name not in known:
                 raise ConfigError(f"{key}.{name}", f"unknown setting (known: {sorted(known)})")
-        return replace(cls(), **(settings or {}))
+        out = replace(cls(), **(settings or {}))
+        if out.spatial_method not in SPATIAL_METHODS:
+            raise ConfigError(f"{key}.spatial_method", f"expected one of {list(SPATIAL_METHODS)}, got {out.spatial_method!r}")
+        return out
 
 
 class VideoInpainter(Protocol):
@@ -386,33 +398,50 @@ def person_free(frames: np.ndarray, masks: np.ndarray, max_person: float, prior=
 
 
 def fill_unseen(frame: np.ndarray, unseen: np.ndarray, region: np.ndarray, s: BuiltinInpainterSettings) -> np.ndarray:
-    """Spatial fill (Telea) of the pixels no frame saw. The temporally filled pixels are
-    known context; the ``spatial_guard_px`` band just outside the fill region is not: where
-    the mask missed the arm's edge, that band holds skin or sleeve, and Telea would spread
-    it inward as a blurred arm. The band is filled too, from farther out, but only
-    ``unseen`` pixels are kept by the caller.
+    """Spatial fill of the pixels no frame saw (``s.spatial_method``). The temporally filled
+    pixels are known context; the ``spatial_guard_px`` band just outside the fill region is
+    not: where the mask missed the arm's edge, that band holds skin or sleeve, and the fill
+    would spread it inward (Telea) or copy it (PatchMatch). The band is filled too, from
+    farther out, but only ``unseen`` pixels are kept by the caller.
 
-    Only the crop around ``unseen`` that can reach it is filled (its box grown by the guard
-    band, Telea's radius and a pixel): the fill of a pixel reads known pixels within the
-    radius, so the rest of the frame only cost time (a frame's Telea was most of the
-    inpainting time on small frames). Outside that crop the frame is returned unchanged."""
+    Only a crop around ``unseen`` is filled: for Telea its box grown by the guard band, the
+    radius and a pixel (a pixel's fill reads known pixels within the radius); for PatchMatch
+    grown by ``patch_context_px``, the scene it copies patches from. Outside that crop the
+    frame is returned unchanged."""
     ys, xs = np.nonzero(unseen)
     if not len(ys):
         return frame.copy()
-    reach = max(s.spatial_guard_px, 0) + s.spatial_radius_px + 1
-    y0, y1, x0, x1 = _crop_box(ys, xs, reach, *unseen.shape)
+    guard = max(s.spatial_guard_px, 0)
+    context = guard + (s.spatial_radius_px + 1 if s.spatial_method == "telea" else max(s.patch_context_px, 2 * s.patch_radius_px + 1))
+    y0, y1, x0, x1 = _crop_box(ys, xs, context, *unseen.shape)
     crop = (slice(y0, y1), slice(x0, x1))
     unknown = unseen[crop]
-    if s.spatial_guard_px > 0:
-        g, size = s.spatial_guard_px, 2 * s.spatial_guard_px + 1
-        wide = region[max(y0 - g, 0) : y1 + g, max(x0 - g, 0) : x1 + g].astype(np.uint8)  # the band of region pixels just outside the crop too
+    if guard > 0:
+        size = 2 * guard + 1
+        wide = region[max(y0 - guard, 0) : y1 + guard, max(x0 - guard, 0) : x1 + guard].astype(np.uint8)  # the band of region pixels just outside the crop too
         grown = cv2.dilate(wide, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))) > 0
-        oy, ox = y0 - max(y0 - g, 0), x0 - max(x0 - g, 0)
+        oy, ox = y0 - max(y0 - guard, 0), x0 - max(x0 - guard, 0)
         grown = grown[oy : oy + (y1 - y0), ox : ox + (x1 - x0)]
         unknown = unknown | (grown & ~region[crop])
     out = frame.copy()
-    out[crop] = cv2.inpaint(np.ascontiguousarray(frame[crop]), unknown.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA)
+    if s.spatial_method == "patchmatch":
+        out[crop] = _patchmatch(np.ascontiguousarray(frame[crop]), unknown, s.patch_radius_px)
+    else:
+        out[crop] = cv2.inpaint(np.ascontiguousarray(frame[crop]), unknown.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA)
     return out
+
+
+def _patchmatch(image: np.ndarray, hole: np.ndarray, radius: int) -> np.ndarray:
+    """PatchMatch inpainting (Barnes et al. 2009, as PyPatchMatch implements it) of ``hole``
+    in ``image`` from its other pixels, patches of (2 ``radius`` + 1)². Its random search is
+    reseeded on every call, so the same input gives the same fill (reruns are bit-identical)."""
+    try:
+        from patchmatch import patch_match
+    except ImportError as exc:  # installed by `make` (pyproject.toml)
+        raise ConfigError("inpaint.settings.builtin.spatial_method",
+                          f"'patchmatch' needs the pypatchmatch package ({exc}); or set it to 'telea'") from None  # fmt: skip
+    patch_match.set_random_seed(0)
+    return patch_match.inpaint(image, hole.astype(np.uint8), patch_size=radius)
 
 
 def psnr(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:

@@ -561,7 +561,10 @@ properties:
                   ransac_max_iters: {$ref: "#/definitions/count"}
                   max_context_error: {$ref: "#/definitions/nonnegative_number"}
                   min_inliers: {$ref: "#/definitions/count"}
+                  spatial_method: {enum: [patchmatch, telea]}
                   spatial_radius_px: {$ref: "#/definitions/nonnegative_int"}
+                  patch_radius_px: {$ref: "#/definitions/count"}
+                  patch_context_px: {$ref: "#/definitions/count"}
                   spatial_guard_px: {$ref: "#/definitions/nonnegative_int"}
                   unmasked_source_max_person: {$ref: "#/definitions/fraction"}
                   flow_refine: {type: boolean}
