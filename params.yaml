@@ -247,6 +247,7 @@ inpaint:
       spatial_radius_px: 5     # cv2.inpaint (Telea) neighbourhood radius, pixels, for pixels no frame saw (telea)
       patch_radius_px: 3       # PatchMatch patch radius, pixels: (2r + 1)² compared (patchmatch)
       patch_context_px: 48     # PatchMatch copies patches from the scene this many pixels around the never-seen pixels (patchmatch)
+      spatial_carry: true      # a spatial fill moves on with the camera into the next targets from the frame that made it (else drawn anew per frame: PatchMatch flickers; docs/visual.md)
       flow_refine: true        # align each warped source to the target by DIS optical flow, measured around the region and carried into it (the parallax a homography leaves)
       gain_compensation: true  # per-channel gain matching each warped source to the target on the ring around the region (exposure, speculars)
       context_px: 24           # width of the band around the region that the flow refinement and the gain read, pixels

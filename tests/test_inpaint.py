@@ -238,3 +238,24 @@ def test_an_unknown_spatial_method_is_named():
 
     with pytest.raises(ConfigError, match="spatial_method"):
         BuiltinInpainterSettings.from_dict({"spatial_method": "smear"})
+
+
+def test_a_spatial_fill_moves_with_the_camera_into_the_next_frames():
+    """A camera panning 2 px per frame over a scene, an arm held still in its view (so no
+    frame sees behind it): with the carry, each frame's spatial fill is the first frame's,
+    shifted with the scene; drawn anew per frame, PatchMatch's fill changes from frame to
+    frame."""
+    texture = _smooth_texture(3, (96, 160, 3))
+    frames = np.stack([texture[:, 2 * t : 2 * t + 128] for t in range(8)])
+    masks = np.zeros(frames.shape[:3], bool)
+    masks[:, 30:70, 40:90] = True
+    frames[masks] = 255
+    change = {}
+    for carry in (True, False):
+        result = inpaint_video(frames, masks, {"mask_dilation_px": 1, "spatial_carry": carry})
+        assert result.unseen[:, 40:60, 55:75].all()  # behind the arm: never seen
+        # frame t's pixel x shows what frame 0 showed at x + 2t
+        steps = [np.abs(result.frames[t][31:69, 41:80].astype(int) - result.frames[0][31:69, 41 + 2 * t : 80 + 2 * t]).mean()
+                 for t in range(1, 6)]  # fmt: skip
+        change[carry] = float(np.median(steps))
+    assert change[True] < 2.0 < 4 * change[True] < change[False], change

@@ -27,7 +27,12 @@ The built-in is a temporally consistent video inpainter for a moving head camera
    diffuses the boundary's colours inward. On egocentric footage the arm stays in the
    lower part of the view, so half the fill region or more can be such pixels (kitchen
    clip: 45–73 % per episode), and Telea's smooth fill of a long region reads as a blurred
-   arm (docs/visual.md).
+   arm (docs/visual.md). A fill synthesised that way is carried into the next targets
+   (``spatial_carry``): the frame where it was made is a key, warped into each later target
+   by their homography for the pixels that target's sources also never saw, so the
+   synthesised scene moves with the camera instead of being drawn anew in every frame
+   (PatchMatch's per-frame choice of patches flickers); only what the key does not cover is
+   synthesised again, and a target where most of it is becomes the next key.
 
 Pixels outside the fill region are copied, so they stay bit-identical to the source.
 :class:`VideoInpainter` is the plug-in protocol (ProPainter implements it on a GPU with the
@@ -74,6 +79,7 @@ class BuiltinInpainterSettings:
     spatial_radius_px: int = 5  # cv2.inpaint neighbourhood for never-seen pixels (telea)
     patch_radius_px: int = 3  # PatchMatch patch radius: (2r + 1)² pixels compared (patchmatch)
     patch_context_px: int = 48  # PatchMatch copies from the scene this far around the never-seen pixels (patchmatch)
+    spatial_carry: bool = True  # a spatial fill is carried into later targets from its key frame (module docstring, step 4)
     spatial_guard_px: int = 4  # pixels this close outside the region are not spatial context (a missed arm edge)
     flow_refine: bool = True  # align each warped source to the target by DIS optical flow (parallax the homography leaves)
     gain_compensation: bool = True  # match each warped source's colour to the target's around the region (exposure, speculars)
@@ -194,6 +200,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     never = np.zeros_like(regions)
     offsets = np.zeros(regions.shape, np.int16) if trace else None
     dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST) if s.flow_refine else None
+    key: int | None = None  # the frame whose spatial fill is carried (step 4)
     for t in range(num_frames) if targets is None else targets:
         target = regions[t]
         if not target.any():
@@ -245,7 +252,13 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
         unseen[ys[count == 0], xs[count == 0]] = True
         never[t] = unseen
         if unseen.any():
-            out[t][unseen] = fill_unseen(out[t], unseen, target, s)[unseen]
+            left = unseen
+            if s.spatial_carry and key is not None and abs(t - key) <= s.max_offset_frames:
+                left = carry_spatial_fill(out, never, key, t, unseen, registration, box)
+            if left.any():
+                out[t][left] = fill_unseen(out[t], left, target, s)[left]
+            if s.spatial_carry and left.sum() > 0.5 * unseen.sum():
+                key = t  # most of this spatial fill is new: later targets carry it from here
     filled_px = int(regions.sum()) if targets is None else int(regions[targets.start : targets.stop].sum())
     log.debug("inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
               filled_px, 100.0 * never.sum() / max(filled_px, 1))  # fmt: skip
@@ -395,6 +408,25 @@ def person_free(frames: np.ndarray, masks: np.ndarray, max_person: float, prior=
     for t in np.flatnonzero(empty):
         usable[t] = float(person_pixels(prior(frames[t])).mean()) < max_person
     return usable
+
+
+def carry_spatial_fill(out: np.ndarray, never: np.ndarray, key: int, t: int, unseen: np.ndarray,
+                       registration: FrameTracker, box: tuple[int, int, int, int]) -> np.ndarray:  # fmt: skip
+    """Frame ``key``'s spatially filled pixels (``never[key]``) warped into target ``t`` by
+    their homography, written into ``out[t]`` where ``t``'s ``unseen`` pixels fall on them
+    (pixels one step inside the warped fill, where bilinear samples do not reach past it);
+    returns the unseen pixels left for a spatial fill of their own (all of them when the
+    frames cannot be registered)."""
+    H = registration.fit(key, t, registration.chained(key, t))
+    if H is None:
+        return unseen
+    warped, covered = _warp_source(out[key], never[key], H, box)
+    covered = cv2.erode(covered, np.ones((3, 3), np.uint8)) > 0
+    y0, y1, x0, x1 = box
+    take = np.zeros_like(unseen)
+    take[y0:y1, x0:x1] = covered & unseen[y0:y1, x0:x1]
+    out[t][take] = warped[take[y0:y1, x0:x1]]
+    return unseen & ~take
 
 
 def fill_unseen(frame: np.ndarray, unseen: np.ndarray, region: np.ndarray, s: BuiltinInpainterSettings) -> np.ndarray:

@@ -565,6 +565,7 @@ properties:
                   spatial_radius_px: {$ref: "#/definitions/nonnegative_int"}
                   patch_radius_px: {$ref: "#/definitions/count"}
                   patch_context_px: {$ref: "#/definitions/count"}
+                  spatial_carry: {type: boolean}
                   spatial_guard_px: {$ref: "#/definitions/nonnegative_int"}
                   unmasked_source_max_person: {$ref: "#/definitions/fraction"}
                   flow_refine: {type: boolean}
