@@ -64,8 +64,23 @@ def test_packed_postprocess_equals_the_unpacked_one():
     assert not np.array_equal(closed["ellipse", 3], closed["ellipse", 0])  # and the temporal close
 
 
-def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path):
-    frames, masks = _moving_square_video()
+def _held_still_video(num_frames: int = 24, height: int = 48, width: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """The panning scene of :func:`_moving_square_video` with the square held still in the
+    view (an arm that moves with the head): behind it no frame sees, so the spatial fill is
+    carried from block to block."""
+    frames, _ = _moving_square_video(num_frames, height, width)
+    frames = np.stack([cv2.GaussianBlur(np.random.default_rng(3).uniform(0, 255, (height, width + 2 * num_frames, 3)), (0, 0), 1.5)
+                       [:, 2 * t : 2 * t + width] for t in range(num_frames)])  # fmt: skip
+    frames = cv2.normalize(frames, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    masks = np.zeros((num_frames, height, width), bool)
+    masks[:, 16:40, 20:44] = True
+    frames[masks] = 20
+    return frames, masks
+
+
+@pytest.mark.parametrize("scene", ["moving square", "held still"])
+def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path, scene):
+    frames, masks = _moving_square_video() if scene == "moving square" else _held_still_video()
     folder = tmp_path / "episode"
     folder.mkdir()
     video.write_video(folder / "rgb.mp4", frames, 10.0)
@@ -78,7 +93,12 @@ def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path):
     stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
     decoded = video.read_frames(folder / "rgb.mp4")
     whole = inpaint_video(decoded, masks, settings)
-    assert (whole.regions & ~whole.unseen).sum() > 0.5 * whole.regions.sum()  # mostly copied from other frames
+    if scene == "moving square":
+        assert (whole.regions & ~whole.unseen).sum() > 0.5 * whole.regions.sum()  # mostly copied from other frames
+    else:  # the spatial fill is carried across the blocks' edges, as in the whole episode
+        assert whole.unseen[:, 24:32, 28:36].all()
+        redrawn = inpaint_video(decoded, masks, {**settings, "spatial_carry": False})
+        assert not np.array_equal(redrawn.frames[5:], whole.frames[5:])
     store = visual_io.read_inpainted(tmp_path / "inpaint.npz")
     assert np.array_equal(store.region, whole.regions)
     for t in range(len(frames)):

@@ -162,16 +162,25 @@ def _tracker_settings(s: BuiltinInpainterSettings) -> TrackerSettings:
     )
 
 
+class SpatialKey(NamedTuple):
+    """The frame whose spatial fill is carried into later targets (step 4)."""
+
+    frame: int  # its index in the frames given to inpaint_video
+    image: np.ndarray  # (H, W, 3) uint8, the frame as filled
+    never: np.ndarray  # (H, W) bool, its pixels filled spatially
+
+
 class InpaintResult(NamedTuple):
     frames: np.ndarray  # (T, H, W, 3) uint8, the filled video
     regions: np.ndarray  # (T, H, W) bool, the pixels that were filled
     unseen: np.ndarray  # (T, H, W) bool, filled spatially: no frame saw their background
     source_offset: np.ndarray | None = None  # (T, H, W) int16 with trace=True: |s − t| of the nearest source s that filled the pixel, 0 if none
+    spatial_key: SpatialKey | None = None  # the key frame after the last target (pass it on to fill the next targets)
 
 
 def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any] | None = None,
                   targets: range | None = None, sources: np.ndarray | None = None,
-                  trace: bool = False) -> InpaintResult:  # fmt: skip
+                  trace: bool = False, spatial_key: SpatialKey | None = None) -> InpaintResult:  # fmt: skip
     """Built-in inpainter (see the module docstring).
 
     ``frames`` (T, H, W, 3) uint8, ``masks`` (T, H, W) bool arm masks. Outside the returned
@@ -184,6 +193,9 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
 
     ``trace``: also return, per fill pixel, how far in time its nearest source was
     (``source_offset``; for benchmarks: what the fill's error is made of).
+    ``spatial_key``: the key frame whose spatial fill is carried into the first targets
+    (step 4), as an earlier call over earlier targets returned it (index in these frames), so
+    that filling an episode block by block gives what filling it whole does.
     """
     s = BuiltinInpainterSettings.from_dict(settings)
     frames = np.asarray(frames)
@@ -200,7 +212,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     never = np.zeros_like(regions)
     offsets = np.zeros(regions.shape, np.int16) if trace else None
     dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST) if s.flow_refine else None
-    key: int | None = None  # the frame whose spatial fill is carried (step 4)
+    key = spatial_key  # the frame whose spatial fill is carried (step 4)
     for t in range(num_frames) if targets is None else targets:
         target = regions[t]
         if not target.any():
@@ -253,16 +265,16 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
         never[t] = unseen
         if unseen.any():
             left = unseen
-            if s.spatial_carry and key is not None and abs(t - key) <= s.max_offset_frames:
-                left = carry_spatial_fill(out, never, key, t, unseen, registration, box)
+            if s.spatial_carry and key is not None and abs(t - key.frame) <= s.max_offset_frames:
+                left = carry_spatial_fill(out, key, t, unseen, registration, box)
             if left.any():
                 out[t][left] = fill_unseen(out[t], left, target, s)[left]
             if s.spatial_carry and left.sum() > 0.5 * unseen.sum():
-                key = t  # most of this spatial fill is new: later targets carry it from here
+                key = SpatialKey(t, out[t].copy(), unseen)  # most of this spatial fill is new: later targets carry it from here
     filled_px = int(regions.sum()) if targets is None else int(regions[targets.start : targets.stop].sum())
     log.debug("inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
               filled_px, 100.0 * never.sum() / max(filled_px, 1))  # fmt: skip
-    return InpaintResult(out, regions, never, offsets)
+    return InpaintResult(out, regions, never, offsets, key)
 
 
 def _crop_box(ys: np.ndarray, xs: np.ndarray, margin: int, height: int, width: int) -> tuple[int, int, int, int]:
@@ -410,17 +422,17 @@ def person_free(frames: np.ndarray, masks: np.ndarray, max_person: float, prior=
     return usable
 
 
-def carry_spatial_fill(out: np.ndarray, never: np.ndarray, key: int, t: int, unseen: np.ndarray,
+def carry_spatial_fill(out: np.ndarray, key: SpatialKey, t: int, unseen: np.ndarray,
                        registration: FrameTracker, box: tuple[int, int, int, int]) -> np.ndarray:  # fmt: skip
-    """Frame ``key``'s spatially filled pixels (``never[key]``) warped into target ``t`` by
-    their homography, written into ``out[t]`` where ``t``'s ``unseen`` pixels fall on them
-    (pixels one step inside the warped fill, where bilinear samples do not reach past it);
-    returns the unseen pixels left for a spatial fill of their own (all of them when the
-    frames cannot be registered)."""
-    H = registration.fit(key, t, registration.chained(key, t))
+    """The key frame's spatially filled pixels warped into target ``t`` by their homography,
+    written into ``out[t]`` where ``t``'s ``unseen`` pixels fall on them (pixels one step
+    inside the warped fill, where bilinear samples do not reach past it); returns the unseen
+    pixels left for a spatial fill of their own (all of them when the frames cannot be
+    registered)."""
+    H = registration.fit(key.frame, t, registration.chained(key.frame, t))
     if H is None:
         return unseen
-    warped, covered = _warp_source(out[key], never[key], H, box)
+    warped, covered = _warp_source(key.image, key.never, H, box)
     covered = cv2.erode(covered, np.ones((3, 3), np.uint8)) > 0
     y0, y1, x0, x1 = box
     take = np.zeros_like(unseen)

@@ -205,17 +205,36 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
     region_bits = np.zeros_like(masks.bits)
     pixels: list[np.ndarray] = []
     windows = video.iter_chunks(path, [window for _, window in blocks])
+    key = None  # the built-in's spatial fill carried on from block to block (frame index in the episode)
     for (targets, (w0, w1)), (_, frames) in progress(zip(blocks, windows), total=len(blocks), desc="inpaint", unit="block"):
         if len(frames) != w1 - w0:
             raise InputError(path, f"decoded {w0 + len(frames)} frames, episode.json says {meta.num_frames}")
         local = range(targets.start - w0, targets.stop - w0)
         window_masks = masks.frames(w0, w1)
-        filled, regions = inpaint_frames(frames, window_masks, params, targets=local, sources=free(w0, frames, window_masks))
+        sources = free(w0, frames, window_masks)
+        if params["method"] == "builtin":
+            filled, regions, key = _builtin_block(frames, window_masks, params, local, sources, w0, key)
+        else:
+            filled, regions = inpaint_frames(frames, window_masks, params, targets=local, sources=sources)
         for t in local:
             region_bits[w0 + t] = visual_io.pack(regions[t])
             pixels.append(filled[t][regions[t]])
     visual_io.write_inpainted_parts(out_file, region_bits, pixels, meta.width)
     log.info("inpaint: %.2f s/frame", (time.perf_counter() - start) / max(meta.num_frames, 1))
+
+
+def _builtin_block(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any], targets: range, sources: np.ndarray,
+                   start: int, key: Any) -> tuple[np.ndarray, np.ndarray, Any]:  # fmt: skip
+    """One block of the built-in fill, whose frames start at episode frame ``start``; ``key``
+    (episode indices) is the spatial fill carried in from the block before, and the one to
+    carry on is returned (so the blocks give what the whole episode gives)."""
+    from ego2robot.visual.inpaint import inpaint_video
+
+    carried = key._replace(frame=key.frame - start) if key is not None and key.frame >= start else None
+    result = inpaint_video(frames, masks, (params.get("settings") or {}).get("builtin"), targets=targets,
+                           sources=sources, spatial_key=carried)  # fmt: skip
+    out = result.spatial_key
+    return result.frames, result.regions, (out._replace(frame=out.frame + start) if out is not None else None)
 
 
 class _SourceFrames:
