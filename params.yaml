@@ -243,11 +243,11 @@ inpaint:
       ransac_max_iters: 300    # RANSAC iterations at most per homography (OpenCV's 2000 took 40 % of the fill's time, for the same fill)
       max_context_error: 14.0  # a refined source whose band around the region differs from the target's by more (mean |Δ|, grey levels) is misregistered and not copied; 0 = off
       min_inliers: 25          # homographies with fewer inlier tracks than this are not trusted
-      spatial_method: patchmatch  # pixels no frame saw: patchmatch = patches of the surrounding scene (PyPatchMatch); telea = cv2.inpaint, a smooth fill that reads as a blurred arm over long regions (docs/visual.md)
+      spatial_method: telea    # pixels no frame saw: telea = cv2.inpaint, a smooth fill (reads as a blurred arm over long regions); patchmatch = patches of the surrounding scene (PyPatchMatch), which raised the kitchen clip's person_ratio 0.737 -> 0.913 (docs/visual.md)
       spatial_radius_px: 5     # cv2.inpaint (Telea) neighbourhood radius, pixels, for pixels no frame saw (telea)
       patch_radius_px: 3       # PatchMatch patch radius, pixels: (2r + 1)² compared (patchmatch)
       patch_context_px: 48     # PatchMatch copies patches from the scene this many pixels around the never-seen pixels (patchmatch)
-      spatial_carry: true      # a spatial fill moves on with the camera into the next targets from the frame that made it (else drawn anew per frame: PatchMatch flickers; docs/visual.md)
+      spatial_carry: false     # true: a spatial fill moves on with the camera into the next targets from the frame that made it (PatchMatch drawn anew per frame flickers; docs/visual.md)
       flow_refine: true        # align each warped source to the target by DIS optical flow, measured around the region and carried into it (the parallax a homography leaves)
       gain_compensation: true  # per-channel gain matching each warped source to the target on the ring around the region (exposure, speculars)
       context_px: 24           # width of the band around the region that the flow refinement and the gain read, pixels

@@ -1,5 +1,5 @@
-"""The fill of pixels no frame saw, on real frames: Telea, PatchMatch, and PatchMatch carried
-with the camera (the shipped setting), side by side.
+"""The fill of pixels no frame saw, on real frames: Telea (the shipped setting), PatchMatch, and
+PatchMatch carried with the camera, side by side.
 
 On egocentric footage the arm stays in the lower part of the view, so much of what it hides
 is seen by no frame and must be filled spatially. Here the background is known: per clip

@@ -252,7 +252,7 @@ def test_a_spatial_fill_moves_with_the_camera_into_the_next_frames():
     frames[masks] = 255
     change = {}
     for carry in (True, False):
-        result = inpaint_video(frames, masks, {"mask_dilation_px": 1, "spatial_carry": carry})
+        result = inpaint_video(frames, masks, {"mask_dilation_px": 1, "spatial_method": "patchmatch", "spatial_carry": carry})
         assert result.unseen[:, 40:60, 55:75].all()  # behind the arm: never seen
         # frame t's pixel x shows what frame 0 showed at x + 2t
         steps = [np.abs(result.frames[t][31:69, 41:80].astype(int) - result.frames[0][31:69, 41 + 2 * t : 80 + 2 * t]).mean()

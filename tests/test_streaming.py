@@ -89,6 +89,8 @@ def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path, scene):
     (folder / "episode.json").write_text(json.dumps(meta))
     visual_io.write_masks(tmp_path / "masks.npz", masks)
     settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
+    if scene == "held still":  # PatchMatch carried with the camera (an option; docs/visual.md)
+        settings = {**settings, "spatial_method": "patchmatch", "spatial_carry": True}
     params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
     stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
     decoded = video.read_frames(folder / "rgb.mp4")

@@ -22,9 +22,9 @@ The built-in is a temporally consistent video inpainter for a moving head camera
    that saw its background (nearest in time first), so codec noise and small registration
    errors average out and neighbouring frames get the same fill (no flicker).
 4. Only pixels that no frame saw (the person covered them the whole episode) are filled
-   spatially: by PatchMatch (``spatial_method: patchmatch``, the PyPatchMatch package),
-   which copies patches of the surrounding scene, or by ``cv2.inpaint`` (Telea), which
-   diffuses the boundary's colours inward. On egocentric footage the arm stays in the
+   spatially: by ``cv2.inpaint`` (Telea, ``spatial_method: telea``, shipped), which
+   diffuses the boundary's colours inward, or by PatchMatch (``patchmatch``, the
+   PyPatchMatch package), which copies patches of the surrounding scene. On egocentric footage the arm stays in the
    lower part of the view, so half the fill region or more can be such pixels (kitchen
    clip: 45–73 % per episode), and Telea's smooth fill of a long region reads as a blurred
    arm (docs/visual.md). A fill synthesised that way is carried into the next targets
@@ -32,7 +32,9 @@ The built-in is a temporally consistent video inpainter for a moving head camera
    by their homography for the pixels that target's sources also never saw, so the
    synthesised scene moves with the camera instead of being drawn anew in every frame
    (PatchMatch's per-frame choice of patches flickers); only what the key does not cover is
-   synthesised again, and a target where most of it is becomes the next key.
+   synthesised again, and a target where most of it is becomes the next key. PatchMatch
+   and the carry are not shipped: on the real kitchen clip they raised the person
+   segmenter's residual and copied the dark shirt into the fill (docs/visual.md).
 
 Pixels outside the fill region are copied, so they stay bit-identical to the source.
 :class:`VideoInpainter` is the plug-in protocol (ProPainter implements it on a GPU with the
@@ -75,11 +77,11 @@ class BuiltinInpainterSettings:
     ransac_max_iters: int = 300  # RANSAC iterations at most per homography (OpenCV's 2000 took 40 % of the fill's time, for the same fill)
     max_context_error: float = 14.0  # a warped source whose band around the region differs from the target's by more (mean |Δ|, grey levels) is misregistered: not copied
     min_inliers: int = 25  # homographies with fewer inlier tracks are not trusted
-    spatial_method: str = "patchmatch"  # never-seen pixels: "patchmatch" (scene texture) or "telea" (cv2.inpaint)
+    spatial_method: str = "telea"  # never-seen pixels: "telea" (cv2.inpaint) or "patchmatch" (scene texture; docs/visual.md)
     spatial_radius_px: int = 5  # cv2.inpaint neighbourhood for never-seen pixels (telea)
     patch_radius_px: int = 3  # PatchMatch patch radius: (2r + 1)² pixels compared (patchmatch)
     patch_context_px: int = 48  # PatchMatch copies from the scene this far around the never-seen pixels (patchmatch)
-    spatial_carry: bool = True  # a spatial fill is carried into later targets from its key frame (module docstring, step 4)
+    spatial_carry: bool = False  # a spatial fill is carried into later targets from its key frame (module docstring, step 4)
     spatial_guard_px: int = 4  # pixels this close outside the region are not spatial context (a missed arm edge)
     flow_refine: bool = True  # align each warped source to the target by DIS optical flow (parallax the homography leaves)
     gain_compensation: bool = True  # match each warped source's colour to the target's around the region (exposure, speculars)
