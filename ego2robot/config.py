@@ -114,6 +114,14 @@ def inpaint_context_frames(inpaint: dict[str, Any]) -> int:
     return int(settings.get("context_frames", 40))
 
 
+def with_builtin_segmenter(masks: dict[str, Any], **overrides: Any) -> dict[str, Any]:
+    """A copy of the ``masks`` section with the built-in segmenter's settings updated by
+    ``overrides``; the caller's section and other segmenters' settings are left as they are."""
+    settings = dict(masks.get("settings") or {})
+    settings["builtin"] = {**(settings.get("builtin") or {}), **overrides}
+    return {**masks, "settings": settings}
+
+
 def mask_filter_params(masks: dict[str, Any], max_side_px: int) -> dict[str, Any]:
     """The ``masks`` section as A.1's mask filter (Path B's ``hands`` stage) runs the segmenter.
 
@@ -129,12 +137,10 @@ def mask_filter_params(masks: dict[str, Any], max_side_px: int) -> dict[str, Any
     Its keys come sorted: Snakemake compares params as written, and an overlay that sets a
     masks key reorders the merged section. The caller's section is not changed; applying it
     twice gives the same section."""
-    settings = dict(masks.get("settings") or {})
-    builtin = dict(settings.get("builtin") or {})
-    builtin["max_side_px"] = min(int(builtin.get("max_side_px", max_side_px)), int(max_side_px))
-    settings["builtin"] = builtin
+    working = int(((masks.get("settings") or {}).get("builtin") or {}).get("max_side_px", max_side_px))
+    coarse = with_builtin_segmenter(masks, max_side_px=min(working, int(max_side_px)))
     postprocess = {**(masks.get("postprocess") or {}), "temporal_close_frames": 0}
-    return _sorted_keys({**masks, "settings": settings, "postprocess": postprocess})
+    return _sorted_keys({**coarse, "postprocess": postprocess})
 
 
 def _sorted_keys(value: Any) -> Any:

@@ -113,14 +113,6 @@ def _video_matches(episode_dir: Path, meta: episode_io.EpisodeMeta) -> Path:
     return path
 
 
-def with_builtin_segmenter(params: dict[str, Any], **overrides: Any) -> dict[str, Any]:
-    """A copy of the ``masks`` section with the built-in segmenter's settings updated by
-    ``overrides``; the caller's section and other segmenters' settings are left as they are."""
-    settings = dict(params.get("settings") or {})
-    settings["builtin"] = {**(settings.get("builtin") or {}), **overrides}
-    return {**params, "settings": settings}
-
-
 def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, Any]) -> visual_io.PackedMasks:
     """Rule ``masks``: the episode is decoded once, chunk by chunk (A.4's 400-frame chunks)."""
     episode_dir = Path(episode_dir)
@@ -140,7 +132,7 @@ def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, A
 
     arms = episode_io.read_arm_joints(episode_dir, meta.num_frames)
     if synthetic_pixels(meta.provenance):
-        params = with_builtin_segmenter(params, person_prior=False)
+        params = config.with_builtin_segmenter(params, person_prior=False)
     bits = segment_chunks(chunks(), meta.num_frames, hands, meta.intrinsics, params, arms)
     if decoded != meta.num_frames:
         raise InputError(path, f"decoded {decoded} frames, episode.json says {meta.num_frames}")
