@@ -94,7 +94,7 @@ def single_source(frames: np.ndarray, masks: np.ndarray, targets: list[int], off
         region = regions[t][box[0] : box[1], box[2] : box[3]]
         pasted = masks[t][box[0] : box[1], box[2] : box[3]]
         target = frames[t][box[0] : box[1], box[2] : box[3]]
-        ring = cv2.dilate(region.astype(np.uint8), np.ones((2 * s.context_px + 1,) * 2, np.uint8)) > 0
+        ring = inpaint.context_ring(region, s.context_px)
         for k in offsets:
             source = t + k if t + k < len(frames) else t - k
             if not 0 <= source < len(frames):

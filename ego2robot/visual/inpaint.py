@@ -225,7 +225,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
         py, px = ys - y0, xs - x0
         crop_target = target[box[0] : box[1], box[2] : box[3]]
         target_crop = frames[t][box[0] : box[1], box[2] : box[3]]
-        ring = cv2.dilate(crop_target.astype(np.uint8), np.ones((2 * s.context_px + 1,) * 2, np.uint8)) > 0
+        ring = context_ring(crop_target, s.context_px)
         samples = np.zeros((s.samples_per_pixel, len(ys), 3), np.uint8)
         count = np.zeros(len(ys), np.int32)
         for source in _source_order(t, num_frames, s):
@@ -304,6 +304,12 @@ def _warp_source(frame: np.ndarray, free: np.ndarray, H: np.ndarray, box: tuple[
     return warped, _warp_free(free, H, box)
 
 
+def context_ring(region: np.ndarray, context_px: int) -> np.ndarray:
+    """``region`` (h, w) bool grown by ``context_px`` with a square element: the region and
+    the band around it that the refinement, the gain and the context error read."""
+    return cv2.dilate(region.astype(np.uint8), np.ones((2 * context_px + 1,) * 2, np.uint8)) > 0
+
+
 def context_error(target: np.ndarray, warped: np.ndarray, band: np.ndarray) -> float:
     """Mean absolute difference (grey levels, over the RGB channels) between the target
     crop and a warped source on ``band``, the known pixels around the fill region; 0 where
@@ -329,7 +335,7 @@ def refine_source(target: np.ndarray, region: np.ndarray, warped: np.ndarray, se
     ``near``: the region grown by ``context_px`` (the gain's ring), computed when not given.
     """
     if near is None:
-        near = cv2.dilate(region.astype(np.uint8), np.ones((2 * s.context_px + 1,) * 2, np.uint8)) > 0
+        near = context_ring(region, s.context_px)
     known = (seen > 0) & ~region
     if known.sum() < 16:
         return warped, seen

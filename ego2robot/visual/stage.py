@@ -10,7 +10,7 @@ import logging
 import time
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,6 +24,9 @@ from ego2robot.progress import progress
 from ego2robot.visual import depth as depth_lib
 from ego2robot.visual.mask_postprocess import chunk_ranges, postprocess_packed
 from ego2robot.visual.person_prior import synthetic_pixels
+
+if TYPE_CHECKING:
+    from ego2robot.visual.inpaint import SpatialKey
 
 log = logging.getLogger(__name__)
 
@@ -216,7 +219,7 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
 
 
 def _builtin_block(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any], targets: range, sources: np.ndarray,
-                   start: int, key: Any) -> tuple[np.ndarray, np.ndarray, Any]:  # fmt: skip
+                   start: int, key: SpatialKey | None) -> tuple[np.ndarray, np.ndarray, SpatialKey | None]:  # fmt: skip
     """One block of the built-in fill, whose frames start at episode frame ``start``; ``key``
     (episode indices) is the spatial fill carried in from the block before, and the one to
     carry on is returned (so the blocks give what the whole episode gives)."""
