@@ -24,10 +24,10 @@ The built-in is a temporally consistent video inpainter for a moving head camera
 4. Only pixels that no frame saw (the person covered them the whole episode) are filled
    spatially: by ``cv2.inpaint`` (Telea, ``spatial_method: telea``, shipped), which
    diffuses the boundary's colours inward, or by PatchMatch (``patchmatch``, the
-   PyPatchMatch package), which copies patches of the surrounding scene. On egocentric footage the arm stays in the
-   lower part of the view, so half the fill region or more can be such pixels (kitchen
-   clip: 45–73 % per episode), and Telea's smooth fill of a long region reads as a blurred
-   arm (docs/visual.md). A fill synthesised that way is carried into the next targets
+   PyPatchMatch package), which copies patches of the surrounding scene. On egocentric
+   footage the arm stays in the lower part of the view, so half the fill region or more
+   can be such pixels (kitchen clip: 45–72 % per episode), and Telea's smooth fill of a
+   long region reads as a blurred arm (docs/visual.md). A fill synthesised that way is carried into the next targets
    (``spatial_carry``): the frame where it was made is a key, warped into each later target
    by their homography for the pixels that target's sources also never saw, so the
    synthesised scene moves with the camera instead of being drawn anew in every frame
