@@ -43,6 +43,34 @@ def shard_episodes(episodes: list[str], episodes_per_job: int) -> dict[str, list
             for i in range(0, len(episodes), episodes_per_job)}  # fmt: skip
 
 
+def adjacent_episodes(segments: list[dict[str, Any]], episode: str, reach: int) -> dict[str, list[str]]:
+    """The episodes cut from the same video just before and just after ``episode``
+    (``segments``: a segment checkpoint's list, each with ``episode``, ``start_frame`` and
+    ``end_frame``), nearest first: ``{"before": [...], "after": [...]}``.
+
+    A side goes on while the next episode out starts exactly where the last one ends (a gap
+    or an overlap stops it) and until the episodes taken hold ``reach`` frames. Path B's
+    inpaint job copies from their frames too: the background an arm hides near the start or
+    the end of an episode often shows just outside it."""
+    ordered = sorted(segments, key=lambda s: (int(s["start_frame"]), int(s["end_frame"])))
+    index = next((i for i, s in enumerate(ordered) if s["episode"] == episode), None)
+    out: dict[str, list[str]] = {"before": [], "after": []}
+    if index is None or reach <= 0:
+        return out
+    for side, step in (("before", -1), ("after", 1)):
+        edge = int(ordered[index]["start_frame" if step < 0 else "end_frame"])
+        held, j = 0, index + step
+        while held < reach and 0 <= j < len(ordered):
+            segment = ordered[j]
+            if int(segment["end_frame" if step < 0 else "start_frame"]) != edge:
+                break
+            out[side].append(segment["episode"])
+            held += int(segment["end_frame"]) - int(segment["start_frame"])
+            edge = int(segment["start_frame" if step < 0 else "end_frame"])
+            j += step
+    return out
+
+
 class Names(dict):
     """A dict read by attribute too, like Snakemake's named lists (``job.input.episode``)."""
 
@@ -209,7 +237,8 @@ def inpaint_job(smk: Any) -> None:
     """Rule ``inpaint_episode``: ``data/visual/{source}/{episode}/inpaint.npz``."""
     from ego2robot.visual import stage
 
-    stage.run_inpaint(smk.input.episode, smk.input.masks, smk.output.inpaint, smk.params.inpaint)
+    adjacent = getattr(smk.params, "adjacent", None)  # Path B only: {"before": [...], "after": [...]}
+    stage.run_inpaint(smk.input.episode, smk.input.masks, smk.output.inpaint, smk.params.inpaint, adjacent)
 
 
 def depth_job(smk: Any) -> None:

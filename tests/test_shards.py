@@ -72,3 +72,17 @@ def test_sharded_run_equals_per_episode_run_and_reruns_nothing(finished_run, tmp
     assert ("action_episode", "source=synthetic, shard=shard-00000") in jobs
     assert {"depth_episode", "base_episode", "render_episode", "curate_dataset", "export_dataset"} <= {r for r, _ in jobs}
     assert {"ingest_episode", "masks_episode", "inpaint_episode", "reach_map"}.isdisjoint(r for r, _ in jobs)
+
+
+def test_adjacent_episodes_are_the_cuts_that_meet_end_to_start():
+    from ego2robot.workflow import adjacent_episodes
+
+    cuts = [(0, 50), (50, 90), (90, 140), (150, 200), (200, 260), (260, 300)]
+    segments = [{"episode": f"v-{k}", "start_frame": a, "end_frame": b} for k, (a, b) in enumerate(cuts)]
+    segments = segments[::-1]  # the checkpoint's order is not relied on
+    assert adjacent_episodes(segments, "v-1", 90) == {"before": ["v-0"], "after": ["v-2"]}  # v-3 after a gap
+    assert adjacent_episodes(segments, "v-4", 30) == {"before": ["v-3"], "after": ["v-5"]}
+    assert adjacent_episodes(segments, "v-4", 60) == {"before": ["v-3"], "after": ["v-5"]}  # v-2 beyond the gap
+    assert adjacent_episodes(segments, "v-5", 100) == {"before": ["v-4", "v-3"], "after": []}  # nearest first
+    assert adjacent_episodes(segments, "v-5", 0) == {"before": [], "after": []}
+    assert adjacent_episodes(segments, "missing", 90) == {"before": [], "after": []}

@@ -218,3 +218,86 @@ def test_real_pixels_ask_the_person_prior_before_copying_from_an_empty_mask(tmp_
     assert any(not np.array_equal(e, a) for e, a in zip(expected.frames, anywhere.frames))  # the choice matters here
     for t in range(len(frames)):
         assert np.array_equal(store.apply(t, decoded[t]), expected.frames[t]), t
+
+
+def _cut_episodes(tmp_path, frames, masks, cuts, source_file="/videos/kitchen.mp4"):
+    """Episodes cut from one video at ``cuts`` ([start, end) frame ranges), as Path B cuts
+    them: their folders (with ``frame_range`` provenance) and masks files."""
+    out = []
+    for k, (a, b) in enumerate(cuts):
+        provenance = {"adapter": "video", "path": "B", "video": "kitchen", "source_file": source_file,
+                      "frame_range": [a, b]}  # fmt: skip
+        folder = _episode_folder(tmp_path / f"kitchen-{k:03d}", frames[a:b], provenance)
+        visual_io.write_masks(tmp_path / f"masks-{k:03d}.npz", masks[a:b])
+        out.append({"episode": str(folder), "masks": str(tmp_path / f"masks-{k:03d}.npz")})
+    return out
+
+
+def _panning_scene_with_a_held_arm(num_frames=36, height=48, width=64):
+    """A scene panning by one pixel per frame; over frames 12–23 a wide square is held still
+    in the view (an arm moving with the head), so much of what it hides shows only in the
+    frames before and after; elsewhere a small square in a corner (every mask non-empty)."""
+    texture = cv2.GaussianBlur(np.random.default_rng(5).uniform(0, 255, (height, width + num_frames, 3)), (0, 0), 1.5)
+    texture = cv2.normalize(texture, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    clean = np.stack([texture[:, t : t + width] for t in range(num_frames)])
+    masks = np.zeros((num_frames, height, width), bool)
+    masks[:, 40:46, 2:8] = True
+    masks[12:24, 12:36, 18:46] = True
+    frames = clean.copy()
+    frames[masks] = 20
+    return frames, masks, clean
+
+
+def test_adjacent_episodes_are_sources_and_blocks_give_the_whole_video_fill(tmp_path):
+    """Path B: the frames of the episodes cut just before and after extend the video as
+    sources only; block by block the stored fill equals the fill of the extended video in
+    one piece, and it sees more of the background than the episode alone."""
+    from ego2robot.visual.inpaint import fill_regions
+
+    frames, masks, clean = _panning_scene_with_a_held_arm()
+    before, middle, after = _cut_episodes(tmp_path, frames, masks, [(0, 12), (12, 24), (24, 36)])
+    settings = {"max_offset_frames": 8, "min_offset_frames": 2, "max_sources": 6, "min_inliers": 8}
+    params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
+    adjacent = {"before": [before], "after": [after]}
+    stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "with.npz", params, adjacent)
+    stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "alone.npz", params)
+
+    decoded = [video.read_frames(f"{e['episode']}/rgb.mp4") for e in (before, middle, after)]
+    extended = np.concatenate([decoded[0][-8:], decoded[1], decoded[2][:8]])
+    whole = inpaint_video(extended, masks[4:32], settings, targets=range(8, 20))
+    with_adjacent = visual_io.read_inpainted(tmp_path / "with.npz")
+    alone = visual_io.read_inpainted(tmp_path / "alone.npz")
+    for t in range(12):
+        assert np.array_equal(with_adjacent.apply(t, decoded[1][t]), whole.frames[8 + t]), t
+    assert whole.unseen[8:20].sum() < 0.5 * inpaint_video(decoded[1], masks[12:24], settings).unseen.sum()
+
+    def error(store):  # mean |fill − clean scene| over the held square
+        region = fill_regions(masks[12:24], 4) & (np.arange(48)[:, None] > 20)[None] & (np.arange(64) > 10)[None, None]
+        filled = np.stack([store.apply(t, decoded[1][t]) for t in range(12)]).astype(float)
+        return np.abs(filled - clean[12:24])[region].mean()
+
+    assert error(with_adjacent) < 0.75 * error(alone)  # 12.0 against 20.0 grey levels
+
+
+def test_adjacent_episodes_that_do_not_meet_the_episode_are_not_sources(tmp_path):
+    from ego2robot.errors import InputError
+
+    frames, masks, _ = _panning_scene_with_a_held_arm()
+    for name in ("gap", "other", "joined"):
+        (tmp_path / name).mkdir()
+    # a gap of two frames before the middle episode, and one cut from another video after it
+    before, middle = _cut_episodes(tmp_path / "gap", frames, masks, [(0, 10), (12, 24)])
+    (after,) = _cut_episodes(tmp_path / "other", frames, masks, [(24, 36)], source_file="/videos/other.mp4")
+    settings = {"max_offset_frames": 8, "min_offset_frames": 2, "max_sources": 6, "min_inliers": 8}
+    params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
+    stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "alone.npz", params)
+    stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "with.npz", params,
+                      {"before": [before], "after": [after]})  # fmt: skip
+    assert (tmp_path / "alone.npz").read_bytes() == (tmp_path / "with.npz").read_bytes()
+    # an adjacent episode whose masks do not fit its video: one line naming the file
+    (joined,) = _cut_episodes(tmp_path / "joined", frames, masks, [(0, 12)])
+    visual_io.write_masks(tmp_path / "bad.npz", masks[:5])
+    with pytest.raises(InputError, match=r"bad\.npz.*do not match"):
+        stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "x.npz", params,
+                          {"before": [{**joined, "masks": str(tmp_path / "bad.npz")}]})  # fmt: skip
+    assert not (tmp_path / "x.npz").exists()

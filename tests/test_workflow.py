@@ -178,6 +178,15 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
         assert meta["camera_motion"] == "estimated" and meta["provenance"]["path"] == "B"
         assert (repo / f"data/robot/my_videos/{seg['episode']}/viperx/composite.mp4").is_file()
     _no_exported_frame_shows_the_person(repo, [seg["episode"] for seg in segments])
+    # Each episode's fill also copied from the episodes cut next to it (inpaint.adjacent_episodes).
+    assert len(segments) > 1, segments
+    for k, seg in enumerate(segments):
+        line = re.search(r"(\d+) frames of the episodes before and (\d+) after",
+                         (repo / f"logs/inpaint/my_videos/{seg['episode']}.log").read_text())  # fmt: skip
+        counts = tuple(map(int, line.groups())) if line else (0, 0)
+        touching = (k > 0 and segments[k - 1]["end_frame"] == seg["start_frame"],
+                    k + 1 < len(segments) and segments[k + 1]["start_frame"] == seg["end_frame"])  # fmt: skip
+        assert tuple(c > 0 for c in counts) == touching, (seg, counts)
 
     # A masks key that A.1's mask filter does not read (the temporal close) reruns the masks
     # stage and what follows it, not Path B from the hands stage on.

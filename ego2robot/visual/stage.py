@@ -10,7 +10,7 @@ import logging
 import time
 from collections.abc import Iterable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -181,11 +181,19 @@ def inpaint_blocks(num_frames: int, block: int, context: int) -> list[tuple[rang
     return out
 
 
-def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str | Path, params: dict[str, Any]) -> None:
+def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str | Path, params: dict[str, Any],
+                adjacent: dict[str, list[dict[str, str]]] | None = None) -> None:  # fmt: skip
     """Rule ``inpaint``: blocks of ``block_frames`` targets, each with the context frames the
     inpainter reads either side, so memory follows the block, not the episode. For the
     built-in this gives exactly the whole-episode result: a target only reads frames within
-    ``max_offset_frames`` of it, and every one of them is in its block's window."""
+    ``max_offset_frames`` of it, and every one of them is in its block's window.
+
+    ``adjacent`` (Path B, ``inpaint.adjacent_episodes``): the episodes cut from the same
+    video just before and after this one, nearest first, ``{"before": [{"episode": folder,
+    "masks": masks.npz}, ...], "after": [...]}`` (:func:`ego2robot.workflow.adjacent_episodes`).
+    Up to the context's frames of them, with their own masks, extend the video either side as
+    sources only: the fill reads them as it reads the episode's own frames, and only the
+    episode's frames are filled and written."""
     start = time.perf_counter()
     episode_dir = Path(episode_dir)
     meta = episode_io.read_meta(episode_dir)
@@ -193,29 +201,90 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
     masks = visual_io.open_masks(masks_file)
     if masks.shape != (meta.num_frames, meta.height, meta.width):
         raise InputError(masks_file, f"masks {masks.shape} do not match the video ({meta.num_frames}, {meta.height}, {meta.width})")
-    blocks = inpaint_blocks(meta.num_frames, int(params["block_frames"]), config.inpaint_context_frames(params))
+    context = config.inpaint_context_frames(params)
+    before = adjacent_frames(meta, (adjacent or {}).get("before", []), "before", context)
+    after = adjacent_frames(meta, (adjacent or {}).get("after", []), "after", context)
+    if len(before.frames) or len(after.frames):
+        log.info("inpaint: %d frames of the episodes before and %d after are sources too", len(before.frames), len(after.frames))
+    lead, total = len(before.frames), len(before.frames) + meta.num_frames + len(after.frames)
+    # Blocks of the episode's own frames, in the coordinates of the extended video.
+    blocks = [(range(lead + t.start, lead + t.stop), (max(0, lead + t.start - context), min(total, lead + t.stop + context)))
+              for t, _ in inpaint_blocks(meta.num_frames, int(params["block_frames"]), context)]  # fmt: skip
     # Which frames may be copied from, decided once per frame (every frame on rendered pixels,
     # where the prior cannot tell: person_prior.synthetic_pixels).
     free = _SourceFrames(params, check_person=not synthetic_pixels(meta.provenance))
     region_bits = np.zeros_like(masks.bits)
     pixels: list[np.ndarray] = []
-    windows = video.iter_chunks(path, [window for _, window in blocks])
-    key = None  # the built-in's spatial fill carried on from block to block (frame index in the episode)
-    for (targets, (w0, w1)), (_, frames) in progress(zip(blocks, windows), total=len(blocks), desc="inpaint", unit="block"):
-        if len(frames) != w1 - w0:
-            raise InputError(path, f"decoded {w0 + len(frames)} frames, episode.json says {meta.num_frames}")
+    own = video.iter_chunks(path, [(max(0, w0 - lead), min(meta.num_frames, w1 - lead)) for _, (w0, w1) in blocks])
+    key = None  # the built-in's spatial fill carried on from block to block (frame index in the extended video)
+    for (targets, (w0, w1)), (_, own_frames) in progress(zip(blocks, own), total=len(blocks), desc="inpaint", unit="block"):
+        o0, o1 = max(0, w0 - lead), min(meta.num_frames, w1 - lead)
+        if len(own_frames) != o1 - o0:
+            raise InputError(path, f"decoded {o0 + len(own_frames)} frames, episode.json says {meta.num_frames}")
+        frames = np.concatenate([before.frames[w0:], own_frames, after.frames[: max(0, w1 - lead - meta.num_frames)]])
+        window_masks = np.concatenate([before.masks[w0:], masks.frames(o0, o1),
+                                       after.masks[: max(0, w1 - lead - meta.num_frames)]])  # fmt: skip
         local = range(targets.start - w0, targets.stop - w0)
-        window_masks = masks.frames(w0, w1)
         sources = free(w0, frames, window_masks)
         if params["method"] == "builtin":
             filled, regions, key = _builtin_block(frames, window_masks, params, local, sources, w0, key)
         else:
             filled, regions = inpaint_frames(frames, window_masks, params, targets=local, sources=sources)
         for t in local:
-            region_bits[w0 + t] = visual_io.pack(regions[t])
+            region_bits[w0 + t - lead] = visual_io.pack(regions[t])
             pixels.append(filled[t][regions[t]])
     visual_io.write_inpainted_parts(out_file, region_bits, pixels, meta.width)
     log.info("inpaint: %.2f s/frame", (time.perf_counter() - start) / max(meta.num_frames, 1))
+
+
+class AdjacentFrames(NamedTuple):
+    """Frames of the adjacent episodes on one side, in video order, with their masks."""
+
+    frames: np.ndarray  # (n, H, W, 3) uint8
+    masks: np.ndarray  # (n, H, W) bool
+
+
+def adjacent_frames(meta: episode_io.EpisodeMeta, episodes: list[dict[str, str]], side: str,
+                    reach: int) -> AdjacentFrames:  # fmt: skip
+    """The last (``side="before"``) or first (``"after"``) ``reach`` frames of the episodes
+    next to ``meta``'s, nearest first in ``episodes`` (each ``{"episode": folder, "masks":
+    masks.npz}``), in video order. An episode is taken only while it is cut from the same
+    video at the same size and its frame range meets the last one's; else the side stops
+    there (logged). A file that does not match its episode is an :class:`InputError`."""
+    size = (meta.height, meta.width)
+    none = AdjacentFrames(np.zeros((0, *size, 3), np.uint8), np.zeros((0, *size), bool))
+    own_range = meta.provenance.get("frame_range")
+    if not episodes or reach <= 0 or own_range is None:
+        return none
+    edge = int(own_range[0] if side == "before" else own_range[1])
+    parts: list[AdjacentFrames] = []
+    held = 0
+    for entry in episodes:
+        if held >= reach:
+            break
+        folder = Path(entry["episode"])
+        other = episode_io.read_meta(folder)
+        other_range = other.provenance.get("frame_range")
+        same = (other.provenance.get("source_file") == meta.provenance.get("source_file")
+                and (other.height, other.width) == size and other_range is not None)  # fmt: skip
+        if not same or int(other_range[1] if side == "before" else other_range[0]) != edge:
+            log.info("inpaint: %s is not cut next to this episode from the same video; not a source", folder)
+            break
+        edge = int(other_range[0] if side == "before" else other_range[1])
+        take = min(reach - held, other.num_frames)
+        first = other.num_frames - take if side == "before" else 0
+        other_masks = visual_io.open_masks(entry["masks"])
+        if other_masks.shape != (other.num_frames, *size):
+            raise InputError(entry["masks"], f"masks {other_masks.shape} do not match the video ({other.num_frames}, {size[0]}, {size[1]})")
+        _, frames = next(video.iter_chunks(_video_matches(folder, other), [(first, first + take)]))
+        if len(frames) != take:
+            raise InputError(folder / "rgb.mp4", f"decoded {first + len(frames)} frames, episode.json says {other.num_frames}")
+        parts.append(AdjacentFrames(frames, other_masks.frames(first, first + take)))
+        held += take
+    if not parts:
+        return none
+    ordered = parts[::-1] if side == "before" else parts
+    return AdjacentFrames(np.concatenate([p.frames for p in ordered]), np.concatenate([p.masks for p in ordered]))
 
 
 def _builtin_block(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any], targets: range, sources: np.ndarray,

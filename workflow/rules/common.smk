@@ -73,6 +73,67 @@ def path_b_episodes():
     return out
 
 
+def _path_b_segments(source, episode):
+    """The segment list of the video a Path B episode was cut from (its checkpoint)."""
+    for video in VIDEOS[source]:
+        segments = checkpoints.segment_video.get(
+            source=source, video=video
+        ).output.segments
+        with open(segments) as handle:
+            listed = json.load(handle)["segments"]
+        if any(s["episode"] == episode for s in listed):
+            return listed
+    return []
+
+
+def _adjacent(wildcards):
+    """{"before": [...], "after": [...]}: the episodes whose frames the job's inpainter also
+    copies from (Path B with ``inpaint.adjacent_episodes``; else none)."""
+    source = wildcards.source
+    episode = wildcards.get("episode") or wildcards.get("shard")
+    if source not in PATH_B or not PARAMS["inpaint"]["adjacent_episodes"]:
+        return {"before": [], "after": []}
+    return e2r_workflow.adjacent_episodes(
+        _path_b_segments(source, episode), episode, INPAINT_CONTEXT
+    )
+
+
+def adjacent_inputs(wildcards):
+    """Input function (unpack it): the adjacent episodes' folders and masks, so an inpaint
+    job runs after their masks and reruns when they change (shard mode: their markers).
+    """
+    names = [e for side in _adjacent(wildcards).values() for e in side]
+    source = wildcards.source
+    masks = [
+        (
+            MASKS_UNIT.marker.format(source=source, shard=e)
+            if SHARDED
+            else _format(MASKS, source, e)
+        )
+        for e in names
+    ]
+    return {
+        "adjacent_episodes": [_format(EPISODE_DIR, source, e) for e in names],
+        "adjacent_masks": masks,
+    }
+
+
+def adjacent_params(wildcards):
+    """The ``adjacent`` param of an inpaint job: per side, nearest first, each adjacent
+    episode's folder and masks file (``ego2robot.visual.stage.run_inpaint``)."""
+    source = wildcards.source
+    return {
+        side: [
+            {
+                "episode": _format(EPISODE_DIR, source, e),
+                "masks": _format(MASKS, source, e),
+            }
+            for e in names
+        ]
+        for side, names in _adjacent(wildcards).items()
+    }
+
+
 def code_files(*parts):
     """The package code a rule's step runs (``ego2robot/<part>``: a folder's ``.py`` files or
     one file), as inputs: editing it reruns the rule's jobs (Snakemake compares the recorded
@@ -325,9 +386,10 @@ def mask_filter_params():
     )
 
 
-def episode_mem_mb(copies, window_frames=None, whole=0.0, base_mb=1000):
+def episode_mem_mb(copies, window_frames=None, whole=0.0, base_mb=1000, extra_frames=0):
     """Memory of a job (MB) that holds ``copies`` decoded frames for each of at most
-    ``window_frames`` frames (None = the whole episode) plus ``whole`` of a frame for every
+    ``window_frames`` frames (None = the whole episode, plus ``extra_frames`` read from
+    beside it) plus ``whole`` of a frame for every
     frame of the episode (packed masks, stored fill pixels), from its episode.json; before
     the episode exists (dry runs, shard jobs), ``base_mb`` + 2 GB. The stages stream, so
     with a window the figure stops growing with the episode (docs/scale.md)."""
@@ -342,7 +404,8 @@ def episode_mem_mb(copies, window_frames=None, whole=0.0, base_mb=1000):
         meta = json.loads(meta_file.read_text())
         frame_mb = meta["width"] * meta["height"] * 3 / 1e6
         n = meta["num_frames"]
-        held = n if window_frames is None else min(n, window_frames)
+        held = n + extra_frames
+        held = held if window_frames is None else min(held, window_frames)
         return int(base_mb + frame_mb * (copies * held + whole * n))
 
     return mem_mb

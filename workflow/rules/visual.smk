@@ -43,6 +43,7 @@ rule masks_episode:
 
 rule inpaint_episode:
     input:
+        unpack(adjacent_inputs),
         **INPAINT_UNIT.inputs,
         code=code_files("visual", "io", "plugins.py"),
     output:
@@ -59,11 +60,14 @@ rule inpaint_episode:
             copies=5,
             window_frames=PARAMS["inpaint"]["block_frames"] + 2 * INPAINT_CONTEXT,
             whole=0.4,
+            # Path B: the adjacent episodes' frames the fill also reads
+            extra_frames=2 * INPAINT_CONTEXT * PARAMS["inpaint"]["adjacent_episodes"],
         ),
         runtime=30 * EPISODES_PER_JOB,
     params:
         **INPAINT_UNIT.params,
         inpaint=PARAMS["inpaint"],
+        adjacent=adjacent_params,
     script:
         "../scripts/inpaint.py"
 

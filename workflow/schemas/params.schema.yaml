@@ -533,10 +533,11 @@ properties:
   inpaint:
     type: object
     additionalProperties: false
-    required: [method, block_frames, settings]
+    required: [method, block_frames, adjacent_episodes, settings]
     properties:
       method: {$ref: "#/definitions/plugin_name"}
       block_frames: {$ref: "#/definitions/count"}
+      adjacent_episodes: {type: boolean}
       settings:
         allOf:
           - $ref: "#/definitions/plugin_settings"

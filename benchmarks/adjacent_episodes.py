@@ -1,0 +1,107 @@
+"""Path B's adjacent-episode sources (``inpaint.adjacent_episodes``) on real frames: the fill
+of each episode with and without the frames of the episodes cut next to it.
+
+The windows and pasted masks of ``benchmarks/real_visual.py``'s completion (``--window``
+frames from the middle of each clip at the working size, synthetic arm masks on a smooth
+random path, the pixels the person segmenter calls person left out of the comparison). The
+window is cut into episodes of ``--episode-frames`` as Path B cuts a video, and every
+episode is filled twice, side by side in this process, by the built-in with ``params.yaml``'s
+``inpaint.settings.builtin``:
+
+- **alone**: the episode's own frames, as with ``adjacent_episodes: false``;
+- **adjacent**: the episode's frames extended on each side by up to the fill's reach
+  (``max_offset_frames``) of the neighbouring episodes' frames, sources only, as
+  :func:`ego2robot.visual.stage.run_inpaint` extends them.
+
+Per clip: the PSNR in the pasted mask pooled over the episodes' frames (against the real
+pixels), the share of the mask no frame saw (filled spatially) and the fill's time; last
+line (pooled over the clips)
+
+    adjacent_episodes psnr_alone=<x> psnr_adjacent=<y> unseen_alone=<a> unseen_adjacent=<b> time_ratio=<adjacent / alone>
+
+    python benchmarks/adjacent_episodes.py [--videos A.mp4 B.mp4] [--window 180] [--episode-frames 45]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import real_visual  # noqa: E402
+
+from ego2robot.config import inpaint_context_frames  # noqa: E402
+from ego2robot.visual.inpaint import inpaint_video  # noqa: E402
+from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
+
+
+def pooled_psnr(squared: float, count: int) -> float:
+    """PSNR (peak 255) of a pooled squared error over ``count`` pixel channels."""
+    return float(10 * np.log10(255.0**2 / max(squared / max(count, 1), 1e-12)))
+
+
+def fill_episodes(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, cuts: list[tuple[int, int]],
+                  settings: dict, reach: int, adjacent: bool) -> tuple[float, int, int, int, float]:  # fmt: skip
+    """(squared error, compared channels, unseen pixels, mask pixels, seconds) of filling
+    every cut, alone or with up to ``reach`` frames of the neighbouring cuts as sources."""
+    squared, count, unseen, masked, seconds = 0.0, 0, 0, 0, 0.0
+    for a, b in cuts:
+        lo, hi = (max(0, a - reach), min(len(frames), b + reach)) if adjacent else (a, b)
+        start = time.perf_counter()
+        result = inpaint_video(frames[lo:hi], masks[lo:hi], settings, targets=range(a - lo, b - lo))
+        seconds += time.perf_counter() - start
+        for t in range(a, b):
+            compared = masks[t] & ~person[t]
+            diff = result.frames[t - lo].astype(float) - frames[t].astype(float)
+            squared += float((diff[compared] ** 2).sum())
+            count += 3 * int(compared.sum())
+            unseen += int((result.unseen[t - lo] & masks[t]).sum())
+            masked += int(masks[t].sum())
+    return squared, count, unseen, masked, seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--videos", nargs="+", type=Path, default=real_visual.DEFAULT_VIDEOS)
+    parser.add_argument("--window", type=int, default=180)
+    parser.add_argument("--episode-frames", type=int, default=45)
+    parser.add_argument("--shapes-episode", default="right-000")
+    parser.add_argument("--path-amplitude", type=float, default=0.2)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+
+    params = real_visual.PARAMS["inpaint"]
+    settings = (params.get("settings") or {}).get("builtin")
+    reach = inpaint_context_frames(params)
+    shapes = real_visual.arm_shapes(args.shapes_episode)
+    totals = {False: np.zeros(5), True: np.zeros(5)}
+    print(f"{'clip':<22} {'episodes':>8} {'alone dB':>8} {'adj dB':>7} {'unseen':>7} {'adj':>6} {'s':>6} {'adj s':>6}")
+    for index, clip in enumerate(args.videos):
+        frames = real_visual.window(clip, args.window)
+        height, width = frames.shape[1:3]
+        masks = real_visual.pasted_masks(shapes, (width, height), len(frames), args.seed + index, args.path_amplitude)
+        with PersonPrior() as prior:
+            person = np.stack([person_pixels(prior(f)) for f in frames])
+        cuts = [(a, min(a + args.episode_frames, len(frames))) for a in range(0, len(frames), args.episode_frames)]
+        rows = {}
+        for adjacent in (False, True):
+            rows[adjacent] = np.array(fill_episodes(frames, masks, person, cuts, settings, reach, adjacent))
+            totals[adjacent] += rows[adjacent]
+        alone, adj = rows[False], rows[True]
+        print(f"{real_visual.safe_id(clip.stem):<22} {len(cuts):>8} {pooled_psnr(alone[0], int(alone[1])):>8.2f}"
+              f" {pooled_psnr(adj[0], int(adj[1])):>7.2f} {alone[2] / alone[3]:>7.3f} {adj[2] / adj[3]:>6.3f}"
+              f" {alone[4]:>6.0f} {adj[4]:>6.0f}", flush=True)  # fmt: skip
+    alone, adj = totals[False], totals[True]
+    print(f"adjacent_episodes psnr_alone={pooled_psnr(alone[0], int(alone[1])):.2f}"
+          f" psnr_adjacent={pooled_psnr(adj[0], int(adj[1])):.2f} unseen_alone={alone[2] / alone[3]:.3f}"
+          f" unseen_adjacent={adj[2] / adj[3]:.3f} time_ratio={adj[4] / max(alone[4], 1e-9):.2f}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
