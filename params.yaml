@@ -228,7 +228,7 @@ masks:
 inpaint:
   method: builtin            # inpainter plug-in name (entry point); builtin = CPU, offline; propainter = the paper's
   block_frames: 150          # frames filled per block; each block also decodes the inpainter's context either side (built-in: max_offset_frames), so memory follows the block, not the episode (docs/scale.md)
-  adjacent_episodes: true    # Path B: the frames of the episodes cut just before and after from the same video (up to the context above, with their masks) are fill sources too, not targets (docs/visual.md); ours, not the paper's
+  adjacent_episodes: false   # true (Path B): the frames of the episodes cut just before and after from the same video (up to the context above, with their masks) are fill sources too, not targets: +1.8 dB real-frame completion, but the kitchen clip's person residual 0.737 -> 0.755 (docs/visual.md); ours, not the paper's
   settings:                  # per-plug-in settings, keyed by plug-in name; the named one is used
     builtin:                 # settings of the built-in CPU inpainter (ego2robot.visual.inpaint)
       mask_dilation_px: 4      # fill region = arm mask grown by this many pixels (swallows the mask's blended edge)

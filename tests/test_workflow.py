@@ -169,6 +169,7 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
     videos.mkdir()
     (videos / "desk_hand.mp4").symlink_to(REAL_VIDEO)
     _path_b_overlay(repo, videos)
+    set_params(repo, {"inpaint": {"adjacent_episodes": True}})  # an option: its jobs' inputs are checked below
     snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default", "--configfile", "pb.yaml")
     segments = json.loads((repo / "data/segments/my_videos/desk_hand.json").read_text())["segments"]
     assert segments and all(s["instruction"] == "move the hand over the desk" for s in segments)
