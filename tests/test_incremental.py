@@ -68,3 +68,14 @@ def test_reruns_are_exactly_the_affected_jobs(reproduced_repo, tmp_path):
     start = time.time()
     third = dvc(repo, "repro")
     assert "Running stage" not in third.stdout and jobs_run(repo, start) == set()
+
+    # Path B's adjacent-episode sources act through Path B's fill lists only: on this Path A
+    # source, turning them on plans what a dry run planned before (plain Snakemake after
+    # `dvc repro` still plans the manifests, whose input folder DVC touched), no fill.
+    def planned() -> str:
+        dry = snakemake(repo, "-n", "--cores", "2", "--workflow-profile", "workflow/profiles/default").stdout
+        return dry.split("Job stats:")[1].split("\n\n")[0] if "Job stats:" in dry else ""
+
+    before = planned()
+    edit_param(repo, "inpaint.adjacent_episodes", True)
+    assert planned() == before and "inpaint_episode" not in before, before

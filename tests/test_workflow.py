@@ -198,6 +198,14 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
     assert planned.get("masks_episode") == len(segments), planned
     assert not {"hands_video", "segment_video", "episode_from_segment"} & set(planned), planned
 
+    # Turning the adjacent-episode option off reruns the fills (their sources change) and
+    # what reads them, not the masks.
+    overlay["masks"] = {}
+    overlay["inpaint"] = {"adjacent_episodes": False}
+    (repo / "pb.yaml").write_text(yaml.safe_dump(overlay))
+    planned = _job_counts(snakemake(repo, "-n", "--cores", "2", "--configfile", "pb.yaml"))
+    assert planned.get("inpaint_episode") == len(segments) and "masks_episode" not in planned, planned
+
 
 # Share of the frame by which the person fraction recomputed on the encoded composite may exceed
 # the bar (see _no_exported_frame_shows_the_person).

@@ -66,7 +66,9 @@ rule inpaint_episode:
         runtime=30 * EPISODES_PER_JOB,
     params:
         **INPAINT_UNIT.params,
-        inpaint=PARAMS["inpaint"],
+        # not adjacent_episodes: it acts through `adjacent`, so turning it on or off reruns
+        # only the Path B fills whose lists change
+        inpaint={k: v for k, v in PARAMS["inpaint"].items() if k != "adjacent_episodes"},
         adjacent=adjacent_params,
     script:
         "../scripts/inpaint.py"
