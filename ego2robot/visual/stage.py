@@ -251,6 +251,8 @@ def adjacent_frames(meta: episode_io.EpisodeMeta, episodes: list[dict[str, str]]
     masks.npz}``), in video order. An episode is taken only while it is cut from the same
     video at the same size and its frame range meets the last one's; else the side stops
     there (logged). A file that does not match its episode is an :class:`InputError`."""
+    if side not in ("before", "after"):
+        raise ValueError(f"side must be 'before' or 'after', got {side!r}")
     size = (meta.height, meta.width)
     none = AdjacentFrames(np.zeros((0, *size, 3), np.uint8), np.zeros((0, *size), bool))
     own_range = meta.provenance.get("frame_range")
@@ -289,8 +291,9 @@ def adjacent_frames(meta: episode_io.EpisodeMeta, episodes: list[dict[str, str]]
 
 def _builtin_block(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any], targets: range, sources: np.ndarray,
                    start: int, key: SpatialKey | None) -> tuple[np.ndarray, np.ndarray, SpatialKey | None]:  # fmt: skip
-    """One block of the built-in fill, whose frames start at episode frame ``start``; ``key``
-    (episode indices) is the spatial fill carried in from the block before, and the one to
+    """One block of the built-in fill, whose frames start at frame ``start`` of the video
+    :func:`run_inpaint` fills (the episode, extended by any adjacent episodes' frames); ``key``
+    (indices in that video) is the spatial fill carried in from the block before, and the one to
     carry on is returned (so the blocks give what the whole episode gives)."""
     from ego2robot.visual.inpaint import inpaint_video
 
