@@ -74,16 +74,14 @@ def path_b_episodes():
 
 
 def _path_b_segments(source, episode):
-    """The segment list of the video a Path B episode was cut from (its checkpoint)."""
-    for video in VIDEOS[source]:
-        segments = checkpoints.segment_video.get(
-            source=source, video=video
-        ).output.segments
-        with open(segments) as handle:
-            listed = json.load(handle)["segments"]
-        if any(s["episode"] == episode for s in listed):
-            return listed
-    return []
+    """The segment list of the video a Path B episode was cut from (its checkpoint): one
+    file read, not every video's, since episodes are named ``{video}-{k}``."""
+    video = episode.rsplit("-", 1)[0]
+    if video not in VIDEOS[source]:
+        return []
+    segments = checkpoints.segment_video.get(source=source, video=video).output.segments
+    with open(segments) as handle:
+        return json.load(handle)["segments"]
 
 
 def _adjacent(wildcards):
