@@ -35,22 +35,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import real_visual  # noqa: E402
+from completion_sources import pooled_psnr  # noqa: E402
 
 from ego2robot.config import inpaint_context_frames  # noqa: E402
 from ego2robot.visual.inpaint import inpaint_video  # noqa: E402
 from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
 
 
-def pooled_psnr(squared: float, count: int) -> float:
-    """PSNR (peak 255) of a pooled squared error over ``count`` pixel channels."""
-    return float(10 * np.log10(255.0**2 / max(squared / max(count, 1), 1e-12)))
-
-
 def fill_episodes(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, cuts: list[tuple[int, int]],
-                  settings: dict, reach: int, adjacent: bool) -> tuple[float, int, int, int, float]:  # fmt: skip
-    """(squared error, compared channels, unseen pixels, mask pixels, seconds) of filling
+                  settings: dict, reach: int, adjacent: bool) -> tuple[list[np.ndarray], int, int, float]:  # fmt: skip
+    """(squared errors on the compared pixels, unseen pixels, mask pixels, seconds) of filling
     every cut, alone or with up to ``reach`` frames of the neighbouring cuts as sources."""
-    squared, count, unseen, masked, seconds = 0.0, 0, 0, 0, 0.0
+    errors: list[np.ndarray] = []
+    unseen, masked, seconds = 0, 0, 0.0
     for a, b in cuts:
         lo, hi = (max(0, a - reach), min(len(frames), b + reach)) if adjacent else (a, b)
         start = time.perf_counter()
@@ -58,12 +55,10 @@ def fill_episodes(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, cut
         seconds += time.perf_counter() - start
         for t in range(a, b):
             compared = masks[t] & ~person[t]
-            diff = result.frames[t - lo].astype(float) - frames[t].astype(float)
-            squared += float((diff[compared] ** 2).sum())
-            count += 3 * int(compared.sum())
+            errors.append(((result.frames[t - lo].astype(float) - frames[t].astype(float))[compared] ** 2).ravel())
             unseen += int((result.unseen[t - lo] & masks[t]).sum())
             masked += int(masks[t].sum())
-    return squared, count, unseen, masked, seconds
+    return errors, unseen, masked, seconds
 
 
 def main() -> None:
@@ -80,7 +75,7 @@ def main() -> None:
     settings = (params.get("settings") or {}).get("builtin")
     reach = inpaint_context_frames(params)
     shapes = real_visual.arm_shapes(args.shapes_episode)
-    totals = {False: np.zeros(5), True: np.zeros(5)}
+    totals: dict[bool, list] = {False: [[], 0, 0, 0.0], True: [[], 0, 0, 0.0]}
     print(f"{'clip':<22} {'episodes':>8} {'alone dB':>8} {'adj dB':>7} {'unseen':>7} {'adj':>6} {'s':>6} {'adj s':>6}")
     for index, clip in enumerate(args.videos):
         frames = real_visual.window(clip, args.window)
@@ -91,16 +86,16 @@ def main() -> None:
         cuts = [(a, min(a + args.episode_frames, len(frames))) for a in range(0, len(frames), args.episode_frames)]
         rows = {}
         for adjacent in (False, True):
-            rows[adjacent] = np.array(fill_episodes(frames, masks, person, cuts, settings, reach, adjacent))
-            totals[adjacent] += rows[adjacent]
+            rows[adjacent] = fill_episodes(frames, masks, person, cuts, settings, reach, adjacent)
+            totals[adjacent] = [total + row for total, row in zip(totals[adjacent], rows[adjacent])]
         alone, adj = rows[False], rows[True]
-        print(f"{real_visual.safe_id(clip.stem):<22} {len(cuts):>8} {pooled_psnr(alone[0], int(alone[1])):>8.2f}"
-              f" {pooled_psnr(adj[0], int(adj[1])):>7.2f} {alone[2] / alone[3]:>7.3f} {adj[2] / adj[3]:>6.3f}"
-              f" {alone[4]:>6.0f} {adj[4]:>6.0f}", flush=True)  # fmt: skip
+        print(f"{real_visual.safe_id(clip.stem):<22} {len(cuts):>8} {pooled_psnr(alone[0]):>8.2f}"
+              f" {pooled_psnr(adj[0]):>7.2f} {alone[1] / alone[2]:>7.3f} {adj[1] / adj[2]:>6.3f}"
+              f" {alone[3]:>6.0f} {adj[3]:>6.0f}", flush=True)  # fmt: skip
     alone, adj = totals[False], totals[True]
-    print(f"adjacent_episodes psnr_alone={pooled_psnr(alone[0], int(alone[1])):.2f}"
-          f" psnr_adjacent={pooled_psnr(adj[0], int(adj[1])):.2f} unseen_alone={alone[2] / alone[3]:.3f}"
-          f" unseen_adjacent={adj[2] / adj[3]:.3f} time_ratio={adj[4] / max(alone[4], 1e-9):.2f}")  # fmt: skip
+    print(f"adjacent_episodes psnr_alone={pooled_psnr(alone[0]):.2f} psnr_adjacent={pooled_psnr(adj[0]):.2f}"
+          f" unseen_alone={alone[1] / alone[2]:.3f} unseen_adjacent={adj[1] / adj[2]:.3f}"
+          f" time_ratio={adj[3] / max(alone[3], 1e-9):.2f}")  # fmt: skip
 
 
 if __name__ == "__main__":
