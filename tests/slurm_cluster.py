@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-DAEMONS = ("munged", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo")
+DAEMONS = ("munged", "munge", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo")
 NODE = "e2rnode"
 SYSTEM_CONF = Path("/etc/slurm/slurm.conf")
 
@@ -79,7 +79,7 @@ def _memory_mb() -> int:
     return 4000
 
 
-def start(folder: Path, cpus: int = 2, timeout_s: float = 60.0) -> Cluster:
+def start(folder: Path, cpus: int = 2, timeout_s: float = 120.0) -> Cluster:
     """Start munged, slurmctld and slurmd with their state under ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
     for sub in ("state", "spool", "munge"):
@@ -97,10 +97,14 @@ def start(folder: Path, cpus: int = 2, timeout_s: float = 60.0) -> Cluster:
     socket_dir = Path("/run/munge")
     socket_dir.mkdir(parents=True, exist_ok=True)
     shutil.chown(socket_dir, "munge", "munge")
-    if not (socket_dir / "munge.socket.2").exists():
+    if not _munge_answers():
+        # A munged killed without its shutdown (a test run cut short) leaves its socket behind,
+        # and every daemon then fails to authenticate: clear the stale files and start afresh.
+        for stale in ("munge.socket.2", "munge.socket.2.lock", "munged.pid"):
+            (socket_dir / stale).unlink(missing_ok=True)
         cluster.processes.append(subprocess.Popen(["runuser", "-u", "munge", "--", "munged", "--foreground"],
                                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))  # fmt: skip
-        _wait(lambda: (socket_dir / "munge.socket.2").exists(), timeout_s, "munged socket")
+        _wait(_munge_answers, timeout_s, "munged to answer on its socket")
     env = cluster.env
     # The daemon writes to its own copy of the file descriptor: ours can close at once.
     with open(folder / "slurmctld.err", "w") as err:
@@ -117,10 +121,24 @@ def start(folder: Path, cpus: int = 2, timeout_s: float = 60.0) -> Cluster:
 
     try:
         _wait(idle, timeout_s, "the node to be idle (see slurmctld.log / slurmd.log)")
-    except TimeoutError:
+    except TimeoutError as error:
         stop(cluster)
-        raise
+        # CI shows only the traceback: carry the daemons' last words in it.
+        raise TimeoutError(f"{error}\nslurmd.log:\n{_tail(folder / 'slurmd.log')}\n"
+                           f"slurmctld.log:\n{_tail(folder / 'slurmctld.log')}") from None  # fmt: skip
     return cluster
+
+
+def _munge_answers() -> bool:
+    """Whether a munged is up and answers on its socket (not merely whether the socket exists)."""
+    try:
+        return subprocess.run(["munge", "-n"], capture_output=True, timeout=10).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+def _tail(path: Path, lines: int = 5) -> str:
+    return "\n".join(path.read_text(errors="replace").splitlines()[-lines:]) if path.exists() else "(none)"
 
 
 def _wait(ready, timeout_s: float, what: str) -> None:
