@@ -129,9 +129,16 @@ THREAD_POOL_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THR
 
 
 def pytest_configure(config):
-    """Under ``-n N`` the controller gives each worker ``cores // N`` threads per pool (set
-    here, before the workers start, so their libraries read it when they load; a variable
-    the user set is kept)."""
+    """Before anything runs, clear what a SLURM test cluster killed mid-run left behind
+    (:func:`tests.slurm_cluster.clear_stale`: it slows every Snakemake start by 10 s). Under
+    ``-n N`` the controller gives each worker ``cores // N`` threads per pool (set here,
+    before the workers start, so their libraries read it when they load; a variable the
+    user set is kept)."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        from tests import slurm_cluster
+
+        for path in slurm_cluster.clear_stale():
+            print(f"removed {path}, left by a SLURM test cluster that was never stopped")
     workers = getattr(config.option, "numprocesses", None)
     if not isinstance(workers, int) or workers < 1 or os.environ.get("PYTEST_XDIST_WORKER"):
         return

@@ -35,6 +35,38 @@ def missing() -> str | None:
     return None
 
 
+CLUSTER_NAME = "ego2robot-test"
+
+
+def _is_ours(conf: bytes) -> bool:
+    return f"ClusterName={CLUSTER_NAME}".encode() in conf
+
+
+def clear_stale() -> list[str]:
+    """Remove what a cluster killed before its :func:`stop` left behind (a test run cut
+    short): our ``/etc/slurm/slurm.conf`` with no ``slurmctld`` running, and munged's socket
+    files with no munged answering. Returns what it removed.
+
+    Why it matters beyond the SLURM test: Snakemake's SLURM executor plugin runs
+    ``scontrol show config`` whenever Snakemake starts, and with a configuration whose
+    controller is down that call waits out its 10 s timeout — every Snakemake start of the
+    suite, hundreds of them, 10 s slower (measured: a dry run 12.7 s against 3.5 s)."""
+    removed = []
+    if os.geteuid() != 0:
+        return removed
+    running = shutil.which("pgrep") is None or subprocess.run(["pgrep", "-x", "slurmctld"], capture_output=True).returncode == 0
+    if not running and SYSTEM_CONF.exists() and _is_ours(SYSTEM_CONF.read_bytes()):
+        SYSTEM_CONF.unlink()
+        removed.append(str(SYSTEM_CONF))
+    socket_dir = Path("/run/munge")
+    if (socket_dir / "munge.socket.2").exists() and shutil.which("munge") and not _munge_answers():
+        for stale in ("munge.socket.2", "munge.socket.2.lock", "munged.pid"):
+            if (socket_dir / stale).exists():
+                (socket_dir / stale).unlink()
+                removed.append(str(socket_dir / stale))
+    return removed
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -55,7 +87,7 @@ class Cluster:
 def _config(folder: Path, cpus: int, memory_mb: int) -> str:
     ctl, node = _free_port(), _free_port()
     return "\n".join([
-        "ClusterName=ego2robot-test",
+        f"ClusterName={CLUSTER_NAME}",
         f"SlurmctldHost={socket.gethostname().split('.')[0]}(127.0.0.1)",
         f"SlurmctldPort={ctl}", f"SlurmdPort={node}",
         "SlurmUser=root", "SlurmdUser=root", "AuthType=auth/munge",
@@ -87,7 +119,10 @@ def start(folder: Path, cpus: int = 2, timeout_s: float = 120.0) -> Cluster:
     (folder / "slurm.conf").write_text(_config(folder, cpus, _memory_mb()))
     cluster = Cluster(folder)
     SYSTEM_CONF.parent.mkdir(parents=True, exist_ok=True)
-    cluster.saved_conf = SYSTEM_CONF.read_bytes() if SYSTEM_CONF.exists() else None
+    clear_stale()
+    # A file of our own there is a leftover, not the machine's configuration: not restored.
+    existing = SYSTEM_CONF.read_bytes() if SYSTEM_CONF.exists() else None
+    cluster.saved_conf = None if existing is None or _is_ours(existing) else existing
     shutil.copyfile(folder / "slurm.conf", SYSTEM_CONF)
     munge_key = Path("/etc/munge/munge.key")
     if not munge_key.exists():
@@ -98,10 +133,8 @@ def start(folder: Path, cpus: int = 2, timeout_s: float = 120.0) -> Cluster:
     socket_dir.mkdir(parents=True, exist_ok=True)
     shutil.chown(socket_dir, "munge", "munge")
     if not _munge_answers():
-        # A munged killed without its shutdown (a test run cut short) leaves its socket behind,
-        # and every daemon then fails to authenticate: clear the stale files and start afresh.
-        for stale in ("munge.socket.2", "munge.socket.2.lock", "munged.pid"):
-            (socket_dir / stale).unlink(missing_ok=True)
+        # (A munged killed without its shutdown leaves its socket behind, and every daemon
+        # then fails to authenticate: clear_stale above removed it.)
         cluster.processes.append(subprocess.Popen(["runuser", "-u", "munge", "--", "munged", "--foreground"],
                                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))  # fmt: skip
         _wait(_munge_answers, timeout_s, "munged to answer on its socket")
