@@ -71,6 +71,12 @@ The last three lines:
 
     python benchmarks/real_visual.py [--videos A.mp4 B.mp4] [--max-duration-s 6] [--robots panda]
         [--cores 2] [--keep DIR | --workdir DIR] [--completion-only | --skip-completion]
+        [--set masks.segmenter=sam3 --set inpaint.method=propainter ...]
+
+``--set KEY=VALUE`` changes a ``params.yaml`` key both in the workflow's copy and for the
+completion fill, so that the plug-ins (SAM 3, ProPainter: weights from a local folder named in
+their settings) are measured by the same protocol as the built-ins. With ``--workdir`` the
+finished run is measured as it was made; only the completion takes the overrides.
 """
 
 from __future__ import annotations
@@ -95,6 +101,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from ego2robot import config  # noqa: E402
+from ego2robot.errors import ConfigError  # noqa: E402
 from ego2robot.io import video  # noqa: E402
 from ego2robot.io import visual as visual_io  # noqa: E402
 from ego2robot.sources.common import safe_id  # noqa: E402
@@ -117,8 +124,27 @@ Detector = Callable[[np.ndarray], list[Hand]]
 # --------------------------------------------------------------------------- the workflow run
 
 
-def prepare_workdir(work: Path, videos: list[Path], max_duration_s: float | None, robots: list[str]) -> Path:
-    """A copy of the repository in ``work/repo`` with the clips as its only (video) source."""
+def parse_overrides(pairs: list[str]) -> dict:
+    """``--set`` pairs (``masks.segmenter=sam3``: OmegaConf's dot-list syntax, values parsed
+    as YAML) as one nested dict."""
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(OmegaConf.from_dotlist(pairs)) if pairs else {}
+
+
+def with_overrides(params: dict, overrides: dict) -> dict:
+    """``params`` with ``overrides`` merged in key by key, checked against the schema (a
+    misspelt key is a :class:`~ego2robot.errors.ConfigError` naming it)."""
+    from omegaconf import OmegaConf
+
+    merged = OmegaConf.merge(OmegaConf.create(params), OmegaConf.create(overrides))
+    return config.resolve(OmegaConf.to_container(merged, resolve=False))
+
+
+def prepare_workdir(work: Path, videos: list[Path], max_duration_s: float | None, robots: list[str],
+                    overrides: dict | None = None) -> Path:  # fmt: skip
+    """A copy of the repository in ``work/repo`` with the clips as its only (video) source,
+    and ``overrides`` (``--set``) merged into its ``params.yaml``."""
     from tests.helpers import copy_repo, set_params
 
     folder = work / "videos"
@@ -138,6 +164,9 @@ def prepare_workdir(work: Path, videos: list[Path], max_duration_s: float | None
     set_params(repo, {"sources": {"synthetic": {"enabled": False},
                                   SOURCE: {"enabled": True, "path": str(folder), "max_duration_s": max_duration_s}},
                       "robots": {"use": robots}})  # fmt: skip
+    if overrides:
+        set_params(repo, overrides)
+        print(f"# params.yaml overrides (--set): {json.dumps(overrides)}", flush=True)
     return repo
 
 
@@ -614,7 +643,18 @@ def main() -> None:
         "--path-amplitude", type=float, default=0.2, help="completion: path extent, fraction of the frame"
     )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        help="a params.yaml key for the workflow run and the completion fill, e.g. masks.segmenter=sam3 "
+        "(repeatable; a plug-in's weights come from its settings' local folder)",
+    )  # fmt: skip
     args = parser.parse_args()
+    global PARAMS
+    overrides = parse_overrides(args.overrides)
+    try:
+        PARAMS = with_overrides(PARAMS, overrides)
+    except (ConfigError, ValueError) as error:
+        raise SystemExit(f"--set: {error}") from None
     clips = [p.resolve() for p in args.videos]
     missing = [str(p) for p in clips if not p.is_file()]
     if missing:
@@ -627,7 +667,7 @@ def main() -> None:
         else:
             work = Path(tempfile.mkdtemp(prefix="real_visual-") if args.keep is None else args.keep)
             try:
-                repo = prepare_workdir(work, clips, args.max_duration_s, args.robots.split(","))
+                repo = prepare_workdir(work, clips, args.max_duration_s, args.robots.split(","), overrides)
                 run_workflow(repo, args.cores)
                 residuals(repo, clips, args.tracking, args.out)
             finally:
