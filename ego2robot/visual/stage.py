@@ -116,6 +116,14 @@ def _video_matches(episode_dir: Path, meta: episode_io.EpisodeMeta) -> Path:
     return path
 
 
+def _matching_masks(masks_file: str | Path, meta: episode_io.EpisodeMeta) -> visual_io.PackedMasks:
+    """The masks file of the episode ``meta`` describes, checked to be one mask per frame at its size."""
+    masks = visual_io.open_masks(masks_file)
+    if masks.shape != (meta.num_frames, meta.height, meta.width):
+        raise InputError(masks_file, f"masks {masks.shape} do not match the video ({meta.num_frames}, {meta.height}, {meta.width})")
+    return masks
+
+
 def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, Any]) -> visual_io.PackedMasks:
     """Rule ``masks``: the episode is decoded once, chunk by chunk (A.4's 400-frame chunks)."""
     episode_dir = Path(episode_dir)
@@ -198,9 +206,7 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
     episode_dir = Path(episode_dir)
     meta = episode_io.read_meta(episode_dir)
     path = _video_matches(episode_dir, meta)
-    masks = visual_io.open_masks(masks_file)
-    if masks.shape != (meta.num_frames, meta.height, meta.width):
-        raise InputError(masks_file, f"masks {masks.shape} do not match the video ({meta.num_frames}, {meta.height}, {meta.width})")
+    masks = _matching_masks(masks_file, meta)
     context = config.inpaint_context_frames(params)
     before = adjacent_frames(meta, (adjacent or {}).get("before", []), "before", context)
     after = adjacent_frames(meta, (adjacent or {}).get("after", []), "after", context)
@@ -275,9 +281,7 @@ def adjacent_frames(meta: episode_io.EpisodeMeta, episodes: list[dict[str, str]]
         edge = int(other_range[0] if side == "before" else other_range[1])
         take = min(reach - held, other.num_frames)
         first = other.num_frames - take if side == "before" else 0
-        other_masks = visual_io.open_masks(entry["masks"])
-        if other_masks.shape != (other.num_frames, *size):
-            raise InputError(entry["masks"], f"masks {other_masks.shape} do not match the video ({other.num_frames}, {size[0]}, {size[1]})")
+        other_masks = _matching_masks(entry["masks"], other)
         _, frames = next(video.iter_chunks(_video_matches(folder, other), [(first, first + take)]))
         if len(frames) != take:
             raise InputError(folder / "rgb.mp4", f"decoded {first + len(frames)} frames, episode.json says {other.num_frames}")
