@@ -81,6 +81,20 @@ def rendered_episode(tmp_path_factory):
     return episode, tmp, summary
 
 
+def test_depth_model_refuses_masks_of_another_episode(rendered_episode, monkeypatch):
+    """A masks file whose frames or size differ from the video is named, before any frame is scaled."""
+    from ego2robot.errors import InputError
+
+    episode, tmp, _ = rendered_episode
+    n = episode.meta.num_frames
+    visual_io.write_masks(tmp / "short_masks.npz", np.zeros((n - 1, 120, 160), bool))
+    monkeypatch.setattr(visual_stage, "_depth_model", lambda name, params: lambda frame: np.ones(frame.shape[:2]))
+    params = {**PARAMS["depth"], "estimator": "stub", "use_sensor_depth": False}
+    with pytest.raises(InputError, match=rf"short_masks\.npz: masks \({n - 1}, 120, 160\) do not match the video \({n}, 120, 160\)"):
+        visual_stage.run_depth(tmp / "episode", tmp / "gripper.parquet", tmp / "short_masks.npz", tmp / "stub_depth.npz", params)
+    assert not (tmp / "stub_depth.npz").exists()
+
+
 def test_episode_renders_and_composites(rendered_episode):
     episode, tmp, summary = rendered_episode
     n = episode.meta.num_frames

@@ -384,7 +384,7 @@ def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str
         return result
     model = _depth_model(name, params)
     T_world_cam = tables.camera_poses(tables.read_table(episode_dir / "camera.parquet", tables.CAMERA_SCHEMA))
-    masks = visual_io.open_masks(masks_file)
+    masks = _matching_masks(masks_file, meta)
     # float16 as stored: a long episode's depth is the largest array this stage holds
     out = np.empty((meta.num_frames, meta.height, meta.width), np.float16)
     for t, frame in enumerate(video.iter_frames(episode_dir / "rgb.mp4")):
