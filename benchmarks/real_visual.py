@@ -385,7 +385,10 @@ def tile(image: np.ndarray, label: str) -> np.ndarray:
     """``image`` scaled to ``TILE_WIDTH`` wide with ``label`` in its corner."""
     height = round(image.shape[0] * TILE_WIDTH / image.shape[1])
     out = cv2.resize(image, (TILE_WIDTH, height), interpolation=cv2.INTER_AREA)
-    cv2.putText(out, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+    # a dark box, not a thick dark copy of the text: Hershey glyphs advance by their
+    # thickness, so a 3 px outline drifts off a 1 px label letter by letter
+    (width, text_height), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
+    cv2.rectangle(out, (2, 2), (10 + width, 10 + text_height), (0, 0, 0), -1)
     cv2.putText(out, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     return out
 
