@@ -254,6 +254,7 @@ inpaint:
       context_px: 24           # width of the band around the region that the flow refinement and the gain read, pixels
       unmasked_source_max_person: 0.002  # a frame with an empty mask is copied from only if the person prior finds less than this share of it a person (an empty mask may be an arm not found: a ghost)
       spatial_guard_px: 4      # the band this wide just outside the fill region is not spatial context (a missed arm edge would be spread inward)
+      spatial_seam_px: 4       # copied pixels this close to the ones no frame saw are not spatial context either: in their source they lay beside the arm, whose edge and blur tint them (docs/visual.md)
     propainter:              # A.4 Hand removal (ProPainter settings; ego2robot.models.propainter, docs/models.md)
       repo: null             # local checkout of github.com/sczhou/ProPainter (it has no installable package)
       weights: null          # folder holding raft-things.pth, recurrent_flow_completion.pth, ProPainter.pth

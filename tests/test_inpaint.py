@@ -233,6 +233,36 @@ def test_patchmatch_fills_a_never_seen_region_with_the_scene_not_a_smear():
     assert psnr(fills["patchmatch"], scene, region) > psnr(fills["telea"], scene, region) + 10.0
 
 
+def test_the_arm_edge_a_source_left_beside_the_unseen_pixels_is_not_spread_inward():
+    """Pixels copied from other frames next to the ones no frame saw lay just beside the arm
+    in their source, where its edge and motion blur leave skin colour: Telea fills the unseen
+    pixels from the scene beyond them (within 6 grey levels of it), not with that skin (as it
+    does with the guard off); copied pixels farther away are left as they are."""
+    import cv2
+
+    from ego2robot.visual.inpaint import BuiltinInpainterSettings, fill_unseen
+
+    scene = np.full((96, 128, 3), (120, 118, 120), np.uint8)  # the desk clip's grey wall
+    region = np.zeros(scene.shape[:2], bool)
+    region[20:80, 40:90] = True
+    unseen = np.zeros_like(region)
+    unseen[30:80, 52:78] = True  # behind a forearm running to the bottom border
+    frame = scene.copy()
+    frame[unseen] = 0
+    seam = BuiltinInpainterSettings().spatial_seam_px
+    element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+    edge = (cv2.dilate(unseen.astype(np.uint8), element) > 0) & ~unseen & region  # 2 px of copied skin
+    frame[edge] = (200, 150, 130)
+    filled = {g: fill_unseen(frame, unseen, region, BuiltinInpainterSettings.from_dict({"spatial_seam_px": g}))
+              for g in (seam, 0)}  # fmt: skip
+    error = {g: np.abs(f[unseen].astype(int) - scene[unseen]).max(axis=1) for g, f in filled.items()}
+    assert np.percentile(error[seam], 95) <= 6
+    assert np.percentile(error[0], 95) > 20  # without the seam band the skin is spread inward
+    wide = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * seam + 1, 2 * seam + 1))
+    copied = region & ~(cv2.dilate(unseen.astype(np.uint8), wide) > 0)  # beyond the seam band (the caller keeps only unseen pixels)
+    assert np.array_equal(filled[seam][copied], frame[copied])
+
+
 def test_an_unknown_spatial_method_is_named():
     from ego2robot.visual.inpaint import BuiltinInpainterSettings
 

@@ -83,6 +83,7 @@ class BuiltinInpainterSettings:
     patch_context_px: int = 48  # PatchMatch copies from the scene this far around the never-seen pixels (patchmatch)
     spatial_carry: bool = False  # a spatial fill is carried into later targets from its key frame (module docstring, step 4)
     spatial_guard_px: int = 4  # pixels this close outside the region are not spatial context (a missed arm edge)
+    spatial_seam_px: int = 4  # copied pixels this close to the unseen ones are not spatial context (a source's arm edge)
     flow_refine: bool = True  # align each warped source to the target by DIS optical flow (parallax the homography leaves)
     gain_compensation: bool = True  # match each warped source's colour to the target's around the region (exposure, speculars)
     context_px: int = 24  # the band around the region that registration refinement and gain read
@@ -451,20 +452,26 @@ def carry_spatial_fill(out: np.ndarray, key: SpatialKey, t: int, unseen: np.ndar
 
 def fill_unseen(frame: np.ndarray, unseen: np.ndarray, region: np.ndarray, s: BuiltinInpainterSettings) -> np.ndarray:
     """Spatial fill of the pixels no frame saw (``s.spatial_method``). The temporally filled
-    pixels are known context; the ``spatial_guard_px`` band just outside the fill region is
-    not: where the mask missed the arm's edge, that band holds skin or sleeve, and the fill
-    would spread it inward (Telea) or copy it (PatchMatch). The band is filled too, from
-    farther out, but only ``unseen`` pixels are kept by the caller.
+    pixels are known context, except within ``spatial_seam_px`` of ``unseen``; the
+    ``spatial_guard_px`` band just outside the fill region is not context either. Both are
+    arm edges. Where the mask missed the arm's edge, the band outside the region holds skin
+    or sleeve. A copied pixel next to the unseen ones came from a source in which it lay
+    just beside the arm (that is why its neighbour was seen by no frame), where the source's
+    own mask edge and motion blur leave the arm's colour (real desk clip: a red-minus-blue
+    tint of +7 over the wall there, against −1 over the other copied pixels). The fill
+    would spread that colour inward (Telea: a faint skin-coloured arm) or copy it
+    (PatchMatch). The bands are filled too, from farther out, but only ``unseen`` pixels
+    are kept by the caller.
 
-    Only a crop around ``unseen`` is filled: for Telea its box grown by the guard band, the
+    Only a crop around ``unseen`` is filled: for Telea its box grown by the wider band, the
     radius and a pixel (a pixel's fill reads known pixels within the radius); for PatchMatch
     grown by ``patch_context_px``, the scene it copies patches from. Outside that crop the
     frame is returned unchanged."""
     ys, xs = np.nonzero(unseen)
     if not len(ys):
         return frame.copy()
-    guard = max(s.spatial_guard_px, 0)
-    context = guard + (s.spatial_radius_px + 1 if s.spatial_method == "telea" else max(s.patch_context_px, 2 * s.patch_radius_px + 1))
+    guard, seam = max(s.spatial_guard_px, 0), max(s.spatial_seam_px, 0)
+    context = max(guard, seam) + (s.spatial_radius_px + 1 if s.spatial_method == "telea" else max(s.patch_context_px, 2 * s.patch_radius_px + 1))
     y0, y1, x0, x1 = _crop_box(ys, xs, context, *unseen.shape)
     crop = (slice(y0, y1), slice(x0, x1))
     unknown = unseen[crop]
@@ -475,6 +482,9 @@ def fill_unseen(frame: np.ndarray, unseen: np.ndarray, region: np.ndarray, s: Bu
         oy, ox = y0 - max(y0 - guard, 0), x0 - max(x0 - guard, 0)
         grown = grown[oy : oy + (y1 - y0), ox : ox + (x1 - x0)]
         unknown = unknown | (grown & ~region[crop])
+    if seam > 0:  # copied pixels next to the unseen ones (the crop holds all of them)
+        seam_element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * seam + 1, 2 * seam + 1))
+        unknown = unknown | (cv2.dilate(unseen[crop].astype(np.uint8), seam_element) > 0)
     out = frame.copy()
     if s.spatial_method == "patchmatch":
         out[crop] = _patchmatch(np.ascontiguousarray(frame[crop]), unknown, s.patch_radius_px)

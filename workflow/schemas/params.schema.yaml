@@ -568,6 +568,7 @@ properties:
                   patch_context_px: {$ref: "#/definitions/count"}
                   spatial_carry: {type: boolean}
                   spatial_guard_px: {$ref: "#/definitions/nonnegative_int"}
+                  spatial_seam_px: {$ref: "#/definitions/nonnegative_int"}
                   unmasked_source_max_person: {$ref: "#/definitions/fraction"}
                   flow_refine: {type: boolean}
                   gain_compensation: {type: boolean}
