@@ -476,15 +476,13 @@ def fill_unseen(frame: np.ndarray, unseen: np.ndarray, region: np.ndarray, s: Bu
     crop = (slice(y0, y1), slice(x0, x1))
     unknown = unseen[crop]
     if guard > 0:
-        size = 2 * guard + 1
-        wide = region[max(y0 - guard, 0) : y1 + guard, max(x0 - guard, 0) : x1 + guard].astype(np.uint8)  # the band of region pixels just outside the crop too
-        grown = cv2.dilate(wide, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))) > 0
+        wide = region[max(y0 - guard, 0) : y1 + guard, max(x0 - guard, 0) : x1 + guard]  # the band of region pixels just outside the crop too
+        grown = fill_regions(wide[None], guard)[0]
         oy, ox = y0 - max(y0 - guard, 0), x0 - max(x0 - guard, 0)
         grown = grown[oy : oy + (y1 - y0), ox : ox + (x1 - x0)]
         unknown = unknown | (grown & ~region[crop])
     if seam > 0:  # copied pixels next to the unseen ones (the crop holds all of them)
-        seam_element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * seam + 1, 2 * seam + 1))
-        unknown = unknown | (cv2.dilate(unseen[crop].astype(np.uint8), seam_element) > 0)
+        unknown = unknown | fill_regions(unseen[crop][None], seam)[0]
     out = frame.copy()
     if s.spatial_method == "patchmatch":
         out[crop] = _patchmatch(np.ascontiguousarray(frame[crop]), unknown, s.patch_radius_px)
