@@ -23,6 +23,7 @@ from pathlib import Path
 DAEMONS = ("munged", "munge", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo")
 NODE = "e2rnode"
 SYSTEM_CONF = Path("/etc/slurm/slurm.conf")
+MUNGE_SOCKET_DIR = Path("/run/munge")  # munged's default socket folder, where every daemon and client looks
 
 
 def missing() -> str | None:
@@ -58,7 +59,7 @@ def clear_stale() -> list[str]:
     if not running and SYSTEM_CONF.exists() and _is_ours(SYSTEM_CONF.read_bytes()):
         SYSTEM_CONF.unlink()
         removed.append(str(SYSTEM_CONF))
-    socket_dir = Path("/run/munge")
+    socket_dir = MUNGE_SOCKET_DIR
     if (socket_dir / "munge.socket.2").exists() and shutil.which("munge") and not _munge_answers():
         for stale in ("munge.socket.2", "munge.socket.2.lock", "munged.pid"):
             if (socket_dir / stale).exists():
@@ -129,7 +130,7 @@ def start(folder: Path, cpus: int = 2, timeout_s: float = 120.0) -> Cluster:
         subprocess.run(["mungekey", "--create", "--keyfile", str(munge_key)], check=True)
         shutil.chown(munge_key, "munge", "munge")
         munge_key.chmod(0o400)
-    socket_dir = Path("/run/munge")
+    socket_dir = MUNGE_SOCKET_DIR
     socket_dir.mkdir(parents=True, exist_ok=True)
     shutil.chown(socket_dir, "munge", "munge")
     if not _munge_answers():
