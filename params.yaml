@@ -107,6 +107,14 @@ hands:
     seed: max_combined_score # A.1 Association: seed frame = highest combined left+right detection score
     assign: nearest_wrist_l2 # A.1 Association: each detection goes to the hand with the nearest previous wrist (image space)
     conflict: highest_score  # A.1 Association: competing detections, the highest score wins
+  camera_motion:             # the camera's motion from the background when a video source says camera_motion: estimate (ego2robot.geometry.ego_motion; not from the paper)
+    max_rotation_deg_per_s: 300.0  # a frame-to-frame rotation faster than this is a failed estimate (a flipped essential-matrix solution, the homography of something moving) and is replaced by the last plausible one (docs/path-b.md)
+  labels:                    # naming the two tracks left and right per run, from all their frames (ego2robot.hands.association.name_runs; not from the paper, whose A.1 trusts the seed frame's labels: docs/path-b.md)
+    handedness_weight: 1.0   # evidence per detection: ± the estimator's handedness score × this
+    forearm_weight: 1.0      # ± this by the image half the forearm leaves by (right forearm: right half); 0 for footage not from a head camera (a camera facing the person sees it mirrored)
+    break_gap_frames: 10     # a track lost for more frames than this starts a new run
+    break_hand_sizes: 1.5    # a wrist jump over (this + 0.5 per frame apart) hand sizes starts a new run
+    crossing_hand_sizes: 1.0 # both tracks start new runs where their wrists come this close (hand sizes): nearest-wrist continuity can swap them there
   jump_filter:
     median_factor: 4.0       # A.1 Jump filter: remove frames whose 3D wrist velocity > max(4 × median, floor)
     floor_m_per_frame: 0.003 # A.1 Jump filter: velocity floor, metres per frame

@@ -93,12 +93,12 @@ def measure_clip(path: Path, max_side_px: int, max_duration_s: float | None, mas
     hands = PARAMS["hands"]
     stream = video_source.open_video(cfg, path, hands["default_fovy_deg"])
     start = time.perf_counter()
-    detections, width = stage.detect_hands(stream.frames(), hands)
+    detections, size = stage.detect_hands(stream.frames(), hands)
     detect_s = time.perf_counter() - start
     timers = [Timer(stage, "_mask_filter"), Timer(stage, "optimise_track")]
     try:
         start = time.perf_counter()
-        tracks = stage.tracks_from_detections(detections, stream.frames, width, stream.K, hands,
+        tracks = stage.tracks_from_detections(detections, stream.frames, size, stream.K, hands,
                                               PARAMS["masks"] if mask_filter else None)  # fmt: skip
         track_s = time.perf_counter() - start
     finally:

@@ -129,13 +129,13 @@ def test_streamed_hands_stage_equals_the_in_memory_computation(tmp_path, plugins
     frames = np.stack([cv2.resize(f, WORKING_SIZE, interpolation=cv2.INTER_AREA) for f in video.read_frames(videos / "clip.mp4")[:20]])
     stacked, fps, K = video_source.read_video(cfg, videos / "clip.mp4", FOVY)
     assert np.array_equal(stacked, frames) and fps == FPS and np.array_equal(K, K_WORKING)
-    detections, width = stage.detect_hands(iter(frames), hands)
+    detections, size = stage.detect_hands(iter(frames), hands)
     # the filter's segmentation: without the temporal close (a hidden hand is not on the person
     # because the frames around it are)
     filter_params = {**masks_params, "postprocess": {**masks_params["postprocess"], "temporal_close_frames": 0}}
     masks = segment_episode(frames, stage._first_lift(associate(detections), K), K, filter_params)
     detections = [drop_outside_mask(d, masks[t], hands["mask_drop_fraction"]) for t, d in enumerate(detections)]
-    tracks = stage.tracks_from_detections(detections, None, width, K, hands)
+    tracks = stage.tracks_from_detections(detections, None, size, K, hands)
     person = stage.person_masks(tracks, frames.shape[1:3])
     T_world_cam = estimate_camera_motion(frames, np.stack([person(t) for t in range(len(frames))]), K,
                                          tracks["left"]["keypoints"][:, 0])  # fmt: skip

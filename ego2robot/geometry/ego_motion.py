@@ -50,9 +50,22 @@ def _tracks(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarray, max_cor
     return points[ok, 0].astype(np.float64), moved[ok, 0].astype(np.float64)
 
 
+def rotation_angle_deg(R: np.ndarray) -> float:
+    """The angle of a rotation matrix, degrees."""
+    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
+
+
 def relative_motion(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarray, K: np.ndarray,
-                    min_parallax_px: float = 1.0, max_corners: int = 500) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-    """(R, t_unit, inlier points in a, in b) with x_b ~ K (R X_a + t): camera a → camera b."""
+                    min_parallax_px: float = 1.0, max_corners: int = 500,
+                    max_disagreement_deg: float = 5.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """(R, t_unit, inlier points in a, in b) with x_b ~ K (R X_a + t): camera a → camera b.
+
+    The essential matrix's rotation is kept only where it agrees with the homography's
+    within ``max_disagreement_deg``: between consecutive frames a head camera's baseline is
+    millimetres, E is nearly degenerate, and ``cv2.recoverPose`` then picks the twisted
+    solution (the true one turned 180° about the baseline) for some pairs — on real EgoDex
+    video, a 180° flip every few dozen frames, while K⁻¹HK stays within a fraction of a degree
+    (docs/path-b.md, "Camera motion on EgoDex")."""
     a, b = _tracks(gray_a, gray_b, allowed, max_corners)
     if len(a) < 12:
         return np.eye(3), np.zeros(3), a, b
@@ -68,6 +81,9 @@ def relative_motion(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarray,
     if E is None or E.shape != (3, 3):
         return R_h, np.zeros(3), a, b
     _, R, t, mask = cv2.recoverPose(E, a, b, K, mask=mask)
+    if rotation_angle_deg(R @ R_h.T) > max_disagreement_deg:
+        keep = inliers[:, 0] > 0 if inliers is not None else np.ones(len(a), bool)
+        return R_h, np.zeros(3), a[keep], b[keep]
     keep = mask[:, 0] > 0
     return R, t[:, 0], a[keep], b[keep]
 
@@ -159,7 +175,7 @@ def _translation_step(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarra
 def estimate_camera_motion(frames: Iterable[np.ndarray], masks: Masks, K: np.ndarray, wrist_cam: np.ndarray | None = None,
                            static: bool = False, mask_margin_px: int = 8, radius_px: float = 60.0,
                            baseline_frames: int = 10, min_parallax_px: float = 0.3,
-                           num_frames: int | None = None) -> np.ndarray:  # fmt: skip
+                           num_frames: int | None = None, max_step_deg: float = 180.0) -> np.ndarray:  # fmt: skip
     """(T, 4, 4) T_world_cam (world = the first camera) of ``frames``, (H, W, 3) RGB each.
 
     ``frames`` is any iterable (a (T, H, W, 3) array, or a decoder's generator) and is gone
@@ -168,7 +184,10 @@ def estimate_camera_motion(frames: Iterable[np.ndarray], masks: Masks, K: np.nda
     masks of the last ``baseline_frames`` + 1 frames are held, so memory does not grow with
     the video. ``wrist_cam`` (T, 3) a hand's wrist in the camera frame (NaN where none) for
     the metric scale; ``static`` returns identities (a fixed camera) without reading a frame,
-    for ``num_frames`` frames (default ``len(frames)``).
+    for ``num_frames`` frames (default ``len(frames)``). A frame-to-frame rotation over
+    ``max_step_deg`` (a head turns at most a few hundred degrees a second) is a failed
+    estimate — the homography of something moving, a flipped solution — and is replaced by
+    the last plausible one (the head keeps turning as it did).
     """
     if isinstance(frames, np.ndarray) and isinstance(masks, np.ndarray) and masks.shape != frames.shape[:3]:
         raise ShapeError("masks", str(frames.shape[:3]), masks.shape)
@@ -186,6 +205,7 @@ def estimate_camera_motion(frames: Iterable[np.ndarray], masks: Masks, K: np.nda
     poses: list[np.ndarray] = []
     rng = np.random.default_rng(0)
     relative: list[tuple[int, np.ndarray | None, float | None]] = []
+    last_step = np.eye(3)
     for t, frame in enumerate(frames):
         mask = np.asarray(mask_of(t))
         if mask.shape != frame.shape[:2]:
@@ -199,6 +219,9 @@ def estimate_camera_motion(frames: Iterable[np.ndarray], masks: Masks, K: np.nda
         (gray_p, mask_p), (gray_t, mask_t) = window[t - 1], window[t]
         allowed = cv2.dilate((mask_p | mask_t).astype(np.uint8), element) == 0
         R, _, _, _ = relative_motion(gray_p, gray_t, allowed, K)
+        if rotation_angle_deg(R) > max_step_deg:
+            R = last_step
+        last_step = R
         poses[t][:3, :3] = poses[t - 1][:3, :3] @ R.T
         # 2. Translation from frame a, ``baseline_frames`` back, with the rotation known:
         #    linear in t, so a few pixels of parallax suffice; metric by the hand's depth.

@@ -8,17 +8,53 @@
    the hand whose previous wrist (last assigned, image space) is nearest (ℓ2); when two
    detections compete for one hand the higher score wins and the other takes the other
    hand if that is still free. A hand not seen yet is matched by label.
-3. Jump filter (:func:`jump_filter`): after association, frames whose 3D wrist speed
+3. Naming (:func:`name_runs`, our addition): the two tracks are cut into *runs* — where a
+   track is lost for more than ``break_gap_frames``, jumps by more than ``break_hand_sizes``
+   hand sizes, or passes within ``crossing_hand_sizes`` of the other hand (where nearest-wrist
+   continuity can swap the two) — and each run is named left or right from all of its
+   frames: the estimator's handedness (± its score) and, in a head camera, the side of the
+   image the forearm leaves it by (the line from the middle knuckle through the wrist, cut
+   at the image border: the right forearm leaves on the right half). Runs that share frames
+   take different names; of the two namings of each such group the one the evidence favours
+   wins. A.1's seed frame trusts one frame's labels for the whole video; this undoes a swap
+   anywhere (docs/path-b.md, "Left and right").
+4. Jump filter (:func:`jump_filter`): after association, frames whose 3D wrist speed
    exceeds max(4 × median speed, 0.003 m/frame) are removed.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
 import numpy as np
 
+from ego2robot.errors import ConfigError
 from ego2robot.hands.detection import Detection
 
 SIDES = ("left", "right")
+
+
+@dataclass(frozen=True)
+class NamingSettings:
+    """``hands.labels`` in ``params.yaml`` (:func:`name_runs`)."""
+
+    handedness_weight: float = 1.0  # evidence per detection: ± its handedness score times this
+    forearm_weight: float = 1.0  # ± this where the forearm leaves the image (0: footage not from a head camera)
+    break_gap_frames: int = 10  # a track lost this long starts a new run
+    break_hand_sizes: float = 1.5  # a wrist jump over (this + 0.5 per frame apart) hand sizes starts a new run
+    crossing_hand_sizes: float = 1.0  # the two wrists this close start new runs on both
+
+    @classmethod
+    def from_params(cls, labels: dict[str, Any] | None) -> NamingSettings:
+        known = {f.name for f in fields(cls)}
+        for name in labels or {}:
+            if name not in known:
+                raise ConfigError(f"hands.labels.{name}", f"unknown setting (known: {sorted(known)})")
+        return replace(cls(), **(labels or {}))
+
+
+DEFAULT_NAMING = NamingSettings()
 
 
 def drop_outside_mask(detections: list[Detection], mask: np.ndarray, drop_fraction: float = 0.8) -> list[Detection]:
@@ -67,18 +103,110 @@ def _assign(dets: list[Detection], last: dict[str, np.ndarray | None]) -> dict[s
     return out
 
 
-def _name_by_labels(out: list[dict[str, Detection]]) -> list[dict[str, Detection]]:
-    """Swap the two tracks' names when most of a track's detector labels say the other
-    hand: the seed frame's labels can be the wrong ones."""
-    votes = {side: sum((d.label == side) - (d.label != side) for frame in out for s, d in frame.items() if s == side)
-             for side in SIDES}  # fmt: skip
-    if votes["left"] < 0 and votes["right"] <= 0 or votes["right"] < 0 and votes["left"] <= 0:
-        return [{("right" if s == "left" else "left"): d for s, d in frame.items()} for frame in out]
+def forearm_exit_x(det: Detection, size: tuple[int, int]) -> float:
+    """Where the forearm leaves a ``size`` = (width, height) image, as x in [−1, 1] from the
+    image centre (−1 = the left border): the ray from the middle knuckle (9) through the wrist
+    (0), followed from the wrist to the border. NaN when the two coincide."""
+    width, height = size
+    wrist = det.keypoints_2d[0]
+    direction = wrist - det.keypoints_2d[9]
+    norm = float(np.linalg.norm(direction))
+    if not np.isfinite(norm) or norm < 1e-6:
+        return float("nan")
+    direction = direction / norm
+    steps = [((width if direction[0] > 0 else 0.0) - wrist[0]) / direction[0]] if abs(direction[0]) > 1e-9 else []
+    if abs(direction[1]) > 1e-9:
+        steps.append(((height if direction[1] > 0 else 0.0) - wrist[1]) / direction[1])
+    x = wrist[0] + max(0.0, min(steps)) * direction[0]
+    return float(np.clip(2.0 * x / width - 1.0, -1.0, 1.0))
+
+
+def side_evidence(det: Detection, size: tuple[int, int] | None, settings: NamingSettings) -> float:
+    """How much one detection says "right" (> 0) or "left" (< 0): its handedness label
+    weighted by its score, plus the forearm's side (:func:`forearm_exit_x`, saturating at a
+    quarter of the width from the centre) where the image size is known."""
+    evidence = settings.handedness_weight * det.score * (1.0 if det.label == "right" else -1.0)
+    if size is not None and settings.forearm_weight:
+        x = forearm_exit_x(det, size)
+        if np.isfinite(x):
+            evidence += settings.forearm_weight * float(np.clip(4.0 * x, -1.0, 1.0))
+    return evidence
+
+
+def _runs(assigned: list[dict[str, Detection]], settings: NamingSettings) -> list[tuple[str, list[int]]]:
+    """(track name, its frames) of every run (module docstring, step 3)."""
+    runs = []
+    for side in SIDES:
+        other = "left" if side == "right" else "right"
+        current: list[int] = []
+        for t, frame in enumerate(assigned):
+            if side not in frame:
+                continue
+            det = frame[side]
+            size = max(det.size_px, 1.0)
+            if current:
+                last = assigned[current[-1]][side]
+                gap = t - current[-1]
+                jump = np.linalg.norm(det.keypoints_2d[0] - last.keypoints_2d[0])
+                crossing = other in frame and np.linalg.norm(det.keypoints_2d[0] - frame[other].keypoints_2d[0]) < (
+                    settings.crossing_hand_sizes * max(size, frame[other].size_px)
+                )
+                if gap > settings.break_gap_frames or jump > (settings.break_hand_sizes + 0.5 * gap) * size or crossing:
+                    runs.append((side, current))
+                    current = []
+            current.append(t)
+        if current:
+            runs.append((side, current))
+    return runs
+
+
+def name_runs(assigned: list[dict[str, Detection]], size: tuple[int, int] | None = None,
+              settings: NamingSettings = DEFAULT_NAMING) -> list[dict[str, Detection]]:  # fmt: skip
+    """``assigned`` with every run named by its evidence (module docstring, step 3): runs
+    sharing a frame get different names, and each connected group of such runs takes the
+    naming with the larger summed evidence (ties keep the association's names)."""
+    runs = _runs(assigned, settings)
+    evidence = [sum(side_evidence(assigned[t][side], size, settings) for t in frames) for side, frames in runs]
+    owner: dict[tuple[str, int], int] = {(side, t): k for k, (side, frames) in enumerate(runs) for t in frames}
+    neighbours: list[set[int]] = [set() for _ in runs]
+    for k, (side, frames) in enumerate(runs):
+        other = "left" if side == "right" else "right"
+        for t in frames:
+            j = owner.get((other, t))
+            if j is not None:
+                neighbours[k].add(j)
+                neighbours[j].add(k)
+    # Runs sharing a frame always carry different names, so a group can only keep its names
+    # or swap them all: it swaps when its evidence, each run's toward its own name, is negative.
+    flip = [False] * len(runs)
+    seen = [False] * len(runs)
+    for start in range(len(runs)):
+        if seen[start]:
+            continue
+        group, stack = [], [start]
+        seen[start] = True
+        while stack:
+            k = stack.pop()
+            group.append(k)
+            for j in neighbours[k]:
+                if not seen[j]:
+                    seen[j] = True
+                    stack.append(j)
+        if sum(evidence[k] * (1.0 if runs[k][0] == "right" else -1.0) for k in group) < 0:
+            for k in group:
+                flip[k] = True
+    out: list[dict[str, Detection]] = [{} for _ in assigned]
+    for k, (side, frames) in enumerate(runs):
+        name = ("left" if side == "right" else "right") if flip[k] else side
+        for t in frames:
+            out[t][name] = assigned[t][side]
     return out
 
 
-def associate(frames: list[list[Detection]]) -> list[dict[str, Detection]]:
-    """Per frame, the detection of each hand (see the module docstring)."""
+def associate(frames: list[list[Detection]], size: tuple[int, int] | None = None,
+              naming: NamingSettings = DEFAULT_NAMING) -> list[dict[str, Detection]]:  # fmt: skip
+    """Per frame, the detection of each hand (see the module docstring); ``size`` (width,
+    height) of the images lets the naming use the forearm's side."""
     n = len(frames)
     out: list[dict[str, Detection]] = [{} for _ in range(n)]
     if n == 0:
@@ -95,7 +223,7 @@ def associate(frames: list[list[Detection]]) -> list[dict[str, Detection]]:
             out[t] = _assign(frames[t], last)
             for side, det in out[t].items():
                 last[side] = det.keypoints_2d[0]
-    return _name_by_labels(out)
+    return name_runs(out, size, naming)
 
 
 def jump_filter(wrist: np.ndarray, valid: np.ndarray, median_factor: float = 4.0, floor_m: float = 0.003) -> np.ndarray:

@@ -31,7 +31,7 @@ from ego2robot.action.trajectory import keypoints_to_world
 from ego2robot.config import mask_filter_params
 from ego2robot.geometry.ego_motion import estimate_camera_motion
 from ego2robot.hands import make_estimator
-from ego2robot.hands.association import associate, confirm_recovered, jump_filter
+from ego2robot.hands.association import NamingSettings, associate, confirm_recovered, jump_filter
 from ego2robot.hands.detection import Detection, lift_assigned
 from ego2robot.hands.temporal import TemporalSettings, optimise_track
 from ego2robot.io import episode as episode_io
@@ -97,21 +97,21 @@ def frame_chunks(frames: Iterable[np.ndarray], ranges: Iterable[tuple[int, int]]
         yield start, chunk
 
 
-def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any]) -> tuple[list[list[Detection]], int]:
-    """(the per-frame estimator's detections of every frame, the frames' width; 0 without
-    frames), in one pass over ``frames``."""
+def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any]) -> tuple[list[list[Detection]], tuple[int, int]]:
+    """(the per-frame estimator's detections of every frame, the frames' (width, height);
+    (0, 0) without frames), in one pass over ``frames``."""
     estimator = make_estimator(params)
-    width = 0
+    size = (0, 0)
     try:
         detections = []
         for frame in frames:
-            width = frame.shape[1]
+            size = (frame.shape[1], frame.shape[0])
             detections.append(estimator(frame))
     finally:
         close = getattr(estimator, "close", None)
         if close:
             close()
-    return detections, width
+    return detections, size
 
 
 def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames: Callable[[], Iterable[np.ndarray]],
@@ -135,21 +135,23 @@ def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames
     return [drop_outside_mask(d, masks[t], params["mask_drop_fraction"]) for t, d in enumerate(detections)]
 
 
-def tracks_from_detections(detections: list[list[Detection]], frames: Callable[[], Iterable[np.ndarray]], width: int,
-                           K: np.ndarray, params: dict[str, Any],
+def tracks_from_detections(detections: list[list[Detection]], frames: Callable[[], Iterable[np.ndarray]],
+                           size: tuple[int, int], K: np.ndarray, params: dict[str, Any],
                            masks_params: dict[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
     """The tracks of :func:`track_hands` from the detections already made; ``frames`` gives
-    a fresh pass over the frames (``width`` wide) when the mask filter needs one. The
-    estimator's second-look detections are confirmed over time first
-    (:func:`~ego2robot.hands.association.confirm_recovered`, ``hands.confirm``)."""
+    a fresh pass over the frames (``size`` = (width, height)) when the mask filter needs one.
+    The estimator's second-look detections are confirmed over time first
+    (:func:`~ego2robot.hands.association.confirm_recovered`, ``hands.confirm``), and the
+    tracks are named left and right from their runs' evidence (``hands.labels``)."""
     c = params.get("confirm") or {}
     detections = confirm_recovered(detections, c.get("max_gap_frames", 5), c.get("gate_hand_sizes", 1.0),
                                    c.get("gate_per_frame", 0.5), c.get("max_size_ratio", 2.0),
                                    c.get("min_frames", 5))  # fmt: skip
-    assigned = associate(detections)
+    naming = NamingSettings.from_params(params.get("labels"))
+    assigned = associate(detections, size, naming)
     if masks_params is not None and any(assigned):
-        detections = _mask_filter(detections, assigned, frames, width, K, params, masks_params)
-        assigned = associate(detections)
+        detections = _mask_filter(detections, assigned, frames, size[0], K, params, masks_params)
+        assigned = associate(detections, size, naming)
     out = {}
     settings = TemporalSettings.from_params(params["temporal"])
     for side in SIDES:
@@ -180,8 +182,8 @@ def track_hands(frames: FrameSource, K: np.ndarray, params: dict[str, Any],
     associated again.
     """
     passes = _passes(frames)
-    detections, width = detect_hands(passes(), params)
-    return tracks_from_detections(detections, passes, width, K, params, masks_params)
+    detections, size = detect_hands(passes(), params)
+    return tracks_from_detections(detections, passes, size, K, params, masks_params)
 
 
 def person_masks(tracks: dict[str, dict[str, np.ndarray]], size: tuple[int, int],
@@ -216,11 +218,11 @@ def run_hands(source: str, video_id: str, cfg: dict[str, Any], params: dict[str,
     (width, height), fps, K = stream.size, stream.fps, stream.K
     detections, _ = detect_hands(stream.frames(), params)
     n = len(detections)
-    tracks = tracks_from_detections(detections, stream.frames, width, K, params, masks_params) if n else {}
+    tracks = tracks_from_detections(detections, stream.frames, (width, height), K, params, masks_params) if n else {}
     static = cfg.get("camera_motion", "estimate") == "static"
     wrist = next((t["keypoints"][:, 0] for t in tracks.values()), None)
     T_world_cam = estimate_camera_motion(stream.frames(), person_masks(tracks, (height, width)), K, wrist, static=static,
-                                         num_frames=n)  # fmt: skip
+                                         num_frames=n, max_step_deg=params["camera_motion"]["max_rotation_deg_per_s"] / fps)  # fmt: skip
     provenance = {"adapter": "video", "source_file": str(path), "path": "B"}
     if not tracks:
         provenance["no_episode_reason"] = "no hand detected in any frame"

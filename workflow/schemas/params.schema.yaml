@@ -305,7 +305,7 @@ properties:
     type: object
     additionalProperties: false
     required: [estimator, settings, default_fovy_deg, mask_drop_fraction, mask_filter_max_side_px,
-               association, jump_filter, temporal]
+               association, camera_motion, labels, jump_filter, temporal]
     properties:
       estimator: {$ref: "#/definitions/plugin_name"}
       settings:
@@ -338,6 +338,22 @@ properties:
           seed: {enum: [max_combined_score]}
           assign: {enum: [nearest_wrist_l2]}
           conflict: {enum: [highest_score]}
+      camera_motion:
+        type: object
+        additionalProperties: false
+        required: [max_rotation_deg_per_s]
+        properties:
+          max_rotation_deg_per_s: {$ref: "#/definitions/positive_number"}
+      labels:
+        type: object
+        additionalProperties: false
+        required: [handedness_weight, forearm_weight, break_gap_frames, break_hand_sizes, crossing_hand_sizes]
+        properties:
+          handedness_weight: {$ref: "#/definitions/nonnegative_number"}
+          forearm_weight: {$ref: "#/definitions/nonnegative_number"}
+          break_gap_frames: {$ref: "#/definitions/count"}
+          break_hand_sizes: {$ref: "#/definitions/positive_number"}
+          crossing_hand_sizes: {$ref: "#/definitions/nonnegative_number"}
       jump_filter:
         type: object
         additionalProperties: false
