@@ -30,7 +30,7 @@ estimated depth on the same frames.
 
 The last two lines (medians over hands; ``swaps`` is the sum):
 
-    egodex_bounds proj_offset_px= proj_offset_pct= proj_scale= knuckle_depth_ratio= parallax_frames= parallax_recorded_ratio= parallax_estimated_ratio=
+    egodex_bounds proj_offset_px= proj_offset_pct= proj_scale= tcp_a_pct= knuckle_depth_ratio= parallax_frames= parallax_recorded_ratio= parallax_estimated_ratio=
     egodex_truth tracked_in_view= swaps= depth_ratio_median= wrist_cm_median= tcp_cm_median= width_cm_median=
 
     python benchmarks/egodex_truth.py [FOLDER] [--max-side-px 640] [--cores 2] [--keep DIR]
@@ -131,6 +131,37 @@ def run_rules(repo: Path, episodes: list[str], cores: int) -> None:
             print(f"#   {line}")
 
 
+def run_in_process(work: Path, folder: Path, max_side_px: int, params: dict) -> list[str]:
+    """The same outputs as :func:`run_rules`, under ``work/data/``, from the stage functions
+    those rules call (the egodex adapter's ingest, the action stage, ``run_hands`` with the
+    mask filter as ``hands_video`` runs it), without a copy of the repository or Snakemake:
+    for the tests. The episode ids."""
+    from ego2robot import config
+    from ego2robot.action import stage as action_stage
+    from ego2robot.hands.stage import run_hands
+
+    episodes = egodex.episode_files({"path": str(folder)})
+    videos = work / "videos"
+    videos.mkdir(parents=True, exist_ok=True)
+    masks = config.mask_filter_params(params["masks"], params["hands"]["mask_filter_max_side_px"])
+    for name, files in sorted(episodes.items()):
+        link = videos / f"{name}.mp4"
+        if not link.exists():
+            link.symlink_to(Path(files[-1]).resolve())
+        with h5py.File(files[0], "r") as h5:
+            K = np.asarray(h5["camera/intrinsic"][()], float)
+        episode_dir = work / "data" / "episodes" / PATH_A / name
+        egodex.ingest({"path": str(folder), "max_side_px": max_side_px}, PATH_A, name, episode_dir)
+        action_dir = work / "data" / "action" / PATH_A / name
+        action_dir.mkdir(parents=True, exist_ok=True)
+        action_stage.run(episode_dir, action_dir / "gripper.parquet", params["action"])
+        cfg = {"path": str(videos), "intrinsics": {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]},
+               "max_side_px": max_side_px, "camera_motion": "estimate", "task": None, "distortion": None,
+               "max_duration_s": None}  # fmt: skip
+        run_hands(PATH_B, name, cfg, params["hands"], work / "data" / "hands" / PATH_B / name, masks)
+    return sorted(episodes)
+
+
 def _hands(folder: Path) -> tuple[episode_io.EpisodeMeta, np.ndarray, dict[str, dict[str, np.ndarray]]]:
     meta = episode_io.read_meta(folder)
     camera = tables.camera_poses(tables.read_table(folder / "camera.parquet", tables.CAMERA_SCHEMA))
@@ -196,6 +227,17 @@ def measure_episode(repo: Path, name: str, params: dict) -> list[dict]:
             ga, gb = grippers_a[side], grippers_b[side]
             tcp_cm, width_cm, _ = hand_truth.compare_grippers(ga["position_cam"], ga["width"], ga["detected"],
                                                               gb.position_cam, gb.width, gb.detected)  # fmt: skip
+        tcp_a_px = tcp_b_px = float("nan")
+        seen_tcp = 0.5 * (joints[side][:, 4] + 0.7 * joints[side][:, 8] + 0.3 * joints[side][:, 12])
+        with np.errstate(invalid="ignore"):
+            if side in grippers_a:
+                ga = grippers_a[side]
+                off = np.linalg.norm(project(ga["position_cam"], K) - seen_tcp, axis=1)[ga["detected"]]
+                tcp_a_px = _nanmedian(list(off))
+            if side in grippers_b:
+                gb = grippers_b[side]
+                off = np.linalg.norm(project(gb.position_cam, K) - seen_tcp, axis=1)[gb.detected]
+                tcp_b_px = _nanmedian(list(off))
         have = np.isfinite(joints[side]).all(axis=(1, 2)) & np.isfinite(truth[side]).all(axis=(1, 2))
         bound = hand_truth.projection_offsets(truth[side][have], joints[side][have], K)
         world = keypoints_to_world(np.nan_to_num(truth[side]), camera_a)
@@ -205,6 +247,7 @@ def measure_episode(repo: Path, name: str, params: dict) -> list[dict]:
         ratio_rec = [truth[side][t, knuckles, 2].mean() / z for t, z in parallax]
         ratio_est = [est[t, knuckles, 2].mean() / z for t, z in parallax if valid[t]]
         rows.append({"episode": name, "figures": figures, "tcp_cm": tcp_cm, "width_cm": width_cm, "bound": bound,
+                     "tcp_a_px": tcp_a_px, "tcp_b_px": tcp_b_px,
                      "width_px": size[0], "parallax": len(parallax),
                      "parallax_recorded": float(np.median(ratio_rec)) if ratio_rec else float("nan"),
                      "parallax_estimated": float(np.median(ratio_est)) if ratio_est else float("nan")})  # fmt: skip
@@ -218,18 +261,20 @@ def _nanmedian(values: list[float]) -> float:
 
 def report(rows: list[dict]) -> None:
     print("episode hand in_view tracked swaps wrist_px ray_deg depth_ratio wrist_cm knuckle_ratio knuckle_cm tcp_cm "
-          "width_cm | proj_px proj_pct proj_scale parallax_n parallax_recorded parallax_estimated")  # fmt: skip
+          "width_cm | proj_px proj_pct proj_scale tcp_a_px tcp_b_px parallax_n parallax_recorded parallax_estimated")  # fmt: skip
     for row in rows:
         f, b = row["figures"], row["bound"]
         print(f"{row['episode']} {f.side} {f.in_view} {f.tracked_in_view:.3f} {f.swaps} {f.wrist_px:.1f} {f.ray_deg:.1f} "
               f"{f.depth_ratio:.2f} {f.wrist_cm:.1f} {f.knuckle_depth_ratio:.2f} {f.knuckle_cm:.1f} {row['tcp_cm']:.1f} "
               f"{row['width_cm']:.1f} | {b.offset_px:.1f} {100 * b.offset_px / row['width_px']:.2f} {b.scale:.2f} "
+              f"{row['tcp_a_px']:.1f} {row['tcp_b_px']:.1f} "
               f"{row['parallax']} {row['parallax_recorded']:.3f} {row['parallax_estimated']:.3f}")  # fmt: skip
     fig = [row["figures"] for row in rows]
     med = lambda key: _nanmedian([getattr(f, key) for f in fig])  # noqa: E731
     print(f"egodex_bounds proj_offset_px={_nanmedian([r['bound'].offset_px for r in rows]):.1f} "
           f"proj_offset_pct={_nanmedian([100 * r['bound'].offset_px / r['width_px'] for r in rows]):.2f} "
-          f"proj_scale={_nanmedian([r['bound'].scale for r in rows]):.3f} knuckle_depth_ratio={med('knuckle_depth_ratio'):.3f} "
+          f"proj_scale={_nanmedian([r['bound'].scale for r in rows]):.3f} "
+          f"tcp_a_pct={_nanmedian([100 * r['tcp_a_px'] / r['width_px'] for r in rows]):.2f} knuckle_depth_ratio={med('knuckle_depth_ratio'):.3f} "
           f"knuckle_cm={med('knuckle_cm'):.1f} parallax_frames={sum(r['parallax'] for r in rows)} "
           f"parallax_recorded_ratio={_nanmedian([r['parallax_recorded'] for r in rows]):.3f} "
           f"parallax_estimated_ratio={_nanmedian([r['parallax_estimated'] for r in rows]):.3f}")  # fmt: skip

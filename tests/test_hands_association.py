@@ -150,3 +150,62 @@ def test_estimator_protocol_feeds_path_b_tracking(bimanual, monkeypatch):
         ok = track["valid"]
         error = np.linalg.norm(track["keypoints"][ok, 0] - bimanual.keypoints_cam[side][ok, 0], axis=1)
         assert ok.mean() > 0.8 and np.median(error) < 0.02
+
+
+# Naming the two tracks left and right (ego2robot.hands.association.name_runs), on scripted
+# detections in a 640 × 360 head-camera image: each hand a fan of keypoints about its middle
+# knuckle, its forearm (middle knuckle → wrist, continued) leaving the image on its own side.
+SIZE = (640, 360)
+
+
+def _hand(centre, side: str, label: str, score: float = 0.9) -> Detection:
+    centre = np.asarray(centre, float)
+    forearm = np.array([-0.6, 1.0]) if side == "left" else np.array([0.6, 1.0])
+    forearm /= np.linalg.norm(forearm)
+    uv = np.array([centre + 12.0 * np.array([np.cos(a), np.sin(a)]) * (1 + k % 4) for k, a in
+                   enumerate(np.linspace(-2.8, -0.3, 21))])  # fmt: skip
+    uv[9] = centre
+    uv[0] = centre + 45.0 * forearm  # the wrist, towards the forearm
+    return Detection(uv, label, score, np.zeros((21, 3)))
+
+
+def _named(frames, **settings):
+    from ego2robot.hands.association import NamingSettings
+
+    return associate(frames, SIZE, NamingSettings(**settings))
+
+
+def test_labels_wrong_all_video_long_are_undone_by_the_forearms_side():
+    frames = [[_hand((220 + t, 200), "left", "right", 0.7), _hand((420 - t, 200), "right", "left", 0.7)] for t in range(40)]
+    for frame in _named(frames):
+        assert frame["left"].keypoints_2d[0, 0] < frame["left"].keypoints_2d[9, 0]  # its forearm goes left
+        assert frame["right"].keypoints_2d[0, 0] > frame["right"].keypoints_2d[9, 0]
+    # without the forearm's side only the (wrong) labels are left, and they win
+    for frame in _named(frames, forearm_weight=0.0):
+        assert frame["left"].keypoints_2d[0, 0] > frame["left"].keypoints_2d[9, 0]
+
+
+def test_a_swap_where_the_hands_cross_is_undone():
+    # The hands pass each other: nearest-wrist continuity alone hands each track to the other
+    # hand at the crossing; the runs after it are named by their own evidence.
+    frames = []
+    for t in range(60):
+        x_left, x_right = 200 + 4 * t, 440 - 4 * t
+        frames.append([_hand((x_left, 200 + (t % 2)), "left", "left"), _hand((x_right, 200), "right", "right")])
+    for t, frame in enumerate(_named(frames)):
+        assert set(frame) == {"left", "right"}
+        assert frame["left"].keypoints_2d[9, 0] == pytest.approx(200 + 4 * t), t
+    # and a track whose labels flip for a stretch (the estimator unsure) keeps its name
+    for frame in frames[20:30]:
+        frame[0].label, frame[1].label = "right", "left"
+    for t, frame in enumerate(_named(frames)):
+        assert frame["left"].keypoints_2d[9, 0] == pytest.approx(200 + 4 * t), t
+
+
+def test_a_hand_that_leaves_and_comes_back_on_the_other_side_is_renamed():
+    # The right hand only, lost for 20 frames; what comes back is the left hand, far from
+    # where the right one was last: a new run, named by its own labels and forearm.
+    frames = [[_hand((450, 200), "right", "right")] for _ in range(20)] + [[] for _ in range(20)]
+    frames += [[_hand((180, 210), "left", "left")] for _ in range(20)]
+    named = _named(frames)
+    assert all(set(f) == {"right"} for f in named[:20]) and all(set(f) == {"left"} for f in named[40:])

@@ -42,11 +42,16 @@ def _orthonormal(R: np.ndarray) -> np.ndarray:
 
 
 def _tracks(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarray, max_corners: int) -> tuple[np.ndarray, np.ndarray]:
-    points = cv2.goodFeaturesToTrack(gray_a, max_corners, 0.01, 7, mask=allowed.astype(np.uint8))
+    """Corners of ``gray_a`` inside ``allowed`` tracked into ``gray_b`` (pyramidal LK), kept
+    where tracking back lands within half a pixel of the start. The corner threshold is a
+    thousandth of the strongest corner's: a plain wall and table give too few corners at a
+    hundredth once a textured object is in view (13 on some EgoDex frames, against 500 asked)."""
+    points = cv2.goodFeaturesToTrack(gray_a, max_corners, 0.001, 7, mask=allowed.astype(np.uint8))
     if points is None:
         return np.empty((0, 2)), np.empty((0, 2))
     moved, status, _ = cv2.calcOpticalFlowPyrLK(gray_a, gray_b, points, None, maxLevel=3)
-    ok = status[:, 0] == 1
+    back, status_back, _ = cv2.calcOpticalFlowPyrLK(gray_b, gray_a, moved, None, maxLevel=3)
+    ok = (status[:, 0] == 1) & (status_back[:, 0] == 1) & (np.linalg.norm(back - points, axis=2)[:, 0] < 0.5)
     return points[ok, 0].astype(np.float64), moved[ok, 0].astype(np.float64)
 
 

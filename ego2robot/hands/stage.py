@@ -189,18 +189,29 @@ def track_hands(frames: FrameSource, K: np.ndarray, params: dict[str, Any],
 def person_masks(tracks: dict[str, dict[str, np.ndarray]], size: tuple[int, int],
                  grow_px: int = 25) -> Callable[[int], np.ndarray]:  # fmt: skip
     """Rough person masks for the camera-motion step, frame by frame: t → (H, W) bool for
-    ``size`` = (H, W), the hulls of frame t's 2D keypoints grown by ``grow_px`` (a dilation
-    with a disc of that radius; the forearm is not in them, the tracker's mask margin covers
-    it). Nothing is held but the tracks."""
+    ``size`` = (H, W): the hulls of frame t's 2D keypoints and each hand's forearm — a band
+    as wide as the hand from the wrist to the image border, along the middle knuckle → wrist
+    direction — grown by ``grow_px`` (a dilation with a disc of that radius). In a head
+    camera the forearms cover much of the lower image and move with the hands; left in, their
+    motion read as the camera's (on EgoDex video, centimetres of translation the head never
+    made). Nothing is held but the tracks."""
     height, width = size
     element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * grow_px + 1, 2 * grow_px + 1))
+    reach = float(np.hypot(width, height))
 
     def mask(t: int) -> np.ndarray:
         canvas = np.zeros((height, width), np.uint8)
         for track in tracks.values():
             if track["valid"][t]:
-                hull = cv2.convexHull(np.round(track["keypoints_2d"][t]).astype(np.int32))
+                uv = track["keypoints_2d"][t]
+                hull = cv2.convexHull(np.round(uv).astype(np.int32))
                 cv2.fillConvexPoly(canvas, hull, 1)
+                direction = uv[0] - uv[9]
+                norm = float(np.linalg.norm(direction))
+                if norm > 1e-6:
+                    end = uv[0] + reach * direction / norm
+                    thickness = max(1, int(round(np.ptp(uv, axis=0).max())))
+                    cv2.line(canvas, tuple(int(round(v)) for v in uv[0]), tuple(int(round(v)) for v in end), 1, thickness)
         return cv2.dilate(canvas, element) > 0
 
     return mask
