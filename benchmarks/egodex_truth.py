@@ -34,7 +34,10 @@ The last two lines (medians over hands; ``swaps`` is the sum):
     egodex_truth tracked_in_view= swaps= depth_ratio_median= wrist_cm_median= tcp_cm_median= width_cm_median=
 
     python benchmarks/egodex_truth.py [FOLDER] [--max-side-px 640] [--cores 2] [--keep DIR]
-        [--workdir DIR] [--set KEY=VALUE ...]
+        [--workdir DIR] [--set KEY=VALUE ...] [--sheet DIR]
+
+``--sheet DIR`` draws, per episode, evenly spaced frames with the recorded hands projected
+(red left, magenta right) and Path B's (green left, cyan right).
 """
 
 from __future__ import annotations
@@ -254,6 +257,49 @@ def measure_episode(repo: Path, name: str, params: dict) -> list[dict]:
     return rows
 
 
+BONES = ((0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (5, 9), (9, 10), (10, 11), (11, 12),
+         (9, 13), (13, 14), (14, 15), (15, 16), (13, 17), (0, 17), (17, 18), (18, 19), (19, 20))  # fmt: skip
+
+
+def contact_sheet(repo: Path, name: str, out: Path, frames_shown: int = 6) -> Path:
+    """A PNG of evenly spaced frames of one episode: the recorded hands projected through K
+    (red: left, magenta: right), Path B's tracked hands (green: left, cyan: right), to see
+    where each sits on the real hand."""
+    import cv2
+
+    meta, _, recorded = _hands(repo / "data" / "episodes" / PATH_A / name)
+    _, _, estimated = _hands(repo / "data" / "hands" / PATH_B / name)
+    K = np.asarray(meta.K)
+    picks = set(np.linspace(0, meta.num_frames - 1, frames_shown).astype(int).tolist())
+    tiles = []
+    for t, frame in enumerate(video.iter_frames(repo / "data" / "episodes" / PATH_A / name / "rgb.mp4")):
+        if t not in picks:
+            continue
+        image = cv2.cvtColor(frame, cv2.COLOR_RGB2BGR)
+        for hands, colours, width in ((recorded, {"left": (0, 0, 255), "right": (255, 0, 255)}, 2),
+                                      (estimated, {"left": (0, 255, 0), "right": (255, 255, 0)}, 1)):  # fmt: skip
+            for side, arrays in hands.items():
+                if not arrays["valid"][t]:
+                    continue
+                uv = project(arrays["keypoints"][t], K)
+                if not np.isfinite(uv).all():
+                    continue
+                for a, b in BONES:
+                    cv2.line(image, tuple(np.int32(uv[a])), tuple(np.int32(uv[b])), colours[side], width, cv2.LINE_AA)
+        label = f"{name} t={t}"
+        cv2.rectangle(image, (0, 0), (12 + 9 * len(label), 24), (0, 0, 0), -1)
+        cv2.putText(image, label, (6, 17), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(image)
+    columns = 3
+    while len(tiles) % columns:
+        tiles.append(np.zeros_like(tiles[0]))
+    sheet = np.vstack([np.hstack(tiles[i : i + columns]) for i in range(0, len(tiles), columns)])
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.png"
+    cv2.imwrite(str(path), sheet)
+    return path
+
+
 def _nanmedian(values: list[float]) -> float:
     values = [v for v in values if np.isfinite(v)]
     return float(np.median(values)) if values else float("nan")
@@ -292,6 +338,7 @@ def main() -> None:
     parser.add_argument("--keep", type=Path, help="run in this folder and keep it")
     parser.add_argument("--workdir", type=Path, help="measure a kept run (no workflow run)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="params.yaml override")
+    parser.add_argument("--sheet", type=Path, help="write a contact sheet per episode into this folder")
     args = parser.parse_args()
     if not args.folder.is_dir():
         raise SystemExit(f"{args.folder}: no such folder (EgoDex episodes: <task>/<N>.hdf5 + <N>.mp4)")
@@ -306,6 +353,9 @@ def main() -> None:
         run_rules(repo, episodes, args.cores)
     params = yaml.safe_load((repo / "params.yaml").read_text())
     rows = [row for name in episodes for row in measure_episode(repo, name, params)]
+    if args.sheet:
+        for name in episodes:
+            print(f"# contact sheet: {contact_sheet(repo, name, args.sheet)}")
     report(rows)
 
 
