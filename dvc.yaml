@@ -88,6 +88,7 @@ stages:
     params:
       - workflow
       - masks
+      - hands.settings.builtin
       - inpaint
       - depth
     deps:

@@ -230,7 +230,7 @@ def masks_job(smk: Any) -> None:
     """Rule ``masks_episode``: ``data/visual/{source}/{episode}/masks.npz``."""
     from ego2robot.visual import stage
 
-    stage.run_masks(smk.input.episode, smk.output.masks, smk.params.masks)
+    stage.run_masks(smk.input.episode, smk.output.masks, smk.params.masks, smk.params.landmarker)
 
 
 def inpaint_job(smk: Any) -> None:

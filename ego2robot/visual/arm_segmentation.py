@@ -93,6 +93,8 @@ class BuiltinSegmenterSettings:
     forearm_length_m: float = 0.25  # strip scored per candidate forearm direction, metres at the wrist's depth
     forearm_colour_min: float = 0.5  # hand-colour posterior every third of a strip must average to be the forearm
     forearm_colour_margin: float = 0.15  # ...and by which it must beat the strip along the geometric direction
+    recorded_arm_envelope_m: float = 0.10  # where the source records the arm: the person lies within this of its bones (a sleeve, the recording's error)
+    recorded_hand_envelope_m: float = 0.025  # ...and within this of the hand's bones (what the hand holds lies beyond)
 
 
 def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
@@ -1040,5 +1042,31 @@ def segment_arms(
             wide |= far
         log.debug("person prior: %.2f of it inside the arm corridors, %s", precision,
                   "used" if trusted else "used where it touches a hand" if prior.any() else "not used")  # fmt: skip
+    envelope = recorded_envelope(shape, hands, arm_joints, Ks, cfg) if arm_joints else None
+    if envelope is not None:
+        # The recorded skeleton says where the person is; the prior's skin-coloured table
+        # and the box the hands hold are not (EgoDex open_close: 28 % of the frame masked).
+        region &= envelope | bones
+        wide &= envelope | bones
+        prior = np.where(envelope, prior, 0.0).astype(prior.dtype)
     masks = segment_episode(small, bones, region, wide, diffs, prior, cfg, hand_bones)
+    if envelope is not None:
+        enclosed = envelope.reshape(T, -1).any(axis=1)
+        masks[enclosed] &= envelope[enclosed] | bones[enclosed]
     return upsample_masks(masks, (H, W))
+
+
+def recorded_envelope(shape: tuple[int, int], hands: dict[str, tuple[np.ndarray, np.ndarray]], arm_joints: dict[str, np.ndarray],
+                      K: np.ndarray, cfg: BuiltinSegmenterSettings) -> np.ndarray:  # fmt: skip
+    """(T, h, w) bool: where the person can be when the source records the arm — its bones
+    swept by ``recorded_arm_envelope_m`` (:func:`draw_arms`) and the hand's by
+    ``recorded_hand_envelope_m`` (:func:`draw_bones`). A frame with neither is all False."""
+    T = next(iter(arm_joints.values())).shape[0]
+    out = np.zeros((T, *shape), bool)
+    for chain in arm_joints.values():
+        for t in range(T):
+            out[t] |= draw_arms(shape, chain[t], K, cfg.recorded_arm_envelope_m)
+    for kp, ok in hands.values():
+        for t in np.flatnonzero(ok):
+            out[t] |= draw_bones(shape, kp[t], K, cfg.recorded_hand_envelope_m)
+    return out

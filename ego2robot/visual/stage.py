@@ -124,8 +124,33 @@ def _matching_masks(masks_file: str | Path, meta: episode_io.EpisodeMeta) -> vis
     return masks
 
 
-def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, Any]) -> visual_io.PackedMasks:
-    """Rule ``masks``: the episode is decoded once, chunk by chunk (A.4's 400-frame chunks)."""
+def calibrated_hands(path: Path, hands: dict[str, dict[str, np.ndarray]], arms: dict[str, np.ndarray], K: np.ndarray,
+                     params: dict[str, Any], landmarker: dict[str, Any] | None) -> tuple[dict, dict]:  # fmt: skip
+    """A source's recorded hands (and arms) moved where the picture shows them
+    (:mod:`ego2robot.visual.hand_calibration`, ``masks.calibrate_recorded_hands``), from one
+    pass of the built-in landmarker (``hands.settings.builtin``) over the episode video."""
+    from ego2robot.hands import make_estimator
+    from ego2robot.visual.hand_calibration import CalibrationSettings, calibrate
+
+    settings = CalibrationSettings.from_params(params.get("calibrate_recorded_hands"))
+    if not settings.enabled:
+        return hands, arms
+    estimator = make_estimator({"estimator": "builtin", "settings": {"builtin": landmarker or {}}})
+    try:
+        detected = [[d.keypoints_2d for d in estimator(frame) if not d.recovered] for frame in video.iter_frames(path)]
+    finally:
+        estimator.close()
+    hands, arms, share = calibrate(hands, arms, detected, K, settings)
+    log.info("recorded hands calibrated to the landmarker: %s of the frames from their own detection",
+             ", ".join(f"{side} {value:.0%}" for side, value in sorted(share.items())))  # fmt: skip
+    return hands, arms
+
+
+def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, Any],
+              landmarker: dict[str, Any] | None = None) -> visual_io.PackedMasks:  # fmt: skip
+    """Rule ``masks``: the episode is decoded once, chunk by chunk (A.4's 400-frame chunks);
+    a source's recorded hands are first calibrated to the picture with the landmarker's
+    settings ``landmarker`` (``hands.settings.builtin``, :func:`calibrated_hands`)."""
     episode_dir = Path(episode_dir)
     start = time.perf_counter()
     meta = episode_io.read_meta(episode_dir)
@@ -144,6 +169,8 @@ def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, A
     arms = episode_io.read_arm_joints(episode_dir, meta.num_frames)
     if synthetic_pixels(meta.provenance):
         params = config.with_builtin_segmenter(params, person_prior=False)
+    elif hands and meta.provenance.get("path") != "B":
+        hands, arms = calibrated_hands(path, hands, arms, meta.intrinsics, params, landmarker)
     bits = segment_chunks(chunks(), meta.num_frames, hands, meta.intrinsics, params, arms)
     if decoded != meta.num_frames:
         raise InputError(path, f"decoded {decoded} frames, episode.json says {meta.num_frames}")

@@ -37,6 +37,7 @@ rule masks_episode:
     params:
         **MASKS_UNIT.params,
         masks=PARAMS["masks"],
+        landmarker=PARAMS["hands"]["settings"]["builtin"],
     script:
         "../scripts/masks.py"
 

@@ -472,7 +472,7 @@ properties:
     type: object
     additionalProperties: false
     required: [segmenter, settings, text_prompt, anchor, chunk_frames, chunk_overlap_frames,
-               postprocess]
+               calibrate_recorded_hands, postprocess]
     properties:
       segmenter: {$ref: "#/definitions/plugin_name"}
       settings:
@@ -520,6 +520,8 @@ properties:
                   forearm_length_m: {$ref: "#/definitions/positive_number"}
                   forearm_colour_min: {$ref: "#/definitions/fraction"}
                   forearm_colour_margin: {$ref: "#/definitions/fraction"}
+                  recorded_arm_envelope_m: {$ref: "#/definitions/positive_number"}
+                  recorded_hand_envelope_m: {$ref: "#/definitions/positive_number"}
               sam3:  # ego2robot.models.sam3_video
                 type: object
                 additionalProperties: false
@@ -532,6 +534,14 @@ properties:
       anchor: {enum: [first, middle, last]}
       chunk_frames: {$ref: "#/definitions/count"}
       chunk_overlap_frames: {$ref: "#/definitions/nonnegative_int"}
+      calibrate_recorded_hands:
+        type: object
+        additionalProperties: false
+        required: [enabled, max_scale_change, max_shift_hand_sizes]
+        properties:
+          enabled: {type: boolean}
+          max_scale_change: {$ref: "#/definitions/positive_number"}
+          max_shift_hand_sizes: {$ref: "#/definitions/positive_number"}
       postprocess:
         type: object
         additionalProperties: false
