@@ -213,8 +213,6 @@ masks:
       forearm_length_m: 0.25   # length of each candidate forearm strip scored from the wrist, metres at the wrist's depth
       forearm_colour_min: 0.5  # every third of a strip must average at least this hand-colour posterior to be taken for the forearm
       forearm_colour_margin: 0.15  # ...and the strip must beat the one along the geometric direction by this much
-      recorded_arm_envelope_m: 0.10  # where the source records the arm (EgoDex): the person lies within this of its bones (a loose sleeve, the recording's error), the prior's skin-coloured table does not (docs/visual.md)
-      recorded_hand_envelope_m: 0.025  # ...and within this of the recorded hand's bones: what the hand holds lies beyond, and stays in the video
     sam3:                    # SAM 3 video (ego2robot.models.sam3_video; `make models`; docs/models.md)
       checkpoint: null         # local folder of facebook/sam3 as save_pretrained writes it (nothing is downloaded)
       prompt: text             # text = masks.text_prompt (A.4); points = the tracked hand keypoints; text+points = both
@@ -224,6 +222,13 @@ masks:
   anchor: middle             # A.4 Arm segmentation: middle frame as prompt anchor for temporal propagation
   chunk_frames: 400          # A.4 Arm segmentation: chunk length
   chunk_overlap_frames: 50   # A.4 Arm segmentation: chunk overlap, merged by bitwise OR
+  person_envelope:           # where the skeleton lets the person be (ego2robot.visual.person_envelope; not from the paper, docs/visual.md): every segmenter's masks after post-processing, and the built-in's corridors and person prior, are kept inside
+    enabled: true
+    hand_m: 0.02             # near a grip, and with a recorded arm everywhere, the person lies within this of the hand's bones: what the hand holds stays in the video (0.025 let the fill's margin take a third of the pixels round the grip on EgoDex open_close)
+    grip_m: 0.05             # "near a grip": within this of a fingertip (the synthetic bimanual episode's carried objects were 39 % masked without it)
+    arm_m: 0.10              # where the source records the arm (EgoDex): within this of the arm's bones (a forearm's radius, a loose sleeve, the recording's error); the person prior took EgoDex's skin-coloured table
+    wrist_m: 0.05            # ...narrowing along the forearm to this at the wrist: the arm's 10 cm swept round the wrist took the box the hands hold
+    forearm_length_m: 0.30   # ...and each hand's axis continued this far past the wrist (widening from wrist_m to arm_m): a recorded elbow from a body model can point elsewhere than the forearm
   calibrate_recorded_hands:  # a source's recorded hands (EgoDex, EgoVerse, ViTRA; not Path B's, not synthetic) drawn where the picture shows them: per frame the 2D similarity that puts them on the built-in landmarker's joints (hands.settings.builtin), for the segmenter only (ego2robot.visual.hand_calibration; not from the paper: EgoDex's hands project 1.1-1.4 x too large, docs/visual.md)
     enabled: true
     max_scale_change: 0.5    # a map scaling by more than x(1 +/- this) is a mismatch (the landmarker on something else), not a calibration

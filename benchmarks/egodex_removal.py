@@ -161,9 +161,10 @@ def measure_episode(repo: Path, name: str, params: dict, morphology: str, sheet:
                 drawn[side] = (hand_cam, arms[side][t] if side in arms else None, A @ K,
                                translation_map(A, project(hand_cam[0], K)) @ K)  # fmt: skip
             near = rt.arm_region(mask.shape, list(drawn.values()))
+            background = rt.ring_background(frame, region) if region.any() else None
             for side, (hand_cam, arm_cam, K_hand, K_arm) in drawn.items():
                 counts = rt.side_figures(frame, filled, mask, region, hand_cam, arm_cam, K_hand, K_arm,
-                                         bool(grasping[side][t]), near)  # fmt: skip
+                                         bool(grasping[side][t]), near, background)  # fmt: skip
                 total = totals[side]
                 for key in vars(counts):
                     setattr(total, key, getattr(total, key) + getattr(counts, key))
@@ -182,6 +183,7 @@ def measure_episode(repo: Path, name: str, params: dict, morphology: str, sheet:
     return {"episode": name, "recall": min(recall.values()) if recall else float("nan"), "recall_sides": recall,
             "precision": float(np.median(precision)) if precision else float("nan"),
             "arm_left": sum(c.same_colour for c in totals.values()) / samples if samples else float("nan"),
+            "arm_left_plain": sum(c.same_colour_plain for c in totals.values()) / samples if samples else float("nan"),
             "object_kept": sum(c.grip_kept for c in totals.values()) / grip if grip else float("nan"),
             "person": person[1] / max(person[0], 1), "calibrated": calibrated,
             "scale": float(np.median([A[0, 0] for side in maps for A in maps[side]])),
@@ -210,10 +212,10 @@ def _sheet_row(frame, mask, filled, composed, drawn, label, morphology) -> np.nd
 
 
 def report(results: list[dict]) -> None:
-    print("episode recall(left,right) precision arm_left object_kept person calibrated scale mask_area")
+    print("episode recall(left,right) precision arm_left(plain) object_kept person calibrated scale mask_area")
     for r in results:
         sides = ",".join(f"{s}:{v:.3f}" for s, v in sorted(r["recall_sides"].items()))
-        print(f"{r['episode']} {r['recall']:.3f}({sides}) {r['precision']:.3f} {r['arm_left']:.3f} {r['object_kept']:.3f} "
+        print(f"{r['episode']} {r['recall']:.3f}({sides}) {r['precision']:.3f} {r['arm_left']:.3f}({r['arm_left_plain']:.3f}) {r['object_kept']:.3f} "
               f"{r['person']:.3f} {r['calibrated']:.2f} {r['scale']:.2f} {r['mask_area']:.3f}")  # fmt: skip
     med = lambda key: float(np.nanmedian([r[key] for r in results])) if results else float("nan")  # noqa: E731
     print(f"egodex_removal arm_recall_min={min((r['recall'] for r in results), default=float('nan')):.3f} "

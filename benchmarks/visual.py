@@ -4,7 +4,9 @@ For each synthetic episode (generated as ``params.yaml`` ships the source, and e
 H.264 like the pipeline's own ``rgb.mp4``):
 
 - masks: the built-in segmenter + App. A.4 post-processing; IoU against ``gt`` per frame
-  with a visible arm;
+  with a visible arm; and ``objects kept``: over the frames where a hand carries an object
+  (``gt/object_mask.npz``'s ``held``), the share of the objects' visible pixels the masks
+  leave out (1 = the held object stays in the video for the robot's gripper to hold);
 - inpaint: the built-in temporal inpainter against ``cv2.inpaint`` alone (Telea) on the same
   frames and the same fill regions; PSNR inside the GT arm mask against the clean plate.
   The inpainter is given the built-in masks (the pipeline as it runs) and, separately, the
@@ -16,8 +18,8 @@ H.264 like the pipeline's own ``rgb.mp4``):
   surface. The oracle fill takes the clean plate on every visible pixel and ``cv2.inpaint``
   for the rest.
 
-The last two lines: ``masks iou_median=<x>`` and
-``inpaint psnr_median=<x> baseline_psnr_median=<y>`` (pipeline masks).
+The last lines: ``masks iou_median=<x>``, ``objects kept_median=<x>`` (median over episodes)
+and ``inpaint psnr_median=<x> baseline_psnr_median=<y>`` (pipeline masks).
 
     python benchmarks/visual.py [--episodes right-000 left-000 bimanual-000] [--stride 2]
 """
@@ -85,8 +87,12 @@ def evaluate(episode: str, stride: int, work: Path) -> dict[str, list[float]]:
     ours = inpaint_video(frames, masks, settings)
     seconds_inpaint = (time.perf_counter() - start) / len(frames)
     oracle = inpaint_video(frames, gt, settings)
-    keys = ("iou", "psnr", "baseline", "psnr_gt", "baseline_gt", "seen_gt", "bound", "never")
+    keys = ("iou", "psnr", "baseline", "psnr_gt", "baseline_gt", "seen_gt", "bound", "never", "kept")
     out: dict[str, list[float]] = {k: [] for k in keys}
+    held = synthetic.held_frames(ep.animation)
+    objects = ep.rendered.object_mask[held]
+    if objects.any():
+        out["kept"].append(float(1.0 - (masks[held] & objects).sum() / objects.sum()))
     for t in range(0, len(frames), stride):
         if not gt[t].any():
             continue
@@ -103,7 +109,8 @@ def evaluate(episode: str, stride: int, work: Path) -> dict[str, list[float]]:
         out["bound"].append(psnr(inpaint_spatial(copied, never), plate[t], gt[t]))
         out["never"].append(float(never.sum() / gt[t].sum()))
     unseen = float((oracle.unseen & gt).sum() / max(gt.sum(), 1))
-    print(f"{episode:<14} {np.median(out['iou']):>6.3f} {np.median(out['psnr']):>7.2f} {np.median(out['baseline']):>7.2f}"
+    kept = out["kept"][0] if out["kept"] else float("nan")
+    print(f"{episode:<14} {np.median(out['iou']):>6.3f} {kept:>6.3f} {np.median(out['psnr']):>7.2f} {np.median(out['baseline']):>7.2f}"
           f" {np.median(out['psnr_gt']):>7.2f} {np.median(out['baseline_gt']):>7.2f} {np.median(out['seen_gt']):>7.2f}"
           f" {100 * unseen:>7.1f} {100 * np.mean(out['never']):>6.1f} {np.median(out['bound']):>6.2f}"
           f" {seconds_masks:>6.2f} {seconds_inpaint:>6.2f}")  # fmt: skip
@@ -115,7 +122,7 @@ def main() -> None:
     parser.add_argument("--episodes", nargs="+", default=["right-000", "right-001", "left-000", "bimanual-000"])
     parser.add_argument("--stride", type=int, default=2, help="evaluate every n-th frame")
     args = parser.parse_args()
-    print(f"{'episode':<14} {'IoU':>6} {'PSNR':>7} {'cv2':>7} {'PSNRgt':>7} {'cv2gt':>7} {'seen':>7} {'unseen%':>7}"
+    print(f"{'episode':<14} {'IoU':>6} {'kept':>6} {'PSNR':>7} {'cv2':>7} {'PSNRgt':>7} {'cv2gt':>7} {'seen':>7} {'unseen%':>7}"
           f" {'never%':>6} {'bound':>6} {'s/f m':>6} {'s/f i':>6}")  # fmt: skip
     totals: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -127,6 +134,7 @@ def main() -> None:
     print(f"bound: {100 * np.mean(totals['never']):.1f} % of GT arm pixels are visible in no other frame (exact poses"
           f" and depth); copying every visible one exactly gives {np.median(totals['bound']):.2f} dB")  # fmt: skip
     print(f"masks iou_median={np.median(totals['iou']):.3f}")
+    print(f"objects kept_median={np.median(totals['kept']) if totals['kept'] else float('nan'):.3f}")
     print(f"inpaint psnr_median={np.median(totals['psnr']):.2f} baseline_psnr_median={np.median(totals['baseline']):.2f}")
 
 

@@ -141,7 +141,8 @@ def mask_filter_params(masks: dict[str, Any], max_side_px: int) -> dict[str, Any
     working = int(((masks.get("settings") or {}).get("builtin") or {}).get("max_side_px", max_side_px))
     coarse = with_builtin_segmenter(masks, max_side_px=min(working, int(max_side_px)))
     postprocess = {**(masks.get("postprocess") or {}), "temporal_close_frames": 0}
-    coarse = {k: v for k, v in coarse.items() if k != "calibrate_recorded_hands"}  # Path B's hands are the landmarker's
+    # Path B's hands are the landmarker's already: the calibration is never read there
+    coarse = {k: v for k, v in coarse.items() if k != "calibrate_recorded_hands"}
     return _sorted_keys({**coarse, "postprocess": postprocess})
 
 

@@ -17,7 +17,10 @@ calibrated hand puts it) to the arm's. Figures per frame:
   ``FINGER_RADIUS_M`` of a hand bone, each at its own depth (capsules drawn in perspective);
 - **arm left**: the share of the same bone samples, and of the hand's, whose colour in the
   inpainted frame stays within ``SAME_COLOUR`` (mean absolute RGB difference) of the
-  original: arm pixels the fill kept, or copied back from a frame where the arm also was;
+  original *and* nearer to it than to the scene around the fill (:func:`ring_background`):
+  arm pixels the fill kept, or copied back from a frame where the arm also was. Without the
+  second condition a fill that rightly shows a light table under a light forearm counts as
+  arm left; ``arm_left_plain`` counts by the first alone;
 - **object kept**: the share of the pixels near the grip point — within ``GRIP_RADIUS_M`` of
   the TCP, ½ (thumb tip + 0.7 index tip + 0.3 middle tip) — that lie outside the person as
   precision draws it (the same capsules: what the hand holds or touches), and that the fill
@@ -111,19 +114,36 @@ class FrameFigures:
     samples: int = 0  # arm-bone samples in the image
     covered: int = 0  # ... inside the mask
     bone_samples: int = 0  # arm and hand bone samples compared for colour
-    same_colour: int = 0  # ... whose inpainted colour is the original's
+    same_colour: int = 0  # ... whose inpainted colour is the original's, not the scene's around
+    same_colour_plain: int = 0  # ... within SAME_COLOUR of the original, whatever the scene
     grip_pixels: int = 0  # near the grip point, not hand, not forearm
     grip_kept: int = 0  # ... left untouched by the fill
 
 
+def ring_background(frame: np.ndarray, region: np.ndarray, inner_px: int = 3, outer_px: int = 12,
+                    window_px: int = 61) -> np.ndarray:  # fmt: skip
+    """(H, W, 3) float: at every pixel the mean colour of the scene just outside the fill
+    region (the ring ``inner_px``–``outer_px`` from it) within ``window_px`` around; NaN
+    where no ring pixel is that near."""
+    import cv2
+
+    grow = lambda r: cv2.dilate(region.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))  # noqa: E731
+    ring = ((grow(outer_px) > 0) & ~(grow(inner_px) > 0)).astype(np.float32)
+    weight = cv2.boxFilter(ring, -1, (window_px, window_px), normalize=False)
+    colour = cv2.boxFilter(frame.astype(np.float32) * ring[..., None], -1, (window_px, window_px), normalize=False)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(weight[..., None] > 0, colour / weight[..., None], np.nan)
+
+
 def side_figures(frame: np.ndarray, inpainted: np.ndarray, mask: np.ndarray, region: np.ndarray, hand_cam: np.ndarray,
                  arm_cam: np.ndarray | None, K_hand: np.ndarray, K_arm: np.ndarray, grasping: bool,
-                 person: np.ndarray) -> FrameFigures:  # fmt: skip
+                 person: np.ndarray, background: np.ndarray | None = None) -> FrameFigures:  # fmt: skip
     """The counts of the module docstring for one recorded side in one frame: ``hand_cam``
     (21, 3) and ``arm_cam`` (k, 3, shoulder → wrist; None without one) camera-frame,
     projected through ``K_hand`` and ``K_arm`` (the calibrated intrinsics); ``mask`` the person
     mask, ``region`` the fill region, ``grasping`` whether the grip counts in this frame,
-    ``person`` the frame's :func:`arm_region` (every side's capsules)."""
+    ``person`` the frame's :func:`arm_region` (every side's capsules), ``background`` its
+    :func:`ring_background` (None: the plain threshold only)."""
     height, width = mask.shape
     size = (width, height)
     out = FrameFigures()
@@ -139,9 +159,15 @@ def side_figures(frame: np.ndarray, inpainted: np.ndarray, mask: np.ndarray, reg
     bone_points = np.concatenate([points, bone_samples(hand_cam, BONES, K_hand, size)])
     if len(bone_points):
         ij = np.floor(bone_points).astype(int)
-        difference = np.abs(inpainted[ij[:, 1], ij[:, 0]].astype(float) - frame[ij[:, 1], ij[:, 0]].astype(float)).mean(axis=1)
+        filled = inpainted[ij[:, 1], ij[:, 0]].astype(float)
+        difference = np.abs(filled - frame[ij[:, 1], ij[:, 0]].astype(float)).mean(axis=1)
+        same = difference <= SAME_COLOUR
         out.bone_samples = len(ij)
-        out.same_colour = int((difference <= SAME_COLOUR).sum())
+        out.same_colour_plain = int(same.sum())
+        if background is not None:
+            scene = np.abs(filled - background[ij[:, 1], ij[:, 0]]).mean(axis=1)
+            same &= ~(scene <= difference)  # NaN (no scene near) keeps the plain verdict
+        out.same_colour = int(same.sum())
     if grasping:
         tcp = 0.5 * (hand_cam[4] + 0.7 * hand_cam[8] + 0.3 * hand_cam[12])
         near = disc(mask.shape, tcp, K_hand, GRIP_RADIUS_M) & ~person

@@ -16,7 +16,7 @@ from ego2robot.geometry.camera import CV_TO_MUJOCO
 from ego2robot.geometry.rotations import matrix_to_quat_wxyz, quat_z_to
 from ego2robot.sim import human_hand
 from ego2robot.sim.motion import SHOULDER, Animation
-from ego2robot.sim.scene import FOREARM, PALM_CENTRE, PALM_HALF, PERSON_GROUP, bone_body, object_body
+from ego2robot.sim.scene import FOREARM, OBJECTS, PALM_CENTRE, PALM_HALF, PERSON_GROUP, bone_body, object_body
 
 # The wrist keypoint sits this far inside the surface the camera sees (m): the forearm
 # capsule is shifted away from the camera so its near side passes just over the keypoint,
@@ -28,6 +28,7 @@ SURFACE_DEPTH = 0.0003
 class RenderedEpisode:
     rgb: np.ndarray  # (T, H, W, 3) uint8
     arm_mask: np.ndarray  # (T, H, W) bool, the person's visible pixels
+    object_mask: np.ndarray  # (T, H, W) bool, the objects' visible pixels (in front of everything, the arm included)
     depth: np.ndarray  # (T, H, W) float32, z-depth (m) with the person
     clean_plate: np.ndarray  # (T, H, W, 3) uint8, the same frame with the person hidden
     depth_clean: np.ndarray  # (T, H, W) float32, z-depth (m) without the person
@@ -80,12 +81,15 @@ def render_episode(model: mujoco.MjModel, animation: Animation, width: int, heig
     data = mujoco.MjData(model)
     num_frames = len(animation.T_world_cam)
     person_geoms = np.flatnonzero(model.geom_group == PERSON_GROUP)
+    object_bodies = [model.body(object_body(o.name)).id for o in OBJECTS]
+    object_geoms = np.flatnonzero(np.isin(model.geom_bodyid, object_bodies))
     shown = mujoco.MjvOption()
     hidden = mujoco.MjvOption()
     hidden.geomgroup[PERSON_GROUP] = 0
     out = RenderedEpisode(
         rgb=np.empty((num_frames, height, width, 3), np.uint8),
         arm_mask=np.empty((num_frames, height, width), bool),
+        object_mask=np.empty((num_frames, height, width), bool),
         depth=np.empty((num_frames, height, width), np.float32),
         clean_plate=np.empty((num_frames, height, width, 3), np.uint8),
         depth_clean=np.empty((num_frames, height, width), np.float32),
@@ -98,9 +102,9 @@ def render_episode(model: mujoco.MjModel, animation: Animation, width: int, heig
             renderer.enable_segmentation_rendering()
             segmentation = renderer.render()
             renderer.disable_segmentation_rendering()
-            out.arm_mask[t] = (segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & np.isin(
-                segmentation[..., 0], person_geoms
-            )
+            is_geom = segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+            out.arm_mask[t] = is_geom & np.isin(segmentation[..., 0], person_geoms)
+            out.object_mask[t] = is_geom & np.isin(segmentation[..., 0], object_geoms)
             renderer.enable_depth_rendering()
             out.depth[t] = renderer.render()
             renderer.update_scene(data, camera="head", scene_option=hidden)

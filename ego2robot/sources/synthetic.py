@@ -8,6 +8,8 @@ every machine. ``kind`` is ``right``, ``left`` or ``bimanual``; episode ids are
 Writes the standard episode folder plus ``gt/``:
 
 - ``gt/arm_mask.npz``: ``mask`` (T, H, W) bool, the person's visible pixels
+- ``gt/object_mask.npz``: ``mask`` (T, H, W) bool, the objects' visible pixels, and ``held``
+  (T,) bool, the frames where a hand carries an object (it moves only then)
 - ``gt/clean_plate.npz``: ``rgb`` (T, H, W, 3) uint8, each frame rendered without the person
 - ``gt/depth.npz``: ``depth_clean`` (T, H, W) uint16, z-depth of the scene without the
   person, and ``depth_person`` the same on the person's pixels (0 elsewhere, which keeps
@@ -131,6 +133,7 @@ def write_episode(episode: SyntheticEpisode, out_dir: str | Path) -> None:
         gt = tmp / "gt"
         gt.mkdir()
         episode_io.write_npz(gt / "arm_mask.npz", mask=episode.rendered.arm_mask)
+        episode_io.write_npz(gt / "object_mask.npz", mask=episode.rendered.object_mask, held=held_frames(episode.animation))
         episode_io.write_npz(gt / "clean_plate.npz", rgb=episode.rendered.clean_plate)
         episode_io.write_npz(
             gt / "depth.npz",
@@ -141,6 +144,18 @@ def write_episode(episode: SyntheticEpisode, out_dir: str | Path) -> None:
         episode_io.write_meta(tmp, meta)
 
 
+def held_frames(animation) -> np.ndarray:
+    """(T,) bool: the frames where some object moves (a hand carries it: objects move only
+    attached to a hand, from the end of the grasp to the release)."""
+    T = len(animation.T_world_cam)
+    out = np.zeros(T, bool)
+    for poses in animation.object_poses.values():
+        moved = np.abs(np.diff(poses[:, :3, 3], axis=0)).max(axis=1) > 1e-6
+        out[1:] |= moved
+        out[:-1] |= moved
+    return out
+
+
 def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) -> None:
     """Generate and write one synthetic episode."""
     write_episode(generate(cfg, source, episode), out_dir)
@@ -148,7 +163,8 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
 
 def read_ground_truth(folder: str | Path) -> dict[str, np.ndarray]:
     """``gt/`` of a synthetic episode: ``arm_mask``, ``clean_plate``, ``depth``, ``depth_clean``
-    (depths as float32 metres, 0 where no surface)."""
+    (depths as float32 metres, 0 where no surface), and ``object_mask`` and ``held`` where the
+    folder has them (written since issue 38)."""
     from ego2robot.io import episode as episode_io
 
     gt = Path(folder) / "gt"
@@ -156,9 +172,13 @@ def read_ground_truth(folder: str | Path) -> dict[str, np.ndarray]:
     scale = float(depth["scale"])
     mask = episode_io.read_npz(gt / "arm_mask.npz")["mask"]
     depth_clean = depth["depth_clean"].astype(np.float32) * scale
-    return {
+    out = {
         "arm_mask": mask,
         "clean_plate": episode_io.read_npz(gt / "clean_plate.npz")["rgb"],
         "depth": np.where(mask, depth["depth_person"].astype(np.float32) * scale, depth_clean),
         "depth_clean": depth_clean,
     }
+    if (gt / "object_mask.npz").is_file():
+        objects = episode_io.read_npz(gt / "object_mask.npz")
+        out["object_mask"], out["held"] = objects["mask"], objects["held"]
+    return out

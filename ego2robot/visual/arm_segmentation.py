@@ -93,8 +93,6 @@ class BuiltinSegmenterSettings:
     forearm_length_m: float = 0.25  # strip scored per candidate forearm direction, metres at the wrist's depth
     forearm_colour_min: float = 0.5  # hand-colour posterior every third of a strip must average to be the forearm
     forearm_colour_margin: float = 0.15  # ...and by which it must beat the strip along the geometric direction
-    recorded_arm_envelope_m: float = 0.10  # where the source records the arm: the person lies within this of its bones (a sleeve, the recording's error)
-    recorded_hand_envelope_m: float = 0.025  # ...and within this of the hand's bones (what the hand holds lies beyond)
 
 
 def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
@@ -919,9 +917,11 @@ def clip_segment_to_box(p: np.ndarray, q: np.ndarray, low: np.ndarray, high: np.
     return (s0, s1) if s0 <= s1 else None
 
 
-def draw_tapered_bone(canvas: np.ndarray, a: np.ndarray, b: np.ndarray, K: np.ndarray, radius_m: float) -> None:
+def draw_tapered_bone(canvas: np.ndarray, a: np.ndarray, b: np.ndarray, K: np.ndarray, radius_m: float,
+                      radius_b_m: float | None = None) -> None:  # fmt: skip
     """Draw (in place, value 1) the image of a camera-frame bone a–b swept by a sphere of
-    ``radius_m``: both ends in front of ``ARM_NEAR_PLANE_M`` (:func:`clip_to_near_plane`).
+    ``radius_m`` (at b ``radius_b_m`` when given, the radius varying linearly in the image):
+    both ends in front of ``ARM_NEAR_PLANE_M`` (:func:`clip_to_near_plane`).
 
     Along the projected segment, inverse depth is linear in the image parameter, so the
     projected radius f r / z is too: the bone is a tapered capsule, the quad between the two
@@ -930,7 +930,7 @@ def draw_tapered_bone(canvas: np.ndarray, a: np.ndarray, b: np.ndarray, K: np.nd
     h, w = canvas.shape
     f = float(K[1, 1])
     ua, ub = project(np.stack([a, b]), K)
-    ra, rb = f * radius_m / float(a[2]), f * radius_m / float(b[2])
+    ra, rb = f * radius_m / float(a[2]), f * (radius_m if radius_b_m is None else radius_b_m) / float(b[2])
     # Cut the centre line to the image grown by the larger radius: nothing beyond can touch
     # the image, and what is left has coordinates OpenCV can draw.
     margin = max(ra, rb) + 2.0
@@ -949,18 +949,27 @@ def draw_tapered_bone(canvas: np.ndarray, a: np.ndarray, b: np.ndarray, K: np.nd
         cv2.fillConvexPoly(canvas, np.round(quad).astype(np.int32), 1)
 
 
-def draw_arms(shape: tuple[int, int], chain: np.ndarray, K: np.ndarray, radius_m: float) -> np.ndarray:
+def draw_arms(shape: tuple[int, int], chain: np.ndarray, K: np.ndarray, radius_m: float,
+              last_radius_m: float | None = None) -> np.ndarray:  # fmt: skip
     """(h, w) bool: one frame's arm chain (k, 3) (e.g. shoulder, elbow, wrist in the camera
-    frame) drawn as bones of ``radius_m`` in perspective (:func:`draw_tapered_bone`); the part
-    of a bone behind :data:`ARM_NEAR_PLANE_M` is cut off (:func:`clip_to_near_plane`)."""
+    frame) drawn as bones of ``radius_m`` in perspective (:func:`draw_tapered_bone`), the last
+    one narrowing to ``last_radius_m`` at its end when given; the part of a bone behind
+    :data:`ARM_NEAR_PLANE_M` is cut off (:func:`clip_to_near_plane`)."""
     canvas = np.zeros(shape, np.uint8)
     chain = np.asarray(chain, float)
-    for a, b in zip(chain[:-1], chain[1:]):
+    last = len(chain) - 2
+    for k, (a, b) in enumerate(zip(chain[:-1], chain[1:])):
         if not (np.isfinite(a).all() and np.isfinite(b).all()):
             continue
+        end = last_radius_m if k == last and last_radius_m is not None else radius_m
         clipped = clip_to_near_plane(a, b, ARM_NEAR_PLANE_M)
         if clipped is not None:
-            draw_tapered_bone(canvas, *clipped, K, radius_m)
+            # the radius at a clipped end: linear along the bone, as the cut is
+            ca, cb = clipped
+            span = float(np.linalg.norm(b - a)) or 1.0
+            r_a = radius_m + (end - radius_m) * float(np.linalg.norm(ca - a)) / span
+            r_b = radius_m + (end - radius_m) * float(np.linalg.norm(cb - a)) / span
+            draw_tapered_bone(canvas, ca, cb, K, r_a, r_b)
     return canvas.astype(bool)
 
 
@@ -979,12 +988,15 @@ def segment_arms(
     K: np.ndarray,
     settings: dict | None = None,
     arm_joints: dict[str, np.ndarray] | None = None,
+    envelope_settings: Any = None,
 ) -> np.ndarray:
     """frames (T,H,W,3) uint8 RGB; keypoints_cam[hand] (T,21,3) float metres in the OpenCV
     camera frame (x right, y down, z forward), NaN where missing; valid[hand] (T,) bool; K 3x3
     pixel intrinsics; ``arm_joints[hand]`` (T, k, 3), when the source records the arm (e.g.
-    EgoDex's shoulder, elbow and wrist), drawn as certain person. Returns (T,H,W) bool raw
-    masks (before A.4 post-processing).
+    EgoDex's shoulder, elbow and wrist), drawn as certain person, and with
+    ``envelope_settings`` (:class:`~ego2robot.visual.person_envelope.EnvelopeSettings`) the
+    corridors, the prior and the masks kept where the skeleton allows the person. Returns
+    (T,H,W) bool raw masks (before A.4 post-processing).
 
     Frames without a tracked hand get the mask of the nearest tracked one carried by optical
     flow (``propagate_frames``), a hand lost while another is tracked its own mask the same
@@ -1042,31 +1054,21 @@ def segment_arms(
             wide |= far
         log.debug("person prior: %.2f of it inside the arm corridors, %s", precision,
                   "used" if trusted else "used where it touches a hand" if prior.any() else "not used")  # fmt: skip
-    envelope = recorded_envelope(shape, hands, arm_joints, Ks, cfg) if arm_joints else None
-    if envelope is not None:
-        # The recorded skeleton says where the person is; the prior's skin-coloured table
-        # and the box the hands hold are not (EgoDex open_close: 28 % of the frame masked).
-        region &= envelope | bones
-        wide &= envelope | bones
-        prior = np.where(envelope, prior, 0.0).astype(prior.dtype)
+    envelope = None
+    if envelope_settings is not None and envelope_settings.enabled:
+        from ego2robot.visual.person_envelope import episode_allowed
+
+        # With a recorded arm, GrabCut and the prior stay inside its envelope: the prior's
+        # skin-coloured table lies outside (ego2robot.visual.person_envelope). The grip guard
+        # is not GrabCut's background: it holds finger edges, whose colour would teach the
+        # background model skin (the synthetic IoU fell to 0.13); it only cuts the result.
+        if arm_joints:
+            recorded = episode_allowed(shape, hands, arm_joints, Ks, envelope_settings, grip=False)
+            region &= recorded
+            wide &= recorded | bones
+            prior = np.where(recorded, prior, 0.0).astype(prior.dtype)
+        envelope = episode_allowed(shape, hands, arm_joints or {}, Ks, envelope_settings)
     masks = segment_episode(small, bones, region, wide, diffs, prior, cfg, hand_bones)
     if envelope is not None:
-        enclosed = envelope.reshape(T, -1).any(axis=1)
-        masks[enclosed] &= envelope[enclosed] | bones[enclosed]
+        masks &= envelope
     return upsample_masks(masks, (H, W))
-
-
-def recorded_envelope(shape: tuple[int, int], hands: dict[str, tuple[np.ndarray, np.ndarray]], arm_joints: dict[str, np.ndarray],
-                      K: np.ndarray, cfg: BuiltinSegmenterSettings) -> np.ndarray:  # fmt: skip
-    """(T, h, w) bool: where the person can be when the source records the arm — its bones
-    swept by ``recorded_arm_envelope_m`` (:func:`draw_arms`) and the hand's by
-    ``recorded_hand_envelope_m`` (:func:`draw_bones`). A frame with neither is all False."""
-    T = next(iter(arm_joints.values())).shape[0]
-    out = np.zeros((T, *shape), bool)
-    for chain in arm_joints.values():
-        for t in range(T):
-            out[t] |= draw_arms(shape, chain[t], K, cfg.recorded_arm_envelope_m)
-    for kp, ok in hands.values():
-        for t in np.flatnonzero(ok):
-            out[t] |= draw_bones(shape, kp[t], K, cfg.recorded_hand_envelope_m)
-    return out

@@ -23,6 +23,7 @@ from ego2robot.io import visual as visual_io
 from ego2robot.progress import progress
 from ego2robot.visual import depth as depth_lib
 from ego2robot.visual.mask_postprocess import chunk_ranges, postprocess_packed
+from ego2robot.visual.person_envelope import EnvelopeSettings, allowed
 from ego2robot.visual.person_prior import synthetic_pixels
 
 if TYPE_CHECKING:
@@ -39,7 +40,7 @@ def anchor_index(length: int, anchor: str) -> int:
 
 
 def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, params: dict[str, Any],
-                     arms: dict[str, np.ndarray] | None = None):  # fmt: skip
+                     arms: dict[str, np.ndarray] | None = None, envelope: EnvelopeSettings | None = None):  # fmt: skip
     """``segment(start, frames) -> (n, H, W) bool`` for the segmenter ``params`` names;
     ``arms`` (side → (T, k, 3) camera-frame arm chain) where the source records the arm."""
     name = params["segmenter"]
@@ -52,7 +53,7 @@ def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, par
             end = start + len(frames)
             return segment_arms(frames, {h: a["keypoints"][start:end] for h, a in hands.items()},
                                 {h: a["valid"][start:end] for h, a in hands.items()}, K, settings,
-                                {h: a[start:end] for h, a in (arms or {}).items()})  # fmt: skip
+                                {h: a[start:end] for h, a in (arms or {}).items()}, envelope)  # fmt: skip
     else:
         model = plugins.make("ego2robot.segmenters", name, params.get("settings"), "masks.segmenter")
 
@@ -83,7 +84,8 @@ def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, ha
     ``(start, frames)``: each chunk segmented, the overlaps OR-merged (an OR of packed bits
     is the OR of the masks), then the A.4 post-processing. Only one chunk's frames and
     masks are unpacked at a time."""
-    segment = _chunk_segmenter(hands, K, params, arms)
+    envelope = EnvelopeSettings.from_params(params.get("person_envelope"))
+    segment = _chunk_segmenter(hands, K, params, arms, envelope)
     bits = None
     for start, frames in chunks:
         masks = segment(start, frames)
@@ -96,7 +98,23 @@ def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, ha
         width = frames.shape[2]
     if bits is None:
         raise InputError("masks", "no frame to segment")
-    return postprocess_packed(bits, width, params["postprocess"])
+    bits = postprocess_packed(bits, width, params["postprocess"])
+    if envelope.enabled:
+        clamp_to_envelope(bits, width, hands, arms or {}, K, envelope)
+    return bits
+
+
+def clamp_to_envelope(bits: np.ndarray, width: int, hands: dict[str, dict[str, np.ndarray]], arms: dict[str, np.ndarray],
+                      K: np.ndarray, settings: EnvelopeSettings) -> None:  # fmt: skip
+    """The post-processed masks (bit-packed, in place) kept where the skeleton allows the
+    person (:mod:`ego2robot.visual.person_envelope`), frame by frame; a frame with neither a
+    hand nor a recorded arm is left as it is."""
+    height = bits.shape[1]
+    for t in range(len(bits)):
+        frame = allowed((height, width), [a["keypoints"][t] for a in hands.values() if a["valid"][t]],
+                        [chain[t] for chain in arms.values()], K, settings)  # fmt: skip
+        if frame is not None:
+            bits[t] &= np.packbits(frame, axis=-1)
 
 
 def segment_episode(frames: np.ndarray, hands: dict[str, dict[str, np.ndarray]], K: np.ndarray,

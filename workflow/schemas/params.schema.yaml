@@ -472,7 +472,7 @@ properties:
     type: object
     additionalProperties: false
     required: [segmenter, settings, text_prompt, anchor, chunk_frames, chunk_overlap_frames,
-               calibrate_recorded_hands, postprocess]
+               person_envelope, calibrate_recorded_hands, postprocess]
     properties:
       segmenter: {$ref: "#/definitions/plugin_name"}
       settings:
@@ -520,8 +520,6 @@ properties:
                   forearm_length_m: {$ref: "#/definitions/positive_number"}
                   forearm_colour_min: {$ref: "#/definitions/fraction"}
                   forearm_colour_margin: {$ref: "#/definitions/fraction"}
-                  recorded_arm_envelope_m: {$ref: "#/definitions/positive_number"}
-                  recorded_hand_envelope_m: {$ref: "#/definitions/positive_number"}
               sam3:  # ego2robot.models.sam3_video
                 type: object
                 additionalProperties: false
@@ -534,6 +532,17 @@ properties:
       anchor: {enum: [first, middle, last]}
       chunk_frames: {$ref: "#/definitions/count"}
       chunk_overlap_frames: {$ref: "#/definitions/nonnegative_int"}
+      person_envelope:
+        type: object
+        additionalProperties: false
+        required: [enabled, hand_m, grip_m, arm_m, wrist_m, forearm_length_m]
+        properties:
+          enabled: {type: boolean}
+          hand_m: {$ref: "#/definitions/positive_number"}
+          grip_m: {$ref: "#/definitions/positive_number"}
+          arm_m: {$ref: "#/definitions/positive_number"}
+          wrist_m: {$ref: "#/definitions/positive_number"}
+          forearm_length_m: {$ref: "#/definitions/positive_number"}
       calibrate_recorded_hands:
         type: object
         additionalProperties: false
