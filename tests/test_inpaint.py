@@ -11,6 +11,9 @@ from ego2robot.visual import stage
 from ego2robot.visual.inpaint import inpaint_spatial, inpaint_video, psnr
 
 
+EXACT_MASKS = {"source_margin_px": 2}
+
+
 @pytest.fixture(scope="module")
 def inpainted(request):
     from tests.conftest import GT_CONFIG
@@ -18,8 +21,11 @@ def inpainted(request):
 
     ep = generated_episode(GT_CONFIG, "right-000")
     # Every third frame filled (the others are sources only, returned unchanged): the
-    # baseline comparison reads every sixth, and a third of the fill's time is enough.
-    return ep, inpaint_video(ep.rendered.rgb, ep.rendered.arm_mask, targets=range(0, ep.meta.num_frames, 3))
+    # baseline comparison reads every sixth, and a third of the fill's time is enough. The
+    # masks are the ground truth, with no missed rim for the shipped source margin to keep
+    # out (test_an_arm_rim_the_masks_missed_is_not_copied_back): a 2 px margin copies all the
+    # background that exact masks leave (10 px costs 1 dB here, docs/visual.md).
+    return ep, inpaint_video(ep.rendered.rgb, ep.rendered.arm_mask, EXACT_MASKS, targets=range(0, ep.meta.num_frames, 3))
 
 
 def test_pixels_outside_the_fill_region_are_bit_identical(inpainted):
@@ -84,7 +90,7 @@ def test_the_trace_says_how_far_each_pixel_was_copied_from_and_changes_nothing()
     for t in range(10):  # a block sliding 8 px per frame: frames 3 and 7 see all of frame 5's but its middle
         masks[t, 20:60, 8 + 8 * t : 32 + 8 * t] = True
         frames[t][masks[t]] = 255
-    settings = {"mask_dilation_px": 1}
+    settings = {"mask_dilation_px": 1, **EXACT_MASKS}
     plain, traced = inpaint_video(frames, masks, settings), inpaint_video(frames, masks, settings, trace=True)
     assert plain.source_offset is None and np.array_equal(plain.frames, traced.frames)
     copied = traced.regions & ~traced.unseen
@@ -109,6 +115,35 @@ def test_a_narrower_source_margin_copies_more_of_the_background():
         assert np.abs(result.frames[2][copied].astype(int) - texture[copied]).mean() < 1.0  # copies, not guesses
     # Each side's margin widens the never-seen band by the margin's difference.
     assert unseen_columns[4] - unseen_columns[1] == 2 * (4 - 1)
+
+
+def test_an_arm_rim_the_masks_missed_is_not_copied_back():
+    # A pink arm slides across a textured wall; every mask misses the arm's outer 5 px, as a
+    # segmenter's boundary does here and there. The shipped source margin keeps that rim of
+    # the source frames out of the fill; a 2 px margin copied it into the target (13–19 % of
+    # the fill region pink, by arm speed).
+    import cv2
+
+    from ego2robot import config
+
+    texture = _smooth_texture(3)
+    T, rim = 16, 5
+    frames = np.repeat(texture[None], T, axis=0)
+    arm = np.zeros((T, 96, 128), bool)
+    for t in range(T):
+        arm[t, 24:72, 10 + 2 * t : 40 + 2 * t] = True
+        frames[t][arm[t]] = (230, 120, 160)
+    element = np.ones((2 * rim + 1, 2 * rim + 1), np.uint8)
+    masks = np.stack([cv2.erode(a.astype(np.uint8), element) > 0 for a in arm])  # the arm less its rim
+    shipped = config.load_params()["inpaint"]["settings"]["builtin"]
+    pink = np.array([230, 120, 160])
+    left = {}
+    for margin in (2, shipped["source_margin_px"]):
+        result = inpaint_video(frames, masks, {**shipped, "source_margin_px": margin, "flow_refine": False}, targets=range(7, 9))
+        region = result.regions[7]
+        left[margin] = float((np.abs(result.frames[7][region].astype(int) - pink).max(axis=1) < 40).mean())
+    assert left[2] > 0.1  # the failure this guards against is real on this scene
+    assert left[shipped["source_margin_px"]] < 0.01
 
 
 def test_inpaint_file_round_trip(tmp_path):
