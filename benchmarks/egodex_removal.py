@@ -90,6 +90,29 @@ def run_workflow(repo: Path, cores: int) -> None:
             print(f"#   {line}")
 
 
+def run_in_process(work: Path, folder: Path, params: dict) -> list[str]:
+    """The files :func:`measure_episode` reads (no composite), under ``work/data/``, from the
+    stage functions the workflow's rules call — ingest, the action stage (for the grasp
+    frames), masks, inpaint — without Snakemake: for the tests. The episode ids."""
+    from ego2robot.action import stage as action_stage
+    from ego2robot.sources import egodex
+    from ego2robot.visual import stage as visual_stage
+
+    names = sorted(egodex.episode_files({"path": str(folder)}))
+    for name in names:
+        episode_dir = work / "data" / "episodes" / SOURCE / name
+        egodex.ingest({"path": str(folder), "max_side_px": params["sources"][SOURCE]["max_side_px"]}, SOURCE, name,
+                      episode_dir)  # fmt: skip
+        action = work / "data" / "action" / SOURCE / name
+        action.mkdir(parents=True, exist_ok=True)
+        action_stage.run(episode_dir, action / "gripper.parquet", params["action"])
+        visual = work / "data" / "visual" / SOURCE / name
+        visual.mkdir(parents=True, exist_ok=True)
+        visual_stage.run_masks(episode_dir, visual / "masks.npz", params["masks"], params["hands"]["settings"]["builtin"])
+        visual_stage.run_inpaint(episode_dir, visual / "masks.npz", visual / "inpaint.npz", params["inpaint"], None)
+    return names
+
+
 def calibrations(meta: episode_io.EpisodeMeta, episode_dir: Path, hands: dict[str, dict[str, np.ndarray]],
                  params: dict) -> tuple[dict[str, list[np.ndarray]], float]:  # fmt: skip
     """Per side, the pixel map of each frame (module docstring of removal_truth) and the
