@@ -22,9 +22,8 @@ def inpainted(request):
     ep = generated_episode(GT_CONFIG, "right-000")
     # Every third frame filled (the others are sources only, returned unchanged): the
     # baseline comparison reads every sixth, and a third of the fill's time is enough. The
-    # masks are the ground truth, with no missed rim for the shipped source margin to keep
-    # out (test_an_arm_rim_the_masks_missed_is_not_copied_back): a 2 px margin copies all the
-    # background that exact masks leave (10 px costs 1 dB here, docs/visual.md).
+    # masks are the ground truth, with no missed rim to keep out: a 2 px margin copies all
+    # the background exact masks leave (10 px costs 1 dB here, docs/visual.md).
     return ep, inpaint_video(ep.rendered.rgb, ep.rendered.arm_mask, EXACT_MASKS, targets=range(0, ep.meta.num_frames, 3))
 
 
@@ -117,11 +116,11 @@ def test_a_narrower_source_margin_copies_more_of_the_background():
     assert unseen_columns[4] - unseen_columns[1] == 2 * (4 - 1)
 
 
-def test_an_arm_rim_the_masks_missed_is_not_copied_back():
+def test_a_wider_source_margin_keeps_an_arm_rim_the_masks_missed_out_of_the_fill():
     # A pink arm slides across a textured wall; every mask misses the arm's outer 5 px, as a
-    # segmenter's boundary does here and there. The shipped source margin keeps that rim of
-    # the source frames out of the fill; a 2 px margin copied it into the target (13–19 % of
-    # the fill region pink, by arm speed).
+    # segmenter's boundary does here and there. A 2 px source margin (shipped: it copies more
+    # of the background) copies that rim into the target (13–19 % of the fill region pink,
+    # by arm speed); a 10 px margin keeps it out (docs/visual.md weighs the two).
     import cv2
 
     from ego2robot import config
@@ -138,12 +137,12 @@ def test_an_arm_rim_the_masks_missed_is_not_copied_back():
     shipped = config.load_params()["inpaint"]["settings"]["builtin"]
     pink = np.array([230, 120, 160])
     left = {}
-    for margin in (2, shipped["source_margin_px"]):
+    for margin in (2, 10):
         result = inpaint_video(frames, masks, {**shipped, "source_margin_px": margin, "flow_refine": False}, targets=range(7, 9))
         region = result.regions[7]
         left[margin] = float((np.abs(result.frames[7][region].astype(int) - pink).max(axis=1) < 40).mean())
-    assert left[2] > 0.1  # the failure this guards against is real on this scene
-    assert left[shipped["source_margin_px"]] < 0.01
+    assert left[2] > 0.1
+    assert left[10] < 0.01
 
 
 def test_inpaint_file_round_trip(tmp_path):

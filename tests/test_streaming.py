@@ -88,7 +88,9 @@ def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path, scene):
             "instruction": "", "hands": [], "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]]}  # fmt: skip
     (folder / "episode.json").write_text(json.dumps(meta))
     visual_io.write_masks(tmp_path / "masks.npz", masks)
-    settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
+    # exact masks on a 64 × 48 frame: the 2 px source margin they call for (the shipped 10 px,
+    # against a segmenter's missed rim, leaves a 64-px-wide scene little to copy from)
+    settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8, "source_margin_px": 2}
     if scene == "held still":  # PatchMatch carried with the camera (an option; docs/visual.md)
         settings = {**settings, "spatial_method": "patchmatch", "spatial_carry": True}
     params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}

@@ -12,11 +12,13 @@ The built-in is a temporally consistent video inpainter for a moving head camera
    A homography is exact for a rotating camera and close for the small head translations
    of egocentric video relative to a tabletop at arm's length.
 3. Frame s, warped into t, contributes wherever its own pixels are more than
-   ``source_margin_px`` from its arm mask. That margin is wider than the fill region's
-   growth: a mask misses the arm's rim by a few pixels here and there, and a source pixel
-   on that rim copies the arm back into the fill (on EgoDex's pick-and-place, 2 px left
-   10.8 % of the recorded arm's samples arm-coloured, 10 px 7.4 %; docs/visual.md). The
-   nearer sources lose a band of background, which the farther ones mostly show.
+   ``source_margin_px`` from its arm mask. That margin is smaller than the fill region's
+   growth: the fill region must swallow the mask's blended edge in t, but in s only the
+   edge itself is spoilt, and a narrower margin lets more of the background be copied. Where
+   a mask misses the arm's rim, that rim is copied back; a wider margin keeps it out
+   (EgoDex pick-and-place: 10 px left 7.4 % of the recorded arm's samples arm-coloured
+   against 10.8 % at 2) but leaves more to the spatial fill (the kitchen clip's person ratio
+   0.424 → 0.490; docs/visual.md).
    A warped source whose band around the region still differs from the target's by more
    than ``max_context_error`` (mean absolute, after the flow and gain refinement) is
    misregistered and not copied from: it would paste a shifted scene.
@@ -71,7 +73,7 @@ class BuiltinInpainterSettings:
     max_sources: int = 48  # source frames warped per target frame at most
     near_sources: int = 16  # of which the nearest in time, all of them; the rest spread geometrically over the range
     samples_per_pixel: int = 3  # frames whose background is median-combined per pixel
-    source_margin_px: int = 10  # a source pixel this close to its own frame's arm mask is not used
+    source_margin_px: int = 2  # a source pixel this close to its own frame's arm mask is not used
     min_offset_frames: int = 2  # nearer frames mostly show the arm where it is now
     max_corners: int = 400  # corners tracked per frame pair
     corner_margin_px: int = 6  # corners this close to a fill region are skipped (occluder edges move with it)
