@@ -10,7 +10,6 @@ from ego2robot.io import visual as visual_io
 from ego2robot.visual import stage
 from ego2robot.visual.inpaint import inpaint_spatial, inpaint_video, psnr
 
-
 EXACT_MASKS = {"source_margin_px": 2}
 
 
