@@ -103,10 +103,10 @@ hands:
   default_fovy_deg: 60.0     # vertical field of view assumed when a video comes without intrinsics
   mask_drop_fraction: 0.8    # A.1 Detection filtering: drop a detection when > 80 % of its projected keypoints fall outside the hand mask
   mask_filter_max_side_px: 240  # the mask filter's built-in segmentation works at most this size (long side, px): it only asks which keypoints lie on the person, and GrabCut's cost follows the pixels (not from the paper; docs/path-b.md)
-  association:
-    seed: max_combined_score # A.1 Association: seed frame = highest combined left+right detection score
-    assign: nearest_wrist_l2 # A.1 Association: each detection goes to the hand with the nearest previous wrist (image space)
-    conflict: highest_score  # A.1 Association: competing detections, the highest score wins
+  # A.1 Association (seed = the frame of the highest combined left+right score, nearest previous
+  # wrist in image space, the highest score wins a conflict) is one fixed algorithm
+  # (ego2robot.hands.association.associate), not a knob: its former keys seed/assign/conflict
+  # changed nothing and are gone (issue 39).
   camera_motion:             # the camera's motion from the background when a video source says camera_motion: estimate (ego2robot.geometry.ego_motion; not from the paper)
     max_rotation_deg_per_s: 300.0  # a frame-to-frame rotation faster than this is a failed estimate (a flipped essential-matrix solution, the homography of something moving) and is replaced by the last plausible one (docs/path-b.md)
   labels:                    # naming the two tracks left and right per run, from all their frames (ego2robot.hands.association.name_runs; not from the paper, whose A.1 trusts the seed frame's labels: docs/path-b.md)
@@ -352,7 +352,7 @@ render:
   saturation_range: [0.3, 1.0]  # A.6 Colour randomisation: S ~ U(0.3, 1)
   value_range: [0.4, 1.0]    # A.6 Colour randomisation: V ~ U(0.4, 1)
   colour_seed: 0             # mixed with (source, episode, morphology) to draw each robot's colour
-  hide_groups: [3]           # MuJoCo geom groups not drawn (3 = collision geoms in our MJCF)
+  hide_groups: [3, 4]        # MuJoCo geom groups not drawn (3 = collision geoms in our MJCF, 4 = the group of the TCP sites; what the renderer always hid)
   znear_m: 0.01              # near clipping plane
   zfar_m: 10.0               # far clipping plane
 
@@ -409,7 +409,8 @@ curation:
 # ---------------------------------------------------------------------------------------
 # LeRobot datasets, one per (source, morphology) (stage `export`).
 export:
-  format_version: v3.0       # LeRobot dataset format version written to info.json (codebase_version), per DESIGN.md
+  # The LeRobot format version written (info.json codebase_version, v3.0 per DESIGN.md) is a fact of the
+  # writer's code (ego2robot.export.lerobot_format.CODEBASE_VERSION), not a knob: format_version is gone (issue 39).
   chunks_size: 1000          # files per chunk folder (LeRobot default)
   data_files_size_in_mb: 100 # Parquet file size target (LeRobot default)
   video_files_size_in_mb: 200  # video file size target (LeRobot default)

@@ -7,11 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ego2robot import config
 from ego2robot.geometry.camera import project
-from ego2robot.hands.association import associate, drop_outside_mask, jump_filter
+from ego2robot.hands.association import JumpFilterSettings, NamingSettings, associate, drop_outside_mask, jump_filter
 from ego2robot.hands.detection import Detection, lift_assigned, lift_to_camera
 from tests.conftest import GT_CONFIG
 from tests.helpers import generated_episode
+from tests.shipped_settings import shipped_settings
 
 
 def test_lift_recovers_the_translation_exactly_without_noise():
@@ -51,7 +53,7 @@ def _detections(ep, noise_px=3.0, drop=0.1, swaps=(10, 40, 70), seed=0):
 def test_association_undoes_swaps_and_the_per_frame_lift_is_close(bimanual):
     ep = bimanual
     K = ep.meta.intrinsics
-    tracks = associate(_detections(ep))
+    tracks = associate(_detections(ep), None, shipped_settings(NamingSettings))
     errors, wrong = [], 0
     for t, assigned in enumerate(tracks):
         for side, det in assigned.items():
@@ -70,16 +72,17 @@ def test_mask_filter_drops_detections_outside_the_person(bimanual):
     t = 40
     dets = _detections(ep, drop=0.0)[t]
     mask = ep.rendered.arm_mask[t]
-    assert len(drop_outside_mask(dets, mask)) == 2
+    drop = config.load_params()["hands"]["mask_drop_fraction"]
+    assert len(drop_outside_mask(dets, mask, drop)) == 2
     far = Detection(dets[0].keypoints_2d + np.array([0.0, -200.0]), "left", 0.99, dets[0].shape_m)
-    assert len(drop_outside_mask([*dets, far], mask)) == 2
+    assert len(drop_outside_mask([*dets, far], mask, drop)) == 2
 
 
 def test_jump_filter_removes_frames_faster_than_the_threshold():
     wrist = np.zeros((30, 3))
     wrist[:, 0] = np.linspace(0, 0.029, 30)  # 1 mm per frame
     wrist[12] += [0.0, 0.05, 0.0]  # one wrong detection 5 cm away
-    valid = jump_filter(wrist, np.ones(30, bool))
+    valid = jump_filter(wrist, np.ones(30, bool), shipped_settings(JumpFilterSettings))
     # the step into the outlier and the step back both exceed max(4 × 1 mm, 3 mm)
     assert not valid[12] and not valid[13] and valid[[11, 14]].all() and valid.sum() == 28
 
@@ -89,10 +92,10 @@ def test_temporal_optimisation_brings_the_wrists_within_2_cm(bimanual):
 
     ep = bimanual
     K = ep.meta.intrinsics
-    tracks = associate(_detections(ep))
+    tracks = associate(_detections(ep), None, shipped_settings(NamingSettings))
     for side in ep.meta.hands:
         initial, uv, conf = lift_assigned(tracks, side, K)
-        optimised = optimise_track(initial, uv, conf, K, TemporalSettings(depth_range_m=(0.05, 0.9)))
+        optimised = optimise_track(initial, uv, conf, K, shipped_settings(TemporalSettings, depth_range_m=[0.05, 0.9]))
         truth = ep.keypoints_cam[side]
         before = np.nanmedian(np.linalg.norm(initial[:, 0] - truth[:, 0], axis=1))
         after = np.median(np.linalg.norm(optimised[:, 0] - truth[:, 0], axis=1))  # gaps included
@@ -170,9 +173,7 @@ def _hand(centre, side: str, label: str, score: float = 0.9) -> Detection:
 
 
 def _named(frames, **settings):
-    from ego2robot.hands.association import NamingSettings
-
-    return associate(frames, SIZE, NamingSettings(**settings))
+    return associate(frames, SIZE, shipped_settings(NamingSettings, **settings))
 
 
 def test_labels_wrong_all_video_long_are_undone_by_the_forearms_side():

@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from ego2robot import config
 from ego2robot.geometry.camera import intrinsics_from_fovy
-from ego2robot.hands.association import associate, jump_filter
+from ego2robot.hands.association import JumpFilterSettings, NamingSettings, associate, jump_filter
 from ego2robot.hands.detection import lift_assigned
 from ego2robot.hands.temporal import TemporalSettings, optimise_track
 from ego2robot.io import video
@@ -50,11 +50,10 @@ def test_the_right_hand_is_found_and_labelled_right(tracked):
 def test_optimised_track_keeps_its_bones_and_matches_the_reference_shape(tracked):
     frames, K = tracked
     n = len(frames)
-    track = associate(frames)
-    initial, uv, conf = lift_assigned(track, "right", K)
     h = PARAMS["hands"]
-    keep = jump_filter(initial[:, 0], np.isfinite(initial).all(axis=(1, 2)), h["jump_filter"]["median_factor"],
-                       h["jump_filter"]["floor_m_per_frame"])  # fmt: skip
+    track = associate(frames, None, NamingSettings.from_params(h["labels"]))
+    initial, uv, conf = lift_assigned(track, "right", K)
+    keep = jump_filter(initial[:, 0], np.isfinite(initial).all(axis=(1, 2)), JumpFilterSettings.from_params(h["jump_filter"]))
     initial[~keep] = np.nan
     optimised = optimise_track(initial, uv, conf, K, TemporalSettings.from_params(h["temporal"]))
     bones = [(0, 1), (1, 2), (2, 3), (3, 4), (5, 6), (6, 7), (7, 8), (9, 10), (10, 11), (11, 12), (0, 5), (0, 9), (0, 17)]

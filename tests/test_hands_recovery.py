@@ -6,12 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ego2robot import config
 from ego2robot.errors import ConfigError
-from ego2robot.hands.association import confirm_recovered
+from ego2robot.hands.association import ConfirmSettings, confirm_recovered
 from ego2robot.hands.detection import Detection
 from ego2robot.hands.mediapipe_estimator import MediaPipeSettings, _from_rotated, _square, _tiles
 from ego2robot.hands.stage import merge_short_pieces
 from tests.helpers import SHARED_DATA
+from tests.shipped_settings import shipped_settings
 
 KITCHEN = SHARED_DATA / "ego_kitchen_grill.mp4"
 
@@ -31,13 +33,13 @@ def test_a_recovered_detection_is_kept_only_when_its_neighbours_confirm_it():
     for t in range(12, 18):  # six frames of its own, no confident one: a hand the full frame never sees
         frames[t] = [_hand(300 + 2 * t, 300)]
     frames[13].append(_hand(600, 50))  # far from everything
-    kept = confirm_recovered(frames, max_gap_frames=5, min_frames=5)
+    kept = confirm_recovered(frames, shipped_settings(ConfirmSettings, max_gap_frames=5, min_frames=5))
     counts = [len(d) for d in kept]
     assert counts[0] == 1 and counts[2] == counts[3] == 1
     assert counts[10] == 0
     assert all(counts[t] == 1 for t in range(12, 18))
     assert not any(np.allclose(d.keypoints_2d[0], [600, 50]) for d in kept[13])
-    assert confirm_recovered(frames, min_frames=7)[12] == []
+    assert confirm_recovered(frames, shipped_settings(ConfirmSettings, min_frames=7))[12] == []
 
 
 def test_keypoints_found_in_a_rotated_crop_map_back():
@@ -64,9 +66,11 @@ def test_crops_and_tiles_stay_inside_the_frame():
 
 
 def test_settings_check_the_rotations():
-    assert MediaPipeSettings.from_dict({"recover_rotations": [90, 270]}).recover_rotations == (90, 270)
-    with pytest.raises(ConfigError):
-        MediaPipeSettings.from_dict({"recover_rotations": [45]})
+    assert shipped_settings(MediaPipeSettings, recover_rotations=[90, 270]).recover_rotations == (90, 270)
+    params = config.load_params()
+    params["hands"]["settings"]["builtin"]["recover_rotations"] = [45]
+    with pytest.raises(ConfigError, match=r"hands\.settings\.builtin\.recover_rotations"):
+        config.validate(params)
 
 
 def test_short_pieces_join_their_neighbours_instead_of_being_dropped():
@@ -82,7 +86,6 @@ def test_short_pieces_join_their_neighbours_instead_of_being_dropped():
 def test_the_second_look_finds_the_small_hand_the_full_frame_misses():
     """Frames 144–160 of the kitchen clip: the cook's hand at the grill's edge, ~28 px
     across; the tracking landmarker on the full frame finds nothing there."""
-    from ego2robot import config
     from ego2robot.hands.mediapipe_estimator import MediaPipeHands
     from ego2robot.io import video
 

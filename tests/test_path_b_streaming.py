@@ -22,7 +22,7 @@ from ego2robot.hands.detection import Detection
 from ego2robot.io import video
 from ego2robot.sources import video as video_source
 from ego2robot.sources.common import write_episode_folder
-from ego2robot.visual.mask_postprocess import chunk_ranges
+from ego2robot.visual.masks.postprocess import chunk_ranges
 from ego2robot.visual.stage import segment_episode
 
 PARAMS = config.load_params()
@@ -133,7 +133,7 @@ def test_streamed_hands_stage_equals_the_in_memory_computation(tmp_path, plugins
     # the filter's segmentation: without the temporal close (a hidden hand is not on the person
     # because the frames around it are)
     filter_params = {**masks_params, "postprocess": {**masks_params["postprocess"], "temporal_close_frames": 0}}
-    masks = segment_episode(frames, stage._first_lift(associate(detections), K), K, filter_params)
+    masks = segment_episode(frames, stage._first_lift(associate(detections, None, stage.hands_settings(hands).labels), K), K, filter_params)
     detections = [drop_outside_mask(d, masks[t], hands["mask_drop_fraction"]) for t, d in enumerate(detections)]
     tracks = stage.tracks_from_detections(detections, None, size, K, hands)
     person = stage.person_masks(tracks, frames.shape[1:3])

@@ -26,8 +26,9 @@ def serve():
         script = Script(steps)
         server = serve_script(script)
         servers.append(server)
-        settings = VLMSettings(f"http://127.0.0.1:{server.server_port}/v1", "test-model", "E2R_TEST_VLM_KEY",
-                               timeout_s, retries, 0.01)  # fmt: skip
+        settings = VLMSettings.from_params({**PARAMS["vlm"], "endpoint": f"http://127.0.0.1:{server.server_port}/v1",
+                                            "model": "test-model", "api_key_env": "E2R_TEST_VLM_KEY",
+                                            "timeout_s": timeout_s, "max_retries": retries, "backoff_s": 0.01})  # fmt: skip
         sleeps: list[float] = []
         return ChatClient(settings, sleep=sleeps.append), script, sleeps
 
@@ -113,7 +114,7 @@ def test_client_errors_are_not_retried(serve):
 
 def test_no_endpoint_is_a_config_error():
     with pytest.raises(ConfigError, match="vlm.endpoint"):
-        VLMSettings.from_params(PARAMS["vlm"])
+        ChatClient(VLMSettings.from_params(PARAMS["vlm"]))
 
 
 def test_prompt_template_is_filled_verbatim():

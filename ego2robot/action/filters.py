@@ -77,10 +77,10 @@ def velocity_filter(
     fps: float,
     frames: np.ndarray | None = None,
     *,
-    factor: float = 5.0,
-    position_floor_per_s: float = 0.9,
-    rotation_floor_per_s: float = 10.0,
-    rounds: int = 2,
+    factor: float,
+    position_floor_per_s: float,
+    rotation_floor_per_s: float,
+    rounds: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eq. 7 on samples at frame indices ``frames`` (default consecutive); steps across
     skipped frames are divided by the number of frames they span. Returns the filtered
@@ -104,7 +104,7 @@ def velocity_filter(
     return positions, rotations, replaced
 
 
-def savgol(values: np.ndarray, window: int = 21, order: int = 3) -> np.ndarray:
+def savgol(values: np.ndarray, window: int, order: int) -> np.ndarray:
     """Savitzky–Golay along time with window min(window, n) (odd) and order < window."""
     values = np.asarray(values, dtype=np.float64)
     n = len(values)
@@ -120,7 +120,7 @@ def savgol(values: np.ndarray, window: int = 21, order: int = 3) -> np.ndarray:
     return savgol_filter(values, w, min(order, w - 1), axis=0, mode="interp")
 
 
-def gaussian_slerp(rotations: np.ndarray, sigma: float = 10.0, kernel: int = 21) -> np.ndarray:
+def gaussian_slerp(rotations: np.ndarray, sigma: float, kernel: int) -> np.ndarray:
     """Gaussian-weighted rotation average over a centred ``kernel``-frame window."""
     rotations = np.asarray(rotations, dtype=np.float64)
     n = len(rotations)

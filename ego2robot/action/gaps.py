@@ -31,7 +31,7 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
 
 
-def classify_gaps(detected: np.ndarray, max_interp_frames: int = 10) -> np.ndarray:
+def classify_gaps(detected: np.ndarray, max_interp_frames: int) -> np.ndarray:
     """Per-frame label ``none`` (detected), ``small`` or ``large`` (see module docstring)."""
     detected = np.asarray(detected, dtype=bool)
     labels = np.full(len(detected), NONE, dtype=object)
@@ -63,12 +63,12 @@ def home_blend_frames(
     delta_position_m: float,
     delta_angle_rad: float,
     *,
-    min_frames: int = 5,
-    max_frames: int = 90,
-    position_weight: float = 0.6,
-    rotation_weight: float = 0.4,
-    position_step_m: float = 0.00325,
-    rotation_step_deg: float = 1.08,
+    min_frames: int,
+    max_frames: int,
+    position_weight: float,
+    rotation_weight: float,
+    position_step_m: float,
+    rotation_step_deg: float,
 ) -> int:
     """Blend length n = max(5, min(90, ⌈0.6 Δp/3.25 mm + 0.4 Δθ/1.08°⌉)) (App. A.1)."""
     n_pos = delta_position_m / position_step_m

@@ -37,7 +37,7 @@ class GraspTrajectory:
     frozen: np.ndarray
 
 
-def virtual_fingertip(keypoints: np.ndarray, index_weight: float = 0.7, middle_weight: float = 0.3) -> np.ndarray:
+def virtual_fingertip(keypoints: np.ndarray, index_weight: float, middle_weight: float) -> np.ndarray:
     """Eq. 1 on (..., 21, 3) keypoints → (..., 3)."""
     return index_weight * keypoints[..., INDEX_TIP, :] + middle_weight * keypoints[..., MIDDLE_TIP, :]
 

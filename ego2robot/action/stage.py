@@ -6,7 +6,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from ego2robot.action.trajectory import HandTrajectory, align_hand
+from ego2robot.action.trajectory import ActionSettings, HandTrajectory, align_hand
 from ego2robot.errors import InputError
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables
@@ -15,7 +15,9 @@ log = logging.getLogger(__name__)
 
 
 def align_episode(episode_dir: str | Path, params: dict[str, Any]) -> list[HandTrajectory]:
-    """Gripper trajectories of every hand present in an episode folder."""
+    """Gripper trajectories of every hand present in an episode folder (``params``: the
+    ``action`` section)."""
+    settings = ActionSettings.from_params(params)
     episode_dir = Path(episode_dir)
     meta = episode_io.read_meta(episode_dir)
     camera = tables.camera_poses(tables.read_table(episode_dir / "camera.parquet", tables.CAMERA_SCHEMA))
@@ -25,7 +27,7 @@ def align_episode(episode_dir: str | Path, params: dict[str, Any]) -> list[HandT
     out = []
     for side in meta.hands:
         arrays = tables.hand_arrays(hands, side, meta.num_frames)
-        trajectory = align_hand(arrays["keypoints"], arrays["valid"], camera, side, meta.fps, params)
+        trajectory = align_hand(arrays["keypoints"], arrays["valid"], camera, side, meta.fps, settings)
         log.info(
             "%s hand: %d/%d frames detected, %d small-gap, %d large-gap, %d velocity-filtered, %d frozen",
             side, trajectory.detected.sum(), meta.num_frames, (trajectory.gap == "small").sum(),

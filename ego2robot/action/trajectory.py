@@ -22,6 +22,51 @@ import numpy as np
 
 from ego2robot.action import filters, gaps, retarget
 from ego2robot.geometry.rotations import matrix_to_quat_wxyz
+from ego2robot.settings import section
+
+
+@section("action.virtual_fingertip")
+@dataclass
+class VirtualFingertipSettings:
+    index_weight: float
+    middle_weight: float
+
+
+@section("action.velocity_filter")
+@dataclass
+class VelocityFilterSettings:
+    median_factor: float
+    pos_floor_m_per_s: float
+    rot_floor_rad_per_s: float
+    rounds: int
+
+
+@section("action.smoothing")
+@dataclass
+class SmoothingSettings:
+    savgol_window_frames: int
+    savgol_order: int
+    slerp_sigma_frames: float
+    slerp_kernel_frames: int
+
+
+@section("action.gaps")
+@dataclass
+class GapSettings:
+    max_interp_frames: int
+
+
+@section("action")
+@dataclass
+class ActionSettings:
+    """The ``action`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
+
+    virtual_fingertip: VirtualFingertipSettings
+    min_width_m: float
+    min_cross_norm_m: float
+    velocity_filter: VelocityFilterSettings
+    smoothing: SmoothingSettings
+    gaps: GapSettings
 
 
 @dataclass
@@ -67,9 +112,11 @@ def align_hand(
     T_world_cam: np.ndarray,
     side: str,
     fps: float,
-    params: dict[str, Any],
+    params: dict[str, Any] | ActionSettings,
 ) -> HandTrajectory:
-    """Run steps 1–6 of the module docstring with ``params`` = params.yaml's ``action``."""
+    """Run steps 1–6 of the module docstring with ``params`` = params.yaml's ``action``
+    (the section or its typed object)."""
+    s = params if isinstance(params, ActionSettings) else ActionSettings.from_params(params)
     n = len(keypoints_cam)
     detected = np.asarray(detected, bool) & np.isfinite(keypoints_cam).all(axis=(1, 2))
     world = keypoints_to_world(np.nan_to_num(keypoints_cam), T_world_cam)
@@ -78,36 +125,36 @@ def align_hand(
     width = np.full(n, np.nan)
     frozen = np.zeros(n, bool)
     filtered = np.zeros(n, bool)
-    vf = params["virtual_fingertip"]
+    vf = s.virtual_fingertip
     if detected.any():
         grasp = retarget.grasp_frames(
             world[detected], side,
-            index_weight=vf["index_weight"], middle_weight=vf["middle_weight"],
-            min_width=params["min_width_m"], min_cross_norm=params["min_cross_norm_m"],
+            index_weight=vf.index_weight, middle_weight=vf.middle_weight,
+            min_width=s.min_width_m, min_cross_norm=s.min_cross_norm_m,
         )
         position[detected], rotation[detected], width[detected] = grasp.position, grasp.rotation, grasp.width
         frozen[detected] = grasp.frozen
-    labels = gaps.classify_gaps(detected, params["gaps"]["max_interp_frames"])
-    vel = params["velocity_filter"]
-    smooth = params["smoothing"]
+    labels = gaps.classify_gaps(detected, s.gaps.max_interp_frames)
+    vel = s.velocity_filter
+    smooth = s.smoothing
     for start, end in gaps.runs(labels != gaps.LARGE):
         frames = np.flatnonzero(detected[start:end]) + start
         p, R, replaced = filters.velocity_filter(
             position[frames], rotation[frames], fps, frames,
-            factor=vel["median_factor"], position_floor_per_s=vel["pos_floor_m_per_s"],
-            rotation_floor_per_s=vel["rot_floor_rad_per_s"], rounds=vel["rounds"],
+            factor=vel.median_factor, position_floor_per_s=vel.pos_floor_m_per_s,
+            rotation_floor_per_s=vel.rot_floor_rad_per_s, rounds=vel.rounds,
         )
         position[frames], rotation[frames] = p, R
         filtered[frames] = replaced
     position, rotation, width = gaps.fill_small_gaps(position, rotation, width, labels)
     for start, end in gaps.runs(labels != gaps.LARGE):
         segment = slice(start, end)
-        position[segment] = filters.savgol(position[segment], smooth["savgol_window_frames"], smooth["savgol_order"])
+        position[segment] = filters.savgol(position[segment], smooth.savgol_window_frames, smooth.savgol_order)
         width[segment] = np.maximum(
-            filters.savgol(width[segment], smooth["savgol_window_frames"], smooth["savgol_order"]), 0.0
+            filters.savgol(width[segment], smooth.savgol_window_frames, smooth.savgol_order), 0.0
         )
         rotation[segment] = filters.gaussian_slerp(
-            rotation[segment], smooth["slerp_sigma_frames"], smooth["slerp_kernel_frames"]
+            rotation[segment], smooth.slerp_sigma_frames, smooth.slerp_kernel_frames
         )
     valid = labels != gaps.LARGE
     R_wc = T_world_cam[:, :3, :3]

@@ -24,40 +24,50 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
-from ego2robot.errors import ConfigError
 from ego2robot.hands.detection import Detection
+from ego2robot.settings import section
 
 SIDES = ("left", "right")
 
 
-@dataclass(frozen=True)
+@section("hands.labels")
+@dataclass
 class NamingSettings:
-    """``hands.labels`` in ``params.yaml`` (:func:`name_runs`)."""
+    """``hands.labels`` in ``params.yaml`` (:func:`name_runs`; no defaults: :mod:`ego2robot.settings`)."""
 
-    handedness_weight: float = 1.0  # evidence per detection: ± its handedness score times this
-    forearm_weight: float = 1.0  # ± this where the forearm leaves the image (0: footage not from a head camera)
-    break_gap_frames: int = 10  # a track lost this long starts a new run
-    break_hand_sizes: float = 1.5  # a wrist jump over (this + 0.5 per frame apart) hand sizes starts a new run
-    crossing_hand_sizes: float = 1.0  # the two wrists this close start new runs on both
-
-    @classmethod
-    def from_params(cls, labels: dict[str, Any] | None) -> NamingSettings:
-        known = {f.name for f in fields(cls)}
-        for name in labels or {}:
-            if name not in known:
-                raise ConfigError(f"hands.labels.{name}", f"unknown setting (known: {sorted(known)})")
-        return replace(cls(), **(labels or {}))
+    handedness_weight: float  # evidence per detection: ± its handedness score times this
+    forearm_weight: float  # ± this where the forearm leaves the image (0: footage not from a head camera)
+    break_gap_frames: int  # a track lost this long starts a new run
+    break_hand_sizes: float  # a wrist jump over (this + 0.5 per frame apart) hand sizes starts a new run
+    crossing_hand_sizes: float  # the two wrists this close start new runs on both
 
 
-DEFAULT_NAMING = NamingSettings()
+@section("hands.confirm")
+@dataclass
+class ConfirmSettings:
+    """``hands.confirm`` in ``params.yaml`` (:func:`confirm_recovered`)."""
+
+    max_gap_frames: int
+    gate_hand_sizes: float
+    gate_per_frame: float
+    max_size_ratio: float
+    min_frames: int
 
 
-def drop_outside_mask(detections: list[Detection], mask: np.ndarray, drop_fraction: float = 0.8) -> list[Detection]:
+@section("hands.jump_filter")
+@dataclass
+class JumpFilterSettings:
+    """``hands.jump_filter`` in ``params.yaml`` (:func:`jump_filter`)."""
+
+    median_factor: float
+    floor_m_per_frame: float
+
+
+def drop_outside_mask(detections: list[Detection], mask: np.ndarray, drop_fraction: float) -> list[Detection]:
     """The detections with at most ``drop_fraction`` of their keypoints outside ``mask``."""
     H, W = mask.shape
     kept = []
@@ -160,8 +170,8 @@ def _runs(assigned: list[dict[str, Detection]], settings: NamingSettings) -> lis
     return runs
 
 
-def name_runs(assigned: list[dict[str, Detection]], size: tuple[int, int] | None = None,
-              settings: NamingSettings = DEFAULT_NAMING) -> list[dict[str, Detection]]:  # fmt: skip
+def name_runs(assigned: list[dict[str, Detection]], size: tuple[int, int] | None,
+              settings: NamingSettings) -> list[dict[str, Detection]]:  # fmt: skip
     """``assigned`` with every run named by its evidence (module docstring, step 3): runs
     sharing a frame get different names, and each connected group of such runs takes the
     naming with the larger summed evidence (ties keep the association's names)."""
@@ -203,10 +213,10 @@ def name_runs(assigned: list[dict[str, Detection]], size: tuple[int, int] | None
     return out
 
 
-def associate(frames: list[list[Detection]], size: tuple[int, int] | None = None,
-              naming: NamingSettings = DEFAULT_NAMING) -> list[dict[str, Detection]]:  # fmt: skip
+def associate(frames: list[list[Detection]], size: tuple[int, int] | None,
+              naming: NamingSettings) -> list[dict[str, Detection]]:  # fmt: skip
     """Per frame, the detection of each hand (see the module docstring); ``size`` (width,
-    height) of the images lets the naming use the forearm's side."""
+    height) of the images lets the naming use the forearm's side (None: it does not)."""
     n = len(frames)
     out: list[dict[str, Detection]] = [{} for _ in range(n)]
     if n == 0:
@@ -226,9 +236,10 @@ def associate(frames: list[list[Detection]], size: tuple[int, int] | None = None
     return name_runs(out, size, naming)
 
 
-def jump_filter(wrist: np.ndarray, valid: np.ndarray, median_factor: float = 4.0, floor_m: float = 0.003) -> np.ndarray:
+def jump_filter(wrist: np.ndarray, valid: np.ndarray, settings: JumpFilterSettings) -> np.ndarray:
     """``valid`` with the frames removed whose 3D wrist speed (m/frame, from the previous
-    valid frame) exceeds max(``median_factor`` × median speed, ``floor_m``)."""
+    valid frame) exceeds max(``median_factor`` × median speed, ``floor_m_per_frame``)."""
+    median_factor, floor_m = settings.median_factor, settings.floor_m_per_frame
     valid = np.asarray(valid, bool).copy()
     idx = np.flatnonzero(valid & np.isfinite(wrist).all(axis=1))
     if len(idx) < 3:
@@ -242,19 +253,19 @@ def jump_filter(wrist: np.ndarray, valid: np.ndarray, median_factor: float = 4.0
     return valid
 
 
-def confirm_recovered(frames: list[list[Detection]], max_gap_frames: int = 5, gate: float = 1.0,
-                      gate_per_frame: float = 0.5, max_size_ratio: float = 2.0,
-                      min_frames: int = 5) -> list[list[Detection]]:  # fmt: skip
+def confirm_recovered(frames: list[list[Detection]], settings: ConfirmSettings) -> list[list[Detection]]:
     """The detections with those ``recovered`` ones dropped that are not consistent with
     their neighbours over time (a low threshold confirmed by the neighbours).
 
     Two detections at frames t ≠ t' (|t − t'| ≤ ``max_gap_frames``) are linked when their
-    wrists lie within (``gate`` + ``gate_per_frame`` · |t − t'|) hand sizes of each other
+    wrists lie within (``gate_hand_sizes`` + ``gate_per_frame`` · |t − t'|) hand sizes of each other
     and their sizes within ``max_size_ratio``; the links make chains. Every detection not
     marked ``recovered`` is kept; a recovered one is kept when its chain holds a confident
     detection or spans at least ``min_frames`` frames. On the kitchen clip every chain of
     recovered detections over 4 frames was on a real hand, the 1–2-frame ones on a pot
     handle, the floor mat or a tray (docs/path-b.md)."""
+    max_gap_frames, gate, gate_per_frame = settings.max_gap_frames, settings.gate_hand_sizes, settings.gate_per_frame
+    max_size_ratio, min_frames = settings.max_size_ratio, settings.min_frames
     nodes = [(t, i) for t, dets in enumerate(frames) for i in range(len(dets))]
     index = {node: k for k, node in enumerate(nodes)}
     parent = list(range(len(nodes)))

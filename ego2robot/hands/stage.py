@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,15 +31,24 @@ from ego2robot.action.trajectory import keypoints_to_world
 from ego2robot.config import mask_filter_params
 from ego2robot.geometry.ego_motion import estimate_camera_motion
 from ego2robot.hands import make_estimator
-from ego2robot.hands.association import NamingSettings, associate, confirm_recovered, jump_filter
+from ego2robot.hands.association import (
+    ConfirmSettings,
+    JumpFilterSettings,
+    NamingSettings,
+    associate,
+    confirm_recovered,
+    jump_filter,
+)
 from ego2robot.hands.detection import Detection, lift_assigned
 from ego2robot.hands.temporal import TemporalSettings, optimise_track
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables, video
 from ego2robot.io.atomic import write_text_atomic
+from ego2robot.settings import section
 from ego2robot.sources import video as video_source
 from ego2robot.sources.common import write_episode_folder
 from ego2robot.visual.depth import grasp_events
+from ego2robot.vlm.client import VLMSettings
 
 log = logging.getLogger(__name__)
 SIDES = ("left", "right")
@@ -56,6 +65,49 @@ def _first_lift(assigned: list[dict], K: np.ndarray) -> dict[str, dict[str, np.n
 
 
 FrameSource = np.ndarray | Callable[[], Iterable[np.ndarray]]
+
+
+@section("hands.camera_motion")
+@dataclass
+class CameraMotionSettings:
+    """``hands.camera_motion`` (:func:`~ego2robot.geometry.ego_motion.estimate_camera_motion`)."""
+
+    max_rotation_deg_per_s: float
+
+
+@section("hands")
+@dataclass
+class HandsSettings:
+    """The ``hands`` section of ``params.yaml``, built once per job (:mod:`ego2robot.settings`).
+    ``settings`` stays the per-plug-in mapping: the named estimator types its own entry
+    (the built-in: :class:`~ego2robot.hands.mediapipe_estimator.MediaPipeSettings`)."""
+
+    estimator: str
+    settings: dict[str, Any]
+    default_fovy_deg: float
+    mask_drop_fraction: float
+    mask_filter_max_side_px: int
+    camera_motion: CameraMotionSettings
+    labels: NamingSettings
+    jump_filter: JumpFilterSettings
+    temporal: TemporalSettings
+    confirm: ConfirmSettings
+
+
+@section("segment")
+@dataclass
+class SegmentSettings:
+    """The ``segment`` section of ``params.yaml`` (:func:`run_segment`)."""
+
+    method: str  # vlm | presplit
+    presplit_s: float
+    min_subtask_s: float
+    prompt: str
+
+
+def hands_settings(params: dict[str, Any] | HandsSettings) -> HandsSettings:
+    """``params`` (the ``hands`` section) typed; a typed one as it is."""
+    return params if isinstance(params, HandsSettings) else HandsSettings.from_params(params)
 
 
 def _passes(frames: FrameSource) -> Callable[[], Iterable[np.ndarray]]:
@@ -97,10 +149,11 @@ def frame_chunks(frames: Iterable[np.ndarray], ranges: Iterable[tuple[int, int]]
         yield start, chunk
 
 
-def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any]) -> tuple[list[list[Detection]], tuple[int, int]]:
+def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any] | HandsSettings) -> tuple[list[list[Detection]], tuple[int, int]]:
     """(the per-frame estimator's detections of every frame, the frames' (width, height);
-    (0, 0) without frames), in one pass over ``frames``."""
-    estimator = make_estimator(params)
+    (0, 0) without frames), in one pass over ``frames``; ``params``: the ``hands`` section."""
+    hands = hands_settings(params)
+    estimator = make_estimator({"estimator": hands.estimator, "settings": hands.settings})
     size = (0, 0)
     try:
         detections = []
@@ -115,7 +168,7 @@ def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any]) -> tuple[
 
 
 def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames: Callable[[], Iterable[np.ndarray]],
-                 width: int, K: np.ndarray, params: dict[str, Any], masks_params: dict[str, Any]) -> list[list[Detection]]:  # fmt: skip
+                 width: int, K: np.ndarray, hands: HandsSettings, masks_params: dict[str, Any]) -> list[list[Detection]]:  # fmt: skip
     """A.1's mask filter: the person masks of the visual stage's segmenter (seeded by the
     first association), chunk by chunk (A.4's ranges) from a fresh pass over the frames and
     kept bit-packed; a detection with more than ``mask_drop_fraction`` of its keypoints
@@ -124,52 +177,47 @@ def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames
     the person, and at the masks stage's working size GrabCut was two thirds of this stage."""
     from ego2robot.hands.association import drop_outside_mask
     from ego2robot.io.visual import PackedMasks
-    from ego2robot.visual.mask_postprocess import chunk_ranges
+    from ego2robot.visual.masks.postprocess import chunk_ranges
     from ego2robot.visual.stage import segment_chunks
 
-    masks_params = mask_filter_params(masks_params, int(params["mask_filter_max_side_px"]))
+    masks_params = mask_filter_params(masks_params, hands.mask_filter_max_side_px)
     n = len(detections)
     ranges = chunk_ranges(n, masks_params["chunk_frames"], masks_params["chunk_overlap_frames"])
     bits = segment_chunks(frame_chunks(frames(), ranges), n, _first_lift(assigned, K), K, masks_params)
     masks = PackedMasks(bits, width)
-    return [drop_outside_mask(d, masks[t], params["mask_drop_fraction"]) for t, d in enumerate(detections)]
+    return [drop_outside_mask(d, masks[t], hands.mask_drop_fraction) for t, d in enumerate(detections)]
 
 
 def tracks_from_detections(detections: list[list[Detection]], frames: Callable[[], Iterable[np.ndarray]],
-                           size: tuple[int, int], K: np.ndarray, params: dict[str, Any],
+                           size: tuple[int, int], K: np.ndarray, params: dict[str, Any] | HandsSettings,
                            masks_params: dict[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
     """The tracks of :func:`track_hands` from the detections already made; ``frames`` gives
     a fresh pass over the frames (``size`` = (width, height)) when the mask filter needs one.
     The estimator's second-look detections are confirmed over time first
     (:func:`~ego2robot.hands.association.confirm_recovered`, ``hands.confirm``), and the
     tracks are named left and right from their runs' evidence (``hands.labels``)."""
-    c = params.get("confirm") or {}
-    detections = confirm_recovered(detections, c.get("max_gap_frames", 5), c.get("gate_hand_sizes", 1.0),
-                                   c.get("gate_per_frame", 0.5), c.get("max_size_ratio", 2.0),
-                                   c.get("min_frames", 5))  # fmt: skip
-    naming = NamingSettings.from_params(params.get("labels"))
-    assigned = associate(detections, size, naming)
+    hands = hands_settings(params)
+    detections = confirm_recovered(detections, hands.confirm)
+    assigned = associate(detections, size, hands.labels)
     if masks_params is not None and any(assigned):
-        detections = _mask_filter(detections, assigned, frames, size[0], K, params, masks_params)
-        assigned = associate(detections, size, naming)
+        detections = _mask_filter(detections, assigned, frames, size[0], K, hands, masks_params)
+        assigned = associate(detections, size, hands.labels)
     out = {}
-    settings = TemporalSettings.from_params(params["temporal"])
     for side in SIDES:
         initial, uv, score = lift_assigned(assigned, side, K)
         observed = np.isfinite(initial).all(axis=(1, 2))
         if not observed.any():
             continue
-        observed = jump_filter(initial[:, 0], observed, params["jump_filter"]["median_factor"],
-                               params["jump_filter"]["floor_m_per_frame"])  # fmt: skip
+        observed = jump_filter(initial[:, 0], observed, hands.jump_filter)
         initial[~observed] = np.nan
         uv[~observed] = np.nan
-        optimised = optimise_track(initial, uv, score, K, settings)
+        optimised = optimise_track(initial, uv, score, K, hands.temporal)
         optimised[~observed] = np.nan
         out[side] = {"keypoints": optimised, "keypoints_2d": uv, "valid": observed, "confidence": np.where(observed, score, 0.0)}
     return out
 
 
-def track_hands(frames: FrameSource, K: np.ndarray, params: dict[str, Any],
+def track_hands(frames: FrameSource, K: np.ndarray, params: dict[str, Any] | HandsSettings,
                 masks_params: dict[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
     """Per hand seen: ``keypoints`` (T, 21, 3) camera frame (NaN where not tracked),
     ``keypoints_2d`` (T, 21, 2), ``valid`` (T,), ``confidence`` (T,).
@@ -182,6 +230,7 @@ def track_hands(frames: FrameSource, K: np.ndarray, params: dict[str, Any],
     associated again.
     """
     passes = _passes(frames)
+    params = hands_settings(params)
     detections, size = detect_hands(passes(), params)
     return tracks_from_detections(detections, passes, size, K, params, masks_params)
 
@@ -224,16 +273,17 @@ def run_hands(source: str, video_id: str, cfg: dict[str, Any], params: dict[str,
     The video is never held: it is decoded afresh at the working size for each pass — the
     per-frame estimator, the mask filter's chunks, the camera motion, the episode video —
     so memory follows the longest window a pass keeps (a mask chunk), not the video."""
+    hands = hands_settings(params)
     path = video_source.video_file(cfg, video_id)
-    stream = video_source.open_video(cfg, path, params["default_fovy_deg"], source)
+    stream = video_source.open_video(cfg, path, hands.default_fovy_deg, source)
     (width, height), fps, K = stream.size, stream.fps, stream.K
-    detections, _ = detect_hands(stream.frames(), params)
+    detections, _ = detect_hands(stream.frames(), hands)
     n = len(detections)
-    tracks = tracks_from_detections(detections, stream.frames, (width, height), K, params, masks_params) if n else {}
+    tracks = tracks_from_detections(detections, stream.frames, (width, height), K, hands, masks_params) if n else {}
     static = cfg.get("camera_motion", "estimate") == "static"
     wrist = next((t["keypoints"][:, 0] for t in tracks.values()), None)
     T_world_cam = estimate_camera_motion(stream.frames(), person_masks(tracks, (height, width)), K, wrist, static=static,
-                                         num_frames=n, max_step_deg=params["camera_motion"]["max_rotation_deg_per_s"] / fps)  # fmt: skip
+                                         num_frames=n, max_step_deg=hands.camera_motion.max_rotation_deg_per_s / fps)  # fmt: skip
     provenance = {"adapter": "video", "source_file": str(path), "path": "B"}
     if not tracks:
         provenance["no_episode_reason"] = "no hand detected in any frame"
@@ -300,15 +350,16 @@ def run_segment(folder: str | Path, out_file: str | Path, segment: dict[str, Any
     """Checkpoint ``segment_video``: ``segments.json`` = [{episode, start_frame, end_frame,
     instruction}] for one tracked video ([] with a reason when it has no hand)."""
     folder = Path(folder)
+    segment_settings, vlm_settings = SegmentSettings.from_params(segment), VLMSettings.from_params(vlm)
     meta = episode_io.read_meta(folder)
     result: dict[str, Any] = {"video": meta.episode, "segments": []}
     if not meta.hands or meta.num_frames == 0:
         result["reason"] = meta.provenance.get("no_episode_reason", "no hand tracked")
-    elif segment["method"] == "vlm" and vlm.get("endpoint"):
-        result["segments"] = _vlm_segments(folder, meta, segment, vlm)
+    elif segment_settings.method == "vlm" and vlm_settings.endpoint:
+        result["segments"] = _vlm_segments(folder, meta, segment_settings, vlm_settings)
         result["method"] = "vlm"
     else:
-        min_frames = max(1, int(round(segment["min_subtask_s"] * meta.fps)))
+        min_frames = max(1, int(round(segment_settings.min_subtask_s * meta.fps)))
         pieces = merge_short_pieces(grasp_cycles(folder), min_frames)
         result["segments"] = [{"start_frame": a, "end_frame": b, "instruction": meta.instruction} for a, b in pieces]
         result["method"] = "grasp_cycles"
@@ -337,25 +388,26 @@ def _frames_at(path: Path, indices: list[int]) -> Iterator[np.ndarray]:
         yield frame
 
 
-def _vlm_segments(folder: Path, meta: episode_io.EpisodeMeta, segment: dict[str, Any], vlm: dict[str, Any]) -> list[dict[str, Any]]:
-    from ego2robot.vlm.client import ChatClient, VLMSettings, downscale, fill_prompt
+def _vlm_segments(folder: Path, meta: episode_io.EpisodeMeta, segment: SegmentSettings,
+                  settings: VLMSettings) -> list[dict[str, Any]]:  # fmt: skip
+    from ego2robot.vlm.client import ChatClient, downscale, fill_prompt
     from ego2robot.vlm.subtasks import merge_clips, presplit, subtasks_from_answer
 
-    client = ChatClient(VLMSettings.from_params(vlm))
+    client = ChatClient(settings)
     duration = meta.num_frames / meta.fps
-    split = presplit(duration, segment["presplit_s"])
+    split = presplit(duration, segment.presplit_s)
     # the sampled frame of each pick (sample_fps per second of every clip), decoded once
-    picks = [[min(int(s * meta.fps), meta.num_frames - 1) for s in np.arange(start, end, 1.0 / float(vlm["sample_fps"]))]
+    picks = [[min(int(s * meta.fps), meta.num_frames - 1) for s in np.arange(start, end, 1.0 / settings.sample_fps)]
              for start, end in split]  # fmt: skip
     sampled = _frames_at(folder / "rgb.mp4", [t for clip in picks for t in clip])
     clips = []
     for (start, end), indices in zip(split, picks):
         length = end - start
-        images = [downscale(next(sampled), int(vlm["max_image_side_px"])) for _ in indices]
-        prompt = fill_prompt(segment["prompt"], duration=f"{length:.1f}", task_desc=meta.instruction)
-        clips.append((start, client.ask(prompt, images, lambda text, d=length: subtasks_from_answer(text, d, segment["min_subtask_s"]))))
+        images = [downscale(next(sampled), settings.max_image_side_px) for _ in indices]
+        prompt = fill_prompt(segment.prompt, duration=f"{length:.1f}", task_desc=meta.instruction)
+        clips.append((start, client.ask(prompt, images, lambda text, d=length: subtasks_from_answer(text, d, segment.min_subtask_s))))
     out = []
-    for task in merge_clips(clips, segment["min_subtask_s"]):
+    for task in merge_clips(clips, segment.min_subtask_s):
         a, b = int(round(task.start_s * meta.fps)), min(meta.num_frames, int(round(task.end_s * meta.fps)))
         if b > a:
             out.append({"start_frame": a, "end_frame": b, "instruction": task.description})

@@ -7,14 +7,14 @@ keypoints, in PyTorch:
 over the camera-frame keypoints X ∈ R^{T×21×3}:
 
 - L_data: confidence-weighted consistency with the per-frame estimates where there are
-  any — the reprojection error π(K X) − u in pixels (÷ ``sigma_px``), the wrist-relative
-  shape against the estimator's (÷ ``sigma_shape_m``, tight: estimators know a hand's shape
-  far better than where it is) and the wrist against the per-frame lift (÷ ``sigma_3d_m``,
+  any — the reprojection error π(K X) − u in pixels (÷ ``SIGMA_PX``), the wrist-relative
+  shape against the estimator's (÷ ``SIGMA_SHAPE_M``, tight: estimators know a hand's shape
+  far better than where it is) and the wrist against the per-frame lift (÷ ``SIGMA_3D_M``,
   loose: a lift's depth is its noisiest part);
 - L_smooth: the acceleration X_{t+1} − 2 X_t + X_{t−1} of the wrist and every finger
-  joint (÷ ``sigma_acc_m``), which also carries the track across gaps;
-- L_bio: every bone's length equal to its median over the sequence (÷ ``sigma_bone_m``),
-  and no finger joint bent past ``max_flexion_deg`` (a hinge on the angle between
+  joint (÷ ``SIGMA_ACC_M``), which also carries the track across gaps;
+- L_bio: every bone's length equal to its median over the sequence (÷ ``SIGMA_BONE_M``),
+  and no finger joint bent past ``MAX_FLEXION_DEG`` (a hinge on the angle between
   consecutive bones).
 
 Each term is a mean of squared normalised residuals, so the λ weigh comparable numbers.
@@ -28,13 +28,13 @@ intra-op threads wait on each other — on the 2 shared cores of the development
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from ego2robot.errors import ConfigError, ShapeError
+from ego2robot.errors import ShapeError
+from ego2robot.settings import section
 
 # Bones (parent, child) of the 21-keypoint hand and the consecutive-bone pairs whose angle
 # is a finger joint's flexion.
@@ -43,29 +43,26 @@ BONES = ((0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (0, 9),
 JOINTS = tuple((a, b) for a in range(len(BONES)) for b in range(len(BONES)) if BONES[a][1] == BONES[b][0])
 
 
-@dataclass(frozen=True)
-class TemporalSettings:
-    lambda_smooth: float = 1.0
-    lambda_bio: float = 100.0
-    depth_range_m: tuple[float, float] = (0.05, 0.9)
-    max_iterations: int = 200
-    sigma_px: float = 3.0
-    sigma_3d_m: float = 0.05
-    sigma_shape_m: float = 0.005
-    sigma_acc_m: float = 0.003
-    sigma_bone_m: float = 0.002
-    max_flexion_deg: float = 120.0
+# The objective's noise scales and joint limit: properties of hands and of the estimators'
+# errors, not knobs (params.yaml's hands.temporal holds the weights λ, the depth range and
+# the iteration cap).
+SIGMA_PX = 3.0  # reprojection residual scale, pixels
+SIGMA_3D_M = 0.05  # wrist against the per-frame lift
+SIGMA_SHAPE_M = 0.005  # wrist-relative shape against the estimator's
+SIGMA_ACC_M = 0.003  # acceleration of the wrist and finger joints
+SIGMA_BONE_M = 0.002  # bone length against its median over the sequence
+MAX_FLEXION_DEG = 120.0  # a finger joint bent past this is penalised
 
-    @classmethod
-    def from_params(cls, temporal: dict[str, Any]) -> TemporalSettings:
-        known = {f.name for f in fields(cls)}
-        unknown = set(temporal) - known
-        if unknown:
-            raise ConfigError(f"hands.temporal.{sorted(unknown)[0]}", f"unknown setting (known: {sorted(known)})")
-        values = dict(temporal)
-        if "depth_range_m" in values:
-            values["depth_range_m"] = tuple(float(v) for v in values["depth_range_m"])
-        return replace(cls(), **values)
+
+@section("hands.temporal")
+@dataclass
+class TemporalSettings:
+    """``hands.temporal`` in ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
+
+    lambda_smooth: float
+    lambda_bio: float
+    depth_range_m: tuple[float, float]
+    max_iterations: int
 
 
 def _interpolate(initial: np.ndarray, observed: np.ndarray) -> np.ndarray:
@@ -79,7 +76,7 @@ def _interpolate(initial: np.ndarray, observed: np.ndarray) -> np.ndarray:
 
 
 def optimise_track(initial: np.ndarray, keypoints_2d: np.ndarray, confidence: np.ndarray, K: np.ndarray,
-                   settings: TemporalSettings = TemporalSettings()) -> np.ndarray:  # fmt: skip
+                   settings: TemporalSettings) -> np.ndarray:  # fmt: skip
     """The optimised (T, 21, 3) track of one hand (see the module docstring).
 
     ``initial`` (T, 21, 3) per-frame lifts in the camera frame and ``keypoints_2d`` (T, 21, 2)
@@ -107,7 +104,7 @@ def optimise_track(initial: np.ndarray, keypoints_2d: np.ndarray, confidence: np
     reference = torch.tensor(np.median(bone_lengths, axis=0), dtype=torch.float64)
     joint_a = torch.tensor([a for a, _ in JOINTS])
     joint_b = torch.tensor([b for _, b in JOINTS])
-    cos_limit = float(np.cos(np.deg2rad(s.max_flexion_deg)))
+    cos_limit = float(np.cos(np.deg2rad(MAX_FLEXION_DEG)))
     near, far = s.depth_range_m
     w_sum = w.sum().clamp(min=1.0)
 
@@ -115,15 +112,15 @@ def optimise_track(initial: np.ndarray, keypoints_2d: np.ndarray, confidence: np
         z = X[..., 2].clamp(min=1e-3)
         u = Kt[0, 0] * X[..., 0] / z + Kt[0, 2]
         v = Kt[1, 1] * X[..., 1] / z + Kt[1, 2]
-        reproj = ((u - target_2d[..., 0]) ** 2 + (v - target_2d[..., 1]) ** 2) / s.sigma_px**2
-        shape = (((X - X[:, :1]) - (target_3d - target_3d[:, :1])) ** 2).sum(-1) / s.sigma_shape_m**2
-        wrist = ((X[:, 0] - target_3d[:, 0]) ** 2).sum(-1) / s.sigma_3d_m**2
+        reproj = ((u - target_2d[..., 0]) ** 2 + (v - target_2d[..., 1]) ** 2) / SIGMA_PX**2
+        shape = (((X - X[:, :1]) - (target_3d - target_3d[:, :1])) ** 2).sum(-1) / SIGMA_SHAPE_M**2
+        wrist = ((X[:, 0] - target_3d[:, 0]) ** 2).sum(-1) / SIGMA_3D_M**2
         data = (w * (reproj + shape)).sum() / w_sum + (w[:, 0] * wrist).sum() / w[:, 0].sum().clamp(min=1.0)
         acc = X[2:] - 2 * X[1:-1] + X[:-2]
-        smooth = (acc**2).sum(-1).mean() / s.sigma_acc_m**2 if T > 2 else X.sum() * 0
+        smooth = (acc**2).sum(-1).mean() / SIGMA_ACC_M**2 if T > 2 else X.sum() * 0
         bones = X.index_select(1, child) - X.index_select(1, parent)
         length = bones.norm(dim=-1)
-        bio = ((length - reference) ** 2).mean() / s.sigma_bone_m**2
+        bio = ((length - reference) ** 2).mean() / SIGMA_BONE_M**2
         unit = bones / length.clamp(min=1e-6)[..., None]
         cosine = (unit.index_select(1, joint_a) * unit.index_select(1, joint_b)).sum(-1)
         bio = bio + (torch.relu(cos_limit - cosine) ** 2).mean() * 100.0

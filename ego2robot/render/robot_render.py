@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 
 from ego2robot.render.camera import set_camera
-from ego2robot.robots.mjcf import COLLISION_GROUP, VISUAL_GROUP
+from ego2robot.robots.mjcf import VISUAL_GROUP
 from ego2robot.robots.registry import Robot, attach_instances
 
 
@@ -93,7 +93,7 @@ class RobotScene:
         if colour is not None:
             m.geom_rgba[robot_geoms, :3] = colour
         self.option = mujoco.MjvOption()
-        for group in (COLLISION_GROUP, 4):
+        for group in render["hide_groups"]:  # render.hide_groups: the collision geoms (3) and the TCP sites' group (4)
             self.option.geomgroup[group] = 0
         self.option.sitegroup[:] = 0
         # Only geoms are drawn, so every segmentation id is a geom id (or -1 for nothing).

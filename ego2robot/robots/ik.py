@@ -25,37 +25,74 @@ import numpy as np
 
 from ego2robot.errors import ConfigError
 from ego2robot.robots.robot import Robot
+from ego2robot.settings import section
 
 SOLVERS = ("piqp", "daqp", "quadprog")
 
 
+@section("ik.home_blend")
+@dataclass
+class HomeBlendSettings:
+    """``ik.home_blend``: A.1's blend of long gaps to the robot's home (:func:`ego2robot.action.gaps.home_blend_frames`)."""
+
+    min_frames: int
+    max_frames: int
+    pos_weight: float
+    rot_weight: float
+    pos_step_m: float
+    rot_step_deg: float
+
+
+@section("ik")
+@dataclass
+class IKSection:
+    """The ``ik`` section of ``params.yaml`` as written (no defaults: :mod:`ego2robot.settings`);
+    :class:`IKSettings` is what the solver takes from it."""
+
+    solver: str
+    damping: float
+    position_cost: float
+    orientation_cost: float
+    posture_cost: float
+    max_iterations_per_frame: int
+    tracking_stall_iterations: int
+    tracking_start_iterations: int
+    position_tolerance_m: float
+    orientation_tolerance_rad: float
+    home_blend: HomeBlendSettings
+
+
 @dataclass(frozen=True)
 class IKSettings:
-    """The ``ik`` section of params.yaml."""
+    """The solver's options: the ``ik`` section's (:meth:`from_params`), which base search
+    and tracking then adjust (``dataclasses.replace``). Only the fields no knob sets have
+    defaults."""
 
-    solver: str = "piqp"
-    damping: float = 1e-3
-    position_cost: float = 1.0
-    orientation_cost: float = 0.5
-    posture_cost: float = 1e-2
-    max_iterations: int = 20
-    position_tolerance: float = 1e-4
-    orientation_tolerance: float = 1e-3
+    solver: str
+    damping: float
+    position_cost: float
+    orientation_cost: float
+    posture_cost: float
+    max_iterations: int
+    position_tolerance: float
+    orientation_tolerance: float
     dt: float = 1.0  # full Gauss–Newton steps; the limits bound each step
     stall_iterations: int = 0  # >0: give up when the error has not dropped 1 % in that many steps
     null_space_posture: bool = True  # 7-DOF arms: pull towards home in the TCP null space
 
     @classmethod
-    def from_params(cls, ik: dict[str, Any]) -> IKSettings:
+    def from_params(cls, ik: dict[str, Any] | IKSection) -> IKSettings:
+        """The options of the ``ik`` section (a mapping or its typed :class:`IKSection`)."""
         import qpsolvers
 
-        if ik["solver"] not in qpsolvers.available_solvers:
-            raise ConfigError("ik.solver", f"QP backend {ik['solver']!r} is not installed (have {qpsolvers.available_solvers})")
+        ik = ik if isinstance(ik, IKSection) else IKSection.from_params(ik)
+        if ik.solver not in qpsolvers.available_solvers:
+            raise ConfigError("ik.solver", f"QP backend {ik.solver!r} is not installed (have {qpsolvers.available_solvers})")
         return cls(
-            solver=ik["solver"], damping=ik["damping"], position_cost=ik["position_cost"],
-            orientation_cost=ik["orientation_cost"], posture_cost=ik["posture_cost"],
-            max_iterations=ik["max_iterations_per_frame"], position_tolerance=ik["position_tolerance_m"],
-            orientation_tolerance=ik["orientation_tolerance_rad"],
+            solver=ik.solver, damping=ik.damping, position_cost=ik.position_cost,
+            orientation_cost=ik.orientation_cost, posture_cost=ik.posture_cost,
+            max_iterations=ik.max_iterations_per_frame, position_tolerance=ik.position_tolerance_m,
+            orientation_tolerance=ik.orientation_tolerance_rad,
         )  # fmt: skip
 
 
@@ -83,7 +120,7 @@ def wrap(q: np.ndarray) -> np.ndarray:
 class TcpIK:
     """Differential IK of every arm's TCP of a :class:`Robot` (see the module docstring)."""
 
-    def __init__(self, robot: Robot, settings: IKSettings = IKSettings(), arms: list[int] | None = None) -> None:
+    def __init__(self, robot: Robot, settings: IKSettings, arms: list[int] | None = None) -> None:
         """IK of the TCPs of ``arms`` (indices into ``robot.arms``; default every arm)."""
         if settings.solver not in SOLVERS:
             raise ConfigError("ik.solver", f"must be one of {SOLVERS}, got {settings.solver!r}")

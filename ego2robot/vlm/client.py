@@ -28,6 +28,7 @@ import numpy as np
 import requests
 
 from ego2robot.errors import ConfigError, VLMError
+from ego2robot.settings import section
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -37,27 +38,23 @@ class AnswerRejected(ValueError):
     """Raised by a parser when the model's answer is not usable (the request is retried)."""
 
 
-@dataclass(frozen=True)
+@section("vlm")
+@dataclass
 class VLMSettings:
-    """The ``vlm`` section of ``params.yaml``."""
+    """The ``vlm`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`);
+    ``endpoint`` None = no VLM (a :class:`ChatClient` on it is a ConfigError)."""
 
-    endpoint: str
+    endpoint: str | None
     model: str
-    api_key_env: str | None = None
-    timeout_s: float = 120.0
-    max_retries: int = 3
-    backoff_s: float = 2.0
-    temperature: float = 0.0
-    max_tokens: int = 2048
-    frames_as: str = "images"  # images: one image_url part per frame; video: one video_url part
-
-    @classmethod
-    def from_params(cls, vlm: dict[str, Any]) -> VLMSettings:
-        if not vlm.get("endpoint"):
-            raise ConfigError("vlm.endpoint", "no VLM endpoint configured (an OpenAI-compatible base URL)")
-        return cls(str(vlm["endpoint"]).rstrip("/"), str(vlm["model"]), vlm.get("api_key_env"),
-                   float(vlm["timeout_s"]), int(vlm["max_retries"]), float(vlm["backoff_s"]),
-                   float(vlm["temperature"]), int(vlm["max_tokens"]), str(vlm["frames_as"]))  # fmt: skip
+    api_key_env: str
+    timeout_s: float
+    max_retries: int
+    backoff_s: float
+    sample_fps: float  # A.2 segmentation's frames per second (curation.l3 has its own)
+    max_image_side_px: int
+    temperature: float
+    max_tokens: int
+    frames_as: str  # images: one image_url part per frame; video: one video_url part
 
 
 _FENCE = re.compile(r"```(?:json)?\s*(.*?)```", re.S | re.I)
@@ -121,13 +118,16 @@ class ChatClient:
 
     def __init__(self, settings: VLMSettings, session: requests.Session | None = None,
                  sleep: Callable[[float], None] = time.sleep) -> None:  # fmt: skip
+        if not settings.endpoint:
+            raise ConfigError("vlm.endpoint", "no VLM endpoint configured (an OpenAI-compatible base URL)")
         self.settings = settings
+        self.endpoint = str(settings.endpoint).rstrip("/")
         self.session = session or requests.Session()
         self.sleep = sleep
 
     def _headers(self) -> dict[str, str]:
         headers = {"Content-Type": "application/json"}
-        key = os.environ.get(self.settings.api_key_env or "", "")
+        key = os.environ.get(self.settings.api_key_env, "")
         if key:
             headers["Authorization"] = f"Bearer {key}"
         return headers
@@ -140,12 +140,12 @@ class ChatClient:
             content.extend(image_part(im) for im in images)
         body = {"model": self.settings.model, "messages": [{"role": "user", "content": content}],
                 "temperature": self.settings.temperature, "max_tokens": self.settings.max_tokens}  # fmt: skip
-        response = self.session.post(f"{self.settings.endpoint}/chat/completions", json=body, headers=self._headers(),
+        response = self.session.post(f"{self.endpoint}/chat/completions", json=body, headers=self._headers(),
                                      timeout=self.settings.timeout_s)  # fmt: skip
         if response.status_code == 429 or response.status_code >= 500:
             raise _Retryable(f"HTTP {response.status_code}")
         if response.status_code >= 400:
-            raise VLMError(self.settings.endpoint, f"HTTP {response.status_code}: {response.text[:200]!r}")
+            raise VLMError(self.endpoint, f"HTTP {response.status_code}: {response.text[:200]!r}")
         try:
             return str(response.json()["choices"][0]["message"]["content"])
         except (ValueError, KeyError, IndexError, TypeError) as exc:
@@ -169,7 +169,7 @@ class ChatClient:
                 last = str(exc)
             except AnswerRejected as exc:
                 last = f"unusable answer: {exc}"
-        raise VLMError(self.settings.endpoint, f"{last} (after {self.settings.max_retries + 1} attempts)")
+        raise VLMError(self.endpoint, f"{last} (after {self.settings.max_retries + 1} attempts)")
 
 
 class _Retryable(Exception):

@@ -305,13 +305,45 @@ properties:
     type: object
     additionalProperties: false
     required: [estimator, settings, default_fovy_deg, mask_drop_fraction, mask_filter_max_side_px,
-               association, camera_motion, labels, jump_filter, temporal]
+               camera_motion, labels, jump_filter, temporal, confirm]
     properties:
       estimator: {$ref: "#/definitions/plugin_name"}
       settings:
         allOf:
           - $ref: "#/definitions/plugin_settings"
           - properties:
+              builtin:  # ego2robot.hands.mediapipe_estimator.MediaPipeSettings
+                type: object
+                additionalProperties: false
+                required: [model_complexity, min_detection_confidence, min_tracking_confidence, max_hands,
+                           mirrored_input, recover, recover_min_confidence, recover_frames,
+                           recover_crop_scale, recover_min_crop_px, recover_rotations, scan_every,
+                           scan_tile_fraction]
+                properties:
+                  model_complexity: {enum: [0, 1]}
+                  min_detection_confidence: {$ref: "#/definitions/fraction"}
+                  min_tracking_confidence: {$ref: "#/definitions/fraction"}
+                  max_hands: {$ref: "#/definitions/count"}
+                  mirrored_input: {type: boolean}
+                  recover: {type: boolean}
+                  recover_min_confidence: {$ref: "#/definitions/fraction"}
+                  recover_frames: {$ref: "#/definitions/count"}
+                  recover_crop_scale:
+                    type: number
+                    minimum: 1
+                  recover_min_crop_px:
+                    type: integer
+                    minimum: 16
+                  recover_rotations:
+                    description: degrees a crop is also tried at when upright finds nothing
+                    type: array
+                    uniqueItems: true
+                    items: {enum: [90, 180, 270]}
+                  scan_every: {$ref: "#/definitions/nonnegative_int"}
+                  scan_tile_fraction:
+                    type: number
+                    exclusiveMinimum: 0
+                    maximum: 1
               wilor:  # ego2robot.models.wilor
                 type: object
                 additionalProperties: false
@@ -330,14 +362,6 @@ properties:
       mask_filter_max_side_px:
         type: integer
         minimum: 16
-      association:
-        type: object
-        additionalProperties: false
-        required: [seed, assign, conflict]
-        properties:
-          seed: {enum: [max_combined_score]}
-          assign: {enum: [nearest_wrist_l2]}
-          conflict: {enum: [highest_score]}
       camera_motion:
         type: object
         additionalProperties: false
@@ -377,6 +401,7 @@ properties:
       confirm:
         type: object
         additionalProperties: false
+        required: [max_gap_frames, gate_hand_sizes, gate_per_frame, max_size_ratio, min_frames]
         properties:
           max_gap_frames: {$ref: "#/definitions/count"}
           gate_hand_sizes: {$ref: "#/definitions/positive_number"}
@@ -820,10 +845,9 @@ properties:
   export:
     type: object
     additionalProperties: false
-    required: [format_version, chunks_size, data_files_size_in_mb, video_files_size_in_mb,
+    required: [chunks_size, data_files_size_in_mb, video_files_size_in_mb,
                speed_mode, video_codec, pix_fmt, crf, embodiment_prefix, prompt_template]
     properties:
-      format_version: {enum: [v3.0]}
       chunks_size: {$ref: "#/definitions/count"}
       data_files_size_in_mb: {$ref: "#/definitions/positive_number"}
       video_files_size_in_mb: {$ref: "#/definitions/positive_number"}

@@ -1,0 +1,15 @@
+"""Typed settings of the shipped ``params.yaml`` for tests that want a variant."""
+
+from __future__ import annotations
+
+from ego2robot import config
+
+
+def shipped_settings(cls, **overrides):
+    """The typed settings ``cls`` (a dataclass registered with ``ego2robot.settings.section``)
+    of the shipped ``params.yaml``, with ``overrides`` replacing single keys of its section:
+    the code has no defaults, so a test's variant starts from the file's values."""
+    node = config.load_params()
+    for key in cls.params_key.split("."):
+        node = node[key]
+    return cls.from_params({**node, **overrides})
