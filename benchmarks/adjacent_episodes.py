@@ -37,9 +37,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import real_visual  # noqa: E402
 from completion_sources import pooled_psnr  # noqa: E402
 
-from ego2robot.config import inpaint_context_frames  # noqa: E402
-from ego2robot.visual.inpaint import inpaint_video  # noqa: E402
 from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
+from ego2robot.visual.removal.fill import inpaint_video  # noqa: E402
+from ego2robot.visual.removal.settings import inpaint_context_frames  # noqa: E402
 
 
 def fill_episodes(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, cuts: list[tuple[int, int]],

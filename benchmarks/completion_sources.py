@@ -5,7 +5,7 @@ The same windows and pasted masks as ``benchmarks/real_visual.py``'s completion 
 from the middle of each clip at the working size, synthetic arm masks on a smooth random
 path, the pixels the person segmenter calls person left out), every ``--step``-th frame:
 
-1. **The shipped fill, by source distance.** :func:`ego2robot.visual.inpaint.inpaint_video`
+1. **The shipped fill, by source distance.** :func:`ego2robot.visual.removal.fill.inpaint_video`
    with ``params.yaml``'s ``inpaint.settings.builtin`` and ``trace=True``: each fill pixel's
    nearest source offset |s − t|. Per class (2–5, 6–15, 16–40, > 40 frames, never seen =
    filled spatially) its share of the compared pixels and the PSNR pooled over them.
@@ -39,9 +39,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import real_visual  # noqa: E402
 
-from ego2robot.visual import inpaint  # noqa: E402
 from ego2robot.visual.homography import FrameTracker  # noqa: E402
+from ego2robot.visual.metrics import psnr  # noqa: E402
 from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
+from ego2robot.visual.removal.fill import inpaint_video  # noqa: E402
+from ego2robot.visual.removal.regions import fill_regions  # noqa: E402
+from ego2robot.visual.removal.registration import (  # noqa: E402
+    context_ring,
+    crop_box,
+    refine_source,
+    tracker_settings,
+    warp_source,
+)
+from ego2robot.visual.removal.settings import BuiltinInpainterSettings  # noqa: E402
 
 CLASSES = ((2, 5), (6, 15), (16, 40), (41, 10_000))
 
@@ -55,13 +65,13 @@ def pooled_psnr(errors: list[np.ndarray]) -> float:
 def psnr_on(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:
     if where.sum() < real_visual.MIN_COMPARED_PX:
         return float("nan")
-    return inpaint.psnr(a, b, where)
+    return psnr(a, b, where)
 
 
 def fill_by_offset(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, targets: list[int],
                    settings: dict) -> dict[str, tuple[float, float]]:  # fmt: skip
     """Class → (share of compared pixels, pooled PSNR) of the shipped fill."""
-    result = inpaint.inpaint_video(frames, masks, settings, targets=range(len(frames)), trace=True)
+    result = inpaint_video(frames, masks, settings, targets=range(len(frames)), trace=True)
     errors: dict[str, list[np.ndarray]] = {}
     for t in targets:
         compared = masks[t] & ~person[t]
@@ -81,20 +91,20 @@ def single_source(frames: np.ndarray, masks: np.ndarray, targets: list[int], off
                   settings: dict) -> dict[int, tuple[float, float]]:  # fmt: skip
     """Offset → (median ring PSNR, median in-mask PSNR) of one source that far, registered
     as the fill registers it."""
-    s = inpaint.BuiltinInpainterSettings.from_dict(settings)
-    regions, occluded = inpaint.fill_regions(masks, s.mask_dilation_px), inpaint.fill_regions(masks, s.source_margin_px)
+    s = BuiltinInpainterSettings.from_dict(settings)
+    regions, occluded = fill_regions(masks, s.mask_dilation_px), fill_regions(masks, s.source_margin_px)
     gray = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames])
-    tracker = FrameTracker(gray, regions, inpaint._tracker_settings(s))
+    tracker = FrameTracker(gray, regions, tracker_settings(s))
     dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST)
     height, width = masks.shape[1:]
     out: dict[int, tuple[list[float], list[float]]] = {k: ([], []) for k in offsets}
     for t in targets:
         ys, xs = np.nonzero(regions[t])
-        box = inpaint._crop_box(ys, xs, s.context_px, height, width)
+        box = crop_box(ys, xs, s.context_px, height, width)
         region = regions[t][box[0] : box[1], box[2] : box[3]]
         pasted = masks[t][box[0] : box[1], box[2] : box[3]]
         target = frames[t][box[0] : box[1], box[2] : box[3]]
-        ring = inpaint.context_ring(region, s.context_px)
+        ring = context_ring(region, s.context_px)
         for k in offsets:
             source = t + k if t + k < len(frames) else t - k
             if not 0 <= source < len(frames):
@@ -102,8 +112,8 @@ def single_source(frames: np.ndarray, masks: np.ndarray, targets: list[int], off
             H = tracker.fit(source, t, tracker.chained(source, t))
             if H is None:
                 continue
-            warped, seen = inpaint._warp_source(frames[source], ~occluded[source], H, box)
-            warped, seen = inpaint.refine_source(target, region, warped, seen, s, dis, ring)
+            warped, seen = warp_source(frames[source], ~occluded[source], H, box)
+            warped, seen = refine_source(target, region, warped, seen, s, dis, ring)
             out[k][0].append(psnr_on(warped, target, (seen > 0) & ring & ~region))
             out[k][1].append(psnr_on(warped, target, (seen > 0) & pasted))
     return {k: (float(np.nanmedian(a)) if a else float("nan"), float(np.nanmedian(b)) if b else float("nan"))

@@ -41,6 +41,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 import cv2
@@ -56,8 +57,8 @@ from ego2robot.geometry.camera import project  # noqa: E402
 from ego2robot.io import episode as episode_io  # noqa: E402
 from ego2robot.io import tables, video  # noqa: E402
 from ego2robot.io import visual as visual_io  # noqa: E402
-from ego2robot.visual.arm_segmentation import BONES  # noqa: E402
-from ego2robot.visual.hand_calibration import similarity_map, translation_map  # noqa: E402
+from ego2robot.visual.masks.hand_calibration import similarity_map, translation_map  # noqa: E402
+from ego2robot.visual.masks.skeleton import BONES  # noqa: E402
 from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
 
 SOURCE = "egodex"
@@ -95,6 +96,7 @@ def run_in_process(work: Path, folder: Path, params: dict) -> list[str]:
     stage functions the workflow's rules call — ingest, the action stage (for the grasp
     frames), masks, inpaint — without Snakemake: for the tests. The episode ids."""
     from ego2robot.action import stage as action_stage
+    from ego2robot.hands import make_estimator
     from ego2robot.sources import egodex
     from ego2robot.visual import stage as visual_stage
 
@@ -108,7 +110,8 @@ def run_in_process(work: Path, folder: Path, params: dict) -> list[str]:
         action_stage.run(episode_dir, action / "gripper.parquet", params["action"])
         visual = work / "data" / "visual" / SOURCE / name
         visual.mkdir(parents=True, exist_ok=True)
-        visual_stage.run_masks(episode_dir, visual / "masks.npz", params["masks"], params["hands"]["settings"]["builtin"])
+        landmarker = {"estimator": "builtin", "settings": {"builtin": params["hands"]["settings"]["builtin"]}}
+        visual_stage.run_masks(episode_dir, visual / "masks.npz", params["masks"], partial(make_estimator, landmarker))
         visual_stage.run_inpaint(episode_dir, visual / "masks.npz", visual / "inpaint.npz", params["inpaint"], None)
     return names
 

@@ -36,8 +36,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import real_visual  # noqa: E402
 
-from ego2robot.visual import inpaint  # noqa: E402
+from ego2robot.visual.metrics import psnr  # noqa: E402
 from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
+from ego2robot.visual.removal import registration  # noqa: E402
+from ego2robot.visual.removal.fill import inpaint_video  # noqa: E402
+from ego2robot.visual.removal.regions import person_free  # noqa: E402
+from ego2robot.visual.removal.settings import BuiltinInpainterSettings  # noqa: E402
 
 BEFORE = {"max_sources": 16, "near_sources": 0, "ransac_max_iters": 2000, "max_context_error": 0.0}
 BEFORE_GRID_SIGMA_PX = float("inf")  # every flow-fill scale blurred at full resolution
@@ -45,14 +49,14 @@ BEFORE_GRID_SIGMA_PX = float("inf")  # every flow-fill scale blurred at full res
 
 def fill_psnrs(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, settings: dict, step: int) -> list[float]:
     """PSNR inside the pasted mask (without the real person) of every ``step``-th frame."""
-    sources = inpaint.person_free(frames, masks, inpaint.BuiltinInpainterSettings.from_dict(settings).unmasked_source_max_person)
+    sources = person_free(frames, masks, BuiltinInpainterSettings.from_dict(settings).unmasked_source_max_person)
     targets = range(0, len(frames), step)
-    filled = inpaint.inpaint_video(frames, masks, settings, targets=targets, sources=sources).frames
+    filled = inpaint_video(frames, masks, settings, targets=targets, sources=sources).frames
     out = []
     for t in targets:
         compared = masks[t] & ~person[t]
         if compared.sum() >= real_visual.MIN_COMPARED_PX:
-            out.append(inpaint.psnr(filled[t], frames[t], compared))
+            out.append(psnr(filled[t], frames[t], compared))
     return out
 
 
@@ -68,7 +72,7 @@ def main() -> None:
     if not clips:
         sys.exit(f"no clip found among {[str(v) for v in args.videos]}")
     shipped = dict((real_visual.PARAMS["inpaint"].get("settings") or {}).get("builtin") or {})
-    settings = {"before": ({**shipped, **BEFORE}, BEFORE_GRID_SIGMA_PX), "after": (shipped, inpaint.FLOW_FILL_GRID_SIGMA_PX)}
+    settings = {"before": ({**shipped, **BEFORE}, BEFORE_GRID_SIGMA_PX), "after": (shipped, registration.FLOW_FILL_GRID_SIGMA_PX)}
     shapes = real_visual.arm_shapes("right-000")
     windows = []
     for index, clip in enumerate(clips):
@@ -82,7 +86,7 @@ def main() -> None:
     times: dict[str, list[float]] = {name: [] for name in settings}
     for repeat in range(args.repeats):
         for name, (values, grid) in settings.items():
-            inpaint.FLOW_FILL_GRID_SIGMA_PX = grid
+            registration.FLOW_FILL_GRID_SIGMA_PX = grid
             total = 0.0
             for clip, frames, masks, person in windows:
                 start = time.perf_counter()
@@ -93,7 +97,7 @@ def main() -> None:
                     psnrs[name].extend(values_db)
                 print(f"{name:<7} {clip.stem:<22} repeat {repeat}  psnr_median={np.median(values_db):.2f}  {seconds:.1f} s", flush=True)
             times[name].append(total)
-    inpaint.FLOW_FILL_GRID_SIGMA_PX = settings["after"][1]
+    registration.FLOW_FILL_GRID_SIGMA_PX = settings["after"][1]
     ratio = float(np.median(times["after"]) / np.median(times["before"]))
     print(f"inpaint_sources psnr_before={np.median(psnrs['before']):.2f} psnr_after={np.median(psnrs['after']):.2f} time_ratio={ratio:.2f}")
 

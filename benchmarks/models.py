@@ -108,7 +108,7 @@ def main() -> None:
 
     from ego2robot.models.depth_anything import make_depth_model
     from ego2robot.models.sam3_video import make_segmenter
-    from ego2robot.visual.arm_segmentation import segment_arms
+    from ego2robot.visual.masks.segmenter import segment_arms
 
     device = "cuda" if args.device == "auto" and torch.cuda.is_available() else ("cpu" if args.device == "auto" else args.device)
     name = torch.cuda.get_device_name(0) if device == "cuda" else f"cpu ({torch.get_num_threads()} threads)"

@@ -51,7 +51,7 @@ seeded per clip: sideways up to ``--path-amplitude`` of the width either way, do
 that share of the height, so the arm stays attached to the bottom edge), so that the background under a mask shows in other frames as it does
 behind a real moving arm. The workflow's fill
 (:func:`ego2robot.visual.stage.inpaint_frames` with ``params.yaml``'s ``inpaint``) and the
-baseline ``cv2.inpaint`` (Telea, :func:`ego2robot.visual.inpaint.inpaint_spatial`) on the
+baseline ``cv2.inpaint`` (Telea, :func:`ego2robot.visual.removal.spatial.inpaint_spatial`) on the
 same fill regions are compared inside the pasted mask, leaving out the pixels the person
 segmenter calls person in the real frame (there the "known background" is the real arm,
 which a fill should not reproduce). Per frame with at least 50 compared pixels: PSNR (peak
@@ -558,7 +558,8 @@ def ssim_on(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:
 
 def completion(clips: list[Path], length: int, shapes_episode: str, amplitude: float, seed: int) -> None:
     """Completion PSNR / SSIM of the workflow's fill and of ``cv2.inpaint`` on every clip."""
-    from ego2robot.visual.inpaint import inpaint_spatial, psnr
+    from ego2robot.visual.metrics import psnr
+    from ego2robot.visual.removal.spatial import inpaint_spatial
     from ego2robot.visual.stage import inpaint_frames
 
     start = time.perf_counter()

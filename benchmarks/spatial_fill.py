@@ -42,9 +42,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import real_visual  # noqa: E402
 
-from ego2robot.visual import inpaint  # noqa: E402
 from ego2robot.visual.homography import FrameTracker  # noqa: E402
 from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
+from ego2robot.visual.removal.fill import inpaint_video  # noqa: E402
+from ego2robot.visual.removal.regions import fill_regions  # noqa: E402
+from ego2robot.visual.removal.registration import tracker_settings  # noqa: E402
+from ego2robot.visual.removal.settings import BuiltinInpainterSettings  # noqa: E402
 
 VARIANTS = {
     "telea": {"spatial_method": "telea", "spatial_carry": False},
@@ -95,15 +98,15 @@ def main() -> None:
         masks = held_still_masks(args.shapes_episode, (width, height), len(frames))
         with PersonPrior() as prior:
             person = np.stack([person_pixels(prior(f)) for f in frames])
-        s = inpaint.BuiltinInpainterSettings.from_dict(shipped)
-        regions = inpaint.fill_regions(masks, s.mask_dilation_px)
+        s = BuiltinInpainterSettings.from_dict(shipped)
+        regions = fill_regions(masks, s.mask_dilation_px)
         grey = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames])
-        tracker = FrameTracker(grey, regions, inpaint._tracker_settings(s))
+        tracker = FrameTracker(grey, regions, tracker_settings(s))
         steps = [tracker.homography(t, t + 1) for t in range(len(frames) - 1)]
         filled = {}
         for name, extra in VARIANTS.items():
             start = time.process_time()
-            filled[name] = inpaint.inpaint_video(frames, masks, {**shipped, **extra})
+            filled[name] = inpaint_video(frames, masks, {**shipped, **extra})
             results[name]["s"].append(time.process_time() - start)
         unseen = filled["telea"].unseen & masks & ~person  # the same for every variant: the sources do not change
         real = flicker(frames, unseen, steps)

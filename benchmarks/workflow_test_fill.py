@@ -2,7 +2,7 @@
 settings, side by side on the shared finished run's bimanual episode.
 
 Every workflow a test runs fills its episodes with ``TEST_INPAINT`` (docs/testing.md). Here
-the built-in fill (:func:`ego2robot.visual.inpaint.inpaint_video`) runs on the rendered frames
+the built-in fill (:func:`ego2robot.visual.removal.fill.inpaint_video`) runs on the rendered frames
 and ground-truth arm masks of ``bimanual-000`` as ``tests.helpers.SHARED_RUN`` configures it
 (160 × 120 px, 2 s at 15 fps), alternately with three settings, ``--repeats`` times each, in
 one process with one native thread:
@@ -35,7 +35,7 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 
 from ego2robot import config  # noqa: E402
-from ego2robot.visual.inpaint import inpaint_video  # noqa: E402
+from ego2robot.visual.removal.fill import inpaint_video  # noqa: E402
 from tests.helpers import SHARED_RUN, TEST_INPAINT, generated_episode  # noqa: E402
 
 

@@ -99,21 +99,6 @@ def robot_facts(name: str) -> dict[str, Any]:
     return facts
 
 
-def inpaint_context_frames(inpaint: dict[str, Any]) -> int:
-    """Frames either side of a block of inpaint targets that the inpainter reads (the
-    stage's memory window, docs/scale.md): the built-in's ``max_offset_frames``, a
-    plug-in's ``context_frames`` setting (default 40)."""
-    name = inpaint["method"]
-    settings = (inpaint.get("settings") or {}).get(name) or {}
-    if name == "builtin":
-        if "max_offset_frames" not in settings:  # partial settings: the built-in's default
-            from ego2robot.visual.inpaint import BuiltinInpainterSettings
-
-            return BuiltinInpainterSettings.max_offset_frames
-        return int(settings["max_offset_frames"])
-    return int(settings.get("context_frames", 40))
-
-
 def with_builtin_segmenter(masks: dict[str, Any], **overrides: Any) -> dict[str, Any]:
     """A copy of the ``masks`` section with the built-in segmenter's settings updated by
     ``overrides``; the caller's section and other segmenters' settings are left as they are."""

@@ -6,7 +6,7 @@ Groups and what a factory returns (called with that plug-in's ``settings`` dict)
 - ``ego2robot.segmenters``: ``segment(frames (n, H, W, 3) uint8, prompt: str, anchor: int)
   → (n, H, W) bool`` person masks for one chunk, propagated from frame ``anchor`` (a
   SAM-3-class video segmenter prompted with ``masks.text_prompt``).
-- ``ego2robot.inpainters``: a :class:`ego2robot.visual.inpaint.VideoInpainter`.
+- ``ego2robot.inpainters``: a :class:`ego2robot.visual.removal.fill.VideoInpainter`.
 - ``ego2robot.depth_models``: a :class:`ego2robot.visual.depth.DepthModel`.
 - ``ego2robot.hand_estimators``: ``estimate(rgb (H, W, 3) uint8) → list[Detection]``
   (:class:`ego2robot.hands.detection.Detection`: 21 image keypoints, the person's

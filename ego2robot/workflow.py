@@ -228,9 +228,13 @@ def base_job(smk: Any) -> None:
 
 def masks_job(smk: Any) -> None:
     """Rule ``masks_episode``: ``data/visual/{source}/{episode}/masks.npz``."""
+    from functools import partial
+
+    from ego2robot.hands import make_estimator
     from ego2robot.visual import stage
 
-    stage.run_masks(smk.input.episode, smk.output.masks, smk.params.masks, smk.params.landmarker)
+    landmarker = partial(make_estimator, {"estimator": "builtin", "settings": {"builtin": smk.params.landmarker or {}}})
+    stage.run_masks(smk.input.episode, smk.output.masks, smk.params.masks, landmarker)
 
 
 def inpaint_job(smk: Any) -> None:

@@ -8,17 +8,13 @@ import yaml
 
 from ego2robot.errors import ConfigError
 from ego2robot.geometry.camera import invert_transform, project, transform_points
+from ego2robot.io.visual import pack, unpack
 from ego2robot.sim.motion import SHOULDER
-from ego2robot.visual.arm_segmentation import (
-    ARM_NEAR_PLANE_M,
-    BuiltinSegmenterSettings,
-    attached_prior,
-    clip_to_near_plane,
-    draw_arms,
-    resolve_settings,
-    segment_arms,
-)
-from ego2robot.visual.mask_postprocess import postprocess
+from ego2robot.visual.masks.postprocess import postprocess_packed
+from ego2robot.visual.masks.prior import attached_prior
+from ego2robot.visual.masks.segmenter import segment_arms
+from ego2robot.visual.masks.settings import BuiltinSegmenterSettings, resolve_settings
+from ego2robot.visual.masks.skeleton import ARM_NEAR_PLANE_M, clip_to_near_plane, draw_arms
 from tests.conftest import GT_CONFIG
 from tests.helpers import REPO, generated_episode
 
@@ -60,7 +56,9 @@ def test_masks_have_the_frame_shape(segmented):
 
 def test_median_iou_after_postprocess(segmented):
     episode, masks = segmented
-    assert median_iou(postprocess(masks, POSTPROCESS), episode.rendered.arm_mask) >= 0.85
+    width = masks.shape[2]
+    processed = unpack(postprocess_packed(pack(masks), width, POSTPROCESS), width)
+    assert median_iou(processed, episode.rendered.arm_mask) >= 0.85
 
 
 @pytest.fixture(scope="module")
@@ -229,7 +227,7 @@ def test_a_frame_ignores_an_episode_entry_off_its_shoulder_side():
     """The kitchen clip's failure: the most-moving border (the counter's parallax at the
     left, mid-height) lies 57° from a wrist's shoulder direction (down-left); at the shipped
     45° the frame's corridor follows its own forearm instead, at 90° it took the border."""
-    from ego2robot.visual.arm_segmentation import entry_agrees
+    from ego2robot.visual.masks.corridors import entry_agrees
 
     wrist, entry = np.array([320.0, 180.0]), np.array([20.0, 160.0])
     toward = np.array([-0.6, 0.8])
@@ -243,8 +241,9 @@ def test_a_swapped_label_does_not_turn_a_straight_forearm_around():
     estimator's least reliable output on small hands): the exit continues the hand's axis
     to the bottom-left border, as it does with the true label."""
     from ego2robot.geometry.camera import intrinsics_from_fovy
-    from ego2robot.visual.arm_segmentation import WRIST, forearm_exit
-    from ego2robot.visual.arm_segmentation import shoulder_direction as shoulder_direction_of
+    from ego2robot.visual.masks.corridors import forearm_exit
+    from ego2robot.visual.masks.corridors import shoulder_direction as shoulder_direction_of
+    from ego2robot.visual.masks.skeleton import WRIST
 
     K = intrinsics_from_fovy(640, 360, 60.0)
     cfg = BuiltinSegmenterSettings()
@@ -293,7 +292,7 @@ def test_the_corridor_follows_a_bare_forearm_not_a_sleeve():
     image (the right border, where the drawn forearm ends, not the bottom the bent wrist's
     axis points to); a sleeve of another colour leaves the geometric guess alone."""
     from ego2robot.geometry.camera import intrinsics_from_fovy
-    from ego2robot.visual.arm_segmentation import colour_entry
+    from ego2robot.visual.masks.corridors import colour_entry
 
     cfg = resolve_settings(SHIPPED)
     K = intrinsics_from_fovy(640, 360, 60.0)
@@ -314,13 +313,9 @@ def test_the_other_hand_and_a_skin_patch_do_not_pull_the_corridor():
     import cv2
 
     from ego2robot.geometry.camera import intrinsics_from_fovy
-    from ego2robot.visual.arm_segmentation import (
-        colour_entry,
-        colour_index,
-        hand_colour_posterior,
-        keypoint_hull,
-        strip_score,
-    )
+    from ego2robot.visual.masks.colour import colour_index
+    from ego2robot.visual.masks.corridors import colour_entry, hand_colour_posterior, strip_score
+    from ego2robot.visual.masks.skeleton import keypoint_hull
 
     cfg = resolve_settings(SHIPPED)
     K = intrinsics_from_fovy(640, 360, 60.0)
@@ -362,7 +357,7 @@ def test_a_shadowed_forearm_is_found_by_the_skin_the_episode_has_seen():
     import cv2
 
     from ego2robot.geometry.camera import intrinsics_from_fovy
-    from ego2robot.visual.arm_segmentation import colour_entry, episode_skin_table
+    from ego2robot.visual.masks.corridors import colour_entry, episode_skin_table
 
     cfg = resolve_settings(SHIPPED)
     K = intrinsics_from_fovy(640, 360, 60.0)

@@ -7,6 +7,7 @@ import numpy as np
 import torch
 
 from ego2robot.action import retarget
+from ego2robot.geometry.plane import plane_depth
 from ego2robot.sim.scene import TABLE_TOP_Z
 from ego2robot.visual import depth
 
@@ -28,7 +29,7 @@ def test_plane_fit_and_depth_on_the_synthetic_table(synthetic_episode):
     under = (offset - points[:, :2] @ normal[:2]) / normal[2]
     assert np.abs(under - TABLE_TOP_Z).max() < 0.05  # the grasp height: objects are a few cm tall
     t = ep.meta.num_frames // 2
-    z = depth.plane_depth(normal, offset, ep.meta.intrinsics, ep.animation.T_world_cam[t], ep.meta.width, ep.meta.height)
+    z = plane_depth(normal, offset, ep.meta.intrinsics, ep.animation.T_world_cam[t], ep.meta.width, ep.meta.height)
     gt = ep.rendered.depth_clean[t]
     table = np.isfinite(z) & (gt > 0) & (np.abs(gt - z) < 0.1)
     assert table.mean() > 0.3  # the plane explains a large part of the scene

@@ -8,7 +8,9 @@ import pytest
 from ego2robot.errors import ConfigError
 from ego2robot.io import visual as visual_io
 from ego2robot.visual import stage
-from ego2robot.visual.inpaint import inpaint_spatial, inpaint_video, psnr
+from ego2robot.visual.metrics import psnr
+from ego2robot.visual.removal.fill import inpaint_video
+from ego2robot.visual.removal.spatial import inpaint_spatial
 
 EXACT_MASKS = {"source_margin_px": 2}
 
@@ -150,12 +152,14 @@ def test_inpaint_file_round_trip(tmp_path):
     region = rng.uniform(size=(3, 6, 10)) < 0.3
     filled = frames.copy()
     filled[region] = 7
-    visual_io.write_inpainted(tmp_path / "inpaint.npz", filled, region)
+    pixels = [filled[t][region[t]] for t in range(3)]
+    visual_io.write_inpainted_parts(tmp_path / "inpaint.npz", visual_io.pack(region), pixels, region.shape[2])
     store = visual_io.read_inpainted(tmp_path / "inpaint.npz")
     for t in range(3):
         assert np.array_equal(store.apply(t, frames[t]), filled[t])
-    visual_io.write_masks(tmp_path / "masks.npz", region)
-    assert np.array_equal(visual_io.read_masks(tmp_path / "masks.npz"), region)
+    visual_io.write_mask_bits(tmp_path / "masks.npz", visual_io.pack(region), region.shape[2])
+    masks = visual_io.open_masks(tmp_path / "masks.npz")
+    assert np.array_equal(masks.frames(0, len(masks)), region)
 
 
 def test_missing_plugin_is_a_config_error():
@@ -178,7 +182,8 @@ def test_flow_refinement_corrects_what_the_homography_left():
     pixels inside the region back onto the target's."""
     import cv2
 
-    from ego2robot.visual.inpaint import BuiltinInpainterSettings, refine_source
+    from ego2robot.visual.removal.registration import refine_source
+    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 
     target = _texture(96, 128)
     shifted = cv2.warpAffine(target, np.float32([[1, 0, 2.5], [0, 1, 1.5]]), (128, 96), borderMode=cv2.BORDER_REFLECT)
@@ -191,7 +196,8 @@ def test_flow_refinement_corrects_what_the_homography_left():
 
 
 def test_gain_compensation_matches_the_exposure():
-    from ego2robot.visual.inpaint import BuiltinInpainterSettings, refine_source
+    from ego2robot.visual.removal.registration import refine_source
+    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 
     target = _texture(64, 64, seed=1)
     darker = (target * 0.8).astype(np.uint8)
@@ -207,17 +213,17 @@ def test_flow_carried_into_a_large_hole_follows_a_smooth_field(monkeypatch):
     (|∇f| ≈ 0.022 px/px times the 35 px to the nearest known pixel), the known pixels are
     kept, and blurring the coarse scales on a coarse grid changes the result by under
     0.01 px on average against blurring them at full resolution."""
-    from ego2robot.visual import inpaint
+    from ego2robot.visual.removal import registration
 
     v, u = np.mgrid[0:160, 0:240].astype(np.float32)
     flow = np.stack([0.02 * u - 0.01 * v + 1.5, 0.015 * v + 0.005 * u - 2.0], axis=-1)
     known = (u - 120) ** 2 + (v - 80) ** 2 > 35**2
     observed = np.where(known[..., None], flow, 0.0).astype(np.float32)
-    filled = inpaint.fill_flow(observed, known)
+    filled = registration.fill_flow(observed, known)
     assert np.array_equal(filled[known], flow[known])
     assert np.abs(filled - flow)[~known].max() < 0.8
-    monkeypatch.setattr(inpaint, "FLOW_FILL_GRID_SIGMA_PX", float("inf"))  # every scale at full resolution
-    exact = inpaint.fill_flow(observed, known)
+    monkeypatch.setattr(registration, "FLOW_FILL_GRID_SIGMA_PX", float("inf"))  # every scale at full resolution
+    exact = registration.fill_flow(observed, known)
     assert np.abs(filled - exact)[~known].mean() < 0.01
 
 
@@ -238,7 +244,8 @@ def test_patchmatch_fills_a_never_seen_region_with_the_scene_not_a_smear():
     and the fill is the same on every call."""
     import cv2
 
-    from ego2robot.visual.inpaint import BuiltinInpainterSettings, fill_unseen
+    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
+    from ego2robot.visual.removal.spatial import fill_unseen
 
     scene = _tiles()
     region = np.zeros(scene.shape[:2], bool)
@@ -273,7 +280,8 @@ def test_the_arm_edge_a_source_left_beside_the_unseen_pixels_is_not_spread_inwar
     does with the guard off); copied pixels farther away are left as they are."""
     import cv2
 
-    from ego2robot.visual.inpaint import BuiltinInpainterSettings, fill_unseen
+    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
+    from ego2robot.visual.removal.spatial import fill_unseen
 
     scene = np.full((96, 128, 3), (120, 118, 120), np.uint8)  # the desk clip's grey wall
     region = np.zeros(scene.shape[:2], bool)
@@ -297,7 +305,7 @@ def test_the_arm_edge_a_source_left_beside_the_unseen_pixels_is_not_spread_inwar
 
 
 def test_an_unknown_spatial_method_is_named():
-    from ego2robot.visual.inpaint import BuiltinInpainterSettings
+    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 
     with pytest.raises(ConfigError, match="spatial_method"):
         BuiltinInpainterSettings.from_dict({"spatial_method": "smear"})

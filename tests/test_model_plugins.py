@@ -153,7 +153,7 @@ def test_sam3_chunks_are_merged_like_the_builtins(checkpoints, monkeypatch):
     """The stage feeds the plug-in A.4's overlapping chunks and ORs the overlaps: the
     episode's masks equal the OR of each chunk's masks, post-processing switched off."""
     from ego2robot.models.sam3_video import make_segmenter
-    from ego2robot.visual.mask_postprocess import chunk_ranges
+    from ego2robot.visual.masks.postprocess import chunk_ranges
     from ego2robot.visual.stage import segment_episode
 
     settings = {"checkpoint": str(checkpoints["sam3"]), "prompt": "text"}

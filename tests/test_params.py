@@ -11,8 +11,8 @@ import yaml
 
 from ego2robot import config
 from ego2robot.errors import ConfigError
-from ego2robot.visual.arm_segmentation import BuiltinSegmenterSettings
-from ego2robot.visual.inpaint import BuiltinInpainterSettings
+from ego2robot.visual.masks.settings import BuiltinSegmenterSettings
+from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 from tests.helpers import REPO
 
 SECTIONS = ["workflow", "sources", "robots", "hands", "segment", "vlm", "action", "masks", "inpaint", "depth",

@@ -24,6 +24,12 @@ from ego2robot.visual import stage as visual_stage
 PARAMS = config.load_params()
 
 
+def _write_masks(path, masks: np.ndarray) -> None:
+    """``masks.npz`` as the masks stage writes it (packed bits)."""
+    visual_io.write_mask_bits(path, visual_io.pack(masks), masks.shape[2])
+
+
+
 def _hand_arrays(robot, frames: int, gap: slice) -> dict[str, np.ndarray]:
     """A reachable TCP trajectory of ``robot`` at the origin with a large gap over ``gap``."""
     arm = robot.arms[0]
@@ -72,7 +78,7 @@ def rendered_episode(tmp_path_factory):
           "forward_reach_fractions": [0.1, 0.3], "vertical_reach_fractions": [0.0, -0.2], "pitch_deg": [45],
           "yaw_deg": [0], "roll_deg": [0]}  # fmt: skip
     base_stage.run(folder, tmp / "gripper.parquet", None, "viperx", tmp / "base.json", bs, PARAMS["ik"])
-    visual_io.write_masks(tmp / "masks.npz", episode.rendered.arm_mask)
+    _write_masks(tmp / "masks.npz", episode.rendered.arm_mask)
     visual_stage.run_inpaint(folder, tmp / "masks.npz", tmp / "inpaint.npz", PARAMS["inpaint"])
     visual_stage.run_depth(folder, tmp / "gripper.parquet", tmp / "masks.npz", tmp / "depth.npz", PARAMS["depth"])
     params = {**{k: PARAMS[k] for k in ("ik", "render", "composite")}, "person_visible": PARAMS["curation"]["person_visible"]}
@@ -87,7 +93,7 @@ def test_depth_model_refuses_masks_of_another_episode(rendered_episode, monkeypa
 
     episode, tmp, _ = rendered_episode
     n = episode.meta.num_frames
-    visual_io.write_masks(tmp / "short_masks.npz", np.zeros((n - 1, 120, 160), bool))
+    _write_masks(tmp / "short_masks.npz", np.zeros((n - 1, 120, 160), bool))
     monkeypatch.setattr(visual_stage, "_depth_model", lambda name, params: lambda frame: np.ones(frame.shape[:2]))
     params = {**PARAMS["depth"], "estimator": "stub", "use_sensor_depth": False}
     with pytest.raises(InputError, match=rf"short_masks\.npz: masks \({n - 1}, 120, 160\) do not match the video \({n}, 120, 160\)"):

@@ -11,8 +11,14 @@ import pytest
 from ego2robot.io import video
 from ego2robot.io import visual as visual_io
 from ego2robot.visual import stage
-from ego2robot.visual.inpaint import inpaint_video
-from ego2robot.visual.mask_postprocess import postprocess, postprocess_packed
+from ego2robot.visual.masks.postprocess import postprocess_packed
+from ego2robot.visual.removal.fill import inpaint_video
+
+
+def _write_masks(path, masks: np.ndarray) -> None:
+    """``masks.npz`` as the masks stage writes it (packed bits)."""
+    visual_io.write_mask_bits(path, visual_io.pack(masks), masks.shape[2])
+
 
 
 def _moving_square_video(num_frames: int = 24, height: int = 48, width: int = 64) -> tuple[np.ndarray, np.ndarray]:
@@ -41,7 +47,7 @@ def test_iter_chunks_returns_the_frames_of_each_overlapping_range(tmp_path):
         list(video.iter_chunks(tmp_path / "v.mp4", [(5, 8), (0, 3)]))
 
 
-def test_packed_postprocess_equals_the_unpacked_one():
+def test_packed_postprocess_reads_the_kernel_shape_and_the_temporal_close():
     rng = np.random.default_rng(0)
     T, H, W = 40, 20, 37  # W not a multiple of 8: the packed rows carry padding bits
     yy, xx = np.mgrid[:H, :W]
@@ -51,15 +57,13 @@ def test_packed_postprocess_equals_the_unpacked_one():
     masks[30:35] = False  # one too long to fill
     masks[12] &= yy < 8  # a small frame that (ii) replaces
     closed = {}
-    for keep_own, shape, k in ((True, "ellipse", 3), (False, "ellipse", 3), (True, "rect", 3), (True, "ellipse", 0)):
+    for shape, k in (("ellipse", 3), ("rect", 3), ("ellipse", 0)):
         params = {"max_gap_fill_frames": 3, "min_area_ratio": 0.5, "median_window_frames": 11,
-                  "keep_own_pixels": keep_own, "close_kernel_px": 5, "close_kernel_shape": shape,
+                  "keep_own_pixels": True, "close_kernel_px": 5, "close_kernel_shape": shape,
                   "temporal_close_frames": k}  # fmt: skip
-        expected = postprocess(masks, params)
-        got = visual_io.unpack(postprocess_packed(visual_io.pack(masks), W, params), W)
-        assert np.array_equal(got, expected)
-        if keep_own:
-            closed[shape, k] = expected
+        bits = visual_io.pack(masks)
+        closed[shape, k] = visual_io.unpack(postprocess_packed(bits, W, params), W)
+        assert not (bits[:, :, -1] & 0b111).any()  # the 3 padding bits of each row stay 0
     assert not np.array_equal(closed["ellipse", 3], closed["rect", 3])  # the kernel's shape is read
     assert not np.array_equal(closed["ellipse", 3], closed["ellipse", 0])  # and the temporal close
 
@@ -87,7 +91,7 @@ def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path, scene):
     meta = {"source": "s", "episode": "e", "fps": 10.0, "width": 64, "height": 48, "num_frames": len(frames),
             "instruction": "", "hands": [], "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]]}  # fmt: skip
     (folder / "episode.json").write_text(json.dumps(meta))
-    visual_io.write_masks(tmp_path / "masks.npz", masks)
+    _write_masks(tmp_path / "masks.npz", masks)
     # exact masks on a 64 × 48 frame: the 2 px source margin they call for (the shipped 10 px,
     # against a segmenter's missed rim, leaves a 64-px-wide scene little to copy from)
     settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8, "source_margin_px": 2}
@@ -167,7 +171,8 @@ def test_rendered_pixels_never_load_the_person_prior(tmp_path, monkeypatch, prov
     """On synthetic-renderer frames the masks stage switches the prior off and the inpainter
     copies from frames with an empty mask without asking it (person_prior.synthetic_pixels)."""
     from ego2robot.config import load_params
-    from ego2robot.visual import arm_segmentation, person_prior
+    from ego2robot.visual import person_prior
+    from ego2robot.visual.masks import segmenter
 
     def refuse(*args, **kwargs):
         raise AssertionError("the person prior was loaded for rendered pixels")
@@ -177,11 +182,11 @@ def test_rendered_pixels_never_load_the_person_prior(tmp_path, monkeypatch, prov
     masks[8:16] = False  # frames the segmenter found nothing in
     folder = _episode_folder(tmp_path / "episode", frames, provenance)
     seen = []
-    real_segment = arm_segmentation.segment_arms
-    monkeypatch.setattr(arm_segmentation, "segment_arms", lambda *a: seen.append(a[4]) or real_segment(*a))
+    real_segment = segmenter.segment_arms
+    monkeypatch.setattr(segmenter, "segment_arms", lambda *a: seen.append(a[4]) or real_segment(*a))
     stage.run_masks(folder, tmp_path / "masks.npz", load_params()["masks"])
     assert seen and all(settings["person_prior"] is False for settings in seen)
-    visual_io.write_masks(tmp_path / "masks.npz", masks)
+    _write_masks(tmp_path / "masks.npz", masks)
     settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
     params = {"method": "builtin", "block_frames": 24, "settings": {"builtin": settings}}
     stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
@@ -208,7 +213,7 @@ def test_real_pixels_ask_the_person_prior_before_copying_from_an_empty_mask(tmp_
     frames, masks = _moving_square_video()
     masks[8:16] = False
     folder = _episode_folder(tmp_path / "episode", frames, {"adapter": "video"})
-    visual_io.write_masks(tmp_path / "masks.npz", masks)
+    _write_masks(tmp_path / "masks.npz", masks)
     settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
     params = {"method": "builtin", "block_frames": 24, "settings": {"builtin": settings}}
     stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
@@ -230,7 +235,7 @@ def _cut_episodes(tmp_path, frames, masks, cuts, source_file="/videos/kitchen.mp
         provenance = {"adapter": "video", "path": "B", "video": "kitchen", "source_file": source_file,
                       "frame_range": [a, b]}  # fmt: skip
         folder = _episode_folder(tmp_path / f"kitchen-{k:03d}", frames[a:b], provenance)
-        visual_io.write_masks(tmp_path / f"masks-{k:03d}.npz", masks[a:b])
+        _write_masks(tmp_path / f"masks-{k:03d}.npz", masks[a:b])
         out.append({"episode": str(folder), "masks": str(tmp_path / f"masks-{k:03d}.npz")})
     return out
 
@@ -254,7 +259,7 @@ def test_adjacent_episodes_are_sources_and_blocks_give_the_whole_video_fill(tmp_
     """Path B: the frames of the episodes cut just before and after extend the video as
     sources only; block by block the stored fill equals the fill of the extended video in
     one piece, and it sees more of the background than the episode alone."""
-    from ego2robot.visual.inpaint import fill_regions
+    from ego2robot.visual.removal.regions import fill_regions
 
     frames, masks, clean = _panning_scene_with_a_held_arm()
     before, middle, after = _cut_episodes(tmp_path, frames, masks, [(0, 12), (12, 24), (24, 36)])
@@ -298,7 +303,7 @@ def test_adjacent_episodes_that_do_not_meet_the_episode_are_not_sources(tmp_path
     assert (tmp_path / "alone.npz").read_bytes() == (tmp_path / "with.npz").read_bytes()
     # an adjacent episode whose masks do not fit its video: one line naming the file
     (joined,) = _cut_episodes(tmp_path / "joined", frames, masks, [(0, 12)])
-    visual_io.write_masks(tmp_path / "bad.npz", masks[:5])
+    _write_masks(tmp_path / "bad.npz", masks[:5])
     with pytest.raises(InputError, match=r"bad\.npz.*do not match"):
         stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "x.npz", params,
                           {"before": [{**joined, "masks": str(tmp_path / "bad.npz")}]})  # fmt: skip

@@ -79,7 +79,7 @@ def test_sensor_depth_is_used_when_the_episode_has_it(tmp_path):
 
 def test_scene_depth_under_the_gripper_matches_the_full_plane():
     from ego2robot.geometry.camera import look_at_rotation
-    from ego2robot.visual.depth import plane_depth
+    from ego2robot.geometry.plane import plane_depth
 
     K = np.array([[120.0, 0, 63.5], [0, 120.0, 47.5], [0, 0, 1]])
     T = np.eye(4)

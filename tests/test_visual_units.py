@@ -1,4 +1,5 @@
-"""App. A.4 mask post-processing and Eq. 9 compositing, unit by unit."""
+"""App. A.4 mask post-processing (step by step, on packed masks as the masks stage runs it) and
+Eq. 9 compositing, unit by unit."""
 
 from __future__ import annotations
 
@@ -6,8 +7,9 @@ import numpy as np
 import pytest
 
 from ego2robot.errors import ConfigError
+from ego2robot.io import visual as visual_io
 from ego2robot.visual import composite
-from ego2robot.visual import mask_postprocess as mp
+from ego2robot.visual.masks import postprocess as mp
 
 
 def _disc(shape, centre, radius):
@@ -15,22 +17,25 @@ def _disc(shape, centre, radius):
     return (x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius**2
 
 
+def _post(masks: np.ndarray, **steps) -> np.ndarray:
+    """:func:`mp.postprocess_packed` with only the steps ``steps`` sets switched on (no gap
+    fill, no small-frame test, a 1 × 1 close, no temporal close otherwise)."""
+    params = {"max_gap_fill_frames": 0, "min_area_ratio": 0.0, "median_window_frames": 11, "keep_own_pixels": False,
+              "close_kernel_px": 1, "close_kernel_shape": "ellipse", "temporal_close_frames": 0, **steps}  # fmt: skip
+    width = masks.shape[2]
+    return visual_io.unpack(mp.postprocess_packed(visual_io.pack(masks), width, params), width)
+
+
 def test_chunks_cover_with_overlap():
     assert mp.chunk_ranges(1000) == [(0, 400), (350, 750), (700, 1000)]
     assert mp.chunk_ranges(300) == [(0, 300)]
-    a = np.zeros((400, 4, 4), bool)
-    b = np.zeros((400, 4, 4), bool)
-    a[360, 0, 0] = True
-    b[10, 1, 1] = True  # frame 360 again, seen by the second chunk
-    merged = mp.merge_chunks(750, [(0, a), (350, b)])
-    assert merged[360, 0, 0] and merged[360, 1, 1]
 
 
 def test_gap_fill_interpolates_shapes_not_pixels():
     masks = np.zeros((5, 40, 60), bool)
     masks[0] = _disc((40, 60), (22, 20), 8)
     masks[4] = _disc((40, 60), (30, 20), 12)  # moved 8 px and grew
-    filled = mp.fill_gaps(masks, max_gap=3)
+    filled = _post(masks, max_gap_fill_frames=3)
     areas = [m.sum() for m in filled]
     assert areas[0] < areas[1] < areas[2] < areas[3] < areas[4]  # the shape grows steadily
     for k in (1, 2, 3):  # … and moves steadily; a pixel average would only give the overlap
@@ -38,26 +43,26 @@ def test_gap_fill_interpolates_shapes_not_pixels():
         assert abs(xs.mean() - (22 + 8 * k / 4)) < 1.0
     long_gap = np.zeros((6, 40, 60), bool)
     long_gap[0], long_gap[5] = masks[0], masks[4]
-    assert not mp.fill_gaps(long_gap, max_gap=3)[1:5].any()  # 4 frames: not filled
+    assert not _post(long_gap, max_gap_fill_frames=3)[1:5].any()  # 4 frames: not filled
 
 
 def test_small_masks_take_the_nearest_valid_one():
     masks = np.stack([_disc((30, 30), (15, 15), 8)] * 12)
     masks[6] = _disc((30, 30), (15, 15), 4)  # a quarter of the area
-    out = mp.replace_small(masks, 0.5, 11)
+    out = _post(masks, min_area_ratio=0.5)
     assert np.array_equal(out[6], masks[5])
     assert np.array_equal(out[5], masks[5])
 
 
 def test_a_replaced_small_mask_keeps_its_own_pixels():
-    """With ``keep_own`` (params.yaml's ``keep_own_pixels``) a small frame takes the nearest
+    """With params.yaml's ``keep_own_pixels`` a small frame takes the nearest
     valid mask united with its own: a part of the arm found only in that frame (here a patch
     away from the neighbours' disc, as a recorded arm that moved) stays masked."""
     masks = np.stack([_disc((30, 30), (15, 15), 8)] * 12)
     masks[6] = False
     masks[6, 2:5, 25:28] = True  # 9 px where no neighbour has the person
-    paper = mp.replace_small(masks, 0.5, 11)
-    kept = mp.replace_small(masks, 0.5, 11, keep_own=True)
+    paper = _post(masks, min_area_ratio=0.5)
+    kept = _post(masks, min_area_ratio=0.5, keep_own_pixels=True)
     assert not paper[6, 2:5, 25:28].any()  # the paper's replacement drops it
     assert np.array_equal(kept[6], masks[5] | masks[6])
     assert np.array_equal(kept[5], masks[5])
@@ -70,14 +75,14 @@ def test_temporal_close_restores_a_dropped_forearm_and_does_not_grow_a_moving_ed
     masks[4, 5:15, 5:10] = False  # ...that the segmenter drops in frame 4 for half its width
     for t in range(T):
         masks[t, 2:4, 20 + 2 * t : 24 + 2 * t] = True  # a hand moving right, 2 px a frame
-    out = mp.temporal_close(masks, 3)
+    out = _post(masks, temporal_close_frames=3)
     assert out[4, 5:15, 5:15].all()  # restored
     assert np.array_equal(out[:, 2:4], masks[:, 2:4])  # the moving edge is where it was
     assert np.array_equal(out[[0, -1]], masks[[0, -1]])  # no side to close with
-    assert np.array_equal(mp.temporal_close(masks, 0), masks)
+    assert np.array_equal(_post(masks, temporal_close_frames=0), masks)
     gap = masks.copy()
     gap[4:7, 5:15, 5:10] = False  # dropped for three frames: k = 1 sees no pixel before and after
-    assert not mp.temporal_close(gap, 1)[5, 5:15, 5:10].any() and mp.temporal_close(gap, 3)[5, 5:15, 5:10].all()
+    assert not _post(gap, temporal_close_frames=1)[5, 5:15, 5:10].any() and _post(gap, temporal_close_frames=3)[5, 5:15, 5:10].all()
 
 
 def test_close_fills_a_thin_crack():
@@ -85,9 +90,9 @@ def test_close_fills_a_thin_crack():
     mask[0, 5:25, 5:25] = True
     mask[0, 15, 5:25] = False
     for shape in mp.KERNEL_SHAPES:
-        assert mp.close(mask, 5, shape)[0, 15, 10:20].all(), shape
+        assert _post(mask, close_kernel_px=5, close_kernel_shape=shape)[0, 15, 10:20].all(), shape
     with pytest.raises(ConfigError, match="close_kernel_shape"):
-        mp.close(mask, 5, "disc")
+        _post(mask, close_kernel_px=5, close_kernel_shape="disc")
 
 
 def _frames():

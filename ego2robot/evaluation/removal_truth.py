@@ -7,7 +7,7 @@ the size of the hands in the picture, docs/path-b.md), so before anything is mea
 recorded hand is *calibrated* to the image: the 2D similarity without rotation,
 u ↦ s (u − ā) + b̄ (ā, b̄ the centroids of the recorded and the landmarker's joints past the
 wrist, s the least-squares scale Σ (a − ā)·(b − b̄) / Σ ‖a − ā‖²; the map of
-:mod:`ego2robot.visual.hand_calibration`), applied as the pixel map A (K' = A K) to the
+:mod:`ego2robot.visual.masks.hand_calibration`), applied as the pixel map A (K' = A K) to the
 hand's bones, and its translation alone (the map that takes the recorded wrist where the
 calibrated hand puts it) to the arm's. Figures per frame:
 
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ego2robot.geometry.camera import project
-from ego2robot.visual.arm_segmentation import ARM_NEAR_PLANE_M, BONES, clip_to_near_plane, draw_tapered_bone
+from ego2robot.visual.masks.skeleton import ARM_NEAR_PLANE_M, BONES, clip_to_near_plane, draw_tapered_bone
 
 ARM_RADIUS_M = 0.08  # precision: mask pixels this close to an arm bone are the arm (a forearm is ~4 cm, a sleeve more)
 FINGER_RADIUS_M = 0.03  # ... and this close to a hand bone
@@ -77,7 +77,7 @@ def bone_samples(chain_cam: np.ndarray, pairs: tuple[tuple[int, int], ...], K: n
 def capsules(shape: tuple[int, int], chain_cam: np.ndarray, pairs: tuple[tuple[int, int], ...], K: np.ndarray,
              radius_m: float) -> np.ndarray:  # fmt: skip
     """(H, W) bool: the bones ``pairs`` of ``chain_cam`` swept by a sphere of ``radius_m``
-    (:func:`~ego2robot.visual.arm_segmentation.draw_tapered_bone`)."""
+    (:func:`~ego2robot.visual.masks.skeleton.draw_tapered_bone`)."""
     canvas = np.zeros(shape, np.uint8)
     for i, j in pairs:
         a, b = chain_cam[i], chain_cam[j]

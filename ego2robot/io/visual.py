@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ego2robot.errors import InputError, ShapeError
+from ego2robot.geometry.plane import plane_depth_at
 from ego2robot.io.episode import read_npz, write_npz
 
 
@@ -39,12 +40,6 @@ def pack(masks: np.ndarray) -> np.ndarray:
 def unpack(bits: np.ndarray, width: int) -> np.ndarray:
     """Inverse of :func:`pack`."""
     return np.unpackbits(bits, axis=-1, count=width).astype(bool)
-
-
-def write_masks(path: str | Path, masks: np.ndarray) -> None:
-    if masks.ndim != 3:
-        raise ShapeError("masks", "(T, H, W)", masks.shape)
-    write_npz(path, mask_bits=pack(masks), width=np.int64(masks.shape[2]), height=np.int64(masks.shape[1]))
 
 
 def write_mask_bits(path: str | Path, bits: np.ndarray, width: int) -> None:
@@ -85,12 +80,6 @@ def open_masks(path: str | Path) -> PackedMasks:
         raise InputError(path, f"not a masks file: missing {exc}") from None
 
 
-def read_masks(path: str | Path) -> np.ndarray:
-    """All masks of ``masks.npz`` unpacked, (T, H, W) bool (for short episodes and tests)."""
-    masks = open_masks(path)
-    return masks.frames(0, len(masks))
-
-
 @dataclass
 class Inpainted:
     """The stored fill of an episode; :meth:`apply` turns a source frame into its fill."""
@@ -112,15 +101,6 @@ class Inpainted:
         out = frame.copy()
         out[self.region_masks[t]] = self.pixels[self.offsets[t] : self.offsets[t + 1]]
         return out
-
-
-def write_inpainted(path: str | Path, frames: np.ndarray, region: np.ndarray) -> None:
-    """Store ``frames`` (the inpainted video) as its ``region`` pixels."""
-    if frames.shape[:3] != region.shape:
-        raise ShapeError("region", str(frames.shape[:3]), region.shape)
-    counts = region.reshape(len(region), -1).sum(axis=1).astype(np.int64)
-    write_npz(path, region_bits=pack(region), pixels=frames[region].astype(np.uint8), counts=counts,
-              width=np.int64(region.shape[2]), height=np.int64(region.shape[1]))  # fmt: skip
 
 
 def write_inpainted_parts(path: str | Path, region_bits: np.ndarray, pixels: list[np.ndarray], width: int) -> None:
@@ -163,8 +143,6 @@ class SceneDepth:
             return out
         v, u = np.nonzero(where)
         if self.kind == "plane":
-            from ego2robot.visual.depth import plane_depth_at
-
             out[v, u] = plane_depth_at(self.normal, self.offset, K, T_world_cam, u, v)
         else:
             out[v, u] = self.depth[t][v, u]

@@ -128,8 +128,7 @@ def _episode_visual_quality(folder: Path, visual: Path) -> dict[str, list[float]
     from ego2robot.io import video
     from ego2robot.io.visual import open_masks, read_inpainted
     from ego2robot.sources.synthetic import read_ground_truth
-    from ego2robot.visual.arm_segmentation import mask_iou
-    from ego2robot.visual.inpaint import psnr
+    from ego2robot.visual.metrics import mask_iou, psnr
 
     gt = read_ground_truth(folder)
     masks, fill = open_masks(visual / "masks.npz"), read_inpainted(visual / "inpaint.npz")

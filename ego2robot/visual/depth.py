@@ -4,7 +4,8 @@
 - ``builtin`` (CPU, no model): a support plane. Tabletop manipulation happens on a surface,
   and objects rest on it where they are grasped and released: the TCP positions at the
   grasp and release events (:func:`grasp_events`) are fitted by a plane (SVD), placed
-  through their lowest point along its normal, and intersected with every pixel ray. The
+  through their lowest point along its normal, and intersected with every pixel ray
+  (:func:`ego2robot.geometry.plane.plane_depth`). The
   TCP sits at the grasped object's centre, so the plane lies that much (a few centimetres)
   above the true surface — a coarse estimate; sensor depth or a depth model is better. When
   the points are nearly collinear (one pick-and-place), the plane is the one through that
@@ -60,29 +61,6 @@ def fit_support_plane(points: np.ndarray, up: np.ndarray = WORLD_UP) -> tuple[np
     if normal @ up < 0:
         normal = -normal
     return normal, float(np.min(points @ normal))
-
-
-def plane_depth(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int) -> np.ndarray:
-    """(H, W) z-depth of the plane n·x = offset seen by the camera (+inf where missed).
-
-    The ray through pixel (u, v) is o + z·R·r with r = K⁻¹(u, v, 1)ᵀ (so its parameter is
-    the z-depth itself); on the plane n·(o + z R r) = c, hence z = (c − n·o) / ((Rᵀn)·r).
-    """
-    u, v = np.meshgrid(np.arange(width), np.arange(height))
-    return plane_depth_at(normal, offset, K, T_world_cam, u, v)
-
-
-def plane_depth_at(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: np.ndarray,
-                   u: np.ndarray, v: np.ndarray) -> np.ndarray:  # fmt: skip
-    """:func:`plane_depth` at the pixels (u, v) only (Eq. 9 needs it under the gripper)."""
-    x = (np.asarray(u, float) - K[0, 2]) / K[0, 0]
-    y = (np.asarray(v, float) - K[1, 2]) / K[1, 1]
-    m = T_world_cam[:3, :3].T @ np.asarray(normal, float)
-    numerator = offset - float(np.asarray(normal, float) @ T_world_cam[:3, 3])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = numerator / (m[0] * x + m[1] * y + m[2])
-    z[~np.isfinite(z) | (z <= 0)] = np.inf
-    return z.astype(np.float32)
 
 
 class DepthModel(Protocol):

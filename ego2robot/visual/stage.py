@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -17,17 +17,19 @@ import numpy as np
 from ego2robot import config, plugins
 from ego2robot.errors import ConfigError, InputError
 from ego2robot.geometry.camera import project
+from ego2robot.geometry.plane import plane_depth
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables, video
 from ego2robot.io import visual as visual_io
 from ego2robot.progress import progress
 from ego2robot.visual import depth as depth_lib
-from ego2robot.visual.mask_postprocess import chunk_ranges, postprocess_packed
-from ego2robot.visual.person_envelope import EnvelopeSettings, allowed
+from ego2robot.visual.masks.envelope import EnvelopeSettings, allowed
+from ego2robot.visual.masks.postprocess import chunk_ranges, postprocess_packed
 from ego2robot.visual.person_prior import synthetic_pixels
+from ego2robot.visual.removal.settings import inpaint_context_frames
 
 if TYPE_CHECKING:
-    from ego2robot.visual.inpaint import SpatialKey
+    from ego2robot.visual.removal.spatial import SpatialKey
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +47,7 @@ def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, par
     ``arms`` (side → (T, k, 3) camera-frame arm chain) where the source records the arm."""
     name = params["segmenter"]
     if name == "builtin":
-        from ego2robot.visual.arm_segmentation import segment_arms
+        from ego2robot.visual.masks.segmenter import segment_arms
 
         settings = (params.get("settings") or {}).get("builtin") or {}
 
@@ -107,7 +109,7 @@ def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, ha
 def clamp_to_envelope(bits: np.ndarray, width: int, hands: dict[str, dict[str, np.ndarray]], arms: dict[str, np.ndarray],
                       K: np.ndarray, settings: EnvelopeSettings) -> None:  # fmt: skip
     """The post-processed masks (bit-packed, in place) kept where the skeleton allows the
-    person (:mod:`ego2robot.visual.person_envelope`), frame by frame; a frame with neither a
+    person (:mod:`ego2robot.visual.masks.envelope`), frame by frame; a frame with neither a
     hand nor a recorded arm is left as it is."""
     height = bits.shape[1]
     for t in range(len(bits)):
@@ -143,17 +145,20 @@ def _matching_masks(masks_file: str | Path, meta: episode_io.EpisodeMeta) -> vis
 
 
 def calibrated_hands(path: Path, hands: dict[str, dict[str, np.ndarray]], arms: dict[str, np.ndarray], K: np.ndarray,
-                     params: dict[str, Any], landmarker: dict[str, Any] | None) -> tuple[dict, dict]:  # fmt: skip
+                     params: dict[str, Any], landmarker: Callable[[], Any] | None) -> tuple[dict, dict]:  # fmt: skip
     """A source's recorded hands (and arms) moved where the picture shows them
-    (:mod:`ego2robot.visual.hand_calibration`, ``masks.calibrate_recorded_hands``), from one
-    pass of the built-in landmarker (``hands.settings.builtin``) over the episode video."""
-    from ego2robot.hands import make_estimator
-    from ego2robot.visual.hand_calibration import CalibrationSettings, calibrate
+    (:mod:`ego2robot.visual.masks.hand_calibration`, ``masks.calibrate_recorded_hands``), from one
+    pass over the episode video of the hand landmarker ``landmarker()`` makes (the workflow's
+    masks job passes the built-in one with ``hands.settings.builtin``: the masks stage does
+    not import the hands package, which imports it)."""
+    from ego2robot.visual.masks.hand_calibration import CalibrationSettings, calibrate
 
     settings = CalibrationSettings.from_params(params.get("calibrate_recorded_hands"))
     if not settings.enabled:
         return hands, arms
-    estimator = make_estimator({"estimator": "builtin", "settings": {"builtin": landmarker or {}}})
+    if landmarker is None:
+        raise ConfigError("masks.calibrate_recorded_hands", "needs the hand landmarker: pass run_masks(..., landmarker=...)")
+    estimator = landmarker()
     try:
         detected = [[d.keypoints_2d for d in estimator(frame) if not d.recovered] for frame in video.iter_frames(path)]
     finally:
@@ -165,10 +170,10 @@ def calibrated_hands(path: Path, hands: dict[str, dict[str, np.ndarray]], arms: 
 
 
 def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, Any],
-              landmarker: dict[str, Any] | None = None) -> visual_io.PackedMasks:  # fmt: skip
+              landmarker: Callable[[], Any] | None = None) -> visual_io.PackedMasks:  # fmt: skip
     """Rule ``masks``: the episode is decoded once, chunk by chunk (A.4's 400-frame chunks);
-    a source's recorded hands are first calibrated to the picture with the landmarker's
-    settings ``landmarker`` (``hands.settings.builtin``, :func:`calibrated_hands`)."""
+    a source's recorded hands are first calibrated to the picture with the hand landmarker
+    ``landmarker()`` makes (:func:`calibrated_hands`)."""
     episode_dir = Path(episode_dir)
     start = time.perf_counter()
     meta = episode_io.read_meta(episode_dir)
@@ -205,7 +210,9 @@ def inpaint_frames(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any]
     """(filled frames, fill regions) by the inpainter ``params['method']`` names; only the
     frames in ``targets`` (default all) are filled, the others serve as sources. The
     built-in copies only from the frames ``sources`` allows (default: :func:`person_free`)."""
-    from ego2robot.visual.inpaint import BuiltinInpainterSettings, fill_regions, inpaint_video, person_free
+    from ego2robot.visual.removal.fill import inpaint_video
+    from ego2robot.visual.removal.regions import fill_regions, person_free
+    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 
     name = params["method"]
     if name == "builtin":
@@ -252,7 +259,7 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
     meta = episode_io.read_meta(episode_dir)
     path = _video_matches(episode_dir, meta)
     masks = _matching_masks(masks_file, meta)
-    context = config.inpaint_context_frames(params)
+    context = inpaint_context_frames(params)
     before = adjacent_frames(meta, (adjacent or {}).get("before", []), "before", context)
     after = adjacent_frames(meta, (adjacent or {}).get("after", []), "after", context)
     if len(before.frames) or len(after.frames):
@@ -344,7 +351,7 @@ def _builtin_block(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any]
     :func:`run_inpaint` fills (the episode, extended by any adjacent episodes' frames); ``key``
     (indices in that video) is the spatial fill carried in from the block before, and the one to
     carry on is returned (so the blocks give what the whole episode gives)."""
-    from ego2robot.visual.inpaint import inpaint_video
+    from ego2robot.visual.removal.fill import inpaint_video
 
     carried = key._replace(frame=key.frame - start) if key is not None and key.frame >= start else None
     result = inpaint_video(frames, masks, (params.get("settings") or {}).get("builtin"), targets=targets,
@@ -354,12 +361,12 @@ def _builtin_block(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any]
 
 
 class _SourceFrames:
-    """:func:`~ego2robot.visual.inpaint.person_free` of the frames of overlapping windows,
+    """:func:`~ego2robot.visual.removal.regions.person_free` of the frames of overlapping windows,
     each frame judged once (the person prior runs only on frames with an empty mask).
     Without ``check_person`` every frame may be a source."""
 
     def __init__(self, params: dict[str, Any], check_person: bool = True) -> None:
-        from ego2robot.visual.inpaint import BuiltinInpainterSettings
+        from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 
         self.builtin = params["method"] == "builtin"
         self.check_person = check_person
@@ -373,7 +380,7 @@ class _SourceFrames:
             return None
         if not self.check_person:
             return np.ones(len(frames), bool)
-        from ego2robot.visual.inpaint import person_free
+        from ego2robot.visual.removal.regions import person_free
 
         todo = [t for t in range(len(frames)) if start + t not in self.known]
         if todo:
@@ -437,7 +444,7 @@ def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str
         if getattr(model, "relative", True):
             if plane is None:
                 raise InputError(gripper_file, "a relative depth model needs a support plane to scale it, and no gripper pose is valid")
-            reference = depth_lib.plane_depth(plane[0], plane[1], meta.intrinsics, T_world_cam[t], meta.width, meta.height)
+            reference = plane_depth(plane[0], plane[1], meta.intrinsics, T_world_cam[t], meta.width, meta.height)
             if getattr(model, "disparity", False):
                 estimate = depth_lib.align_disparity_to_plane(estimate, reference, masks[t])
             else:

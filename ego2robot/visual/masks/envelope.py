@@ -1,8 +1,8 @@
 """Where the person can be, from the skeleton (``masks.person_envelope``).
 
 Two bounds, both drawn in perspective (each bone swept by a sphere, its image a tapered
-capsule: :func:`~ego2robot.visual.arm_segmentation.draw_arms`,
-:func:`~ego2robot.visual.arm_segmentation.draw_bones`):
+capsule: :func:`~ego2robot.visual.masks.skeleton.draw_arms`,
+:func:`~ego2robot.visual.masks.skeleton.draw_bones`):
 
 - **The grip** (every source with hand keypoints): within ``grip_m`` of a fingertip, only
   what lies within ``hand_m`` of a hand's bones is the person. What the hand holds is
@@ -61,7 +61,7 @@ def grip_guard(shape: tuple[int, int], hands: list[np.ndarray], K: np.ndarray, s
     import cv2
 
     from ego2robot.geometry.camera import project
-    from ego2robot.visual.arm_segmentation import draw_bones
+    from ego2robot.visual.masks.skeleton import draw_bones
 
     near = np.zeros(shape, np.uint8)
     person = np.zeros(shape, bool)
@@ -81,7 +81,7 @@ def recorded_envelope(shape: tuple[int, int], hands: list[np.ndarray], arms: lis
                       settings: EnvelopeSettings) -> np.ndarray | None:  # fmt: skip
     """(H, W) bool: the recorded arms' (k, 3, shoulder → wrist) and hands' (21, 3) envelope of
     one frame (module docstring); None where no arm is recorded in the frame."""
-    from ego2robot.visual.arm_segmentation import draw_arms, draw_bones
+    from ego2robot.visual.masks.skeleton import draw_arms, draw_bones
 
     out = np.zeros(shape, bool)
     recorded = False

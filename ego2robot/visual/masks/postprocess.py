@@ -1,22 +1,25 @@
 """App. A.4 post-processing of per-frame arm masks: the paper's three steps, then one of ours.
 
-Segmentation runs in chunks of 400 frames overlapping by 50; the overlapping frames of two
-chunks are merged by bitwise OR (:func:`merge_chunks`). Then, in order:
+Segmentation runs in chunks of 400 frames overlapping by 50 (:func:`chunk_ranges`); the
+overlapping frames of two chunks are merged by bitwise OR. Then, in order, on the
+bit-packed masks one frame at a time (:func:`postprocess_packed`):
 
 (i)   gaps of ≤ 3 frames (empty masks between non-empty ones) are filled by interpolating
       the neighbouring masks as shapes — their signed distance fields are blended linearly
-      in time and thresholded at zero — not by averaging pixels (:func:`fill_gaps`);
+      in time and thresholded at zero — not by averaging pixels (:func:`signed_distance`);
 (ii)  frames whose mask area is below 50 % of the local median (window 11) are replaced by
-      the nearest valid mask (:func:`replace_small`); with ``keep_own_pixels`` (our default,
-      not the paper's) the frame keeps its own pixels as well, united with that mask: what
-      the segmenter found in a frame, such as a recorded arm drawn as certain person, is
-      never dropped for a neighbour's shape, which lies where the arm was, not where it is;
-(iii) a morphological close with a 5 × 5 elliptical kernel (:func:`close`);
-(iv)  not from the paper: a temporal close over ``temporal_close_frames`` either side
-      (:func:`temporal_close`). A pixel masked in one of the k frames before and in one of
-      the k frames after is masked now: a forearm the segmenter drops for a frame or two
-      is otherwise a person-free source for the fill, which copies it into its neighbours
-      as a ghost arm (kitchen 004; docs/visual.md).
+      the nearest valid mask; with ``keep_own_pixels`` (our default, not the paper's) the
+      frame keeps its own pixels as well, united with that mask: what the segmenter found
+      in a frame, such as a recorded arm drawn as certain person, is never dropped for a
+      neighbour's shape, which lies where the arm was, not where it is;
+(iii) a morphological close with a 5 × 5 elliptical kernel (:func:`close_element`);
+(iv)  not from the paper: a temporal close over ``temporal_close_frames`` either side,
+      m'_t = m_t ∪ ((m_{t−k} ∪ … ∪ m_{t−1}) ∩ (m_{t+1} ∪ … ∪ m_{t+k})), from the masks as
+      (iii) left them. A pixel masked in one of the k frames before and in one of the k
+      frames after is masked now: a forearm the segmenter drops for a frame or two is
+      otherwise a person-free source for the fill, which copies it into its neighbours as a
+      ghost arm (kitchen 004; docs/visual.md). An edge that moves one way never satisfies
+      both sides, so a moving arm does not grow; the first and last frame stay as they are.
 """
 
 from __future__ import annotations
@@ -41,15 +44,6 @@ def chunk_ranges(num_frames: int, chunk: int = 400, overlap: int = 50) -> list[t
         if end >= num_frames:
             return ranges
         start = end - overlap
-
-
-def merge_chunks(num_frames: int, chunks: list[tuple[int, np.ndarray]]) -> np.ndarray:
-    """OR together per-chunk masks ``(start, (n, H, W) bool)`` into one (T, H, W) stack."""
-    first = chunks[0][1]
-    out = np.zeros((num_frames, *first.shape[1:]), bool)
-    for start, masks in chunks:
-        out[start : start + len(masks)] |= masks.astype(bool)
-    return out
 
 
 def signed_distance(mask: np.ndarray) -> np.ndarray:
@@ -77,37 +71,6 @@ def short_gaps(present: np.ndarray, max_gap: int) -> list[tuple[int, int]]:
     return gaps
 
 
-def fill_gaps(masks: np.ndarray, max_gap: int = 3) -> np.ndarray:
-    """(i): fill runs of ≤ ``max_gap`` empty frames between non-empty ones by shape
-    interpolation of the two neighbouring masks."""
-    masks = np.asarray(masks, bool).copy()
-    if masks.ndim != 3:
-        raise ShapeError("masks", "(T, H, W)", masks.shape)
-    present = masks.reshape(len(masks), -1).any(axis=1)
-    for start, end in short_gaps(present, max_gap):
-        before, after = signed_distance(masks[start - 1]), signed_distance(masks[end])
-        for k in range(start, end):
-            w = (k - start + 1) / (end - start + 1)
-            masks[k] = (1 - w) * before + w * after > 0
-    return masks
-
-
-def replace_small(masks: np.ndarray, ratio: float = 0.5, window: int = 11, keep_own: bool = False) -> np.ndarray:
-    """(ii): frames with area < ``ratio`` × the local median area (``window`` frames) take
-    the nearest frame's mask that passes (united with their own with ``keep_own``)."""
-    masks = np.asarray(masks, bool)
-    area = masks.reshape(len(masks), -1).sum(axis=1).astype(float)
-    local = median_filter(area, size=window, mode="nearest")
-    ok = area >= ratio * local
-    if ok.all() or not ok.any():
-        return masks.copy()
-    good = np.flatnonzero(ok)
-    out = masks.copy()
-    for t in np.flatnonzero(~ok):
-        out[t] = masks[good[np.argmin(np.abs(good - t))]] | (masks[t] if keep_own else False)
-    return out
-
-
 # params.yaml's masks.postprocess.close_kernel_shape → OpenCV's structuring element
 KERNEL_SHAPES = {"ellipse": cv2.MORPH_ELLIPSE, "rect": cv2.MORPH_RECT, "cross": cv2.MORPH_CROSS}
 
@@ -120,40 +83,12 @@ def close_element(kernel: int, shape: str) -> np.ndarray:
     return cv2.getStructuringElement(KERNEL_SHAPES[shape], (kernel, kernel))
 
 
-def close(masks: np.ndarray, kernel: int, shape: str) -> np.ndarray:
-    """(iii): morphological close of every frame with a ``kernel``×``kernel`` element of
-    ``shape`` (:func:`close_element`)."""
-    element = close_element(kernel, shape)
-    return np.stack([cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_CLOSE, element) > 0 for m in masks])
-
-
-def temporal_close(masks: np.ndarray, frames: int) -> np.ndarray:
-    """(iv): m'_t = m_t ∪ ((m_{t−k} ∪ … ∪ m_{t−1}) ∩ (m_{t+1} ∪ … ∪ m_{t+k})), k = ``frames``,
-    from the masks as given (no step sees another's result). An edge that moves one way
-    never satisfies both sides, so a moving arm does not grow; a pixel the arm covers
-    before and after but the mask misses now is added. The first and last frame have no
-    side to close with and stay as they are."""
-    out = masks.copy()
-    if frames <= 0:
-        return out
-    for t in range(1, len(masks) - 1):
-        out[t] |= masks[max(0, t - frames) : t].any(axis=0) & masks[t + 1 : t + 1 + frames].any(axis=0)
-    return out
-
-
-def postprocess(masks: np.ndarray, params: dict) -> np.ndarray:
-    """(i) → (ii) → (iii) → (iv) with ``params`` = params.yaml's ``masks.postprocess``."""
-    masks = fill_gaps(masks, params["max_gap_fill_frames"])
-    masks = replace_small(masks, params["min_area_ratio"], params["median_window_frames"], params["keep_own_pixels"])
-    masks = close(masks, params["close_kernel_px"], params["close_kernel_shape"])
-    return temporal_close(masks, params["temporal_close_frames"])
-
-
 def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray:
-    """:func:`postprocess` on bit-packed masks ((T, H, ⌈W/8⌉) uint8, as
+    """(i) → (ii) → (iii) → (iv) (the module docstring) with ``params`` = params.yaml's
+    ``masks.postprocess``, on bit-packed masks ((T, H, ⌈W/8⌉) uint8, as
     :func:`ego2robot.io.visual.pack` makes them), in place and one frame at a time, so a long
-    episode never holds its masks unpacked. The result equals :func:`postprocess`'s, packed:
-    (i) and (ii) only rewrite frames from unmodified neighbours, (iii) is per frame."""
+    episode never holds its masks unpacked: (i) and (ii) only rewrite frames from unmodified
+    neighbours, (iii) is per frame."""
     if bits.ndim != 3 or bits.dtype != np.uint8:
         raise ShapeError("mask bits", "(T, H, ⌈W/8⌉) uint8", bits.shape)
 
