@@ -1,8 +1,10 @@
 # Visual alignment of one episode (§3.2, App. A.4): person masks, hand removal and scene
 # depth, each one job per (source, episode).
 
+from ego2robot.visual.removal.settings import inpaint_context_frames
+
 # Frames either side of an inpaint block that the inpainter reads (its memory window).
-INPAINT_CONTEXT = e2r_config.inpaint_context_frames(PARAMS["inpaint"])
+INPAINT_CONTEXT = inpaint_context_frames(PARAMS["inpaint"])
 MASKS_UNIT = JobUnit("masks", "visual", {"episode": EPISODE_DIR}, {"masks": MASKS})
 INPAINT_UNIT = JobUnit(
     "inpaint", "visual", {"episode": EPISODE_DIR, "masks": MASKS}, {"inpaint": INPAINT}
