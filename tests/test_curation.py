@@ -8,10 +8,10 @@ import copy
 import numpy as np
 import pytest
 
+from ego2robot.action.state_action import StateAction, state_action
 from ego2robot.config import load_params
 from ego2robot.curation import l1, l2, l3
 from ego2robot.curation.stage import EpisodeInput, curate, report, report_markdown
-from ego2robot.export.state_action import StateAction, state_action
 from ego2robot.vlm.client import AnswerRejected
 
 PARAMS = load_params()

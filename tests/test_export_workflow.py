@@ -14,9 +14,9 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from ego2robot.curation.stage import read_curated
 from ego2robot.export import speed
 from ego2robot.io import video
+from ego2robot.io.curated import read_curated
 from tests.helpers import REPO, SHARED_MORPHOLOGIES
 from tests.lerobot_load import command_env
 

@@ -20,13 +20,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from ego2robot.errors import InputError, ShapeError
-from ego2robot.export.lerobot_format import (
-    ExportEpisode,
-    FeatureSpec,
-    VideoSettings,
-    read_dataset_summary,
-    write_dataset,
-)
+from ego2robot.export.lerobot.layout import ExportEpisode, FeatureSpec, VideoSettings
+from ego2robot.export.lerobot.writer import write_dataset
 from tests.helpers import REPO
 from tests.lerobot_load import command_env
 
@@ -82,6 +77,46 @@ def episodes(lengths=LENGTHS, noisy_first: bool = False) -> list[ExportEpisode]:
 def write(root: Path, fps: float, noisy_first: bool = False, **kwargs) -> dict:
     return write_dataset(root, episodes(noisy_first=noisy_first), fps=fps, video_key=VIDEO_KEY, features=FEATURES, width=W, height=H,
                          video=kwargs.pop("video", VideoSettings()), robot_type="panda", **kwargs)  # fmt: skip
+
+
+def _parquet_files(folder: Path) -> list[Path]:
+    return sorted(folder.glob("chunk-*/file-*.parquet"))
+
+
+def read_dataset_summary(root: str | Path) -> dict:
+    """What a written dataset holds, read with pyarrow only.
+
+    Keys: total_episodes, total_frames, fps, features (sorted names), tasks (by task_index),
+    episode_lengths (by episode_index), data_rows (rows over all data files), data_files,
+    video_files ({video key: file count}).
+    """
+    root = Path(root)
+    info_path = root / "meta/info.json"
+    try:
+        info = json.loads(info_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(info_path, f"not a readable info.json ({exc})") from exc
+    episode_files = _parquet_files(root / "meta" / "episodes")
+    data_files = _parquet_files(root / "data")
+    if not episode_files or not data_files:
+        raise InputError(root, "has no meta/episodes or data parquet file")
+    episodes = pa.concat_tables([pq.read_table(p, columns=["episode_index", "length"]) for p in episode_files])
+    order = np.argsort(np.asarray(episodes.column("episode_index")))
+    tasks = pq.read_table(root / "meta/tasks.parquet").to_pydict()
+    by_index = sorted(zip(tasks["task_index"], tasks["__index_level_0__"], strict=True))
+    videos = {key: len(list((root / "videos" / key).glob("chunk-*/file-*.mp4")))
+              for key, ft in info["features"].items() if ft["dtype"] == "video"}  # fmt: skip
+    return {
+        "total_episodes": info["total_episodes"],
+        "total_frames": info["total_frames"],
+        "fps": info["fps"],
+        "features": sorted(info["features"]),
+        "tasks": [task for _, task in by_index],
+        "episode_lengths": [int(v) for v in np.asarray(episodes.column("length"))[order]],
+        "data_rows": sum(pq.read_metadata(p).num_rows for p in data_files),
+        "data_files": len(data_files),
+        "video_files": videos,
+    }
 
 
 def episodes_table(root: Path) -> pa.Table:

@@ -116,9 +116,9 @@ def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path, scene):
 
 
 def test_export_resizes_frames_and_rescales_the_intrinsics(tmp_path):
-    from ego2robot.curation.stage import RenderedEpisode
     from ego2robot.export.stage import episode_pieces
     from ego2robot.io.episode import EpisodeMeta
+    from ego2robot.io.rendered import RenderedEpisode
 
     n = 6
     video.write_video(tmp_path / "composite.mp4", [np.full((48, 64, 3), 10 * t, np.uint8) for t in range(n)], 10.0)

@@ -225,9 +225,9 @@ def _no_exported_frame_shows_the_person(repo, episodes) -> None:
 
     from ego2robot.config import load_params
     from ego2robot.curation.person_check import PersonCheck
-    from ego2robot.curation.stage import read_curated
     from ego2robot.io import tables, video
     from ego2robot.io import visual as visual_io
+    from ego2robot.io.curated import read_curated
 
     params = load_params(repo / "params.yaml")["curation"]
     report = json.loads((repo / "data/curate/my_videos/viperx/report.json").read_text())

@@ -21,13 +21,13 @@ from typing import Any
 
 import numpy as np
 
+from ego2robot.io.curated import UNAUDITED
 from ego2robot.vlm.client import AnswerRejected, downscale, fill_prompt, json_values
 
 log = logging.getLogger(__name__)
 
 CONSISTENT = "consistent"
 INCONSISTENT = "inconsistent"
-UNAUDITED = "unaudited"
 L3_INCONSISTENT = "l3_inconsistent"
 
 _TRUE = {"true", "yes", "1", "consistent"}

@@ -21,12 +21,13 @@ import numpy as np
 import pyarrow as pa
 
 from ego2robot.action.gaps import runs
+from ego2robot.action.state_action import ARM_VALUES, StateAction, rotation_chart, state_action
 from ego2robot.curation import l1, l2, l3
 from ego2robot.errors import InputError
-from ego2robot.export.state_action import ARM_VALUES, StateAction, rotation_chart, state_action
-from ego2robot.io import episode as episode_io
 from ego2robot.io import tables
 from ego2robot.io.atomic import write_text_atomic
+from ego2robot.io.curated import CURATED_FRAMES_SCHEMA, read_audit
+from ego2robot.io.rendered import read_rendered
 
 log = logging.getLogger(__name__)
 
@@ -34,16 +35,6 @@ L2_UNSTABLE = "unstable_after_l2"
 INVALID_RATIO = "invalid_ratio"
 NO_ROBOT = "no_robot"
 FRAME_LEVEL = {**{r: "L1" for r in l1.L1_REASONS}, l2.OUT_OF_RANGE: "L2", l2.SUDDEN_CHANGE: "L2", L2_UNSTABLE: "L2"}
-
-CURATED_FRAMES_SCHEMA = pa.schema(
-    [
-        pa.field("episode", pa.string(), nullable=False),
-        pa.field("frame", pa.int32(), nullable=False),
-        pa.field("valid", pa.bool_(), nullable=False),
-        pa.field("reasons", pa.list_(pa.string()), nullable=False),
-    ]
-)
-
 
 @dataclass
 class EpisodeInput:
@@ -209,31 +200,6 @@ def report_markdown(title: str, rep: dict[str, Any]) -> str:
 # --- I/O -----------------------------------------------------------------------------------
 
 
-@dataclass
-class RenderedEpisode:
-    """What the render stage reached for one episode, with its camera."""
-
-    meta: episode_io.EpisodeMeta
-    tcp_world: np.ndarray  # (T, 2, 4, 4)
-    gripper_width: np.ndarray  # (T, 2)
-    T_world_cam: np.ndarray  # (T, 4, 4)
-
-
-def read_rendered(episode_dir: str | Path, robot_dir: str | Path) -> RenderedEpisode:
-    """The episode's meta and camera and the render stage's reached TCP poses, checked."""
-    episode_dir, robot_dir = Path(episode_dir), Path(robot_dir)
-    meta = episode_io.read_meta(episode_dir)
-    T_world_cam = tables.camera_poses(tables.read_table(episode_dir / "camera.parquet", tables.CAMERA_SCHEMA))
-    joints = episode_io.read_npz(robot_dir / "joints.npz")
-    for key in ("tcp_world", "gripper_width"):
-        if key not in joints:
-            raise InputError(robot_dir / "joints.npz", f"has no {key!r} (written by an older render stage; rerun render)")
-    n = meta.num_frames
-    if joints["tcp_world"].shape != (n, 2, 4, 4) or T_world_cam.shape != (n, 4, 4):
-        raise InputError(robot_dir / "joints.npz", f"tcp_world is {joints['tcp_world'].shape}, the episode has {n} frames")
-    return RenderedEpisode(meta, joints["tcp_world"], joints["gripper_width"], T_world_cam)
-
-
 def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_file: str | Path | None,
                        need: tuple[str, ...] = ()) -> EpisodeInput:  # fmt: skip
     """One episode's curation input; ``need``: ``frames.parquet`` columns this curation reads
@@ -261,19 +227,6 @@ LATER_COLUMN_SWITCHES = {"person_fraction": "check_person_visible", "interpolate
 def needed_columns(params: dict[str, Any]) -> tuple[str, ...]:
     """The later ``frames.parquet`` columns that the ``curation`` params make L1 read."""
     return tuple(name for name, switch in LATER_COLUMN_SWITCHES.items() if params["l1"][switch])
-
-
-def read_audit(audit_file: str | Path | None) -> dict[str, Any]:
-    """An L3 audit record (``unaudited`` when there is none)."""
-    if audit_file is None:
-        return {"status": l3.UNAUDITED, "why": "no audit"}
-    try:
-        record = json.loads(Path(audit_file).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(audit_file, f"not a readable audit record ({exc})") from None
-    if not isinstance(record, dict) or "status" not in record:
-        raise InputError(audit_file, "not an audit record (no status)")
-    return record
 
 
 def curated_frames_table(curation: DatasetCuration) -> pa.Table:
@@ -305,14 +258,3 @@ def run_curation(items: list[tuple[str, str, str | None]], out_dir: str | Path, 
     log.info("curation %s: %d/%d episodes, %d/%d frames kept", title, rep["episodes"]["kept"], rep["episodes"]["total"],
              rep["frames"]["kept"], rep["frames"]["total"])  # fmt: skip
     return rep
-
-
-def read_curated(out_dir: str | Path) -> dict[str, np.ndarray]:
-    """Per episode, the (T,) curated-frame mask written by :func:`run_curation`."""
-    table = tables.read_table(Path(out_dir) / "frames.parquet", CURATED_FRAMES_SCHEMA)
-    episodes = table.column("episode").to_pylist()
-    valid = table.column("valid").to_numpy(zero_copy_only=False)
-    out: dict[str, list[bool]] = {}
-    for name, v in zip(episodes, valid):
-        out.setdefault(name, []).append(bool(v))
-    return {k: np.asarray(v, bool) for k, v in out.items()}

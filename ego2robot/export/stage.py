@@ -31,13 +31,15 @@ from typing import Any
 
 import numpy as np
 
-from ego2robot.curation.stage import RenderedEpisode, read_audit, read_curated, read_rendered
+from ego2robot.action.state_action import state_action
 from ego2robot.errors import InputError
 from ego2robot.export import speed
-from ego2robot.export.lerobot_format import ExportEpisode, FeatureSpec, VideoSettings, write_dataset
-from ego2robot.export.state_action import state_action
+from ego2robot.export.lerobot.layout import ExportEpisode, FeatureSpec, VideoSettings
+from ego2robot.export.lerobot.writer import write_dataset
 from ego2robot.geometry.camera import scale_intrinsics
 from ego2robot.io import video
+from ego2robot.io.curated import read_audit, read_curated
+from ego2robot.io.rendered import RenderedEpisode, read_rendered
 
 log = logging.getLogger(__name__)
 

@@ -13,6 +13,10 @@ over the *selected* frames (the export's subsampled sequence), so step k describ
 from selected frame k to k + 1 in the camera frame of frame k; the last step of a sequence is
 zero motion with the last opening. Arms with no pose are zeros with ``arm_valid`` false, which
 keeps every dataset at one fixed shape (14 + 14 values).
+
+It lives with the actions, below the stages that use it: curation's L2 statistics read the
+full-rate state and action, and the export writes them at the selected frames; neither of
+those packages imports the other.
 """
 
 from __future__ import annotations
