@@ -17,6 +17,23 @@ from ego2robot.sim import human_hand
 ACTION = config.load_params()["action"]
 
 
+def integrate_actions(
+    T_world_cam: np.ndarray, position0: np.ndarray, rotation0: np.ndarray, actions: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`~ego2robot.action.camera_actions.relative_eef_actions`: world poses
+    from the first pose and the actions (the tests integrate actions back to the poses with it)."""
+    n = len(actions)
+    position = np.empty((n, 3))
+    rotation = np.empty((n, 3, 3))
+    position[0], rotation[0] = position0, rotation0
+    for t in range(n - 1):
+        R_wc = T_world_cam[t, :3, :3]
+        position[t + 1] = position[t] + R_wc @ actions[t, :3]
+        dR_world = R_wc @ Rotation.from_rotvec(actions[t, 3:6]).as_matrix() @ R_wc.T
+        rotation[t + 1] = dR_world @ rotation[t]
+    return position, rotation
+
+
 def _hand(thumb, index, middle, wrist) -> np.ndarray:
     kp = np.zeros((1, 21, 3))
     kp[0, 4], kp[0, 8], kp[0, 12], kp[0, 0] = thumb, index, middle, wrist
@@ -202,7 +219,7 @@ def test_camera_frame_actions_follow_app_c():
         np.testing.assert_allclose(a[t, :3], R_ce @ dp_ee, atol=1e-12)
         np.testing.assert_allclose(Rotation.from_rotvec(a[t, 3:6]).as_matrix(), R_ce @ dR_ee @ R_ce.T, atol=1e-9)
         assert a[t, 6] == g[t + 1]
-    p2, R2 = camera_actions.integrate_actions(T_wc, p[0], R[0], a)
+    p2, R2 = integrate_actions(T_wc, p[0], R[0], a)
     np.testing.assert_allclose(p2, p, atol=1e-9)
     np.testing.assert_allclose(R2, R, atol=1e-9)
 

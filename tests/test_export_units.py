@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ego2robot.action.camera_actions import integrate_actions
 from ego2robot.action.state_action import state_action
 from ego2robot.config import load_params
 from ego2robot.errors import ConfigError
 from ego2robot.export import manifests, speed
+from tests.test_action import integrate_actions
 
 PARAMS = load_params()
 

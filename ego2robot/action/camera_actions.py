@@ -43,19 +43,3 @@ def relative_eef_actions(
     actions[:-1, 3:6] = Rotation.from_matrix(dR_cc).as_rotvec()
     actions[:-1, 6] = gripper[1:]
     return actions
-
-
-def integrate_actions(
-    T_world_cam: np.ndarray, position0: np.ndarray, rotation0: np.ndarray, actions: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse of :func:`relative_eef_actions`: world poses from the first pose and actions."""
-    n = len(actions)
-    position = np.empty((n, 3))
-    rotation = np.empty((n, 3, 3))
-    position[0], rotation[0] = position0, rotation0
-    for t in range(n - 1):
-        R_wc = T_world_cam[t, :3, :3]
-        position[t + 1] = position[t] + R_wc @ actions[t, :3]
-        dR_world = R_wc @ Rotation.from_rotvec(actions[t, 3:6]).as_matrix() @ R_wc.T
-        rotation[t + 1] = dR_world @ rotation[t]
-    return position, rotation

@@ -42,11 +42,6 @@ def scale_intrinsics(K: np.ndarray, sx: float, sy: float | None = None) -> np.nd
     return Ks
 
 
-def fovy_from_intrinsics(K: np.ndarray, height: int) -> float:
-    """Vertical field of view in degrees that MuJoCo needs to match ``K``'s fy."""
-    return float(np.rad2deg(2.0 * np.arctan((height / 2.0) / K[1, 1])))
-
-
 def look_at_rotation(forward: np.ndarray, up: np.ndarray = WORLD_UP) -> np.ndarray:
     """R_world_cam (OpenCV axes) whose optical axis is ``forward`` and whose image 'down'
     is as close as possible to −``up``."""

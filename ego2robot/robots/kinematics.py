@@ -38,11 +38,6 @@ def _translate(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
     return T
 
 
-def to_origin(T: np.ndarray) -> dict[str, list[float]]:
-    """A 4×4 transform as URDF-style ``xyz`` and ``rpy`` (extrinsic x-y-z, radians)."""
-    return {"xyz": T[:3, 3].tolist(), "rpy": Rotation.from_matrix(T[:3, :3]).as_euler("xyz").tolist()}
-
-
 def origin_matrix(xyz, rpy) -> np.ndarray:
     """The 4×4 transform of a URDF-style origin."""
     T = np.eye(4)

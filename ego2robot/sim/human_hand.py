@@ -141,11 +141,6 @@ def closure_for_width(width: float) -> float:
     return float(np.interp(width, widths[::-1], alphas[::-1]))
 
 
-def max_pinch_width() -> float:
-    """Pinch width of the fully open hand."""
-    return float(_width_table()[1][0])
-
-
 def bone_radius(child: int) -> float:
     """Capsule radius of the bone ending at keypoint ``child``."""
     finger = ("thumb", "index", "middle", "ring", "little")[(child - 1) // 4]
