@@ -11,9 +11,10 @@ from ego2robot.base_search import reach_map as rm
 from ego2robot.geometry.camera import invert_transform, look_at_rotation
 from ego2robot.robots import ik
 from ego2robot.robots.registry import load_robot
+from tests.shipped_settings import shipped_settings
 
 PARAMS = config.load_params()
-BS = PARAMS["base_search"]
+BS = grid.BaseSearchSettings.from_params(PARAMS["base_search"])
 
 
 def _camera(target: np.ndarray) -> np.ndarray:
@@ -91,8 +92,8 @@ def panda():
 
 @pytest.fixture(scope="module")
 def panda_map(panda):
-    cfg = BS["reach_map"]
-    return rm.build_reach_map(panda, cfg["voxel_size_m"], cfg["orientation_bins"], cfg["roll_bins"], cfg["joint_samples"], 0)
+    cfg = BS.reach_map
+    return rm.build_reach_map(panda, cfg.voxel_size_m, cfg.orientation_bins, cfg.roll_bins, cfg.joint_samples, 0)
 
 
 def test_reach_map_marks_what_fk_reaches(panda, panda_map, tmp_path):
@@ -113,8 +114,8 @@ def test_reach_map_marks_what_fk_reaches(panda, panda_map, tmp_path):
     np.testing.assert_array_equal(again.occupancy, panda_map.occupancy)
 
 
-SMALL_GRID = {**BS, "lateral_reach_fractions": [0.3, 0.5], "forward_reach_fractions": [0.3, 0.5],
-              "vertical_reach_fractions": [0.0, -0.2], "pitch_deg": [45], "yaw_deg": [0, 20], "roll_deg": [0]}  # fmt: skip
+SMALL_GRID = shipped_settings(grid.BaseSearchSettings, lateral_reach_fractions=[0.3, 0.5], forward_reach_fractions=[0.3, 0.5],
+                              vertical_reach_fractions=[0.0, -0.2], pitch_deg=[45], yaw_deg=[0, 20], roll_deg=[0])  # fmt: skip
 
 
 def test_dilation_is_scipys_binary_dilation_by_the_3x3x3_box():

@@ -49,7 +49,6 @@ DIRECT_READ_SECTIONS = {
     "sources": "ego2robot/sources/ (one adapter each)",
     "robots": "ego2robot/config.py",
     "hands.settings.wilor": "the WiLoR plug-in, ego2robot/models/wilor.py",
-    "base_search": "ego2robot/base_search/",
     "render": "ego2robot/render/ (render/stage.py, robot_render.py)",
     "curation": "ego2robot/curation/",
     "export": "ego2robot/export/stage.py",

@@ -26,6 +26,49 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ego2robot.settings import section
+
+
+@section("base_search.reach_map")
+@dataclass
+class ReachMapSettings:
+    """``base_search.reach_map`` (:func:`ego2robot.base_search.reach_map.build_reach_map`)."""
+
+    voxel_size_m: float
+    orientation_bins: int
+    roll_bins: int
+    joint_samples: int
+    seed: int
+
+
+@section("base_search")
+@dataclass
+class BaseSearchSettings:
+    """The ``base_search`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
+
+    method: str  # fast | exhaustive
+    max_keyframes: int
+    lateral_reach_fractions: list[float]
+    forward_reach_fractions: list[float]
+    vertical_reach_fractions: list[float]
+    pitch_deg: list[float]
+    yaw_deg: list[float]
+    roll_deg: list[float]
+    min_camera_distance_m: float
+    max_reach_fraction: float
+    min_base_distance_m: float
+    score_weight: float
+    target_rho: float
+    ik_iterations: int
+    ik_threshold: float
+    top_k: int
+    reach_map: ReachMapSettings
+
+
+def base_search_settings(bs: dict[str, Any] | BaseSearchSettings) -> BaseSearchSettings:
+    """``bs`` (the ``base_search`` section) typed; a typed one as it is."""
+    return bs if isinstance(bs, BaseSearchSettings) else BaseSearchSettings.from_params(bs)
+
 
 @dataclass
 class Candidates:
@@ -49,20 +92,20 @@ def upright_rotation(pitch: float) -> np.ndarray:
     return np.stack([forward, np.cross(up, forward), up], axis=1)
 
 
-def orientations(params: dict[str, Any]) -> np.ndarray:
+def orientations(params: BaseSearchSettings) -> np.ndarray:
     """(45, 3, 3) candidate R_cam_base from the pitch × yaw × roll lists."""
     out = []
-    for pitch in params["pitch_deg"]:
-        for yaw in params["yaw_deg"]:
-            for roll in params["roll_deg"]:
+    for pitch in params.pitch_deg:
+        for yaw in params.yaw_deg:
+            for roll in params.roll_deg:
                 turn = Rotation.from_euler("ZX", [yaw, roll], degrees=True).as_matrix()
                 out.append(upright_rotation(np.deg2rad(pitch)) @ turn)
     return np.array(out)
 
 
-def positions(params: dict[str, Any], reach: float, side: str | None) -> np.ndarray:
+def positions(params: BaseSearchSettings, reach: float, side: str | None) -> np.ndarray:
     """(P, 3) candidate base positions in the camera frame; ``side`` None = two-arm model."""
-    lateral = np.asarray(params["lateral_reach_fractions"], float)
+    lateral = np.asarray(params.lateral_reach_fractions, float)
     if side is None:
         lateral = np.concatenate([-lateral[::-1], [0.0], lateral])
     else:
@@ -70,14 +113,14 @@ def positions(params: dict[str, Any], reach: float, side: str | None) -> np.ndar
     out = [
         reach * np.array([x, -v, f])
         for x in lateral
-        for f in params["forward_reach_fractions"]
-        for v in params["vertical_reach_fractions"]
+        for f in params.forward_reach_fractions
+        for v in params.vertical_reach_fractions
     ]
     return np.array(out)
 
 
 def candidate_bases(
-    params: dict[str, Any], reach: float, side: str | None, T_world_cam_ref: np.ndarray, trajectory_world: np.ndarray,
+    params: BaseSearchSettings, reach: float, side: str | None, T_world_cam_ref: np.ndarray, trajectory_world: np.ndarray,
     slack: float = 0.0,
 ) -> Candidates:
     """The pruned candidates of one arm; ``trajectory_world`` is (T, 3) valid TCP positions.
@@ -87,12 +130,12 @@ def candidate_bases(
     pos_cam = positions(params, reach, side)
     rots_cam = orientations(params)
     generated = len(pos_cam) * len(rots_cam)
-    far_enough = np.linalg.norm(pos_cam, axis=1) >= params["min_camera_distance_m"]
+    far_enough = np.linalg.norm(pos_cam, axis=1) >= params.min_camera_distance_m
     pos_world = pos_cam @ T_world_cam_ref[:3, :3].T + T_world_cam_ref[:3, 3]
     distances = np.linalg.norm(trajectory_world[None, :, :] - pos_world[:, None, :], axis=2)
-    in_reach = distances.max(axis=1) <= params["max_reach_fraction"] * reach + slack
+    in_reach = distances.max(axis=1) <= params.max_reach_fraction * reach + slack
     if slack == 0.0:
-        in_reach &= distances.min(axis=1) >= params["min_base_distance_m"]
+        in_reach &= distances.min(axis=1) >= params.min_base_distance_m
     keep = np.flatnonzero(far_enough & in_reach)
     T = np.tile(np.eye(4), (len(keep) * len(rots_cam), 1, 1))
     R_world = np.einsum("ij,njk->nik", T_world_cam_ref[:3, :3], rots_cam)

@@ -18,7 +18,7 @@ def _angles(R: np.ndarray, Rs: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
-def select_keyframes(positions: np.ndarray, rotations: np.ndarray, valid: np.ndarray, k: int = 20) -> np.ndarray:
+def select_keyframes(positions: np.ndarray, rotations: np.ndarray, valid: np.ndarray, k: int) -> np.ndarray:
     """Indices (sorted) of at most ``k`` valid frames covering the trajectory's extremes."""
     frames = np.flatnonzero(valid)
     if len(frames) <= k:

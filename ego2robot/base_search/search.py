@@ -29,7 +29,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ego2robot.base_search.grid import Candidates
+from ego2robot.base_search.grid import BaseSearchSettings, Candidates
 from ego2robot.base_search.reach_map import ReachMap
 from ego2robot.geometry.camera import invert_transform
 from ego2robot.robots.ik import IKSettings, TcpIK, count_contacts
@@ -70,11 +70,11 @@ class ArmSearch:
 class KeyframeIK:
     """IK of keyframe TCP poses relative to a candidate base, for one arm of a model."""
 
-    def __init__(self, robot: Robot, arm: int, bs: dict[str, Any], ik_params: dict[str, Any]) -> None:
+    def __init__(self, robot: Robot, arm: int, bs: BaseSearchSettings, ik_params: dict[str, Any] | IKSettings) -> None:
         settings = replace(
-            IKSettings.from_params(ik_params),
-            max_iterations=int(bs["ik_iterations"]), position_tolerance=float(bs["ik_threshold"]),
-            orientation_tolerance=float(bs["ik_threshold"]), stall_iterations=STALL_ITERATIONS,
+            ik_params if isinstance(ik_params, IKSettings) else IKSettings.from_params(ik_params),
+            max_iterations=bs.ik_iterations, position_tolerance=bs.ik_threshold,
+            orientation_tolerance=bs.ik_threshold, stall_iterations=STALL_ITERATIONS,
             null_space_posture=False,  # feasibility only: the posture is irrelevant here
         )  # fmt: skip
         self.robot = robot
@@ -112,11 +112,11 @@ def _relative(T_world_base: np.ndarray, T_world_tcp: np.ndarray) -> np.ndarray:
 
 
 def score_exact(
-    slots: list[Slot], T_world_model: np.ndarray, rho: float, bs: dict[str, Any], floor: float = -np.inf
+    slots: list[Slot], T_world_model: np.ndarray, rho: float, bs: BaseSearchSettings, floor: float = -np.inf
 ) -> tuple[Scored | None, int]:
     """Exact score over every slot's keyframes; ``None`` as soon as the candidate cannot
     beat ``floor`` whatever its remaining keyframes give."""
-    penalty = bs["score_weight"] * abs(rho - bs["target_rho"])
+    penalty = bs.score_weight * abs(rho - bs.target_rho)
     total = sum(len(slot.keyframes) for slot in slots)
     nq = slots[0].solver.robot.model.nq
     q = np.full((total, nq), np.nan)
@@ -138,7 +138,7 @@ def score_exact(
     return Scored(-1, fr - penalty, fr, rho, q), total
 
 
-def exhaustive(slots: list[Slot], candidates: Candidates, bs: dict[str, Any]) -> ArmSearch:
+def exhaustive(slots: list[Slot], candidates: Candidates, bs: BaseSearchSettings) -> ArmSearch:
     """Score every surviving candidate with IK on every keyframe."""
     start = time.perf_counter()
     reach = float(slots[0].solver.robot.facts["reach_m"])
@@ -149,7 +149,7 @@ def exhaustive(slots: list[Slot], candidates: Candidates, bs: dict[str, Any]) ->
         result.index = i
         scored.append(result)
     scored.sort(key=lambda s: -s.score)
-    return ArmSearch(scored[: bs["top_k"]], candidates.generated, candidates.generated - candidates.count,
+    return ArmSearch(scored[: bs.top_k], candidates.generated, candidates.generated - candidates.count,
                      candidates.count, 0, time.perf_counter() - start)  # fmt: skip
 
 
@@ -166,13 +166,13 @@ def map_feasibility(reach_map: ReachMap, slots: list[Slot], candidates: Candidat
     return np.concatenate(hits, axis=1).mean(axis=1)
 
 
-def fast(slots: list[Slot], reach_map: ReachMap, candidates: Candidates, bs: dict[str, Any]) -> ArmSearch:
+def fast(slots: list[Slot], reach_map: ReachMap, candidates: Candidates, bs: BaseSearchSettings) -> ArmSearch:
     """Reach-map ranking, then exact IK with the admissible bound (module docstring)."""
     start = time.perf_counter()
     reach = float(slots[0].solver.robot.facts["reach_m"])
-    k_top = int(bs["top_k"])
+    k_top = bs.top_k
     rhos = rho_bar(candidates.T_world_base, slots, reach)
-    penalty = bs["score_weight"] * np.abs(rhos - bs["target_rho"])
+    penalty = bs.score_weight * np.abs(rhos - bs.target_rho)
     bound = 1.0 - penalty
     s_map = map_feasibility(reach_map, slots, candidates) - penalty
     order = np.lexsort((-bound, -s_map))

@@ -12,12 +12,14 @@ import mujoco
 import numpy as np
 
 from ego2robot.base_search import grid, keyframes, search
+from ego2robot.base_search.grid import BaseSearchSettings, base_search_settings
 from ego2robot.base_search.reach_map import load_reach_map
 from ego2robot.geometry.rotations import matrix_to_quat_wxyz, quat_wxyz_to_matrix
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables
 from ego2robot.io.atomic import write_text_atomic
 from ego2robot.robots import ik
+from ego2robot.robots.ik import IKSettings
 from ego2robot.robots.registry import Robot, load_robot
 
 log = logging.getLogger(__name__)
@@ -60,17 +62,20 @@ def _run(method: str, slots, reach_map, candidates, bs) -> search.ArmSearch:
 
 
 def search_bases(
-    robot: Robot, trajectories: dict[str, np.ndarray], T_world_cam: np.ndarray, bs: dict[str, Any],
-    ik_params: dict[str, Any], reach_map=None, method: str | None = None,
+    robot: Robot, trajectories: dict[str, np.ndarray], T_world_cam: np.ndarray, bs: dict[str, Any] | BaseSearchSettings,
+    ik_params: dict[str, Any] | IKSettings, reach_map=None, method: str | None = None,
 ) -> dict[str, Any]:
-    """Base poses for the hands in ``trajectories`` (side → (T, 4, 4) world TCP, NaN = none)."""
+    """Base poses for the hands in ``trajectories`` (side → (T, 4, 4) world TCP, NaN = none);
+    ``bs`` and ``ik_params``: the ``base_search`` and ``ik`` sections (or their typed objects)."""
     start = time.perf_counter()
-    method = method or bs["method"]
+    bs = base_search_settings(bs)
+    ik_params = ik_params if isinstance(ik_params, IKSettings) else IKSettings.from_params(ik_params)
+    method = method or bs.method
     reach = float(robot.facts["reach_m"])
     sides = [s for s in ("left", "right") if s in trajectories and np.isfinite(trajectories[s]).all(axis=(1, 2)).any()]
     valid = {s: np.isfinite(trajectories[s]).all(axis=(1, 2)) for s in sides}
     kf_frames = {s: keyframes.select_keyframes(trajectories[s][:, :3, 3], trajectories[s][:, :3, :3], valid[s],
-                                               int(bs["max_keyframes"])) for s in sides}  # fmt: skip
+                                               bs.max_keyframes) for s in sides}  # fmt: skip
     out: dict[str, Any] = {"morphology": robot.name, "method": method, "model": robot.source, "arms": {},
                            "keyframes": {s: kf_frames[s].tolist() for s in sides}, "reference_frame": {}}  # fmt: skip
     if not sides:
@@ -147,13 +152,14 @@ def _two_arm_clear(robot: Robot, scored: search.Scored) -> bool:
 def run(episode_dir: str | Path, gripper_file: str | Path, reach_map_file: str | Path | None, morphology: str,
         out_file: str | Path, bs: dict[str, Any], ik_params: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
     """Write ``base.json`` for one (episode, morphology)."""
+    bs = base_search_settings(bs)
     episode_dir = Path(episode_dir)
     meta = episode_io.read_meta(episode_dir)
     T_world_cam = tables.camera_poses(tables.read_table(episode_dir / "camera.parquet", tables.CAMERA_SCHEMA))
     gripper = tables.read_table(gripper_file, tables.GRIPPER_SCHEMA)
     trajectories = {side: world_tcp(tables.gripper_arrays(gripper, side)) for side in meta.hands}
     robot = load_robot(morphology)
-    reach_map = load_reach_map(reach_map_file) if reach_map_file and bs["method"] == "fast" else None
+    reach_map = load_reach_map(reach_map_file) if reach_map_file and bs.method == "fast" else None
     result = search_bases(robot, trajectories, T_world_cam, bs, ik_params, reach_map)
     result.update(source=meta.source, episode=meta.episode)
     # The search time goes to the log, not the file: base.json must be the same on every run.
