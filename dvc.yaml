@@ -1,3 +1,5 @@
+# Written by `make dvc-yaml` from workflow/dvc.template.yaml (edit that file): the
+# package files in each stage's deps are computed from the imports of its scripts.
 # One DVC stage per pipeline stage. Each `cmd` runs Snakemake for that stage's aggregate
 # target, so parallelism lives inside Snakemake; `params:` are the params.yaml sections the
 # stage reads; `deps:` its code and upstream outputs; `outs:` its data/ folder with
@@ -32,14 +34,85 @@ stages:
       - masks.postprocess.close_kernel_px
       - masks.postprocess.close_kernel_shape
     deps:
-      - ego2robot/sources
-      - ego2robot/sim
-      - ego2robot/io
-      - ego2robot/geometry
-      - ego2robot/hands
-      - ego2robot/visual
+      # The package files its rules' scripts run (ego2robot.versioning.code_inputs).
+      - ego2robot/__init__.py
+      - ego2robot/action/__init__.py
+      - ego2robot/action/filters.py
+      - ego2robot/action/gaps.py
+      - ego2robot/action/retarget.py
+      - ego2robot/action/trajectory.py
       - ego2robot/config.py
-      - ego2robot/vlm
+      - ego2robot/errors.py
+      - ego2robot/geometry/__init__.py
+      - ego2robot/geometry/camera.py
+      - ego2robot/geometry/ego_motion.py
+      - ego2robot/geometry/lens.py
+      - ego2robot/geometry/plane.py
+      - ego2robot/geometry/rotations.py
+      - ego2robot/hands/__init__.py
+      - ego2robot/hands/association.py
+      - ego2robot/hands/detection.py
+      - ego2robot/hands/mediapipe_estimator.py
+      - ego2robot/hands/stage.py
+      - ego2robot/hands/temporal.py
+      - ego2robot/io/__init__.py
+      - ego2robot/io/atomic.py
+      - ego2robot/io/episode.py
+      - ego2robot/io/safe_pickle.py
+      - ego2robot/io/tables.py
+      - ego2robot/io/video.py
+      - ego2robot/io/visual.py
+      - ego2robot/models/__init__.py
+      - ego2robot/models/depth_anything.py
+      - ego2robot/models/loading.py
+      - ego2robot/models/propainter.py
+      - ego2robot/models/sam3_video.py
+      - ego2robot/models/wilor.py
+      - ego2robot/plugins.py
+      - ego2robot/progress.py
+      - ego2robot/settings.py
+      - ego2robot/sim/__init__.py
+      - ego2robot/sim/human_hand.py
+      - ego2robot/sim/motion.py
+      - ego2robot/sim/render.py
+      - ego2robot/sim/scene.py
+      - ego2robot/sim/textures.py
+      - ego2robot/sources/__init__.py
+      - ego2robot/sources/common.py
+      - ego2robot/sources/egodex.py
+      - ego2robot/sources/egoverse.py
+      - ego2robot/sources/folder.py
+      - ego2robot/sources/synthetic.py
+      - ego2robot/sources/video.py
+      - ego2robot/sources/vitra.py
+      - ego2robot/visual/__init__.py
+      - ego2robot/visual/depth.py
+      - ego2robot/visual/homography.py
+      - ego2robot/visual/masks/__init__.py
+      - ego2robot/visual/masks/colour.py
+      - ego2robot/visual/masks/corridors.py
+      - ego2robot/visual/masks/envelope.py
+      - ego2robot/visual/masks/grabcut.py
+      - ego2robot/visual/masks/hand_calibration.py
+      - ego2robot/visual/masks/motion.py
+      - ego2robot/visual/masks/postprocess.py
+      - ego2robot/visual/masks/prior.py
+      - ego2robot/visual/masks/propagation.py
+      - ego2robot/visual/masks/segmenter.py
+      - ego2robot/visual/masks/settings.py
+      - ego2robot/visual/masks/skeleton.py
+      - ego2robot/visual/person_prior.py
+      - ego2robot/visual/removal/__init__.py
+      - ego2robot/visual/removal/fill.py
+      - ego2robot/visual/removal/regions.py
+      - ego2robot/visual/removal/registration.py
+      - ego2robot/visual/removal/settings.py
+      - ego2robot/visual/removal/spatial.py
+      - ego2robot/visual/stage.py
+      - ego2robot/vlm/__init__.py
+      - ego2robot/vlm/client.py
+      - ego2robot/vlm/subtasks.py
+      - ego2robot/workflow.py
       - workflow/rules/ingest.smk
       - workflow/rules/hands.smk
       - workflow/rules/common.smk
@@ -61,9 +134,23 @@ stages:
       - workflow
       - action
     deps:
-      - ego2robot/action
-      - ego2robot/io
-      - ego2robot/geometry
+      # The package files its rules' scripts run (ego2robot.versioning.code_inputs).
+      - ego2robot/__init__.py
+      - ego2robot/action/__init__.py
+      - ego2robot/action/filters.py
+      - ego2robot/action/gaps.py
+      - ego2robot/action/retarget.py
+      - ego2robot/action/stage.py
+      - ego2robot/action/trajectory.py
+      - ego2robot/errors.py
+      - ego2robot/geometry/__init__.py
+      - ego2robot/geometry/rotations.py
+      - ego2robot/io/__init__.py
+      - ego2robot/io/atomic.py
+      - ego2robot/io/episode.py
+      - ego2robot/io/tables.py
+      - ego2robot/settings.py
+      - ego2robot/workflow.py
       - workflow/rules/action.smk
       - workflow/scripts/action.py
       - data/episodes
@@ -75,8 +162,20 @@ stages:
     params:
       - base_search.reach_map
     deps:
+      # The package files its rules' scripts run (ego2robot.versioning.code_inputs).
+      - ego2robot/__init__.py
+      - ego2robot/base_search/__init__.py
       - ego2robot/base_search/reach_map.py
-      - ego2robot/robots
+      - ego2robot/config.py
+      - ego2robot/errors.py
+      - ego2robot/io/__init__.py
+      - ego2robot/io/atomic.py
+      - ego2robot/io/episode.py
+      - ego2robot/robots/__init__.py
+      - ego2robot/robots/menagerie.py
+      - ego2robot/robots/registry.py
+      - ego2robot/robots/robot.py
+      - ego2robot/workflow.py
       - robots
       - workflow/rules/base.smk
       - workflow/scripts/reach_map.py
@@ -92,9 +191,56 @@ stages:
       - inpaint
       - depth
     deps:
-      - ego2robot/visual
-      - ego2robot/io
+      # The package files its rules' scripts run (ego2robot.versioning.code_inputs).
+      - ego2robot/__init__.py
+      - ego2robot/config.py
+      - ego2robot/errors.py
+      - ego2robot/geometry/__init__.py
+      - ego2robot/geometry/camera.py
+      - ego2robot/geometry/plane.py
+      - ego2robot/hands/__init__.py
+      - ego2robot/hands/detection.py
+      - ego2robot/hands/mediapipe_estimator.py
+      - ego2robot/io/__init__.py
+      - ego2robot/io/atomic.py
+      - ego2robot/io/episode.py
+      - ego2robot/io/tables.py
+      - ego2robot/io/video.py
+      - ego2robot/io/visual.py
+      - ego2robot/models/__init__.py
+      - ego2robot/models/depth_anything.py
+      - ego2robot/models/loading.py
+      - ego2robot/models/propainter.py
+      - ego2robot/models/sam3_video.py
+      - ego2robot/models/wilor.py
       - ego2robot/plugins.py
+      - ego2robot/progress.py
+      - ego2robot/settings.py
+      - ego2robot/visual/__init__.py
+      - ego2robot/visual/depth.py
+      - ego2robot/visual/homography.py
+      - ego2robot/visual/masks/__init__.py
+      - ego2robot/visual/masks/colour.py
+      - ego2robot/visual/masks/corridors.py
+      - ego2robot/visual/masks/envelope.py
+      - ego2robot/visual/masks/grabcut.py
+      - ego2robot/visual/masks/hand_calibration.py
+      - ego2robot/visual/masks/motion.py
+      - ego2robot/visual/masks/postprocess.py
+      - ego2robot/visual/masks/prior.py
+      - ego2robot/visual/masks/propagation.py
+      - ego2robot/visual/masks/segmenter.py
+      - ego2robot/visual/masks/settings.py
+      - ego2robot/visual/masks/skeleton.py
+      - ego2robot/visual/person_prior.py
+      - ego2robot/visual/removal/__init__.py
+      - ego2robot/visual/removal/fill.py
+      - ego2robot/visual/removal/regions.py
+      - ego2robot/visual/removal/registration.py
+      - ego2robot/visual/removal/settings.py
+      - ego2robot/visual/removal/spatial.py
+      - ego2robot/visual/stage.py
+      - ego2robot/workflow.py
       - workflow/rules/visual.smk
       - workflow/scripts/masks.py
       - workflow/scripts/inpaint.py
@@ -120,12 +266,48 @@ stages:
       - composite
       - curation.person_visible
     deps:
-      - ego2robot/base_search
-      - ego2robot/robots
-      - ego2robot/render
+      # The package files its rules' scripts run (ego2robot.versioning.code_inputs).
+      - ego2robot/__init__.py
+      - ego2robot/action/__init__.py
+      - ego2robot/action/filters.py
+      - ego2robot/action/gaps.py
+      - ego2robot/base_search/__init__.py
+      - ego2robot/base_search/grid.py
+      - ego2robot/base_search/keyframes.py
+      - ego2robot/base_search/reach_map.py
+      - ego2robot/base_search/search.py
+      - ego2robot/base_search/stage.py
+      - ego2robot/config.py
+      - ego2robot/curation/__init__.py
+      - ego2robot/curation/person_check.py
+      - ego2robot/errors.py
+      - ego2robot/geometry/__init__.py
+      - ego2robot/geometry/camera.py
+      - ego2robot/geometry/plane.py
+      - ego2robot/geometry/rotations.py
+      - ego2robot/io/__init__.py
+      - ego2robot/io/atomic.py
+      - ego2robot/io/episode.py
+      - ego2robot/io/tables.py
+      - ego2robot/io/video.py
+      - ego2robot/io/visual.py
+      - ego2robot/progress.py
+      - ego2robot/render/__init__.py
+      - ego2robot/render/camera.py
+      - ego2robot/render/robot_render.py
+      - ego2robot/render/stage.py
+      - ego2robot/robots/__init__.py
+      - ego2robot/robots/ik.py
+      - ego2robot/robots/kinematics.py
+      - ego2robot/robots/menagerie.py
+      - ego2robot/robots/mjcf.py
+      - ego2robot/robots/registry.py
+      - ego2robot/robots/robot.py
+      - ego2robot/settings.py
+      - ego2robot/visual/__init__.py
       - ego2robot/visual/composite.py
       - ego2robot/visual/person_prior.py
-      - ego2robot/curation/person_check.py
+      - ego2robot/workflow.py
       - robots
       - workflow/rules/base.smk
       - workflow/rules/render.smk
@@ -148,9 +330,32 @@ stages:
       - curation
       - vlm
     deps:
-      - ego2robot/curation
-      - ego2robot/export/state_action.py
-      - ego2robot/vlm
+      # The package files its rules' scripts run (ego2robot.versioning.code_inputs).
+      - ego2robot/__init__.py
+      - ego2robot/action/__init__.py
+      - ego2robot/action/camera_actions.py
+      - ego2robot/action/filters.py
+      - ego2robot/action/gaps.py
+      - ego2robot/action/state_action.py
+      - ego2robot/curation/__init__.py
+      - ego2robot/curation/l1.py
+      - ego2robot/curation/l2.py
+      - ego2robot/curation/l3.py
+      - ego2robot/curation/stage.py
+      - ego2robot/errors.py
+      - ego2robot/geometry/__init__.py
+      - ego2robot/geometry/camera.py
+      - ego2robot/io/__init__.py
+      - ego2robot/io/atomic.py
+      - ego2robot/io/curated.py
+      - ego2robot/io/episode.py
+      - ego2robot/io/rendered.py
+      - ego2robot/io/tables.py
+      - ego2robot/io/video.py
+      - ego2robot/settings.py
+      - ego2robot/vlm/__init__.py
+      - ego2robot/vlm/client.py
+      - ego2robot/workflow.py
       - workflow/rules/curate.smk
       - workflow/scripts/audit.py
       - workflow/scripts/curate.py
@@ -175,8 +380,35 @@ stages:
       - export
       - sources
     deps:
-      - ego2robot/export
-      - ego2robot/io
+      # The package files its rules' scripts run (ego2robot.versioning.code_inputs).
+      - ego2robot/__init__.py
+      - ego2robot/action/__init__.py
+      - ego2robot/action/camera_actions.py
+      - ego2robot/action/filters.py
+      - ego2robot/action/gaps.py
+      - ego2robot/action/state_action.py
+      - ego2robot/errors.py
+      - ego2robot/export/__init__.py
+      - ego2robot/export/lerobot/__init__.py
+      - ego2robot/export/lerobot/layout.py
+      - ego2robot/export/lerobot/stats.py
+      - ego2robot/export/lerobot/tables.py
+      - ego2robot/export/lerobot/video.py
+      - ego2robot/export/lerobot/writer.py
+      - ego2robot/export/manifests.py
+      - ego2robot/export/speed.py
+      - ego2robot/export/stage.py
+      - ego2robot/geometry/__init__.py
+      - ego2robot/geometry/camera.py
+      - ego2robot/io/__init__.py
+      - ego2robot/io/atomic.py
+      - ego2robot/io/curated.py
+      - ego2robot/io/episode.py
+      - ego2robot/io/rendered.py
+      - ego2robot/io/tables.py
+      - ego2robot/io/video.py
+      - ego2robot/progress.py
+      - ego2robot/workflow.py
       - workflow/rules/export.smk
       - workflow/scripts/export.py
       - data/episodes
@@ -193,8 +425,35 @@ stages:
     params:
       - mix
     deps:
+      # The package files its rules' scripts run (ego2robot.versioning.code_inputs).
+      - ego2robot/__init__.py
+      - ego2robot/action/__init__.py
+      - ego2robot/action/camera_actions.py
+      - ego2robot/action/filters.py
+      - ego2robot/action/gaps.py
+      - ego2robot/action/state_action.py
+      - ego2robot/errors.py
+      - ego2robot/export/__init__.py
+      - ego2robot/export/lerobot/__init__.py
+      - ego2robot/export/lerobot/layout.py
+      - ego2robot/export/lerobot/stats.py
+      - ego2robot/export/lerobot/tables.py
+      - ego2robot/export/lerobot/video.py
+      - ego2robot/export/lerobot/writer.py
       - ego2robot/export/manifests.py
+      - ego2robot/export/speed.py
       - ego2robot/export/stage.py
+      - ego2robot/geometry/__init__.py
+      - ego2robot/geometry/camera.py
+      - ego2robot/io/__init__.py
+      - ego2robot/io/atomic.py
+      - ego2robot/io/curated.py
+      - ego2robot/io/episode.py
+      - ego2robot/io/rendered.py
+      - ego2robot/io/tables.py
+      - ego2robot/io/video.py
+      - ego2robot/progress.py
+      - ego2robot/workflow.py
       - workflow/rules/export.smk
       - workflow/scripts/manifests.py
       - data/export
@@ -207,7 +466,21 @@ stages:
     params:
       - workflow
     deps:
-      - ego2robot/report
+      # The package files its rules' scripts run (ego2robot.versioning.code_inputs).
+      - ego2robot/__init__.py
+      - ego2robot/errors.py
+      - ego2robot/geometry/__init__.py
+      - ego2robot/geometry/plane.py
+      - ego2robot/io/__init__.py
+      - ego2robot/io/atomic.py
+      - ego2robot/io/episode.py
+      - ego2robot/io/tables.py
+      - ego2robot/io/video.py
+      - ego2robot/io/visual.py
+      - ego2robot/report/__init__.py
+      - ego2robot/report/figures.py
+      - ego2robot/report/stage.py
+      - ego2robot/workflow.py
       - workflow/rules/report.smk
       - workflow/scripts/report.py
       - docs/robots.png

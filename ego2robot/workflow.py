@@ -25,7 +25,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ego2robot import sources
 from ego2robot.errors import Ego2RobotError
 from ego2robot.io.atomic import remove_stale_temporaries, write_text_atomic
 
@@ -186,6 +185,8 @@ def run_job(smk: Any, function: Callable[[Any], None]) -> None:
 
 def ingest_episode(smk: Any) -> None:
     """Rule ``ingest_episode``: write ``data/episodes/{source}/{episode}``."""
+    from ego2robot import sources
+
     source, episode = smk.wildcards.source, smk.wildcards.episode
     cfg = smk.params.source
     log.info("ingest %s/%s with adapter %s", source, episode, cfg["adapter"])

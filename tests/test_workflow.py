@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from tests.helpers import SHARED_DATA, SMALL_SYNTHETIC, copy_repo, set_params, snakemake
+from tests.test_code_inputs import check_edits_plan_their_rules, rule_scripts
 
 
 @pytest.fixture()
@@ -160,6 +161,9 @@ def test_a_video_without_hands_yields_no_episode_and_a_reason(repo, tmp_path):
     segments = json.loads((repo / "data/segments/my_videos/empty_desk.json").read_text())
     assert segments["segments"] == [] and "no hand" in segments["reason"]
     assert not (repo / "data/episodes/my_videos").exists() or not list((repo / "data/episodes/my_videos").iterdir())
+    # Path B's code inputs: an edit plans exactly the rules whose code imports the module
+    # (tests/test_code_inputs.py does the Path A rules).
+    check_edits_plan_their_rules(repo, {"hands_video", "segment_video"}, "--configfile", "pb.yaml")
 
 
 @pytest.mark.slow
@@ -205,6 +209,11 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
     (repo / "pb.yaml").write_text(yaml.safe_dump(overlay))
     planned = _job_counts(snakemake(repo, "-n", "--cores", "2", "--configfile", "pb.yaml"))
     assert planned.get("inpaint_episode") == len(segments) and "masks_episode" not in planned, planned
+
+    # Every rule's code inputs, episode_from_segment's among them: an edit plans exactly the
+    # rules whose code imports the module.
+    (repo / "pb.yaml").write_text(yaml.safe_dump({k: v for k, v in overlay.items() if k not in ("masks", "inpaint")}))
+    check_edits_plan_their_rules(repo, set(rule_scripts(repo)) - {"ingest_episode"}, "--configfile", "pb.yaml")
 
 
 # Share of the frame by which the person fraction recomputed on the encoded composite may exceed

@@ -7,7 +7,7 @@ ACTION = JobUnit("action", "action", {"episode": EPISODE_DIR}, {"gripper": GRIPP
 rule action_episode:
     input:
         **ACTION.inputs,
-        code=code_files("action", "io", "geometry"),
+        code=code_files("action"),
     output:
         **ACTION.outputs,
     log:

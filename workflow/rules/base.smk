@@ -4,7 +4,7 @@
 
 rule reach_map:
     input:
-        code=code_files("base_search/reach_map.py", "robots"),
+        code=code_files("reach_map"),
         robot="robots/{morphology}.yaml",
         mjcf="robots/mjcf/{morphology}.xml",
     output:
@@ -41,7 +41,7 @@ BASE_UNIT = JobUnit(
 rule base_episode:
     input:
         **BASE_UNIT.inputs,
-        code=code_files("base_search", "robots", "action", "io"),
+        code=code_files("base"),
     output:
         **BASE_UNIT.outputs,
     log:

@@ -8,6 +8,7 @@ from snakemake.utils import min_version, validate
 from ego2robot import config as e2r_config
 from ego2robot import sources as e2r_sources
 from ego2robot import workflow as e2r_workflow
+from ego2robot.versioning import code_inputs as e2r_code_inputs
 from ego2robot.versioning import records as e2r_records
 
 min_version("9.0")
@@ -132,20 +133,17 @@ def adjacent_params(wildcards):
     }
 
 
-def code_files(*parts):
-    """The package code a rule's step runs (``ego2robot/<part>``: a folder's ``.py`` files or
-    one file), as inputs: editing it reruns the rule's jobs (Snakemake compares the recorded
-    checksums, so a touch without a change does not). dvc.yaml lists the same folders.
+def code_files(script):
+    """The package code a rule's ``script:`` (``workflow/scripts/<script>.py``) runs, as
+    inputs: editing one of those files reruns the rule's jobs (Snakemake compares the
+    recorded checksums, so a touch without a change does not). Computed from the imports
+    (``ego2robot.versioning.code_inputs``); dvc.yaml lists the same files (``make dvc-yaml``).
     """
     from pathlib import Path
 
-    files = []
-    for part in parts:
-        path = Path("ego2robot") / part
-        files += (
-            sorted(str(f) for f in path.rglob("*.py")) if path.is_dir() else [str(path)]
-        )
-    return files
+    return e2r_code_inputs.script_code_inputs(
+        Path("."), Path("workflow/scripts") / f"{script}.py"
+    )
 
 
 # Per-episode files: the contract between the stages (docs/data-format.md).

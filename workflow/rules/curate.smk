@@ -9,7 +9,7 @@ AUDIT_UNIT = JobUnit(
 rule audit_episode:
     input:
         **AUDIT_UNIT.inputs,
-        code=code_files("curation/l3.py", "vlm", "io"),
+        code=code_files("audit"),
     output:
         **AUDIT_UNIT.outputs,
     log:
@@ -33,7 +33,7 @@ rule audit_episode:
 rule curate_dataset:
     input:
         unpack(DATASET_INPUTS),
-        code=code_files("curation", "export/state_action.py", "io"),
+        code=code_files("curate"),
     output:
         frames="data/curate/{source}/{morphology}/frames.parquet",
         report="data/curate/{source}/{morphology}/report.json",

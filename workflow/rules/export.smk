@@ -5,7 +5,7 @@
 rule export_dataset:
     input:
         unpack(DATASET_VIDEO_INPUTS),
-        code=code_files("export", "curation/stage.py", "io"),
+        code=code_files("export"),
         curated="data/curate/{source}/{morphology}/frames.parquet",
     output:
         dataset=directory("data/export/{source}/{morphology}"),
@@ -34,7 +34,7 @@ localrules:
 
 rule manifests:
     input:
-        code=code_files("export/manifests.py", "export/stage.py"),
+        code=code_files("manifests"),
         datasets=expand(
             "data/export/{source}/{morphology}",
             source=SOURCES,

@@ -4,7 +4,7 @@
 
 rule hands_video:
     input:
-        code=code_files("hands", "visual", "io", "geometry"),
+        code=code_files("hands"),
         video=video_input,
     output:
         hands=directory("data/hands/{source}/{video}"),
@@ -28,7 +28,7 @@ rule hands_video:
 
 checkpoint segment_video:
     input:
-        code=code_files("hands", "vlm", "io"),
+        code=code_files("segment"),
         hands="data/hands/{source}/{video}",
     output:
         segments="data/segments/{source}/{video}.json",
@@ -51,7 +51,7 @@ checkpoint segment_video:
 
 rule episode_from_segment:
     input:
-        code=code_files("hands", "io"),
+        code=code_files("episode_from_segment"),
         hands="data/hands/{source}/{video}",
         segments="data/segments/{source}/{video}.json",
     output:

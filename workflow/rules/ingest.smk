@@ -8,7 +8,7 @@ INGEST = JobUnit(
 
 rule ingest_episode:
     input:
-        code=code_files("sources", "sim", "io", "geometry"),
+        code=code_files("ingest"),
         raw=raw_files,
     output:
         **INGEST.outputs,

@@ -21,14 +21,7 @@ RENDER_UNIT = JobUnit(
 rule render_episode:
     input:
         **RENDER_UNIT.inputs,
-        code=code_files(
-            "render",
-            "robots",
-            "visual/composite.py",
-            "visual/person_prior.py",
-            "curation/person_check.py",
-            "io",
-        ),
+        code=code_files("render"),
     output:
         **RENDER_UNIT.outputs,
     log:

@@ -20,7 +20,7 @@ DEPTH_UNIT = JobUnit(
 rule masks_episode:
     input:
         **MASKS_UNIT.inputs,
-        code=code_files("visual", "io", "plugins.py"),
+        code=code_files("masks"),
     output:
         **MASKS_UNIT.outputs,
     log:
@@ -48,7 +48,7 @@ rule inpaint_episode:
     input:
         unpack(adjacent_inputs),
         **INPAINT_UNIT.inputs,
-        code=code_files("visual", "io", "plugins.py"),
+        code=code_files("inpaint"),
     output:
         **INPAINT_UNIT.outputs,
     log:
@@ -80,7 +80,7 @@ rule inpaint_episode:
 rule depth_episode:
     input:
         **DEPTH_UNIT.inputs,
-        code=code_files("visual", "io", "plugins.py"),
+        code=code_files("depth"),
     output:
         **DEPTH_UNIT.outputs,
     log:
