@@ -1,13 +1,16 @@
-"""Shared test helpers: a throw-away copy of the repository and Snakemake/DVC runners."""
+"""Shared test helpers: a throw-away copy of the repository and Snakemake/DVC runners.
+
+Copying and configuring the copy (``copy_repo``, ``set_params``, ``copy_tree_files``,
+``git``) and the configurations of the test runs (``SMALL_SYNTHETIC``, ``SHARED_RUN``,
+``TEST_INPAINT``) live in :mod:`ego2robot.evaluation.workspace`, which the benchmarks use
+too; they are imported here under their names."""
 
 from __future__ import annotations
 
 import copy
 import functools
 import json
-import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -16,29 +19,23 @@ import numpy as np
 import pyarrow.parquet as pq
 import yaml
 
+from ego2robot.evaluation.workspace import (  # noqa: F401  (names the tests import from here)
+    REPO,
+    SHARED_DATA,
+    SHARED_RUN,
+    SMALL_SYNTHETIC,
+    TEST_INPAINT,
+    copy_repo,
+    copy_tree_files,
+    git,
+    set_params,
+)
+from ego2robot.evaluation.workspace import workflow_env as _env
 from ego2robot.io import video
 from ego2robot.sources import synthetic
 
-REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 
-# Real recordings for the tests that need real pixels: ../shared/data beside the repository,
-# or wherever EGO2ROBOT_SHARED_DATA points; not shipped, so those tests skip without it.
-SHARED_DATA = Path(os.environ.get("EGO2ROBOT_SHARED_DATA", REPO.parent / "shared" / "data"))
-
-# A demo small enough for tests: one short, low-resolution episode per hand configuration.
-SMALL_SYNTHETIC = {"episodes": {"right": 1, "left": 0, "bimanual": 0}, "width": 160, "height": 120, "duration_s": 1.0}
-
-# The configuration of the one finished workflow the whole test run shares (the
-# ``finished_run`` fixture in conftest.py): a one-hand and a two-hand episode (both hands
-# appear) and two morphologies (one single-arm, one bimanual) at low resolution, so each
-# stage's code path runs, in a minute or two instead of the full demo's ten. Tests that compare another run
-# against it (determinism, kill-and-resume, SLURM, shards) build that run with
-# ``shared_config_repo`` so both have exactly this configuration.
-SHARED_RUN = {
-    "sources": {"synthetic": {**SMALL_SYNTHETIC, "episodes": {"right": 1, "left": 0, "bimanual": 1}, "duration_s": 2.0}},
-    "robots": {"use": ["viperx", "aloha_agilex"]},
-}
 SHARED_MORPHOLOGIES = SHARED_RUN["robots"]["use"]
 PROFILE = ("--cores", "2", "--workflow-profile", "workflow/profiles/default")
 
@@ -56,52 +53,6 @@ def generated_episode(cfg: dict, episode: str) -> synthetic.SyntheticEpisode:
     return copy.deepcopy(_generated_once(json.dumps(cfg, sort_keys=True), episode))
 
 
-def _env() -> dict[str, str]:
-    """The environment for subprocesses: the virtualenv's tools first on PATH."""
-    out = dict(os.environ)
-    out["PATH"] = f"{BIN}{os.pathsep}{out.get('PATH', '')}"
-    out.setdefault("MUJOCO_GL", "egl")
-    return out
-
-
-def copy_tree_files(dest: Path) -> None:
-    """Copy the files git tracks or would track (not ignored) into ``dest``, over what is
-    there, leaving out local runs' outputs."""
-    listing = subprocess.run(
-        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-        cwd=REPO, check=True, capture_output=True, text=True,
-    ).stdout.split("\0")
-    for name in filter(None, listing):
-        if name.split("/")[0] in ("data", "logs") and not name.startswith("data/raw/"):  # outputs of local runs
-            continue
-        src = REPO / name
-        if src.is_file():
-            target = dest / name
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, target)
-
-
-# Every workflow a test runs fills with a third of the shipped source budget and without the
-# flow refinement: the fill took a sixth of a test workflow's CPU time at the shipped 48
-# sources, the refinement a third of what was left (the shared run's bimanual episode:
-# 2.15 CPU-s with it, 1.35 without; benchmarks/workflow_test_fill.py), and no workflow test
-# reads the fill's quality (tests/test_inpaint.py runs the shipped settings and the
-# refinement on its own fixtures).
-TEST_INPAINT = {"inpaint": {"settings": {"builtin": {"max_sources": 16, "near_sources": 8, "flow_refine": False}}}}
-
-
-def copy_repo(dest: Path, shipped: bool = False) -> Path:
-    """Copy the files git tracks or would track (not ignored) into ``dest``, with
-    ``TEST_INPAINT`` set in its ``params.yaml`` unless ``shipped`` (the benchmarks measure the
-    settings ``params.yaml`` ships); git-init it."""
-    copy_tree_files(dest)
-    if not shipped:
-        set_params(dest, TEST_INPAINT)
-    for args in (["init", "-q"], ["add", "-A"], ["commit", "-qm", "copy"]):
-        git(dest, *args)
-    return dest
-
-
 def shared_config_repo(dest: Path, extra: dict | None = None) -> Path:
     """A copy of the repository configured like the shared finished run (``SHARED_RUN``),
     with ``extra`` merged on top."""
@@ -110,22 +61,6 @@ def shared_config_repo(dest: Path, extra: dict | None = None) -> Path:
     if extra:
         set_params(repo, extra)
     return repo
-
-
-def set_params(repo: Path, updates: dict) -> None:
-    """Deep-merge ``updates`` into ``repo/params.yaml`` (comments are not kept)."""
-    path = repo / "params.yaml"
-    params = yaml.safe_load(path.read_text())
-
-    def merge(into: dict, new: dict) -> None:
-        for key, value in new.items():
-            if isinstance(value, dict) and isinstance(into.get(key), dict):
-                merge(into[key], value)
-            else:
-                into[key] = value
-
-    merge(params, updates)
-    path.write_text(yaml.safe_dump(params, sort_keys=False))
 
 
 def edit_param(repo: Path, dotted: str, value) -> None:
@@ -148,12 +83,6 @@ def snakemake(repo: Path, *args: str, check: bool = True, env: dict[str, str] | 
     if check and result.returncode != 0:
         raise AssertionError(f"snakemake {' '.join(args)} failed:\n{result.stdout}\n{result.stderr}")
     return result
-
-
-def git(repo: Path, *args: str) -> str:
-    """Run Git in ``repo`` (as a throw-away committer); its stdout."""
-    return subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=repo, check=True,
-                          capture_output=True, text=True).stdout  # fmt: skip
 
 
 def dvc(repo: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:

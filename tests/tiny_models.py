@@ -5,8 +5,9 @@ their shapes, dtypes, files and loading paths are those of the real models."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
+
+from ego2robot.evaluation.offline_models import clip_tokenizer
 
 SAM3_IMAGE_SIZE = 112  # 8 × 8 patches of 14 px
 SAM3_HIDDEN = 128  # the tracker splits a hidden vector into 64-wide memory tokens: a multiple of 64, > 64
@@ -28,20 +29,6 @@ def depth_anything(folder: Path, metric: bool = False) -> Path:
     DPTImageProcessorPil(size={"height": 56, "width": 56}, keep_aspect_ratio=True, ensure_multiple_of=14, do_pad=False,
                          image_mean=[0.485, 0.456, 0.406], image_std=[0.229, 0.224, 0.225]).save_pretrained(folder)  # fmt: skip
     return folder
-
-
-def clip_tokenizer(folder: Path):
-    """A CLIP BPE tokenizer over single letters (SAM 3's text encoder reads CLIP tokens)."""
-    from transformers import CLIPTokenizer
-
-    vocab = {"<|startoftext|>": 0, "<|endoftext|>": 1}
-    for letter in "abcdefghijklmnopqrstuvwxyz":
-        vocab[letter] = len(vocab)
-        vocab[letter + "</w>"] = len(vocab)
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "vocab.json").write_text(json.dumps(vocab))
-    (folder / "merges.txt").write_text("#version: 0.2\n")
-    return CLIPTokenizer(vocab_file=str(folder / "vocab.json"), merges_file=str(folder / "merges.txt"))
 
 
 def sam3_video(folder: Path) -> Path:

@@ -1,1 +1,9 @@
-"""Stage outputs measured against recorded ground truth (no I/O: arrays in, figures out)."""
+"""Stage outputs measured, for the benchmarks and the tests.
+
+Arrays in, figures out: against recorded ground truth (``hand_truth``, ``removal_truth``),
+image measures (``image_metrics``), what is left of the person (``residuals``), contact-sheet
+tiles (``sheets``). Reading clips or running models to get those arrays: the real-frame
+completion protocol (``completion``), the landmarker matched to recorded hands
+(``landmarks``), offline stand-ins for model files (``offline_models``). Throw-away copies of
+the repository to run the workflow in (``workspace``: the one module here that copies files
+and starts processes)."""
