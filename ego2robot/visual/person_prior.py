@@ -5,10 +5,12 @@ segmenters (``mediapipe/modules/selfie_segmentation/``): a general one that take
 256 × 256 input and a landscape one that takes 144 × 256. Either gives, per pixel, the
 probability that it shows a person. Nothing is downloaded.
 
-It is used three ways, always through :class:`PersonPrior`:
+It is used four ways, always through :class:`PersonPrior`:
 
 - by the built-in arm segmenter, as one cue among keypoints, motion and colour
-  (:mod:`ego2robot.visual.arm_segmentation`);
+  (:mod:`ego2robot.visual.masks.prior`);
+- by the fill, to tell which frames without a mask are free of the person
+  (:func:`ego2robot.visual.removal.regions.person_free`);
 - by the L1 curation check ``person_visible`` on the composite (what removal missed);
 - by ``benchmarks/real_visual.py``, as the measure of what is left of the person.
 
