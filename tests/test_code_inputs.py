@@ -180,13 +180,15 @@ def edited(repo: Path, module: str):
         os.utime(path, ns=(times.st_atime_ns, times.st_mtime_ns))
 
 
-def check_edits_plan_their_rules(repo: Path, rules: set[str], *dry_run_args: str) -> list[str]:
-    """On a finished run in ``repo``: for a covering set of module edits, the rules a dry run
-    plans for each are exactly the rules (of ``rules``) whose code inputs hold it."""
+def check_edits_plan_their_rules(repo: Path, rules: set[str], *dry_run_args: str, never_edit: set[str] = frozenset()) -> list[str]:
+    """On a finished run in ``repo``: for a covering set of module edits (none of
+    ``never_edit``), the rules a dry run plans for each are exactly the rules (of ``rules``)
+    whose code inputs hold it."""
     scripts = rule_scripts(repo)
     closures = {rule: set(code_inputs.script_code_inputs(repo, repo / f"workflow/scripts/{scripts[rule]}.py"))
                 for rule in rules}  # fmt: skip
     candidates = sorted(str(p.relative_to(repo)) for p in (repo / "ego2robot").rglob("*.py"))
+    candidates = [m for m in candidates if m not in never_edit]
     edits = edits_covering(closures, candidates)
     for module in edits:
         with edited(repo, module):

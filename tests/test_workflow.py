@@ -9,8 +9,9 @@ import re
 import pytest
 import yaml
 
+from ego2robot.versioning import code_inputs
 from tests.helpers import SHARED_DATA, SMALL_SYNTHETIC, copy_repo, set_params, snakemake
-from tests.test_code_inputs import check_edits_plan_their_rules, rule_scripts
+from tests.test_code_inputs import check_edits_plan_their_rules, planned_jobs, rule_scripts
 
 
 @pytest.fixture()
@@ -210,10 +211,19 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
     planned = _job_counts(snakemake(repo, "-n", "--cores", "2", "--configfile", "pb.yaml"))
     assert planned.get("inpaint_episode") == len(segments) and "masks_episode" not in planned, planned
 
-    # Every rule's code inputs, episode_from_segment's among them: an edit plans exactly the
-    # rules whose code imports the module.
+    # Every rule's code inputs: an edit plans exactly the rules whose code imports the module.
+    # A dry run stops at the segment checkpoint when it reruns, so the rules after it are
+    # checked with edits outside the segment rule's code (masks, inpaint and depth have none:
+    # tests/test_code_inputs.py checks them on Path A), and episode_from_segment (whose
+    # code is the segment rule's) by its planned inputs when forced.
     (repo / "pb.yaml").write_text(yaml.safe_dump({k: v for k, v in overlay.items() if k not in ("masks", "inpaint")}))
-    check_edits_plan_their_rules(repo, set(rule_scripts(repo)) - {"ingest_episode"}, "--configfile", "pb.yaml")
+    scripts = rule_scripts(repo)
+    code = {rule: set(code_inputs.script_code_inputs(repo, repo / f"workflow/scripts/{s}.py")) for rule, s in scripts.items()}
+    after = {rule for rule in code if not code[rule] <= code["segment_video"]} - {"ingest_episode"}
+    assert {"render_episode", "curate_dataset", "export_dataset"} <= after, after
+    check_edits_plan_their_rules(repo, after, "--configfile", "pb.yaml", never_edit=code["segment_video"])
+    forced = planned_jobs(snakemake(repo, "-n", "--cores", "2", "--configfile", "pb.yaml", "-R", "episode_from_segment").stdout)
+    assert forced["episode_from_segment"][1] == code["episode_from_segment"]
 
 
 # Share of the frame by which the person fraction recomputed on the encoded composite may exceed
