@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from ego2robot.errors import ConfigError
+from ego2robot.evaluation.image_metrics import psnr
 from ego2robot.io import visual as visual_io
 from ego2robot.visual import stage
-from ego2robot.visual.metrics import psnr
 from ego2robot.visual.removal.fill import inpaint_video
 from ego2robot.visual.removal.spatial import inpaint_spatial
 

@@ -125,10 +125,10 @@ def _json(path: Path) -> dict[str, Any]:
 
 
 def _episode_visual_quality(folder: Path, visual: Path) -> dict[str, list[float]]:
+    from ego2robot.evaluation.image_metrics import mask_iou, psnr
     from ego2robot.io import video
     from ego2robot.io.visual import open_masks, read_inpainted
     from ego2robot.sources.synthetic import read_ground_truth
-    from ego2robot.visual.metrics import mask_iou, psnr
 
     gt = read_ground_truth(folder)
     masks, fill = open_masks(visual / "masks.npz"), read_inpainted(visual / "inpaint.npz")
