@@ -25,21 +25,20 @@ line (pooled over the clips)
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from ego2robot import config
+from ego2robot.evaluation import completion as protocol
+from ego2robot.evaluation.image_metrics import pooled_psnr
+from ego2robot.evaluation.workspace import REAL_CLIPS
+from ego2robot.sources.common import safe_id
+from ego2robot.visual.removal.fill import inpaint_video
+from ego2robot.visual.removal.settings import inpaint_context_frames
 
-import real_visual  # noqa: E402
-from completion_sources import pooled_psnr  # noqa: E402
-
-from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
-from ego2robot.visual.removal.fill import inpaint_video  # noqa: E402
-from ego2robot.visual.removal.settings import inpaint_context_frames  # noqa: E402
+PARAMS = config.load_params()
 
 
 def fill_episodes(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, cuts: list[tuple[int, int]],
@@ -63,7 +62,7 @@ def fill_episodes(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, cut
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--videos", nargs="+", type=Path, default=real_visual.DEFAULT_VIDEOS)
+    parser.add_argument("--videos", nargs="+", type=Path, default=REAL_CLIPS)
     parser.add_argument("--window", type=int, default=180)
     parser.add_argument("--episode-frames", type=int, default=45)
     parser.add_argument("--shapes-episode", default="right-000")
@@ -71,25 +70,24 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    params = real_visual.PARAMS["inpaint"]
+    params = PARAMS["inpaint"]
     settings = (params.get("settings") or {}).get("builtin")
     reach = inpaint_context_frames(params)
-    shapes = real_visual.arm_shapes(args.shapes_episode)
+    shapes = protocol.arm_shapes(args.shapes_episode, PARAMS)
     totals: dict[bool, list] = {False: [[], 0, 0, 0.0], True: [[], 0, 0, 0.0]}
     print(f"{'clip':<22} {'episodes':>8} {'alone dB':>8} {'adj dB':>7} {'unseen':>7} {'adj':>6} {'s':>6} {'adj s':>6}")
     for index, clip in enumerate(args.videos):
-        frames = real_visual.window(clip, args.window)
+        frames = protocol.window(clip, args.window, PARAMS)
         height, width = frames.shape[1:3]
-        masks = real_visual.pasted_masks(shapes, (width, height), len(frames), args.seed + index, args.path_amplitude)
-        with PersonPrior() as prior:
-            person = np.stack([person_pixels(prior(f)) for f in frames])
+        masks = protocol.pasted_masks(shapes, (width, height), len(frames), args.seed + index, args.path_amplitude)
+        person = protocol.person_masks(frames)
         cuts = [(a, min(a + args.episode_frames, len(frames))) for a in range(0, len(frames), args.episode_frames)]
         rows = {}
         for adjacent in (False, True):
             rows[adjacent] = fill_episodes(frames, masks, person, cuts, settings, reach, adjacent)
             totals[adjacent] = [total + row for total, row in zip(totals[adjacent], rows[adjacent])]
         alone, adj = rows[False], rows[True]
-        print(f"{real_visual.safe_id(clip.stem):<22} {len(cuts):>8} {pooled_psnr(alone[0]):>8.2f}"
+        print(f"{safe_id(clip.stem):<22} {len(cuts):>8} {pooled_psnr(alone[0]):>8.2f}"
               f" {pooled_psnr(adj[0]):>7.2f} {alone[1] / alone[2]:>7.3f} {adj[1] / adj[2]:>6.3f}"
               f" {alone[3]:>6.0f} {adj[3]:>6.0f}", flush=True)  # fmt: skip
     alone, adj = totals[False], totals[True]

@@ -27,43 +27,29 @@ One line per clip and class / offset, then per clip
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-import real_visual  # noqa: E402
-
-from ego2robot.visual.homography import FrameTracker  # noqa: E402
-from ego2robot.visual.metrics import psnr  # noqa: E402
-from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
-from ego2robot.visual.removal.fill import inpaint_video  # noqa: E402
-from ego2robot.visual.removal.regions import fill_regions  # noqa: E402
-from ego2robot.visual.removal.registration import (  # noqa: E402
-    context_ring,
-    crop_box,
-    refine_source,
-    tracker_settings,
-    warp_source,
-)
-from ego2robot.visual.removal.settings import BuiltinInpainterSettings  # noqa: E402
+from ego2robot import config
+from ego2robot.evaluation import completion as protocol
+from ego2robot.evaluation.image_metrics import pooled_psnr, psnr
+from ego2robot.evaluation.workspace import REAL_CLIPS
+from ego2robot.visual.homography import FrameTracker
+from ego2robot.visual.removal.fill import inpaint_video
+from ego2robot.visual.removal.regions import fill_regions
+from ego2robot.visual.removal.registration import context_ring, crop_box, refine_source, tracker_settings, warp_source
+from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 
 CLASSES = ((2, 5), (6, 15), (16, 40), (41, 10_000))
-
-
-def pooled_psnr(errors: list[np.ndarray]) -> float:
-    """PSNR (peak 255) of the pooled squared errors."""
-    squared = np.concatenate(errors) if errors else np.zeros(0)
-    return float(10 * np.log10(255.0**2 / squared.mean())) if squared.size and squared.mean() > 0 else float("nan")
+PARAMS = config.load_params()
 
 
 def psnr_on(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:
-    if where.sum() < real_visual.MIN_COMPARED_PX:
+    """PSNR on ``where``, ``nan`` with fewer than ``MIN_COMPARED_PX`` pixels."""
+    if where.sum() < protocol.MIN_COMPARED_PX:
         return float("nan")
     return psnr(a, b, where)
 
@@ -122,7 +108,7 @@ def single_source(frames: np.ndarray, masks: np.ndarray, targets: list[int], off
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--videos", nargs="+", type=Path, default=real_visual.DEFAULT_VIDEOS)
+    parser.add_argument("--videos", nargs="+", type=Path, default=REAL_CLIPS)
     parser.add_argument("--window", type=int, default=120)
     parser.add_argument("--step", type=int, default=4, help="every step-th frame of the window is a target")
     parser.add_argument("--offsets", nargs="+", type=int, default=[2, 5, 10, 20])
@@ -130,15 +116,14 @@ def main() -> None:
     parser.add_argument("--path-amplitude", type=float, default=0.2)
     parser.add_argument("--seed", type=int, default=0, help="as real_visual.py: clip i's path is seeded seed + i")
     args = parser.parse_args()
-    settings = (real_visual.PARAMS["inpaint"].get("settings") or {}).get("builtin") or {}
-    shapes = real_visual.arm_shapes(args.shapes_episode)
+    settings = (PARAMS["inpaint"].get("settings") or {}).get("builtin") or {}
+    shapes = protocol.arm_shapes(args.shapes_episode, PARAMS)
     for index, clip in enumerate(args.videos):
         start = time.perf_counter()
-        frames = real_visual.window(clip, args.window)
+        frames = protocol.window(clip, args.window, PARAMS)
         height, width = frames.shape[1:3]
-        masks = real_visual.pasted_masks(shapes, (width, height), len(frames), args.seed + index, args.path_amplitude)
-        with PersonPrior() as prior:
-            person = np.stack([person_pixels(prior(f)) for f in frames])
+        masks = protocol.pasted_masks(shapes, (width, height), len(frames), args.seed + index, args.path_amplitude)
+        person = protocol.person_masks(frames)
         targets = [t for t in range(0, len(frames), args.step) if masks[t].any()]
         by_offset = fill_by_offset(frames, masks, person, targets, settings)
         singles = single_source(frames, masks, targets, args.offsets, settings)

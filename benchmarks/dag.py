@@ -28,10 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-from tests.helpers import copy_repo, set_params  # noqa: E402
+from ego2robot.evaluation.workspace import copy_repo, set_params
 
 
 def plan(repo: Path, episodes: int, episodes_per_job: int, timeout_s: float) -> tuple[float | None, float, int]:

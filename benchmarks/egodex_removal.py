@@ -2,7 +2,7 @@
 against EgoDex's mocap").
 
 For every EgoDex episode under FOLDER (default ``../shared/data/egodex``), a copy of the
-repository (``tests.helpers.copy_repo``, the shipped ``params.yaml`` with ``--set``
+repository (``ego2robot.evaluation.workspace.copy_repo``, the shipped ``params.yaml`` with ``--set``
 overrides, ``robots.use`` = ``--robots``) runs the workflow's ``visual`` and ``render``
 targets on an ``egodex`` source over the folder. Then, per episode, from the files the
 workflow wrote (``rgb.mp4``, ``masks.npz``, ``inpaint.npz``, the composite of the first
@@ -36,11 +36,7 @@ composite. The last line (medians over episodes; ``arm_recall_min`` the smallest
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
-import sys
 import tempfile
-import time
 from functools import partial
 from pathlib import Path
 
@@ -48,47 +44,36 @@ import cv2
 import numpy as np
 import yaml
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-from benchmarks import egodex_truth  # noqa: E402
-from ego2robot.evaluation import removal_truth as rt  # noqa: E402
-from ego2robot.geometry.camera import project  # noqa: E402
-from ego2robot.io import episode as episode_io  # noqa: E402
-from ego2robot.io import tables, video  # noqa: E402
-from ego2robot.io import visual as visual_io  # noqa: E402
-from ego2robot.visual.masks.hand_calibration import similarity_map, translation_map  # noqa: E402
-from ego2robot.visual.masks.skeleton import BONES  # noqa: E402
-from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
+from ego2robot import config
+from ego2robot.evaluation import removal_truth as rt
+from ego2robot.evaluation import workspace
+from ego2robot.evaluation.landmarks import landmarker_joints
+from ego2robot.evaluation.residuals import PersonResidual
+from ego2robot.evaluation.sheets import overlay, tile
+from ego2robot.geometry.camera import project
+from ego2robot.io import episode as episode_io
+from ego2robot.io import tables, video
+from ego2robot.io import visual as visual_io
+from ego2robot.visual.masks.hand_calibration import similarity_map, translation_map
+from ego2robot.visual.masks.skeleton import BONES
+from ego2robot.visual.person_prior import PersonPrior, person_pixels
 
 SOURCE = "egodex"
-DEFAULT_OUT = REPO / "benchmarks" / "out" / "egodex_removal"
+DEFAULT_FOLDER = workspace.SHARED_DATA / "egodex"
+DEFAULT_OUT = config.REPO_ROOT / "benchmarks" / "out" / "egodex_removal"
 
 
 def prepare(work: Path, folder: Path, robots: list[str], overrides: dict) -> Path:
-    from tests.helpers import copy_repo, set_params
-
-    repo = copy_repo(work / "repo", shipped=True)
-    set_params(repo, {"sources": {"synthetic": {"enabled": False}, SOURCE: {"enabled": True, "path": str(folder)}},
-                      "robots": {"use": robots}})  # fmt: skip
+    repo = workspace.copy_repo(work / "repo", shipped=True)
+    workspace.set_params(repo, {"sources": {"synthetic": {"enabled": False}, SOURCE: {"enabled": True, "path": str(folder)}},
+                                "robots": {"use": robots}})  # fmt: skip
     if overrides:
-        set_params(repo, overrides)
+        workspace.set_params(repo, overrides)
     return repo
 
 
 def run_workflow(repo: Path, cores: int) -> None:
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
-    env.setdefault("MUJOCO_GL", "egl")
-    start = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "snakemake", "--cores", str(cores), "--keep-going",
-                             "--workflow-profile", "workflow/profiles/default", "visual", "render"],
-                            cwd=repo, env=env, capture_output=True, text=True)  # fmt: skip
-    (repo / "logs").mkdir(exist_ok=True)
-    (repo / "logs" / "egodex_removal_snakemake.log").write_text(result.stdout + result.stderr)
-    print(f"# snakemake visual render: exit {result.returncode}, wall {time.perf_counter() - start:.0f} s", flush=True)
-    if result.returncode != 0:
-        for line in (result.stdout + result.stderr).splitlines()[-30:]:
-            print(f"#   {line}")
+    workspace.run_snakemake(repo, ["visual", "render"], cores, "egodex_removal_snakemake.log", tail_lines=30)
 
 
 def run_in_process(work: Path, folder: Path, params: dict) -> list[str]:
@@ -122,7 +107,7 @@ def calibrations(meta: episode_io.EpisodeMeta, episode_dir: Path, hands: dict[st
     share of (side, frame) pairs calibrated from their own frame."""
     K = np.asarray(meta.K)
     truth = {side: np.where(arr["valid"][:, None, None], arr["keypoints"], np.nan) for side, arr in hands.items()}
-    joints = egodex_truth.landmarker_joints(meta, episode_dir, truth, params["hands"])
+    joints = landmarker_joints(meta, episode_dir, truth, params["hands"])
     maps: dict[str, list[np.ndarray]] = {}
     own = total = 0
     for side, recorded in truth.items():
@@ -170,7 +155,7 @@ def measure_episode(repo: Path, name: str, params: dict, morphology: str, sheet:
     composite_file = repo / "data" / "robot" / SOURCE / name / morphology / "composite.mp4"
     composite = video.iter_frames(composite_file) if composite_file.is_file() else None
     totals = {side: rt.FrameFigures() for side in hands}
-    precision, person = [], [0, 0]
+    precision, person = [], PersonResidual()
     picks = {int(meta.num_frames * q) for q in (0.25, 0.5, 0.75)}
     rows = []
     with PersonPrior() as prior:
@@ -196,8 +181,7 @@ def measure_episode(repo: Path, name: str, params: dict, morphology: str, sheet:
                     setattr(total, key, getattr(total, key) + getattr(counts, key))
             if mask.any() and drawn:
                 precision.append(float((mask & near).sum() / mask.sum()))
-            person[0] += int(person_pixels(prior(frame)).sum())
-            person[1] += int(person_pixels(prior(filled)).sum())
+            person.add(person_pixels(prior(frame)), person_pixels(prior(filled)))
             if t in picks:
                 rows.append(_sheet_row(frame, mask, filled, composed, list(drawn.values()), f"{name} t={t}", morphology))
     if sheet is not None and rows:
@@ -211,14 +195,12 @@ def measure_episode(repo: Path, name: str, params: dict, morphology: str, sheet:
             "arm_left": sum(c.same_colour for c in totals.values()) / samples if samples else float("nan"),
             "arm_left_plain": sum(c.same_colour_plain for c in totals.values()) / samples if samples else float("nan"),
             "object_kept": sum(c.grip_kept for c in totals.values()) / grip if grip else float("nan"),
-            "person": person[1] / max(person[0], 1), "calibrated": calibrated,
+            "person": person.ratio, "calibrated": calibrated,
             "scale": float(np.median([A[0, 0] for side in maps for A in maps[side]])),
             "mask_area": float(np.median([masks[t].mean() for t in range(meta.num_frames)]))}  # fmt: skip
 
 
 def _sheet_row(frame, mask, filled, composed, drawn, label, morphology) -> np.ndarray:
-    from benchmarks.real_visual import overlay, tile
-
     skeleton = frame.copy()
     for hand_cam, arm_cam, K_hand, K_arm in drawn:
         uv = project(hand_cam, K_hand)
@@ -251,7 +233,7 @@ def report(results: list[dict]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("folder", nargs="?", type=Path, default=egodex_truth.DEFAULT_FOLDER)
+    parser.add_argument("folder", nargs="?", type=Path, default=DEFAULT_FOLDER)
     parser.add_argument("--robots", nargs="+", default=["panda"])
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--keep", type=Path)
@@ -266,12 +248,10 @@ def main() -> None:
     else:
         work = args.keep or Path(tempfile.mkdtemp(prefix="egodex_removal_"))
         work.mkdir(parents=True, exist_ok=True)
-        repo = prepare(work, args.folder, args.robots, egodex_truth.parse_set(args.set))
+        repo = prepare(work, args.folder, args.robots, workspace.parse_overrides(args.set))
         print(f"# run in {repo}", flush=True)
         run_workflow(repo, args.cores)
     params = yaml.safe_load((repo / "params.yaml").read_text())
-    from ego2robot import config
-
     morphology = config.morphologies(params)[0]
     names = sorted(p.name for p in (repo / "data" / "visual" / SOURCE).iterdir() if (p / "inpaint.npz").is_file())
     results = [measure_episode(repo, name, params, morphology, args.sheet) for name in names]

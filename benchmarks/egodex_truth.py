@@ -3,7 +3,7 @@ tracks made from them, against the recorded hands Path B never sees (docs/path-b
 "Judged against EgoDex's mocap").
 
 For every EgoDex episode under FOLDER (default ``../shared/data/egodex``; the adapter's
-layouts), a copy of the repository (``tests.helpers.copy_repo``, the shipped ``params.yaml``
+layouts), a copy of the repository (``ego2robot.evaluation.workspace.copy_repo``, the shipped ``params.yaml``
 with ``--set`` overrides) gets two sources over the same files and runs its own rules:
 
 - ``egodex`` (Path A, the ``egodex`` adapter) → ``ingest`` and ``action_episode``: the
@@ -44,52 +44,30 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import sys
 import tempfile
-import time
 from pathlib import Path
 
 import h5py
 import numpy as np
 import yaml
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
+from ego2robot.action.stage import align_episode
+from ego2robot.action.trajectory import keypoints_to_world
+from ego2robot.evaluation import hand_truth, workspace
+from ego2robot.evaluation.landmarks import landmarker_joints
+from ego2robot.geometry.camera import project
+from ego2robot.io import episode as episode_io
+from ego2robot.io import tables, video
+from ego2robot.sources import egodex
 
-from ego2robot.action.stage import align_episode  # noqa: E402
-from ego2robot.action.trajectory import keypoints_to_world  # noqa: E402
-from ego2robot.evaluation import hand_truth  # noqa: E402
-from ego2robot.geometry.camera import project  # noqa: E402
-from ego2robot.hands.stage import detect_hands  # noqa: E402
-from ego2robot.io import episode as episode_io  # noqa: E402
-from ego2robot.io import tables, video  # noqa: E402
-from ego2robot.sources import egodex  # noqa: E402
-
-DEFAULT_FOLDER = Path(os.environ.get("EGO2ROBOT_SHARED_DATA", REPO.parent / "shared" / "data")) / "egodex"
+DEFAULT_FOLDER = workspace.SHARED_DATA / "egodex"
 PATH_A, PATH_B = "egodex", "egodex_video"
 SIDES = ("left", "right")
-
-
-def parse_set(items: list[str]) -> dict:
-    """``KEY=VALUE`` pairs (dotted keys, YAML values) as a nested dict."""
-    out: dict = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        node = out
-        *path, last = key.split(".")
-        for part in path:
-            node = node.setdefault(part, {})
-        node[last] = yaml.safe_load(value)
-    return out
 
 
 def prepare(work: Path, folder: Path, max_side_px: int, overrides: dict) -> tuple[Path, list[str]]:
     """A copy of the repository in ``work/repo`` with the two sources over ``folder``; the
     episode ids."""
-    from tests.helpers import copy_repo, set_params
-
     episodes = egodex.episode_files({"path": str(folder)})
     videos = work / "videos"
     videos.mkdir(parents=True)
@@ -103,8 +81,8 @@ def prepare(work: Path, folder: Path, max_side_px: int, overrides: dict) -> tupl
         if intrinsics not in (None, this):
             raise SystemExit(f"{hdf5}: intrinsics {this} differ from the other episodes' {intrinsics}; run one folder per K")
         intrinsics = this
-    repo = copy_repo(work / "repo", shipped=True)
-    set_params(repo, {"sources": {"synthetic": {"enabled": False},
+    repo = workspace.copy_repo(work / "repo", shipped=True)
+    workspace.set_params(repo, {"sources": {"synthetic": {"enabled": False},
                                   PATH_A: {"enabled": True, "path": str(folder), "max_side_px": max_side_px},
                                   PATH_B: {"adapter": "video", "enabled": True, "path": str(videos), "speed_factor": 0.6,
                                            "task": None, "intrinsics": intrinsics, "distortion": None,
@@ -112,7 +90,7 @@ def prepare(work: Path, folder: Path, max_side_px: int, overrides: dict) -> tupl
                                            "max_duration_s": None}},
                       "robots": {"use": ["panda"]}})  # fmt: skip
     if overrides:
-        set_params(repo, overrides)
+        workspace.set_params(repo, overrides)
         print(f"# params.yaml overrides (--set): {json.dumps(overrides)}", flush=True)
     return repo, sorted(episodes)
 
@@ -121,17 +99,7 @@ def run_rules(repo: Path, episodes: list[str], cores: int) -> None:
     """The workflow's ``ingest``, ``action_episode`` (Path A) and ``hands_video`` (Path B)
     jobs of every episode."""
     targets = [f"data/hands/{PATH_B}/{e}" for e in episodes] + [f"data/action/{PATH_A}/{e}/gripper.parquet" for e in episodes]
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
-    start = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "snakemake", "--cores", str(cores), "--keep-going",
-                             "--workflow-profile", "workflow/profiles/default", *targets],
-                            cwd=repo, env=env, capture_output=True, text=True)  # fmt: skip
-    (repo / "logs").mkdir(exist_ok=True)
-    (repo / "logs" / "egodex_truth_snakemake.log").write_text(result.stdout + result.stderr)
-    print(f"# snakemake: exit {result.returncode}, wall {time.perf_counter() - start:.0f} s on {cores} cores", flush=True)
-    if result.returncode != 0:
-        for line in (result.stdout + result.stderr).splitlines()[-30:]:
-            print(f"#   {line}")
+    workspace.run_snakemake(repo, targets, cores, "egodex_truth_snakemake.log", label="", tail_lines=30)
 
 
 def run_in_process(work: Path, folder: Path, max_side_px: int, params: dict) -> list[str]:
@@ -179,28 +147,6 @@ def _grippers(folder: Path, params: dict) -> dict[str, object]:
 def _gripper_file(path: Path) -> dict[str, dict[str, np.ndarray]]:
     table = tables.read_table(path, tables.GRIPPER_SCHEMA)
     return {side: tables.gripper_arrays(table, side) for side in SIDES if len(tables.gripper_arrays(table, side)["frame"])}
-
-
-def landmarker_joints(meta: episode_io.EpisodeMeta, folder: Path, truth: dict[str, np.ndarray], params: dict) -> dict[str, np.ndarray]:
-    """Per recorded side, (T, 21, 2) the landmarker's joints of that hand (NaN where none):
-    the workflow's estimator on the episode video, each confident detection given to the
-    recorded hand whose projected joints lie nearest."""
-    detections, _ = detect_hands(video.iter_frames(folder / "rgb.mp4"), params)
-    K = np.asarray(meta.K)
-    out = {side: np.full((meta.num_frames, 21, 2), np.nan) for side in truth}
-    for t, frame in enumerate(detections):
-        nearest: dict[str, float] = {}
-        for det in frame:
-            if det.recovered:
-                continue
-            distance = {side: float(np.median(np.linalg.norm(project(truth[side][t], K) - det.keypoints_2d, axis=1)))
-                        for side in truth if np.isfinite(truth[side][t]).all() and (truth[side][t][:, 2] > 0).all()}  # fmt: skip
-            if distance:
-                side = min(distance, key=distance.get)
-                if distance[side] < nearest.get(side, np.inf):
-                    nearest[side] = distance[side]
-                    out[side][t] = det.keypoints_2d
-    return out
 
 
 def measure_episode(repo: Path, name: str, params: dict) -> list[dict]:
@@ -348,7 +294,7 @@ def main() -> None:
     else:
         work = args.keep or Path(tempfile.mkdtemp(prefix="egodex_truth_"))
         work.mkdir(parents=True, exist_ok=True)
-        repo, episodes = prepare(work, args.folder, args.max_side_px, parse_set(args.set))
+        repo, episodes = prepare(work, args.folder, args.max_side_px, workspace.parse_overrides(args.set))
         print(f"# {len(episodes)} episodes from {args.folder}, working size {args.max_side_px} px, run in {repo}", flush=True)
         run_rules(repo, episodes, args.cores)
     params = yaml.safe_load((repo / "params.yaml").read_text())

@@ -23,15 +23,12 @@ under translation. Every draw is seeded (``--seed``).
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from ego2robot.io import video  # noqa: E402
+from ego2robot.io import video
 
 ROLL_HZ = 0.35  # head roll, about one sway every 3 s
 PAN_HZ = (0.23, 0.31)  # sideways and up-down pan

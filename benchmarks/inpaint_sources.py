@@ -32,16 +32,16 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ego2robot import config
+from ego2robot.evaluation import completion as protocol
+from ego2robot.evaluation.image_metrics import psnr
+from ego2robot.evaluation.workspace import REAL_CLIPS
+from ego2robot.visual.removal import registration
+from ego2robot.visual.removal.fill import inpaint_video
+from ego2robot.visual.removal.regions import person_free
+from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 
-import real_visual  # noqa: E402
-
-from ego2robot.visual.metrics import psnr  # noqa: E402
-from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
-from ego2robot.visual.removal import registration  # noqa: E402
-from ego2robot.visual.removal.fill import inpaint_video  # noqa: E402
-from ego2robot.visual.removal.regions import person_free  # noqa: E402
-from ego2robot.visual.removal.settings import BuiltinInpainterSettings  # noqa: E402
+PARAMS = config.load_params()
 
 BEFORE = {"max_sources": 16, "near_sources": 0, "ransac_max_iters": 2000, "max_context_error": 0.0}
 BEFORE_GRID_SIGMA_PX = float("inf")  # every flow-fill scale blurred at full resolution
@@ -55,14 +55,14 @@ def fill_psnrs(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, settin
     out = []
     for t in targets:
         compared = masks[t] & ~person[t]
-        if compared.sum() >= real_visual.MIN_COMPARED_PX:
+        if compared.sum() >= protocol.MIN_COMPARED_PX:
             out.append(psnr(filled[t], frames[t], compared))
     return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--videos", nargs="+", type=Path, default=real_visual.DEFAULT_VIDEOS)
+    parser.add_argument("--videos", nargs="+", type=Path, default=REAL_CLIPS)
     parser.add_argument("--window", type=int, default=120)
     parser.add_argument("--step", type=int, default=3)
     parser.add_argument("--repeats", type=int, default=2)
@@ -71,16 +71,15 @@ def main() -> None:
     clips = [v for v in args.videos if v.exists()]
     if not clips:
         sys.exit(f"no clip found among {[str(v) for v in args.videos]}")
-    shipped = dict((real_visual.PARAMS["inpaint"].get("settings") or {}).get("builtin") or {})
+    shipped = dict((PARAMS["inpaint"].get("settings") or {}).get("builtin") or {})
     settings = {"before": ({**shipped, **BEFORE}, BEFORE_GRID_SIGMA_PX), "after": (shipped, registration.FLOW_FILL_GRID_SIGMA_PX)}
-    shapes = real_visual.arm_shapes("right-000")
+    shapes = protocol.arm_shapes("right-000", PARAMS)
     windows = []
     for index, clip in enumerate(clips):
-        frames = real_visual.window(clip, args.window)
+        frames = protocol.window(clip, args.window, PARAMS)
         height, width = frames.shape[1:3]
-        masks = real_visual.pasted_masks(shapes, (width, height), len(frames), args.seed + index, 0.2)
-        with PersonPrior() as prior:
-            person = np.stack([person_pixels(prior(f)) for f in frames])
+        masks = protocol.pasted_masks(shapes, (width, height), len(frames), args.seed + index, 0.2)
+        person = protocol.person_masks(frames)
         windows.append((clip, frames, masks, person))
     psnrs: dict[str, list[float]] = {name: [] for name in settings}
     times: dict[str, list[float]] = {name: [] for name in settings}

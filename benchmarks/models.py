@@ -23,7 +23,6 @@ it. Last line (medians over sizes):
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -31,11 +30,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-from ego2robot import config  # noqa: E402
-from ego2robot.sources import synthetic  # noqa: E402
+from ego2robot import config
+from ego2robot.sources import synthetic
 
 PARAMS = config.load_params()
 PROMPT = PARAMS["masks"]["text_prompt"]
@@ -51,7 +47,7 @@ def full_size_sam3(folder: Path) -> Path:
         Sam3VideoProcessor,
     )
 
-    from tests.tiny_models import clip_tokenizer
+    from ego2robot.evaluation.offline_models import clip_tokenizer
 
     Sam3VideoModel(Sam3VideoConfig()).save_pretrained(folder)
     Sam3VideoProcessor(image_processor=Sam3ImageProcessor(), video_processor=Sam2VideoVideoProcessor(size={"height": 1008, "width": 1008}),

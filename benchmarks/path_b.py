@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import tempfile
 import time
@@ -50,17 +49,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-from ego2robot import config  # noqa: E402
-from ego2robot.hands import stage  # noqa: E402
-from ego2robot.sources import video as video_source  # noqa: E402
-from ego2robot.sources.common import safe_id  # noqa: E402
+from ego2robot import config
+from ego2robot.evaluation import workspace
+from ego2robot.evaluation.completion import VIDEO_SOURCE as SOURCE
+from ego2robot.hands import stage
+from ego2robot.sources import video as video_source
+from ego2robot.sources.common import safe_id
 
 PARAMS = config.load_params()
-SHARED_DATA = Path(os.environ.get("EGO2ROBOT_SHARED_DATA", REPO.parent / "shared" / "data"))
-DEFAULT_VIDEOS = [SHARED_DATA / "ego_kitchen_grill.mp4", SHARED_DATA / "human_hand_video.mp4"]
+DEFAULT_VIDEOS = workspace.REAL_CLIPS
 L1_REASONS = {"no_hand", "ik_error", "robot_not_visible", "self_collision", "cross_arm_contacts",
               "robot_mask_too_large", "person_visible", "unstable_short_run"}  # fmt: skip
 BONES = ((0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (5, 9), (9, 10), (10, 11), (11, 12),
@@ -161,11 +158,7 @@ def contact_sheet(result: dict, out: Path, rows: int = 4, cols: int = 4) -> None
 def configure_workdir(repo: Path, videos_folder: Path, max_duration_s: float | None, robots: list[str],
                       distortion: dict | None) -> None:  # fmt: skip
     """The clips as the copy's only (video) source, with this run's hands settings."""
-    from real_visual import SOURCE
-
-    from tests.helpers import set_params
-
-    set_params(repo, {"sources": {"synthetic": {"enabled": False},
+    workspace.set_params(repo, {"sources": {"synthetic": {"enabled": False},
                                   SOURCE: {"enabled": True, "path": str(videos_folder), "max_duration_s": max_duration_s,
                                            "distortion": distortion}},
                       "robots": {"use": robots},
@@ -175,9 +168,7 @@ def configure_workdir(repo: Path, videos_folder: Path, max_duration_s: float | N
 def update_workdir(repo: Path) -> None:
     """Copy the working tree's files over a kept run's copy (``--update``): Snakemake then
     reruns only the jobs whose code or parameters changed."""
-    from tests.helpers import copy_tree_files
-
-    copy_tree_files(repo)
+    workspace.copy_tree_files(repo)
 
 
 def curated_shares(repo: Path, videos: list[Path]) -> dict[str, float]:
@@ -186,9 +177,8 @@ def curated_shares(repo: Path, videos: list[Path]) -> dict[str, float]:
     import collections
 
     import pyarrow.parquet as pq
-    from real_visual import SOURCE, first_morphology
 
-    morphology = first_morphology(repo)
+    morphology = workspace.first_morphology(repo)
     frames_file = repo / "data" / "curate" / SOURCE / morphology / "frames.parquet"
     if not frames_file.is_file():
         print(f"# no {frames_file.relative_to(repo)}: curation did not run")
@@ -219,21 +209,19 @@ def run_curated(args: argparse.Namespace, videos: list[Path]) -> dict[str, float
     of a kept one (``--workdir DIR``, brought up to date first with ``--update``)."""
     import shutil
 
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    from real_visual import prepare_workdir, run_workflow
-
     if args.workdir is not None:
         repo = args.workdir / "repo"
         if args.update:
             update_workdir(repo)
             configure_workdir(repo, args.workdir / "videos", args.max_duration_s, args.robots, args.distortion)
-            run_workflow(repo, args.cores)
+            workspace.run_snakemake(repo, ["all"], args.cores, "path_b_snakemake.log")
         return curated_shares(repo, videos)
     work = Path(tempfile.mkdtemp(prefix="path_b_")) if args.keep is None else args.keep
     try:
-        repo = prepare_workdir(work, videos, args.max_duration_s, args.robots)
+        repo = workspace.video_source_repo(work, videos, args.max_duration_s, args.robots, SOURCE)
+        print(f"# workflow: {workspace.describe_tree()}, copied to {repo}", flush=True)
         configure_workdir(repo, work / "videos", args.max_duration_s, args.robots, args.distortion)
-        run_workflow(repo, args.cores)
+        workspace.run_snakemake(repo, ["all"], args.cores, "path_b_snakemake.log")
         return curated_shares(repo, videos)
     finally:
         if args.keep is None:

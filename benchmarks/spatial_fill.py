@@ -30,24 +30,23 @@ Last line (medians over clips):
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from ego2robot import config
+from ego2robot.evaluation import completion as protocol
+from ego2robot.evaluation.image_metrics import pooled_psnr
+from ego2robot.evaluation.workspace import REAL_CLIPS
+from ego2robot.visual.homography import FrameTracker
+from ego2robot.visual.removal.fill import inpaint_video
+from ego2robot.visual.removal.regions import fill_regions
+from ego2robot.visual.removal.registration import tracker_settings
+from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 
-import real_visual  # noqa: E402
-
-from ego2robot.visual.homography import FrameTracker  # noqa: E402
-from ego2robot.visual.person_prior import PersonPrior, person_pixels  # noqa: E402
-from ego2robot.visual.removal.fill import inpaint_video  # noqa: E402
-from ego2robot.visual.removal.regions import fill_regions  # noqa: E402
-from ego2robot.visual.removal.registration import tracker_settings  # noqa: E402
-from ego2robot.visual.removal.settings import BuiltinInpainterSettings  # noqa: E402
+PARAMS = config.load_params()
 
 VARIANTS = {
     "telea": {"spatial_method": "telea", "spatial_carry": False},
@@ -58,8 +57,8 @@ VARIANTS = {
 
 def held_still_masks(shape_episode: str, size: tuple[int, int], length: int) -> np.ndarray:
     """(length, H, W) bool: the episode's middle arm mask, fitted to ``size`` = (W, H), in every frame."""
-    shapes = real_visual.arm_shapes(shape_episode)
-    fitted = real_visual.fitted_shape(shapes[len(shapes) // 2], size) > 0
+    shapes = protocol.arm_shapes(shape_episode, PARAMS)
+    fitted = protocol.fitted_shape(shapes[len(shapes) // 2], size) > 0
     return np.repeat(fitted[None], length, axis=0)
 
 
@@ -79,25 +78,24 @@ def flicker(frames: np.ndarray, where: np.ndarray, steps: list[np.ndarray | None
             continue
         warped = cv2.warpPerspective(frames[t], H, (width, height))
         both = where[t + 1] & (cv2.warpPerspective(where[t].astype(np.uint8), H, (width, height)) > 0)
-        if both.sum() >= real_visual.MIN_COMPARED_PX:
+        if both.sum() >= protocol.MIN_COMPARED_PX:
             values.append(float(np.abs(warped[both].astype(int) - frames[t + 1][both].astype(int)).mean()))
     return float(np.median(values)) if values else float("nan")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--videos", nargs="+", type=Path, default=real_visual.DEFAULT_VIDEOS)
+    parser.add_argument("--videos", nargs="+", type=Path, default=REAL_CLIPS)
     parser.add_argument("--window", type=int, default=40)
     parser.add_argument("--shapes-episode", default="right-000")
     args = parser.parse_args()
-    shipped = (real_visual.PARAMS["inpaint"].get("settings") or {}).get("builtin") or {}
+    shipped = (PARAMS["inpaint"].get("settings") or {}).get("builtin") or {}
     results: dict[str, dict[str, list[float]]] = {v: {"psnr": [], "texture": [], "flicker": [], "s": []} for v in VARIANTS}
     for clip in args.videos:
-        frames = real_visual.window(clip, args.window)
+        frames = protocol.window(clip, args.window, PARAMS)
         height, width = frames.shape[1:3]
         masks = held_still_masks(args.shapes_episode, (width, height), len(frames))
-        with PersonPrior() as prior:
-            person = np.stack([person_pixels(prior(f)) for f in frames])
+        person = protocol.person_masks(frames)
         s = BuiltinInpainterSettings.from_dict(shipped)
         regions = fill_regions(masks, s.mask_dilation_px)
         grey = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames])
@@ -115,10 +113,10 @@ def main() -> None:
               f" real flicker {real:.2f}, real texture {real_texture:.2f}")  # fmt: skip
         for name, result in filled.items():
             where = unseen.any(axis=(1, 2))
-            squared = np.concatenate([((result.frames[t].astype(float) - frames[t].astype(float)) ** 2)[unseen[t]].ravel()
-                                      for t in np.flatnonzero(where)])  # fmt: skip
+            squared = [((result.frames[t].astype(float) - frames[t].astype(float)) ** 2)[unseen[t]].ravel()
+                       for t in np.flatnonzero(where)]  # fmt: skip
             value = {
-                "psnr": float(10 * np.log10(255.0**2 / squared.mean())),
+                "psnr": pooled_psnr(squared),
                 "texture": float(np.mean([texture(result.frames[t], unseen[t]) for t in np.flatnonzero(where)]) / real_texture),
                 "flicker": flicker(result.frames, unseen, steps) - real,
             }

@@ -49,10 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-from tests.helpers import copy_repo, set_params  # noqa: E402
+from ego2robot.evaluation.workspace import copy_repo, set_params
 
 EGODEX_HOURS = 829.0  # EgoDex release (real-formats.md)
 EGODEX_FPS = 30.0

@@ -34,11 +34,11 @@ from pathlib import Path
 import numpy as np
 
 from ego2robot import config
+from ego2robot.evaluation.image_metrics import mask_iou, psnr
 from ego2robot.geometry.camera import invert_transform, project, transform_points
 from ego2robot.io import tables, video
 from ego2robot.render.camera import pixel_rays
 from ego2robot.sources import synthetic
-from ego2robot.visual.metrics import mask_iou, psnr
 from ego2robot.visual.removal.fill import inpaint_video
 from ego2robot.visual.removal.spatial import inpaint_spatial
 from ego2robot.visual.stage import segment_episode

@@ -1,9 +1,9 @@
-"""CPU time of the test workflows' fill (``tests.helpers.TEST_INPAINT``) against the shipped
+"""CPU time of the test workflows' fill (``ego2robot.evaluation.workspace.TEST_INPAINT``) against the shipped
 settings, side by side on the shared finished run's bimanual episode.
 
 Every workflow a test runs fills its episodes with ``TEST_INPAINT`` (docs/testing.md). Here
 the built-in fill (:func:`ego2robot.visual.removal.fill.inpaint_video`) runs on the rendered frames
-and ground-truth arm masks of ``bimanual-000`` as ``tests.helpers.SHARED_RUN`` configures it
+and ground-truth arm masks of ``bimanual-000`` as ``workspace.SHARED_RUN`` configures it
 (160 × 120 px, 2 s at 15 fps), alternately with three settings, ``--repeats`` times each, in
 one process with one native thread:
 
@@ -24,19 +24,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
-from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # one native thread, as in an xdist worker on 2 cores
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
 
 from ego2robot import config  # noqa: E402
+from ego2robot.evaluation.workspace import SHARED_RUN, TEST_INPAINT  # noqa: E402
+from ego2robot.sources import synthetic  # noqa: E402
 from ego2robot.visual.removal.fill import inpaint_video  # noqa: E402
-from tests.helpers import SHARED_RUN, TEST_INPAINT, generated_episode  # noqa: E402
 
 
 def main() -> None:
@@ -44,7 +41,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     params = config.load_params()
-    episode = generated_episode({**params["sources"]["synthetic"], **SHARED_RUN["sources"]["synthetic"]}, "bimanual-000")
+    episode = synthetic.generate({**params["sources"]["synthetic"], **SHARED_RUN["sources"]["synthetic"]}, "synthetic",
+                                 "bimanual-000")  # fmt: skip
     frames, masks = episode.rendered.rgb, episode.rendered.arm_mask
     shipped = params["inpaint"]["settings"]["builtin"]
     test = {**shipped, **TEST_INPAINT["inpaint"]["settings"]["builtin"]}
