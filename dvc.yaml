@@ -19,6 +19,10 @@ stages:
       - hands
       - segment
       - vlm
+      # The gripper width that the built-in segmentation cuts at (config.grasp_params).
+      - action.virtual_fingertip
+      - action.min_width_m
+      - action.min_cross_norm_m
       # A.1's mask filter runs the masks stage's segmenter: every masks key it reads (not
       # postprocess.temporal_close_frames, which it turns off; config.mask_filter_params).
       - masks.segmenter

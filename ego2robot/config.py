@@ -107,6 +107,13 @@ def with_builtin_segmenter(masks: dict[str, Any], **overrides: Any) -> dict[str,
     return {**masks, "settings": settings}
 
 
+def grasp_params(params: dict[str, Any]) -> dict[str, Any]:
+    """The keys of the ``action`` section the gripper's width reads (Eq. 1–3), which Path B's
+    segment step also computes: passed alone, so that an action filter's edit does not rerun
+    the segmentation (``ego2robot.action.trajectory.grasp_settings`` reads them)."""
+    return {key: params["action"][key] for key in ("virtual_fingertip", "min_width_m", "min_cross_norm_m")}
+
+
 def mask_filter_params(masks: dict[str, Any], max_side_px: int) -> dict[str, Any]:
     """The ``masks`` section as A.1's mask filter (Path B's ``hands`` stage) runs the segmenter.
 

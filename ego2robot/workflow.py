@@ -279,7 +279,8 @@ def segment_job(smk: Any) -> None:
     """Checkpoint ``segment_video``: ``data/segments/{source}/{video}.json``."""
     from ego2robot.hands import stage
 
-    segments = stage.run_segment(smk.input.hands, smk.output.segments, smk.params.segment, smk.params.vlm)
+    segments = stage.run_segment(smk.input.hands, smk.output.segments, smk.params.segment, smk.params.vlm,
+                                 smk.params.grasp)
     log.info("%s/%s: %d episode(s)", smk.wildcards.source, smk.wildcards.video, len(segments))
 
 

@@ -13,3 +13,11 @@ def shipped_settings(cls, **overrides):
     for key in cls.params_key.split("."):
         node = node[key]
     return cls.from_params({**node, **overrides})
+
+
+def shipped_grasp() -> dict[str, float]:
+    """:func:`ego2robot.action.retarget.grasp_frames`' keyword arguments from the shipped
+    ``action`` section."""
+    from ego2robot.action.trajectory import grasp_settings
+
+    return grasp_settings(config.grasp_params(config.load_params()))

@@ -13,6 +13,9 @@ from ego2robot import config
 from ego2robot.action import camera_actions, filters, gaps, retarget
 from ego2robot.action.trajectory import align_hand, keypoints_to_world
 from ego2robot.sim import human_hand
+from tests.shipped_settings import shipped_grasp
+
+GRASP = shipped_grasp()  # the action section of the shipped params.yaml
 
 ACTION = config.load_params()["action"]
 
@@ -43,7 +46,7 @@ def _hand(thumb, index, middle, wrist) -> np.ndarray:
 @pytest.mark.parametrize("side, s", [("right", 1.0), ("left", -1.0)])
 def test_eq_1_to_3_by_hand(side, s):
     thumb, index, middle, wrist = [0.02, 0.05, 0.01], [0.03, -0.01, 0.0], [0.04, -0.02, -0.01], [-0.06, 0.0, 0.0]
-    g = retarget.grasp_frames(_hand(thumb, index, middle, wrist), side)
+    g = retarget.grasp_frames(_hand(thumb, index, middle, wrist), side, **GRASP)
     vf = np.array([0.7 * 0.03 + 0.3 * 0.04, 0.7 * -0.01 + 0.3 * -0.02, 0.3 * -0.01])
     tcp = (np.array(thumb) + vf) / 2
     w = np.sqrt(((np.array(thumb) - vf) ** 2).sum())
@@ -59,8 +62,8 @@ def test_eq_1_to_3_by_hand(side, s):
 
 def test_handedness_flips_jaw_axis_and_normal():
     kp = _hand([0.02, 0.05, 0.01], [0.03, -0.01, 0.0], [0.04, -0.02, -0.01], [-0.06, 0.0, 0.0])
-    right = retarget.grasp_frames(kp, "right").rotation[0]
-    left = retarget.grasp_frames(kp, "left").rotation[0]
+    right = retarget.grasp_frames(kp, "right", **GRASP).rotation[0]
+    left = retarget.grasp_frames(kp, "left", **GRASP).rotation[0]
     np.testing.assert_allclose(left[:, 2], -right[:, 2], atol=1e-12)
     np.testing.assert_allclose(left[:, 1], -right[:, 1], atol=1e-12)
     np.testing.assert_allclose(left[:, 0], right[:, 0], atol=1e-12)  # approach is the same
@@ -69,7 +72,7 @@ def test_handedness_flips_jaw_axis_and_normal():
 @settings(max_examples=200, deadline=None)
 @given(arrays(np.float64, (4, 3), elements=st.floats(-0.3, 0.3)), st.sampled_from(["left", "right"]))
 def test_rotation_is_proper_orthonormal(points, side):
-    g = retarget.grasp_frames(_hand(*points), side)
+    g = retarget.grasp_frames(_hand(*points), side, **GRASP)
     if not g.frozen[0]:
         R = g.rotation[0]
         np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-9)
@@ -84,7 +87,7 @@ def test_freeze_fires_exactly_in_degenerate_cases():
     barely[4] = barely[8] + [0.0, 0.0101, 0.0]  # w = 0.0101 ≥ 0.01
     collinear = good.copy()
     collinear[0] = collinear[8] - 2 * (collinear[4] - collinear[8])  # d ∥ z: z × d = 0
-    g = retarget.grasp_frames(np.stack([good, narrow, barely, collinear, good]), "right")
+    g = retarget.grasp_frames(np.stack([good, narrow, barely, collinear, good]), "right", **GRASP)
     np.testing.assert_array_equal(g.frozen, [False, True, False, True, False])
     np.testing.assert_allclose(g.rotation[1], g.rotation[0])  # frozen to the last valid
     np.testing.assert_allclose(g.rotation[3], g.rotation[2])
@@ -109,7 +112,7 @@ def _synthetic_hand(n=200, fps=30.0):
 
 
 def _truth(keypoints):
-    g = retarget.grasp_frames(keypoints, "right")
+    g = retarget.grasp_frames(keypoints, "right", **GRASP)
     return g.position, g.width
 
 
@@ -235,7 +238,7 @@ def test_action_stage_on_synthetic_episode_matches_ground_truth(synthetic_episod
     table = tables.read_table(out, tables.GRIPPER_SCHEMA)
     for side in synthetic_episode.meta.hands:
         arrays = tables.gripper_arrays(table, side)
-        truth = retarget.grasp_frames(synthetic_episode.animation.keypoints_world(side), side)
+        truth = retarget.grasp_frames(synthetic_episode.animation.keypoints_world(side), side, **GRASP)
         assert arrays["valid"].all()
         assert np.median(np.linalg.norm(arrays["position"] - truth.position, axis=1)) < 0.01
         assert np.median(np.abs(arrays["width"] - truth.width)) < 0.005

@@ -10,13 +10,16 @@ from ego2robot.action import retarget
 from ego2robot.geometry.plane import plane_depth
 from ego2robot.sim.scene import TABLE_TOP_Z
 from ego2robot.visual import depth
+from tests.shipped_settings import shipped_grasp
+
+GRASP = shipped_grasp()  # the action section of the shipped params.yaml
 
 
 def test_plane_fit_and_depth_on_the_synthetic_table(synthetic_episode):
     ep = synthetic_episode
     points = []
     for side in ep.meta.hands:
-        grasp = retarget.grasp_frames(ep.animation.keypoints_world(side), side)
+        grasp = retarget.grasp_frames(ep.animation.keypoints_world(side), side, **GRASP)
         events = depth.grasp_events(grasp.width)
         assert len(events) >= 2  # a grasp and a release
         points.append(grasp.position[events])

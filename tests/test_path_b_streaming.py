@@ -168,7 +168,8 @@ def test_streamed_hands_stage_equals_the_in_memory_computation(tmp_path, plugins
     monkeypatch.setattr(vlm_client, "ChatClient", Recorder)
     segment = {**PARAMS["segment"], "method": "vlm", "presplit_s": 0.5}
     vlm = {**PARAMS["vlm"], "endpoint": "http://unused", "sample_fps": 20.0, "max_image_side_px": 64}
-    stage.run_segment(tmp_path / "streamed", tmp_path / "segments.json", segment, vlm)
+    stage.run_segment(tmp_path / "streamed", tmp_path / "segments.json", segment, vlm,
+                      config.grasp_params(config.load_params()))
     decoded = video.read_frames(tmp_path / "streamed/rgb.mp4")
     duration = 20 / FPS
     expected = [[vlm_client.downscale(decoded[min(int(s * FPS), 19)], 64) for s in np.arange(a, min(a + 0.5, duration), 1 / 20)]

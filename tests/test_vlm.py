@@ -163,7 +163,8 @@ def test_segment_checkpoint_makes_the_episodes_the_answers_describe(serve, tmp_p
     client, script, _ = serve(("status", 500), ("ok", first), ("ok", second))
     segment = {**PARAMS["segment"], "presplit_s": 4.0}
     vlm = {**PARAMS["vlm"], "endpoint": client.settings.endpoint, "model": "test-model", "backoff_s": 0.01}
-    segments = stage.run_segment(tmp_path / "hands", tmp_path / "segments.json", segment, vlm)
+    segments = stage.run_segment(tmp_path / "hands", tmp_path / "segments.json", segment, vlm,
+                      config.grasp_params(config.load_params()))
     fps = ep.meta.fps
     assert [(s["instruction"], s["start_frame"], s["end_frame"]) for s in segments] == [
         ("reach for the object", round(0.5 * fps), round(2.5 * fps)),

@@ -46,12 +46,14 @@ def grasp_frames(
     keypoints: np.ndarray,
     side: str,
     *,
-    index_weight: float = 0.7,
-    middle_weight: float = 0.3,
-    min_width: float = 0.01,
-    min_cross_norm: float = 1e-4,
+    index_weight: float,
+    middle_weight: float,
+    min_width: float,
+    min_cross_norm: float,
 ) -> GraspTrajectory:
-    """Eq. 1–3 on a (T, 21, 3) keypoint sequence of the ``side`` hand (any one frame)."""
+    """Eq. 1–3 on a (T, 21, 3) keypoint sequence of the ``side`` hand (any one frame); the
+    weights and thresholds are ``action.virtual_fingertip``, ``action.min_width_m`` and
+    ``action.min_cross_norm_m`` (:func:`ego2robot.action.trajectory.grasp_settings`)."""
     keypoints = np.asarray(keypoints, dtype=np.float64)
     if keypoints.ndim != 3 or keypoints.shape[1:] != (21, 3):
         raise ShapeError("keypoints", "(T, 21, 3)", keypoints.shape)

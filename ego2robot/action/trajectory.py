@@ -69,6 +69,15 @@ class ActionSettings:
     gaps: GapSettings
 
 
+def grasp_settings(action: dict[str, Any]) -> dict[str, float]:
+    """The keyword arguments of :func:`retarget.grasp_frames` from the ``action`` section (or
+    the keys Eq. 1–3 read alone, :func:`ego2robot.config.grasp_params`, as Path B's segment
+    step gets them)."""
+    vf = VirtualFingertipSettings.from_params(action["virtual_fingertip"])
+    return {"index_weight": vf.index_weight, "middle_weight": vf.middle_weight,
+            "min_width": float(action["min_width_m"]), "min_cross_norm": float(action["min_cross_norm_m"])}  # fmt: skip
+
+
 @dataclass
 class HandTrajectory:
     """Per-frame gripper trajectory of one hand (T frames)."""

@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 
 from ego2robot.action import retarget
-from ego2robot.action.trajectory import keypoints_to_world
+from ego2robot.action.trajectory import grasp_settings, keypoints_to_world
 from ego2robot.config import mask_filter_params
 from ego2robot.geometry.ego_motion import estimate_camera_motion
 from ego2robot.hands import make_estimator
@@ -299,9 +299,10 @@ def run_hands(source: str, video_id: str, cfg: dict[str, Any], params: dict[str,
     return meta
 
 
-def grasp_cycles(folder: str | Path) -> list[tuple[int, int]]:
+def grasp_cycles(folder: str | Path, grasp: dict[str, float]) -> list[tuple[int, int]]:
     """[start, end) frames of the built-in segmentation: the video cut halfway between each
-    release and the next grasp of any hand (one piece without such a pair)."""
+    release and the next grasp of any hand (one piece without such a pair). ``grasp``: the
+    gripper width's settings (:func:`ego2robot.action.trajectory.grasp_settings`)."""
     folder = Path(folder)
     meta = episode_io.read_meta(folder)
     T_world_cam = tables.camera_poses(tables.read_table(folder / "camera.parquet", tables.CAMERA_SCHEMA))
@@ -311,7 +312,7 @@ def grasp_cycles(folder: str | Path) -> list[tuple[int, int]]:
         arrays = tables.hand_arrays(table, side, meta.num_frames)
         ok = arrays["valid"]
         world = np.where(ok[:, None, None], keypoints_to_world(arrays["keypoints"], T_world_cam), np.nan)
-        width = np.where(ok, retarget.grasp_frames(np.nan_to_num(world), side).width, np.nan)
+        width = np.where(ok, retarget.grasp_frames(np.nan_to_num(world), side, **grasp).width, np.nan)
         mid = 0.5 * (np.nanmin(width) + np.nanmax(width)) if np.isfinite(width).any() else np.nan
         for frame in grasp_events(width):
             closing = np.isfinite(width[frame]) and width[frame] < mid
@@ -346,9 +347,11 @@ def merge_short_pieces(pieces: list[tuple[int, int]], min_frames: int) -> list[t
     return [p for p in pieces if p[1] - p[0] >= min_frames]
 
 
-def run_segment(folder: str | Path, out_file: str | Path, segment: dict[str, Any], vlm: dict[str, Any]) -> list[dict[str, Any]]:
+def run_segment(folder: str | Path, out_file: str | Path, segment: dict[str, Any], vlm: dict[str, Any],
+                grasp: dict[str, Any]) -> list[dict[str, Any]]:
     """Checkpoint ``segment_video``: ``segments.json`` = [{episode, start_frame, end_frame,
-    instruction}] for one tracked video ([] with a reason when it has no hand)."""
+    instruction}] for one tracked video ([] with a reason when it has no hand). ``grasp``:
+    the keys of the ``action`` section the gripper width reads (``config.grasp_params``)."""
     folder = Path(folder)
     segment_settings, vlm_settings = SegmentSettings.from_params(segment), VLMSettings.from_params(vlm)
     meta = episode_io.read_meta(folder)
@@ -360,7 +363,7 @@ def run_segment(folder: str | Path, out_file: str | Path, segment: dict[str, Any
         result["method"] = "vlm"
     else:
         min_frames = max(1, int(round(segment_settings.min_subtask_s * meta.fps)))
-        pieces = merge_short_pieces(grasp_cycles(folder), min_frames)
+        pieces = merge_short_pieces(grasp_cycles(folder, grasp_settings(grasp)), min_frames)
         result["segments"] = [{"start_frame": a, "end_frame": b, "instruction": meta.instruction} for a, b in pieces]
         result["method"] = "grasp_cycles"
     for k, seg in enumerate(result["segments"]):

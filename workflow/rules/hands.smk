@@ -45,6 +45,7 @@ checkpoint segment_video:
     params:
         segment=PARAMS["segment"],
         vlm=PARAMS["vlm"],
+        grasp=e2r_config.grasp_params(PARAMS),
     script:
         "../scripts/segment.py"
 
