@@ -1,19 +1,20 @@
 """The package's import layers: no import loop between its packages or its files, no module
 too long to find one's way in, and ``config.py`` at the bottom (it imports only ``errors``).
 
-The imports are read from the source with :mod:`ast`, nothing is imported: every ``import``
-and ``from ... import`` anywhere in a file, those inside functions (lazy imports) included,
-relative ones resolved. ``from ego2robot.io import episode`` is the module
+The imports are read from the source with :mod:`ast` (the code-input scan's
+``import_graph``), nothing is imported: every ``import`` and ``from ... import`` anywhere in
+a file, those inside functions (lazy imports) included, relative ones resolved; modules a
+file names in strings (plug-ins, adapters) are not imports here. ``from ego2robot.io import episode`` is the module
 ``ego2robot/io/episode.py`` when that file exists, else a name of ``ego2robot/io/__init__.py``.
 A package is ``ego2robot.<name>`` (a folder or a top-level module such as ``config``).
 """
 
 from __future__ import annotations
 
-import ast
 from functools import cache
 from pathlib import Path
 
+from ego2robot.versioning import code_inputs
 from tests.helpers import REPO
 
 PACKAGE = "ego2robot"
@@ -22,43 +23,15 @@ MAX_LINES = 600
 
 def _modules() -> dict[str, Path]:
     """Dotted module name → file, for every ``.py`` file of the package."""
-    out = {}
-    for path in sorted((REPO / PACKAGE).rglob("*.py")):
-        parts = list(path.relative_to(REPO).with_suffix("").parts)
-        if parts[-1] == "__init__":
-            parts.pop()
-        out[".".join(parts)] = path
-    return out
+    return {code_inputs.module_name(REPO, path): path for path in sorted((REPO / PACKAGE).rglob("*.py"))}
 
 
 @cache
 def import_graph() -> dict[str, frozenset[str]]:
-    """Module → the package modules it imports anywhere in its file."""
-    modules = _modules()
-    graph = {}
-    for name, path in modules.items():
-        is_package = path.name == "__init__.py"
-        found: set[str] = set()
-        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
-            if isinstance(node, ast.Import):
-                targets = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                if node.level:
-                    base = name.split(".") if is_package else name.split(".")[:-1]
-                    base = base[: len(base) - (node.level - 1)]
-                    target = ".".join(base + ([node.module] if node.module else []))
-                else:
-                    target = node.module or ""
-                targets = [f"{target}.{a.name}" if f"{target}.{a.name}" in modules else target for a in node.names]
-            else:
-                continue
-            for target in targets:
-                while target and target not in modules:  # a name inside a module: the module
-                    target = target.rpartition(".")[0]
-                if target.split(".")[0] == PACKAGE and target != name:
-                    found.add(target)
-        graph[name] = frozenset(found)
-    return graph
+    """Module → the package modules its import statements name anywhere in its file
+    (``ego2robot.versioning.code_inputs.import_graph``: a package's ``__init__`` counts where
+    a statement imports from it)."""
+    return {name: frozenset(imported) for name, imported in code_inputs.import_graph(REPO).items()}
 
 
 def _package(module: str) -> str:

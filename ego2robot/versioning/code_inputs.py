@@ -122,8 +122,9 @@ def _plugin_group_modules(root: Path, node: ast.Call) -> set[str]:
 
 
 @cache
-def parse_imports(root: Path, path: Path) -> ModuleImports:
-    """The package modules ``path`` imports (dotted names; parents not yet added)."""
+def parse_imports(root: Path, path: Path, named: bool = True) -> ModuleImports:
+    """The package modules ``path`` imports (dotted names; parents not yet added); with
+    ``named`` also those it names in strings (what it may import by name)."""
     tree = ast.parse(path.read_text(), filename=str(path))
     current = module_name(root, path)
     is_package = path.name == "__init__.py"
@@ -139,12 +140,14 @@ def parse_imports(root: Path, path: Path) -> ModuleImports:
                 found |= {alias.name for alias in item.names}
             elif isinstance(item, ast.ImportFrom):
                 found |= set(_resolve_from(root, current, item, is_package))
-            elif isinstance(item, ast.Constant):
+            elif named and isinstance(item, ast.Constant):
                 found |= _string_module(root, item)
-            elif isinstance(item, ast.Call):
+            elif named and isinstance(item, ast.Call):
                 found |= _plugin_group_modules(root, item)
             stack.extend(ast.iter_child_nodes(item))
-        return frozenset(m for m in found if module_file(root, m) is not None)
+        # `from ego2robot.io import tables` names the module; `from x.y import name`, x.y.
+        resolved = {m if module_file(root, m) is not None else m.rpartition(".")[0] for m in found}
+        return frozenset(m for m in resolved if module_file(root, m) is not None)
 
     by_function: dict[str, frozenset[str]] = {}
     names_by_function: dict[str, frozenset[str]] = {}
@@ -233,11 +236,14 @@ def script_code_inputs(root: Path, script: Path) -> list[str]:
     return sorted(str(f) for f in files)
 
 
-def import_graph(root: Path) -> dict[str, set[str]]:
-    """Every package module → the package modules it imports anywhere (lazy ones too), for
-    the layering tests: parents' ``__init__`` files are not added."""
+def import_graph(root: Path, named: bool = False) -> dict[str, set[str]]:
+    """Every package module → the package modules its import statements name anywhere
+    (lazy ones too; with ``named`` also the modules it names in strings), for the layering
+    tests (tests/test_import_layers.py): parents' ``__init__`` files are not added, a module
+    importing itself is left out."""
     root = Path(root).resolve()
     graph: dict[str, set[str]] = {}
     for path in sorted((root / PACKAGE).rglob("*.py")):
-        graph[module_name(root, path)] = set(parse_imports(root, path).everything)
+        name = module_name(root, path)
+        graph[name] = set(parse_imports(root, path, named).everything) - {name}
     return graph
