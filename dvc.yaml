@@ -57,6 +57,7 @@ stages:
       - ego2robot/hands/association.py
       - ego2robot/hands/detection.py
       - ego2robot/hands/mediapipe_estimator.py
+      - ego2robot/hands/segmentation.py
       - ego2robot/hands/stage.py
       - ego2robot/hands/temporal.py
       - ego2robot/io/__init__.py

@@ -277,19 +277,19 @@ def hands_job(smk: Any) -> None:
 
 def segment_job(smk: Any) -> None:
     """Checkpoint ``segment_video``: ``data/segments/{source}/{video}.json``."""
-    from ego2robot.hands import stage
+    from ego2robot.hands import segmentation
 
-    segments = stage.run_segment(smk.input.hands, smk.output.segments, smk.params.segment, smk.params.vlm,
-                                 smk.params.grasp)
+    segments = segmentation.run_segment(smk.input.hands, smk.output.segments, smk.params.segment, smk.params.vlm,
+                                        smk.params.grasp)
     log.info("%s/%s: %d episode(s)", smk.wildcards.source, smk.wildcards.video, len(segments))
 
 
 def episode_from_segment_job(smk: Any) -> None:
     """Rule ``episode_from_segment``: ``data/episodes/{source}/{video}-{k}``."""
-    from ego2robot.hands import stage
+    from ego2robot.hands import segmentation
 
     episode = f"{smk.wildcards.video}-{smk.wildcards.k}"
-    stage.cut_episode(smk.input.hands, smk.input.segments, episode, smk.output.episode)
+    segmentation.cut_episode(smk.input.hands, smk.input.segments, episode, smk.output.episode)
 
 
 def _dataset_items(smk: Any) -> list[tuple[str, str, str]]:

@@ -45,7 +45,8 @@ def toy(tmp_path) -> Path:
             def job_c(smk):
                 from ego2robot.stage_c import run
             """,
-        "ego2robot/stage_a/__init__.py": "",
+        "ego2robot/stage_a/__init__.py": "def lazy():\n    from ego2robot import lazy_only\n",
+        "ego2robot/lazy_only.py": "",
         "ego2robot/stage_a/core.py": "from . import util\n",
         "ego2robot/stage_a/util.py": "",
         "ego2robot/stage_a.py": "",  # shadowed by the package, as Python does
@@ -75,6 +76,7 @@ def test_a_job_function_counts_its_lazy_imports_and_its_helpers_not_the_other_jo
     assert names == {
         "ego2robot/__init__.py", "ego2robot/errors.py", "ego2robot/workflow.py",
         "ego2robot/stage_a/__init__.py",  # the package, not the shadowed stage_a.py
+        "ego2robot/lazy_only.py",  # stage_a is imported for its names: its functions count
         "ego2robot/stage_b.py",  # through _helper, which job_a calls
         "ego2robot/deep/__init__.py", "ego2robot/deep/module.py",  # `import a.b` runs a's __init__
         "ego2robot/named.py",  # a module named in a string
@@ -84,6 +86,7 @@ def test_a_job_function_counts_its_lazy_imports_and_its_helpers_not_the_other_jo
 
 
 def test_a_script_importing_a_submodule_counts_its_relative_imports(toy):
+    # stage_a/__init__.py runs only its module level here: its lazy import does not count.
     assert code_inputs.script_code_inputs(toy, toy / "scripts/pkg.py") == [
         "ego2robot/__init__.py", "ego2robot/stage_a/__init__.py", "ego2robot/stage_a/core.py",
         "ego2robot/stage_a/util.py"]  # fmt: skip
@@ -92,10 +95,16 @@ def test_a_script_importing_a_submodule_counts_its_relative_imports(toy):
 
 
 def test_the_hands_rule_counts_the_modules_the_issue_found_missing():
-    # Issue 39: the hand-written list of hands_video omitted these, all imported by hands/stage.py.
+    # Issue 39: the hand-written list of hands_video omitted these, all imported by
+    # hands/stage.py then (the segment step's half of it is hands/segmentation.py now).
     files = set(code_inputs.script_code_inputs(REPO, REPO / "workflow/scripts/hands.py"))
-    for name in ("config.py", "action/retarget.py", "action/trajectory.py", "sources/video.py", "sources/common.py"):
+    for name in ("config.py", "sources/video.py", "sources/common.py"):
         assert f"ego2robot/{name}" in files, name
+    segment = set(code_inputs.script_code_inputs(REPO, REPO / "workflow/scripts/segment.py"))
+    for name in ("action/retarget.py", "action/trajectory.py", "hands/segmentation.py", "vlm/subtasks.py"):
+        assert f"ego2robot/{name}" in segment, name
+    # The segment step runs neither the landmarker nor the mask filter's segmenter.
+    assert not {"ego2robot/hands/stage.py", "ego2robot/hands/mediapipe_estimator.py", "ego2robot/visual/stage.py"} & segment
     # The action step runs no visual, hands or rendering code.
     action = code_inputs.script_code_inputs(REPO, REPO / "workflow/scripts/action.py")
     assert not [f for f in action if f.split("/")[1] in {"visual", "hands", "render", "robots", "sim"}], action

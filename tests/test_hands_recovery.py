@@ -11,7 +11,7 @@ from ego2robot.errors import ConfigError
 from ego2robot.hands.association import ConfirmSettings, confirm_recovered
 from ego2robot.hands.detection import Detection
 from ego2robot.hands.mediapipe_estimator import MediaPipeSettings, _from_rotated, _square, _tiles
-from ego2robot.hands.stage import merge_short_pieces
+from ego2robot.hands.segmentation import merge_short_pieces
 from tests.helpers import SHARED_DATA
 from tests.shipped_settings import shipped_settings
 

@@ -16,7 +16,7 @@ import pytest
 from ego2robot import config, plugins
 from ego2robot.geometry.camera import intrinsics_from_fovy, project
 from ego2robot.geometry.ego_motion import estimate_camera_motion
-from ego2robot.hands import stage
+from ego2robot.hands import segmentation, stage
 from ego2robot.hands.association import associate, drop_outside_mask
 from ego2robot.hands.detection import Detection
 from ego2robot.io import video
@@ -168,7 +168,7 @@ def test_streamed_hands_stage_equals_the_in_memory_computation(tmp_path, plugins
     monkeypatch.setattr(vlm_client, "ChatClient", Recorder)
     segment = {**PARAMS["segment"], "method": "vlm", "presplit_s": 0.5}
     vlm = {**PARAMS["vlm"], "endpoint": "http://unused", "sample_fps": 20.0, "max_image_side_px": 64}
-    stage.run_segment(tmp_path / "streamed", tmp_path / "segments.json", segment, vlm,
+    segmentation.run_segment(tmp_path / "streamed", tmp_path / "segments.json", segment, vlm,
                       config.grasp_params(config.load_params()))
     decoded = video.read_frames(tmp_path / "streamed/rgb.mp4")
     duration = 20 / FPS

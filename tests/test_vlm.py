@@ -151,7 +151,7 @@ def test_clips_merge_into_one_timeline():
 def test_segment_checkpoint_makes_the_episodes_the_answers_describe(serve, tmp_path):
     """A.2 end to end on a tracked video: clips of 60 s (here 4 s), the VLM's answers parsed
     and merged, then each subtask cut out as an episode folder."""
-    from ego2robot.hands import stage
+    from ego2robot.hands import segmentation
     from ego2robot.io.episode import read_meta
     from ego2robot.sources import synthetic
     from tests.conftest import GT_CONFIG
@@ -163,7 +163,7 @@ def test_segment_checkpoint_makes_the_episodes_the_answers_describe(serve, tmp_p
     client, script, _ = serve(("status", 500), ("ok", first), ("ok", second))
     segment = {**PARAMS["segment"], "presplit_s": 4.0}
     vlm = {**PARAMS["vlm"], "endpoint": client.settings.endpoint, "model": "test-model", "backoff_s": 0.01}
-    segments = stage.run_segment(tmp_path / "hands", tmp_path / "segments.json", segment, vlm,
+    segments = segmentation.run_segment(tmp_path / "hands", tmp_path / "segments.json", segment, vlm,
                       config.grasp_params(config.load_params()))
     fps = ep.meta.fps
     assert [(s["instruction"], s["start_frame"], s["end_frame"]) for s in segments] == [
@@ -173,7 +173,7 @@ def test_segment_checkpoint_makes_the_episodes_the_answers_describe(serve, tmp_p
     ]
     assert len(script.requests[1]["messages"][0]["content"]) == 1 + 8  # prompt + 2 frames per second of a 4 s clip
     assert 'You are watching a first-person manipulation video (4.0s).' in script.requests[1]["messages"][0]["content"][0]["text"]
-    stage.cut_episode(tmp_path / "hands", tmp_path / "segments.json", segments[1]["episode"], tmp_path / "episode")
+    segmentation.cut_episode(tmp_path / "hands", tmp_path / "segments.json", segments[1]["episode"], tmp_path / "episode")
     meta = read_meta(tmp_path / "episode")
     assert meta.instruction == "pick it up" and meta.num_frames == segments[1]["end_frame"] - segments[1]["start_frame"]
 

@@ -13,9 +13,11 @@ The closure is read from the source with :mod:`ast`, nothing is imported:
   (the job functions import their stage lazily, so one job does not depend on every stage);
 - in every other module, all of its imports, lazy ones inside functions included (a module
   is taken whole: a function of it the step does not call still counts);
-- ``import a.b.c`` and ``from a.b import c`` also run the packages' ``__init__.py`` files;
+- ``import a.b.c`` and ``from a.b import c`` also run the packages' ``__init__.py`` files,
+  but only their module level (their import statements) where nothing but submodules is
+  taken from them: a package's ``__init__`` function a step never calls is not its code;
   ``from ego2robot.io import episode`` is the module ``ego2robot/io/episode.py`` when that
-  file exists, otherwise a name of ``ego2robot/io/__init__.py``;
+  file exists, otherwise a name of ``ego2robot/io/__init__.py`` (which then counts whole);
 - modules named in strings: a string constant that is the dotted name of a package module
   (``sources.ADAPTERS`` maps adapter names to them), and a plug-in group's name passed to a
   call (``plugins.make("ego2robot.segmenters", ...)``), which stands for the package's own
@@ -87,20 +89,21 @@ def _plugin_modules(root: Path) -> dict[str, frozenset[str]]:
             for group, entries in groups.items()}  # fmt: skip
 
 
+PARENT = "^"  # before a package imported only for its submodules: its __init__'s module level runs, not its functions
+
+
 def _resolve_from(root: Path, current: str, node: ast.ImportFrom, is_package: bool) -> list[str]:
-    """The modules one ``from X import a, b`` names: X, and X.a where that is a module."""
+    """The modules one ``from X import a, b`` names: X.a where that is a module, and X —
+    as ``PARENT + X`` when every name is a submodule (then only X's module level runs)."""
     if node.level:
         base = current.split(".") if is_package else current.split(".")[:-1]
         base = base[: len(base) - (node.level - 1)] if node.level > 1 else base
         target = ".".join(base + ([node.module] if node.module else []))
     else:
         target = node.module or ""
-    out = [target]
-    for alias in node.names:
-        child = f"{target}.{alias.name}"
-        if module_file(root, child) is not None:
-            out.append(child)
-    return out
+    children = [f"{target}.{alias.name}" for alias in node.names]
+    submodules = [c for c in children if module_file(root, c) is not None]
+    return [PARENT + target if len(submodules) == len(children) else target, *submodules]
 
 
 def _string_module(root: Path, node: ast.Constant) -> set[str]:
@@ -145,9 +148,9 @@ def parse_imports(root: Path, path: Path, named: bool = True) -> ModuleImports:
             elif named and isinstance(item, ast.Call):
                 found |= _plugin_group_modules(root, item)
             stack.extend(ast.iter_child_nodes(item))
-        # `from ego2robot.io import tables` names the module; `from x.y import name`, x.y.
-        resolved = {m if module_file(root, m) is not None else m.rpartition(".")[0] for m in found}
-        return frozenset(m for m in resolved if module_file(root, m) is not None)
+        # `import x.y.name` names x.y (a name inside a module: the module)
+        resolved = {m if module_file(root, m.lstrip(PARENT)) is not None else m.rpartition(".")[0] for m in found}
+        return frozenset(m for m in resolved if module_file(root, m.lstrip(PARENT)) is not None)
 
     by_function: dict[str, frozenset[str]] = {}
     names_by_function: dict[str, frozenset[str]] = {}
@@ -160,8 +163,11 @@ def parse_imports(root: Path, path: Path, named: bool = True) -> ModuleImports:
 
 
 def _with_parents(module: str) -> list[str]:
-    parts = module.split(".")
-    return [".".join(parts[: i + 1]) for i in range(len(parts))]
+    """``a.b.c`` → ``^a``, ``^a.b``, ``a.b.c`` (importing a module runs its packages' module level)."""
+    direct = not module.startswith(PARENT)
+    parts = module.lstrip(PARENT).split(".")
+    return [PARENT + ".".join(parts[: i + 1]) for i in range(len(parts) - 1)] + [(
+        "" if direct else PARENT) + ".".join(parts)]
 
 
 def closure(root: Path, entry: str, names: tuple[str, ...] | None = None) -> list[Path]:
@@ -190,16 +196,20 @@ def closure(root: Path, entry: str, names: tuple[str, ...] | None = None) -> lis
             wanted.add(name)
             todo += [n for n in parsed.names_by_function[name] if n in parsed.by_function]
         start = set(parsed.module_level).union(*(parsed.by_function[n] for n in wanted))
-    seen: set[str] = set()
+    # A package reached only as a parent runs its module level (its import statements); one
+    # imported for its names runs whole, as any module (lazy imports, named modules).
+    seen: dict[str, bool] = {}  # module → whole (True) or module level only
     todo = [m for module in [entry, *start] for m in _with_parents(module)]
     while todo:
-        module = todo.pop()
-        if module in seen or module_file(root, module) is None:
+        item = todo.pop()
+        whole, module = not item.startswith(PARENT), item.lstrip(PARENT)
+        if module_file(root, module) is None or seen.get(module, False) or (module in seen and not whole):
             continue
-        seen.add(module)
+        seen[module] = whole
         if module == entry and names is not None:
             continue  # its imports are the ones counted above
-        for imported in parse_imports(root, module_file(root, module)).everything:
+        parsed_module = parse_imports(root, module_file(root, module), named=whole)
+        for imported in parsed_module.everything if whole else parsed_module.module_level:
             todo += _with_parents(imported)
     return sorted(module_file(root, m).relative_to(root) for m in seen)
 
@@ -245,5 +255,5 @@ def import_graph(root: Path, named: bool = False) -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
     for path in sorted((root / PACKAGE).rglob("*.py")):
         name = module_name(root, path)
-        graph[name] = set(parse_imports(root, path, named).everything) - {name}
+        graph[name] = {m.lstrip(PARENT) for m in parse_imports(root, path, named).everything} - {name}
     return graph
