@@ -77,7 +77,7 @@ def single_source(frames: np.ndarray, masks: np.ndarray, targets: list[int], off
                   settings: dict) -> dict[int, tuple[float, float]]:  # fmt: skip
     """Offset → (median ring PSNR, median in-mask PSNR) of one source that far, registered
     as the fill registers it."""
-    s = BuiltinInpainterSettings.from_dict(settings)
+    s = BuiltinInpainterSettings.from_params(settings)
     regions, occluded = fill_regions(masks, s.mask_dilation_px), fill_regions(masks, s.source_margin_px)
     gray = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames])
     tracker = FrameTracker(gray, regions, tracker_settings(s))

@@ -49,7 +49,7 @@ BEFORE_GRID_SIGMA_PX = float("inf")  # every flow-fill scale blurred at full res
 
 def fill_psnrs(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, settings: dict, step: int) -> list[float]:
     """PSNR inside the pasted mask (without the real person) of every ``step``-th frame."""
-    sources = person_free(frames, masks, BuiltinInpainterSettings.from_dict(settings).unmasked_source_max_person)
+    sources = person_free(frames, masks, BuiltinInpainterSettings.from_params(settings).unmasked_source_max_person)
     targets = range(0, len(frames), step)
     filled = inpaint_video(frames, masks, settings, targets=targets, sources=sources).frames
     out = []

@@ -96,7 +96,7 @@ def main() -> None:
         height, width = frames.shape[1:3]
         masks = held_still_masks(args.shapes_episode, (width, height), len(frames))
         person = protocol.person_masks(frames)
-        s = BuiltinInpainterSettings.from_dict(shipped)
+        s = BuiltinInpainterSettings.from_params(shipped)
         regions = fill_regions(masks, s.mask_dilation_px)
         grey = np.stack([cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames])
         tracker = FrameTracker(grey, regions, tracker_settings(s))

@@ -13,14 +13,20 @@ from ego2robot.sim.motion import SHOULDER
 from ego2robot.visual.masks.postprocess import postprocess_packed
 from ego2robot.visual.masks.prior import attached_prior
 from ego2robot.visual.masks.segmenter import segment_arms
-from ego2robot.visual.masks.settings import BuiltinSegmenterSettings, resolve_settings
+from ego2robot.visual.masks.settings import BuiltinSegmenterSettings
 from ego2robot.visual.masks.skeleton import ARM_NEAR_PLANE_M, clip_to_near_plane, draw_arms
 from tests.conftest import GT_CONFIG
 from tests.helpers import REPO, generated_episode
+from tests.shipped_settings import shipped_settings
 
 PARAMS = yaml.safe_load((REPO / "params.yaml").read_text())["masks"]
 POSTPROCESS = PARAMS["postprocess"]
 SHIPPED = PARAMS["settings"]["builtin"]
+
+
+def builtin(**overrides) -> BuiltinSegmenterSettings:
+    """The shipped built-in segmenter's settings with ``overrides``."""
+    return shipped_settings(BuiltinSegmenterSettings, **overrides)
 
 
 def median_iou(masks: np.ndarray, truth: np.ndarray) -> float:
@@ -43,7 +49,7 @@ def segmented(request):
     valid = {side: np.ones(T, bool) for side in episode.meta.hands}
     # As the masks stage runs it on rendered pixels: without the person prior
     # (person_prior.synthetic_pixels; the masks are bit-identical with it, docs/visual.md).
-    settings = {**SHIPPED, **overrides, "person_prior": False}
+    settings = builtin(**overrides, person_prior=False)
     masks = segment_arms(episode.rendered.rgb, episode.keypoints_cam, valid, np.asarray(episode.meta.K), settings)
     return episode, masks
 
@@ -68,7 +74,7 @@ def clip():
     return episode.rendered.rgb[:20], {"right": episode.keypoints_cam["right"][:20]}, np.asarray(episode.meta.K)
 
 
-KEYPOINTS_ONLY = {"person_prior": False, "propagate_frames": 0}  # the per-frame keypoint path alone
+KEYPOINTS_ONLY = builtin(person_prior=False, propagate_frames=0)  # the per-frame keypoint path alone
 
 
 @pytest.fixture(scope="module")
@@ -92,11 +98,11 @@ def arm_chain():
 
 def test_no_valid_hand_gives_empty_masks(clip):
     frames, keypoints, K = clip
-    masks = segment_arms(frames, keypoints, {"right": np.zeros(len(frames), bool)}, K)
+    masks = segment_arms(frames, keypoints, {"right": np.zeros(len(frames), bool)}, K, builtin())
     assert masks.shape == frames.shape[:3] and masks.dtype == bool
     assert not masks.any()
     missing = {"right": np.full_like(keypoints["right"], np.nan)}  # "valid" but no keypoints
-    assert not segment_arms(frames, missing, {"right": np.ones(len(frames), bool)}, K).any()
+    assert not segment_arms(frames, missing, {"right": np.ones(len(frames), bool)}, K, builtin()).any()
 
 
 def test_frames_without_a_valid_hand_are_empty(clip):
@@ -115,7 +121,7 @@ def test_propagation_carries_the_arm_into_frames_the_tracker_lost(clip_truth):
     valid = np.arange(len(frames)) % 5 == 0
     lost = ~valid & truth.reshape(len(truth), -1).any(axis=1)
     alone = segment_arms(frames, keypoints, {"right": valid}, K, KEYPOINTS_ONLY)
-    carried = segment_arms(frames, keypoints, {"right": valid}, K, {"person_prior": False})
+    carried = segment_arms(frames, keypoints, {"right": valid}, K, builtin(person_prior=False))
     assert not alone[lost].any()
     assert median_iou(carried[lost], truth[lost]) >= 0.7
 
@@ -140,9 +146,10 @@ def test_a_hand_lost_while_the_other_is_tracked_keeps_its_arm_masked(two_hands):
     valid = {"left": np.ones(T, bool), "right": np.arange(T) % 8 == 0}
     lost = ~valid["right"]
     # raw masks (no post-processing), downscaled for speed
-    settings = {"person_prior": False, "max_side_px": 160, "propagate_frames": 1}
+    settings = builtin(person_prior=False, max_side_px=160, propagate_frames=1)
+    alone_settings = builtin(person_prior=False, max_side_px=160, propagate_frames=0, lost_hand_carry_frames=0)
     tracked = segment_arms(frames, keypoints, {side: np.ones(T, bool) for side in valid}, K, settings)
-    alone = segment_arms(frames, keypoints, valid, K, {**settings, "propagate_frames": 0, "lost_hand_carry_frames": 0})
+    alone = segment_arms(frames, keypoints, valid, K, alone_settings)
     carried = segment_arms(frames, keypoints, valid, K, settings)
     reference = median_iou(tracked[lost], truth[lost])
     assert median_iou(carried[lost], truth[lost]) >= 0.95 * reference
@@ -155,7 +162,7 @@ def test_an_untrusted_prior_is_kept_only_where_it_touches_a_hand():
     frame's bones is kept with its values; a component away from the hand, one that covers
     more than ``prior_attached_max_area`` of the frame though it touches the hand, and every
     frame without bones lose it."""
-    cfg = BuiltinSegmenterSettings()
+    cfg = builtin()
     h, w = 60, 80
     prior = np.zeros((3, h, w), np.float32)
     bones = np.zeros((3, h, w), bool)
@@ -171,7 +178,7 @@ def test_an_untrusted_prior_is_kept_only_where_it_touches_a_hand():
     assert not kept[0, 5:15, 60:75].any()
     assert not kept[1:].any()
     # the same frame with the cap lifted above the component's share keeps it
-    lifted = attached_prior(prior[1:2], bones[1:2], BuiltinSegmenterSettings(prior_attached_max_area=0.7))
+    lifted = attached_prior(prior[1:2], bones[1:2], builtin(prior_attached_max_area=0.7))
     assert np.array_equal(lifted[0], prior[1])
 
 
@@ -180,7 +187,7 @@ def test_recorded_arm_joints_lie_inside_the_mask(clip_truth, arm_chain):
     upper arm and forearm lie inside the person mask for ≥ 95 % of their in-image length."""
     frames, keypoints, K, _ = clip_truth
     valid = {"right": np.ones(len(frames), bool)}
-    masks = segment_arms(frames, keypoints, valid, K, {"person_prior": False}, {"right": arm_chain})
+    masks = segment_arms(frames, keypoints, valid, K, builtin(person_prior=False), {"right": arm_chain})
     inside, total = 0, 0
     for t in range(len(frames)):
         uv = project(arm_chain[t], K)
@@ -213,14 +220,12 @@ def test_an_upper_arm_from_behind_the_lens_is_drawn_to_the_border_and_widens():
     assert not draw_arms((360, 640), np.stack([shoulder, shoulder - [0, 0, 0.1]]), K, 0.045).any()  # all behind the lens
 
 
-def test_settings_override_by_name_and_reject_unknown_keys():
-    assert resolve_settings(None) == BuiltinSegmenterSettings()
-    assert resolve_settings(SHIPPED) == BuiltinSegmenterSettings()  # params.yaml lists the defaults
-    assert resolve_settings({"passes": 1, "background_offsets": [5, 10]}).background_offsets == (5, 10)
-    with pytest.raises(ConfigError, match=r"masks\.settings\.builtin\.grabcut_iters: unknown setting"):
-        resolve_settings({"grabcut_iters": 3})
-    with pytest.raises(ConfigError, match=r"masks\.settings\.builtin\.passes"):
-        resolve_settings({"passes": 0})
+def test_settings_override_by_name_and_reject_unknown_or_missing_keys():
+    assert builtin(passes=1, background_offsets=[5, 10]).background_offsets == (5, 10)
+    with pytest.raises(ConfigError, match=r"masks\.settings\.builtin\.grabcut_iters: unknown key"):
+        BuiltinSegmenterSettings.from_params({**SHIPPED, "grabcut_iters": 3})
+    with pytest.raises(ConfigError, match=r"masks\.settings\.builtin\.passes: missing"):
+        BuiltinSegmenterSettings.from_params({k: v for k, v in SHIPPED.items() if k != "passes"})
 
 
 def test_a_frame_ignores_an_episode_entry_off_its_shoulder_side():
@@ -246,7 +251,7 @@ def test_a_swapped_label_does_not_turn_a_straight_forearm_around():
     from ego2robot.visual.masks.skeleton import WRIST
 
     K = intrinsics_from_fovy(640, 360, 60.0)
-    cfg = BuiltinSegmenterSettings()
+    cfg = builtin()
     wrist_cam = np.array([0.02, 0.12, 0.45])
     uv = np.full((21, 2), np.nan)
     uv[WRIST] = project(wrist_cam[None], K)[0]
@@ -294,7 +299,7 @@ def test_the_corridor_follows_a_bare_forearm_not_a_sleeve():
     from ego2robot.geometry.camera import intrinsics_from_fovy
     from ego2robot.visual.masks.corridors import colour_entry
 
-    cfg = resolve_settings(SHIPPED)
+    cfg = builtin()
     K = intrinsics_from_fovy(640, 360, 60.0)
     geometric = np.array([400.0, 359.0])
     frame, uv, wrist_cam = _hand_scene((200, 148, 118))
@@ -317,7 +322,7 @@ def test_the_other_hand_and_a_skin_patch_do_not_pull_the_corridor():
     from ego2robot.visual.masks.corridors import colour_entry, hand_colour_posterior, strip_score
     from ego2robot.visual.masks.skeleton import keypoint_hull
 
-    cfg = resolve_settings(SHIPPED)
+    cfg = builtin()
     K = intrinsics_from_fovy(640, 360, 60.0)
     f = float(K[1, 1])
     geometric = np.array([400.0, 359.0])
@@ -359,7 +364,7 @@ def test_a_shadowed_forearm_is_found_by_the_skin_the_episode_has_seen():
     from ego2robot.geometry.camera import intrinsics_from_fovy
     from ego2robot.visual.masks.corridors import colour_entry, episode_skin_table
 
-    cfg = resolve_settings(SHIPPED)
+    cfg = builtin()
     K = intrinsics_from_fovy(640, 360, 60.0)
     f = float(K[1, 1])
     geometric = np.array([400.0, 359.0])

@@ -5,14 +5,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ego2robot import config
 from ego2robot.errors import ConfigError
 from ego2robot.evaluation.image_metrics import psnr
 from ego2robot.io import visual as visual_io
 from ego2robot.visual import stage
 from ego2robot.visual.removal.fill import inpaint_video
+from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 from ego2robot.visual.removal.spatial import inpaint_spatial
+from tests.shipped_settings import shipped_settings
 
+PARAMS = config.load_params()
 EXACT_MASKS = {"source_margin_px": 2}
+
+
+def builtin(**overrides) -> BuiltinInpainterSettings:
+    """The shipped built-in inpainter's settings with ``overrides``."""
+    return shipped_settings(BuiltinInpainterSettings, **overrides)
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +34,7 @@ def inpainted(request):
     # baseline comparison reads every sixth, and a third of the fill's time is enough. The
     # masks are the ground truth, with no missed rim to keep out: a 2 px margin copies all
     # the background exact masks leave (10 px costs 1 dB here, docs/visual.md).
-    return ep, inpaint_video(ep.rendered.rgb, ep.rendered.arm_mask, EXACT_MASKS, targets=range(0, ep.meta.num_frames, 3))
+    return ep, inpaint_video(ep.rendered.rgb, ep.rendered.arm_mask, builtin(**EXACT_MASKS), targets=range(0, ep.meta.num_frames, 3))
 
 
 def test_pixels_outside_the_fill_region_are_bit_identical(inpainted):
@@ -59,7 +68,7 @@ def test_background_seen_elsewhere_beats_the_spatial_baseline(inpainted):
 def test_unknown_setting_is_named():
     frames = np.zeros((2, 8, 8, 3), np.uint8)
     with pytest.raises(ConfigError, match="inpaint.settings.builtin.dilation"):
-        inpaint_video(frames, np.zeros((2, 8, 8), bool), {"dilation": 3})
+        inpaint_video(frames, np.zeros((2, 8, 8), bool), {**PARAMS["inpaint"]["settings"]["builtin"], "dilation": 3})
 
 
 def _smooth_texture(seed: int, shape: tuple[int, int, int] = (96, 128, 3)) -> np.ndarray:
@@ -77,7 +86,7 @@ def test_a_static_camera_fills_from_the_frame_the_occluder_left(tmp_path):
     for t in range(10):  # a white block sliding right over a smooth random texture
         masks[t, 20:60, 8 + 8 * t : 32 + 8 * t] = True
         frames[t][masks[t]] = 255
-    result = inpaint_video(frames, masks, {"mask_dilation_px": 1})
+    result = inpaint_video(frames, masks, builtin(mask_dilation_px=1))
     inside = masks[5]
     assert not result.unseen[5].any()  # frames 2 and 8 saw all of it
     assert np.abs(result.frames[5][inside].astype(int) - texture[inside]).mean() < 1.0
@@ -90,7 +99,7 @@ def test_the_trace_says_how_far_each_pixel_was_copied_from_and_changes_nothing()
     for t in range(10):  # a block sliding 8 px per frame: frames 3 and 7 see all of frame 5's but its middle
         masks[t, 20:60, 8 + 8 * t : 32 + 8 * t] = True
         frames[t][masks[t]] = 255
-    settings = {"mask_dilation_px": 1, **EXACT_MASKS}
+    settings = builtin(mask_dilation_px=1, **EXACT_MASKS)
     plain, traced = inpaint_video(frames, masks, settings), inpaint_video(frames, masks, settings, trace=True)
     assert plain.source_offset is None and np.array_equal(plain.frames, traced.frames)
     copied = traced.regions & ~traced.unseen
@@ -108,7 +117,7 @@ def test_a_narrower_source_margin_copies_more_of_the_background():
         frames[t][masks[t]] = 0
     unseen_columns = {}
     for margin in (1, 4):
-        settings = {"mask_dilation_px": 1, "source_margin_px": margin, "min_offset_frames": 2, "max_offset_frames": 2}
+        settings = builtin(mask_dilation_px=1, source_margin_px=margin, min_offset_frames=2, max_offset_frames=2)
         result = inpaint_video(frames, masks, settings)
         unseen_columns[margin] = int(result.unseen[2, 40].sum())
         copied = masks[2] & ~result.unseen[2]
@@ -124,8 +133,6 @@ def test_a_wider_source_margin_keeps_an_arm_rim_the_masks_missed_out_of_the_fill
     # by arm speed); a 10 px margin keeps it out (docs/visual.md weighs the two).
     import cv2
 
-    from ego2robot import config
-
     texture = _smooth_texture(3)
     T, rim = 16, 5
     frames = np.repeat(texture[None], T, axis=0)
@@ -135,11 +142,10 @@ def test_a_wider_source_margin_keeps_an_arm_rim_the_masks_missed_out_of_the_fill
         frames[t][arm[t]] = (230, 120, 160)
     element = np.ones((2 * rim + 1, 2 * rim + 1), np.uint8)
     masks = np.stack([cv2.erode(a.astype(np.uint8), element) > 0 for a in arm])  # the arm less its rim
-    shipped = config.load_params()["inpaint"]["settings"]["builtin"]
     pink = np.array([230, 120, 160])
     left = {}
     for margin in (2, 10):
-        result = inpaint_video(frames, masks, {**shipped, "source_margin_px": margin, "flow_refine": False}, targets=range(7, 9))
+        result = inpaint_video(frames, masks, builtin(source_margin_px=margin, flow_refine=False), targets=range(7, 9))
         region = result.regions[7]
         left[margin] = float((np.abs(result.frames[7][region].astype(int) - pink).max(axis=1) < 40).mean())
     assert left[2] > 0.1
@@ -183,27 +189,23 @@ def test_flow_refinement_corrects_what_the_homography_left():
     import cv2
 
     from ego2robot.visual.removal.registration import refine_source
-    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
-
     target = _texture(96, 128)
     shifted = cv2.warpAffine(target, np.float32([[1, 0, 2.5], [0, 1, 1.5]]), (128, 96), borderMode=cv2.BORDER_REFLECT)
     region = np.zeros((96, 128), bool)
     region[36:60, 50:80] = True
     seen = np.ones((96, 128), np.uint8)
-    settings = BuiltinInpainterSettings(gain_compensation=False)
+    settings = builtin(gain_compensation=False)
     refined, _ = refine_source(target, region, shifted, seen, settings, cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST))
     assert psnr(refined, target, region) > psnr(shifted, target, region) + 4.0
 
 
 def test_gain_compensation_matches_the_exposure():
     from ego2robot.visual.removal.registration import refine_source
-    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
-
     target = _texture(64, 64, seed=1)
     darker = (target * 0.8).astype(np.uint8)
     region = np.zeros((64, 64), bool)
     region[24:40, 24:40] = True
-    refined, _ = refine_source(target, region, darker, np.ones((64, 64), np.uint8), BuiltinInpainterSettings(flow_refine=False))
+    refined, _ = refine_source(target, region, darker, np.ones((64, 64), np.uint8), builtin(flow_refine=False))
     assert psnr(refined, target, region) > psnr(darker, target, region) + 10.0
 
 
@@ -244,7 +246,6 @@ def test_patchmatch_fills_a_never_seen_region_with_the_scene_not_a_smear():
     and the fill is the same on every call."""
     import cv2
 
-    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
     from ego2robot.visual.removal.spatial import fill_unseen
 
     scene = _tiles()
@@ -252,18 +253,18 @@ def test_patchmatch_fills_a_never_seen_region_with_the_scene_not_a_smear():
     region[30:70, 40:90] = True
     frame = scene.copy()
     frame[region] = 0  # what the arm left: unknown
-    guard = BuiltinInpainterSettings().spatial_guard_px
+    guard = builtin().spatial_guard_px
     element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * guard + 1, 2 * guard + 1))
     band = (cv2.dilate(region.astype(np.uint8), element) > 0) & ~region  # the guard band
     frame[band] = (225, 180, 150)  # skin just outside the mask
     fills = {}
     for method in ("patchmatch", "telea"):
-        s = BuiltinInpainterSettings.from_dict({"spatial_method": method})
+        s = builtin(spatial_method=method)
         fills[method] = fill_unseen(frame, region, region, s)
         away = ~region & ~band  # the band is refilled too (the caller keeps only the unseen pixels)
         assert np.array_equal(fills[method][away], frame[away])
     patch = fills["patchmatch"][region].astype(float)
-    again = fill_unseen(frame, region, region, BuiltinInpainterSettings.from_dict({"spatial_method": "patchmatch"}))
+    again = fill_unseen(frame, region, region, builtin(spatial_method="patchmatch"))
     assert np.array_equal(again, fills["patchmatch"])
     assert patch.std(axis=0).mean() > 0.6 * scene[region].astype(float).std(axis=0).mean()  # the texture's contrast
     assert fills["telea"][region].astype(float).std(axis=0).mean() < 0.5 * patch.std(axis=0).mean()  # Telea smears
@@ -280,7 +281,6 @@ def test_the_arm_edge_a_source_left_beside_the_unseen_pixels_is_not_spread_inwar
     does with the guard off); copied pixels farther away are left as they are."""
     import cv2
 
-    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
     from ego2robot.visual.removal.spatial import fill_unseen
 
     scene = np.full((96, 128, 3), (120, 118, 120), np.uint8)  # the desk clip's grey wall
@@ -290,11 +290,11 @@ def test_the_arm_edge_a_source_left_beside_the_unseen_pixels_is_not_spread_inwar
     unseen[30:80, 52:78] = True  # behind a forearm running to the bottom border
     frame = scene.copy()
     frame[unseen] = 0
-    seam = BuiltinInpainterSettings().spatial_seam_px
+    seam = builtin().spatial_seam_px
     element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     edge = (cv2.dilate(unseen.astype(np.uint8), element) > 0) & ~unseen & region  # 2 px of copied skin
     frame[edge] = (200, 150, 130)
-    filled = {g: fill_unseen(frame, unseen, region, BuiltinInpainterSettings.from_dict({"spatial_seam_px": g}))
+    filled = {g: fill_unseen(frame, unseen, region, builtin(spatial_seam_px=g))
               for g in (seam, 0)}  # fmt: skip
     error = {g: np.abs(f[unseen].astype(int) - scene[unseen]).max(axis=1) for g, f in filled.items()}
     assert np.percentile(error[seam], 95) <= 6
@@ -305,10 +305,8 @@ def test_the_arm_edge_a_source_left_beside_the_unseen_pixels_is_not_spread_inwar
 
 
 def test_an_unknown_spatial_method_is_named():
-    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
-
     with pytest.raises(ConfigError, match="spatial_method"):
-        BuiltinInpainterSettings.from_dict({"spatial_method": "smear"})
+        builtin(spatial_method="smear")
 
 
 def test_a_spatial_fill_moves_with_the_camera_into_the_next_frames():
@@ -323,7 +321,7 @@ def test_a_spatial_fill_moves_with_the_camera_into_the_next_frames():
     frames[masks] = 255
     change = {}
     for carry in (True, False):
-        result = inpaint_video(frames, masks, {"mask_dilation_px": 1, "spatial_method": "patchmatch", "spatial_carry": carry})
+        result = inpaint_video(frames, masks, builtin(mask_dilation_px=1, spatial_method="patchmatch", spatial_carry=carry))
         assert result.unseen[:, 40:60, 55:75].all()  # behind the arm: never seen
         # frame t's pixel x shows what frame 0 showed at x + 2t
         steps = [np.abs(result.frames[t][31:69, 41:80].astype(int) - result.frames[0][31:69, 41 + 2 * t : 80 + 2 * t]).mean()

@@ -152,6 +152,7 @@ def test_the_click_frame_is_the_tracked_one_nearest_the_anchor():
 def test_sam3_chunks_are_merged_like_the_builtins(checkpoints, monkeypatch):
     """The stage feeds the plug-in A.4's overlapping chunks and ORs the overlaps: the
     episode's masks equal the OR of each chunk's masks, post-processing switched off."""
+    from ego2robot import config
     from ego2robot.models.sam3_video import make_segmenter
     from ego2robot.visual.masks.postprocess import chunk_ranges
     from ego2robot.visual.stage import segment_episode
@@ -162,7 +163,8 @@ def test_sam3_chunks_are_merged_like_the_builtins(checkpoints, monkeypatch):
               "chunk_frames": 4, "chunk_overlap_frames": 1,
               "postprocess": {"max_gap_fill_frames": 0, "min_area_ratio": 0.0, "median_window_frames": 1,
                               "keep_own_pixels": True, "close_kernel_px": 1, "close_kernel_shape": "ellipse",
-                              "temporal_close_frames": 0}}  # fmt: skip
+                              "temporal_close_frames": 0},
+              "person_envelope": {**config.load_params()["masks"]["person_envelope"], "enabled": False}}  # fmt: skip
     got = segment_episode(frames, {}, np.eye(3), params)
     segment = make_segmenter(settings)
     expected = np.zeros(frames.shape[:3], bool)

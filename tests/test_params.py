@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import dataclasses
 import re
 
 import pytest
@@ -11,8 +10,6 @@ import yaml
 
 from ego2robot import config
 from ego2robot.errors import ConfigError
-from ego2robot.visual.masks.settings import BuiltinSegmenterSettings
-from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 from tests.helpers import REPO
 
 SECTIONS = ["workflow", "sources", "robots", "hands", "segment", "vlm", "action", "masks", "inpaint", "depth",
@@ -81,17 +78,3 @@ def test_interpolation_is_resolved(tmp_path):
     overlay.write_text("sources:\n  synthetic:\n    height: ${sources.synthetic.width}\n")
     merged = config.load_params(REPO / "params.yaml", [overlay])
     assert merged["sources"]["synthetic"]["height"] == merged["sources"]["synthetic"]["width"]
-
-
-@pytest.mark.parametrize(
-    ("section", "defaults"),
-    [("masks", BuiltinSegmenterSettings()), ("inpaint", BuiltinInpainterSettings())],
-    ids=["segmenter", "inpainter"],
-)
-def test_builtin_settings_list_every_knob_at_its_code_default(params, section, defaults):
-    """params.yaml lists the built-in plug-in's knobs; the dataclass keeps the same defaults
-    for direct library use, so the two must not drift (same keys, values and types)."""
-    shipped = params[section]["settings"]["builtin"]
-    expected = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(defaults).items()}
-    assert shipped == expected
-    assert {k: type(v) for k, v in shipped.items()} == {k: type(v) for k, v in expected.items()}

@@ -5,7 +5,7 @@ and the code (issue 39, item 2):
     OPTIONAL_SCHEMA_KEYS, with the reason it is not shipped);
 (b) every params.yaml leaf is read: covered by a field of a registered settings dataclass,
     or, in a section still read as a mapping (DIRECT_READ_SECTIONS), named as a string in
-    the code that reads it; the visual sections are converted in a follow-up;
+    the code that reads it;
 (c) every registered dataclass field is a params.yaml key, has no default that could
     disagree with the file, and the shipped section builds.
 """
@@ -49,14 +49,19 @@ DIRECT_READ_SECTIONS = {
     "sources": "ego2robot/sources/ (one adapter each)",
     "robots": "ego2robot/config.py",
     "hands.settings.wilor": "the WiLoR plug-in, ego2robot/models/wilor.py",
+    # masks' and inpaint's own scalars: their jobs get a reduced section (the hands stage's mask
+    # filter drops calibrate_recorded_hands, config.mask_filter_params; the inpaint rule drops
+    # adjacent_episodes, which acts through its input), so only their sub-sections are typed
+    "masks": "ego2robot/visual/stage.py (segmenter, text_prompt, anchor, chunk_*; sub-sections typed)",
+    "masks.settings.sam3": "the SAM 3 plug-in, ego2robot/models/sam3_video.py",
+    "inpaint": "ego2robot/visual/stage.py, workflow/rules/visual.smk (method, block_frames, adjacent_episodes)",
+    "inpaint.settings.propainter": "the ProPainter plug-in, ego2robot/models/propainter.py",
+    "depth.settings": "the depth plug-ins' free-form settings (DepthSettings.settings), ego2robot/models/depth_anything.py",
     "render": "ego2robot/render/ (render/stage.py, robot_render.py)",
     "curation": "ego2robot/curation/",
     "export": "ego2robot/export/stage.py",
     "mix": "ego2robot/export/manifests.py",
 }
-
-# The visual package's sections: converted in a follow-up (the package is being split, issue 39 item 3).
-VISUAL_FOLLOW_UP = {"masks", "inpaint", "depth", "composite"}
 
 
 # --------------------------------------------------------------------------- walking both trees
@@ -194,8 +199,6 @@ def test_every_params_leaf_is_read_by_some_code():
     notation = params_keys(PARAMS, SCHEMA)
     unread = []
     for leaf in sorted(params_leaves(PARAMS)):
-        if _under(leaf, VISUAL_FOLLOW_UP):
-            continue  # converted in a follow-up
         if leaf in typed:
             continue
         if _under(leaf, DIRECT_READ_SECTIONS):
@@ -209,11 +212,11 @@ def test_every_params_leaf_is_read_by_some_code():
 
 
 def test_the_sections_without_a_typed_object_are_named():
-    """A section not typed, not read as a mapping and not a visual one is an oversight."""
+    """A section neither typed nor read as a mapping is an oversight."""
     typed_roots = {key for key in _registered()}
     for section in PARAMS:
         inside = [k for k in typed_roots if k == section or k.startswith(section + ".")]
-        assert inside or section in DIRECT_READ_SECTIONS or section in VISUAL_FOLLOW_UP, section
+        assert inside or section in DIRECT_READ_SECTIONS, section
 
 
 # --------------------------------------------------------------------------- (c)
@@ -228,7 +231,9 @@ def _shipped(key: str):
 
 def test_every_field_is_a_params_key_without_a_second_default():
     registry = _registered()
-    assert {"hands", "hands.settings.builtin", "hands.temporal", "vlm", "ik", "segment"} <= set(registry)
+    assert {"hands", "hands.settings.builtin", "hands.temporal", "vlm", "ik", "segment", "masks.settings.builtin",
+            "masks.postprocess", "masks.person_envelope", "masks.calibrate_recorded_hands", "inpaint.settings.builtin",
+            "depth", "composite"} <= set(registry)  # fmt: skip
     leaves = params_leaves(PARAMS)
     containers = {leaf.rsplit(".", k)[0] for leaf in leaves for k in range(1, leaf.count(".") + 1)}
     for key, cls in registry.items():

@@ -8,11 +8,14 @@ import cv2
 import numpy as np
 import pytest
 
+from ego2robot.config import load_params
 from ego2robot.io import video
 from ego2robot.io import visual as visual_io
 from ego2robot.visual import stage
 from ego2robot.visual.masks.postprocess import postprocess_packed
 from ego2robot.visual.removal.fill import inpaint_video
+
+BUILTIN = load_params()["inpaint"]["settings"]["builtin"]  # the shipped built-in fill, which the tests vary
 
 
 def _write_masks(path, masks: np.ndarray) -> None:
@@ -94,7 +97,7 @@ def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path, scene):
     _write_masks(tmp_path / "masks.npz", masks)
     # exact masks on a 64 × 48 frame: the 2 px source margin they call for (the shipped 10 px,
     # against a segmenter's missed rim, leaves a 64-px-wide scene little to copy from)
-    settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8, "source_margin_px": 2}
+    settings = {**BUILTIN, "max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8, "source_margin_px": 2}
     if scene == "held still":  # PatchMatch carried with the camera (an option; docs/visual.md)
         settings = {**settings, "spatial_method": "patchmatch", "spatial_carry": True}
     params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
@@ -185,9 +188,9 @@ def test_rendered_pixels_never_load_the_person_prior(tmp_path, monkeypatch, prov
     real_segment = segmenter.segment_arms
     monkeypatch.setattr(segmenter, "segment_arms", lambda *a: seen.append(a[4]) or real_segment(*a))
     stage.run_masks(folder, tmp_path / "masks.npz", load_params()["masks"])
-    assert seen and all(settings["person_prior"] is False for settings in seen)
+    assert seen and all(settings.person_prior is False for settings in seen)
     _write_masks(tmp_path / "masks.npz", masks)
-    settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
+    settings = {**BUILTIN, "max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
     params = {"method": "builtin", "block_frames": 24, "settings": {"builtin": settings}}
     stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
     decoded = video.read_frames(folder / "rgb.mp4")
@@ -214,7 +217,7 @@ def test_real_pixels_ask_the_person_prior_before_copying_from_an_empty_mask(tmp_
     masks[8:16] = False
     folder = _episode_folder(tmp_path / "episode", frames, {"adapter": "video"})
     _write_masks(tmp_path / "masks.npz", masks)
-    settings = {"max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
+    settings = {**BUILTIN, "max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
     params = {"method": "builtin", "block_frames": 24, "settings": {"builtin": settings}}
     stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
     decoded = video.read_frames(folder / "rgb.mp4")
@@ -263,7 +266,7 @@ def test_adjacent_episodes_are_sources_and_blocks_give_the_whole_video_fill(tmp_
 
     frames, masks, clean = _panning_scene_with_a_held_arm()
     before, middle, after = _cut_episodes(tmp_path, frames, masks, [(0, 12), (12, 24), (24, 36)])
-    settings = {"max_offset_frames": 8, "min_offset_frames": 2, "max_sources": 6, "min_inliers": 8}
+    settings = {**BUILTIN, "max_offset_frames": 8, "min_offset_frames": 2, "max_sources": 6, "min_inliers": 8}
     params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
     adjacent = {"before": [before], "after": [after]}
     stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "with.npz", params, adjacent)
@@ -295,7 +298,7 @@ def test_adjacent_episodes_that_do_not_meet_the_episode_are_not_sources(tmp_path
     # a gap of two frames before the middle episode, and one cut from another video after it
     before, middle = _cut_episodes(tmp_path / "gap", frames, masks, [(0, 10), (12, 24)])
     (after,) = _cut_episodes(tmp_path / "other", frames, masks, [(24, 36)], source_file="/videos/other.mp4")
-    settings = {"max_offset_frames": 8, "min_offset_frames": 2, "max_sources": 6, "min_inliers": 8}
+    settings = {**BUILTIN, "max_offset_frames": 8, "min_offset_frames": 2, "max_sources": 6, "min_inliers": 8}
     params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
     stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "alone.npz", params)
     stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "with.npz", params,

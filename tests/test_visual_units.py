@@ -27,8 +27,8 @@ def _post(masks: np.ndarray, **steps) -> np.ndarray:
 
 
 def test_chunks_cover_with_overlap():
-    assert mp.chunk_ranges(1000) == [(0, 400), (350, 750), (700, 1000)]
-    assert mp.chunk_ranges(300) == [(0, 300)]
+    assert mp.chunk_ranges(1000, 400, 50) == [(0, 400), (350, 750), (700, 1000)]
+    assert mp.chunk_ranges(300, 400, 50) == [(0, 300)]
 
 
 def test_gap_fill_interpolates_shapes_not_pixels():
@@ -110,7 +110,7 @@ def test_arm_body_is_drawn_over_everything():
     inpainted, rendered, robot, gripper = _frames()
     near_scene = np.full(robot.shape, 0.1)  # scene nearer than the robot everywhere
     out, shown = composite.composite_depth_aware(inpainted, rendered, robot, gripper, near_scene,
-                                                 np.full(robot.shape, 1.0), np.zeros_like(robot))  # fmt: skip
+                                                 np.full(robot.shape, 1.0), np.zeros_like(robot), 5, 1, 0.0)  # fmt: skip
     assert shown[5:10, 5:15].all() and (out[5:10, 5:15] == 200).all()
     assert not shown[10:15].any()  # the gripper is behind the nearer scene
     assert (out[~robot] == 0).all()  # outside the robot: the inpainted frame
@@ -121,7 +121,7 @@ def test_gripper_hidden_behind_nearer_scene_only():
     scene = np.full(robot.shape, 2.0)
     scene[10:15, 5:10] = 0.5  # an object in front of half the gripper
     _, shown = composite.composite_depth_aware(inpainted, rendered, robot, gripper, scene,
-                                               np.full(robot.shape, 1.0), np.zeros_like(robot))  # fmt: skip
+                                               np.full(robot.shape, 1.0), np.zeros_like(robot), 5, 1, 0.0)  # fmt: skip
     assert not shown[10:15, 5:10].any() and shown[10:15, 10:15].all()
 
 
@@ -131,6 +131,6 @@ def test_gripper_shown_inside_the_dilated_hand_mask():
     hand = np.zeros_like(robot)
     hand[12, 8] = True  # dilated 5×5: rows 10–14, columns 6–10
     _, shown = composite.composite_depth_aware(inpainted, rendered, robot, gripper, scene,
-                                               np.full(robot.shape, 1.0), hand)  # fmt: skip
+                                               np.full(robot.shape, 1.0), hand, 5, 1, 0.0)  # fmt: skip
     assert shown[10:15, 6:11].all()
     assert not shown[10:15, 11:15].any() and not shown[10:15, 5].any()

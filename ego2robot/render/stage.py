@@ -47,7 +47,7 @@ from ego2robot.progress import progress
 from ego2robot.render.robot_render import RobotScene, robot_colour
 from ego2robot.robots import ik as ik_lib
 from ego2robot.robots.registry import Robot, load_robot
-from ego2robot.visual.composite import composite_depth_aware
+from ego2robot.visual.composite import CompositeSettings, composite_depth_aware
 
 log = logging.getLogger(__name__)
 
@@ -194,7 +194,7 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
                for inst in instances]  # fmt: skip
     render = params["render"]
     colour = robot_colour(meta.source, meta.episode, morphology, render) if render["colour_randomisation"] else None
-    comp = params["composite"]
+    comp = CompositeSettings.from_params(params["composite"])
     facts = _FrameFacts(n, meta.hands)
     q_all = np.concatenate([m.qpos for m in motions], axis=1) if motions else np.zeros((n, 0))
     for k, side in enumerate(meta.hands):
@@ -227,8 +227,8 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
                 D_scene = scene_depth.under(t, meta.intrinsics, T_world_cam[t], rendered.gripper_mask)
                 out, shown = composite_depth_aware(background, rendered.rgb, rendered.robot_mask,
                                                    rendered.gripper_mask, D_scene, rendered.depth, masks[t],
-                                                   comp["hand_mask_dilation_kernel_px"],
-                                                   comp["hand_mask_dilation_iterations"], comp["depth_margin_m"])  # fmt: skip
+                                                   comp.hand_mask_dilation_kernel_px,
+                                                   comp.hand_mask_dilation_iterations, comp.depth_margin_m)  # fmt: skip
                 facts.robot_pixels[t] = int(rendered.robot_mask.sum())
                 facts.gripper_pixels[t] = int(rendered.gripper_mask.sum())
                 facts.visible_pixels[t] = int(shown.sum())

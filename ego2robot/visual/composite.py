@@ -13,13 +13,26 @@ it; elsewhere a nearer scene surface (an object the gripper reaches behind) does
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
 from ego2robot.errors import ShapeError
+from ego2robot.settings import section
 
 
-def dilate_hand_mask(hand_mask: np.ndarray, kernel: int = 5, iterations: int = 1) -> np.ndarray:
+@section("composite")
+@dataclass
+class CompositeSettings:
+    """The ``composite`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
+
+    hand_mask_dilation_kernel_px: int  # the hand mask dilated with a kernel × kernel square
+    hand_mask_dilation_iterations: int  # dilation iterations
+    depth_margin_m: float  # a gripper pixel is hidden only where D_scene < D_sim − margin
+
+
+def dilate_hand_mask(hand_mask: np.ndarray, kernel: int, iterations: int) -> np.ndarray:
     element = cv2.getStructuringElement(cv2.MORPH_RECT, (kernel, kernel))
     return cv2.dilate(hand_mask.astype(np.uint8), element, iterations=iterations) > 0
 
@@ -32,9 +45,9 @@ def composite_depth_aware(
     scene_depth: np.ndarray,
     render_depth: np.ndarray,
     hand_mask: np.ndarray,
-    kernel: int = 5,
-    iterations: int = 1,
-    margin: float = 0.0,
+    kernel: int,
+    iterations: int,
+    margin: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 9 for one frame: the composited RGB and the mask of robot pixels shown.
 

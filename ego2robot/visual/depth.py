@@ -19,14 +19,26 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from ego2robot.errors import ConfigError, InputError
+from ego2robot.settings import section
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])  # world z, the default "up" of fit_support_plane
+
+
+@section("depth")
+@dataclass
+class DepthSettings:
+    """The ``depth`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
+
+    estimator: str  # builtin (the support plane) or a depth-model plug-in's name
+    settings: dict[str, Any]  # per-plug-in settings, free-form, keyed by plug-in name
+    use_sensor_depth: bool  # an episode's sensor depth, when it has one, instead of the estimator
 
 
 def grasp_events(width: np.ndarray) -> np.ndarray:

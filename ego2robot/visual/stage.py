@@ -25,8 +25,9 @@ from ego2robot.progress import progress
 from ego2robot.visual import depth as depth_lib
 from ego2robot.visual.masks.envelope import EnvelopeSettings, allowed
 from ego2robot.visual.masks.postprocess import chunk_ranges, postprocess_packed
+from ego2robot.visual.masks.settings import BuiltinSegmenterSettings, PostprocessSettings
 from ego2robot.visual.person_prior import synthetic_pixels
-from ego2robot.visual.removal.settings import inpaint_context_frames
+from ego2robot.visual.removal.settings import BuiltinInpainterSettings, inpaint_context_frames
 
 if TYPE_CHECKING:
     from ego2robot.visual.removal.spatial import SpatialKey
@@ -49,7 +50,7 @@ def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, par
     if name == "builtin":
         from ego2robot.visual.masks.segmenter import segment_arms
 
-        settings = (params.get("settings") or {}).get("builtin") or {}
+        settings = BuiltinSegmenterSettings.from_params(params["settings"]["builtin"])
 
         def segment(start: int, frames: np.ndarray) -> np.ndarray:
             end = start + len(frames)
@@ -86,7 +87,8 @@ def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, ha
     ``(start, frames)``: each chunk segmented, the overlaps OR-merged (an OR of packed bits
     is the OR of the masks), then the A.4 post-processing. Only one chunk's frames and
     masks are unpacked at a time."""
-    envelope = EnvelopeSettings.from_params(params.get("person_envelope"))
+    envelope = EnvelopeSettings.from_params(params["person_envelope"])
+    postprocess = PostprocessSettings.from_params(params["postprocess"])
     segment = _chunk_segmenter(hands, K, params, arms, envelope)
     bits = None
     for start, frames in chunks:
@@ -100,7 +102,7 @@ def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, ha
         width = frames.shape[2]
     if bits is None:
         raise InputError("masks", "no frame to segment")
-    bits = postprocess_packed(bits, width, params["postprocess"])
+    bits = postprocess_packed(bits, width, postprocess)
     if envelope.enabled:
         clamp_to_envelope(bits, width, hands, arms or {}, K, envelope)
     return bits
@@ -153,7 +155,7 @@ def calibrated_hands(path: Path, hands: dict[str, dict[str, np.ndarray]], arms: 
     not import the hands package, which imports it)."""
     from ego2robot.visual.masks.hand_calibration import CalibrationSettings, calibrate
 
-    settings = CalibrationSettings.from_params(params.get("calibrate_recorded_hands"))
+    settings = CalibrationSettings.from_params(params["calibrate_recorded_hands"])
     if not settings.enabled:
         return hands, arms
     if landmarker is None:
@@ -212,13 +214,12 @@ def inpaint_frames(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any]
     built-in copies only from the frames ``sources`` allows (default: :func:`person_free`)."""
     from ego2robot.visual.removal.fill import inpaint_video
     from ego2robot.visual.removal.regions import fill_regions, person_free
-    from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 
     name = params["method"]
     if name == "builtin":
-        settings = (params.get("settings") or {}).get("builtin")
+        settings = BuiltinInpainterSettings.from_params(params["settings"]["builtin"])
         if sources is None:
-            sources = person_free(frames, masks, BuiltinInpainterSettings.from_dict(settings).unmasked_source_max_person)
+            sources = person_free(frames, masks, settings.unmasked_source_max_person)
         result = inpaint_video(frames, masks, settings, targets=targets, sources=sources)
         return result.frames, result.regions
     settings = (params.get("settings") or {}).get(name) or {}
@@ -260,6 +261,8 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
     path = _video_matches(episode_dir, meta)
     masks = _matching_masks(masks_file, meta)
     context = inpaint_context_frames(params)
+    # the built-in's settings typed once for the job, passed to every block
+    builtin = BuiltinInpainterSettings.from_params(params["settings"]["builtin"]) if params["method"] == "builtin" else None
     before = adjacent_frames(meta, (adjacent or {}).get("before", []), "before", context)
     after = adjacent_frames(meta, (adjacent or {}).get("after", []), "after", context)
     if len(before.frames) or len(after.frames):
@@ -270,7 +273,7 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
               for t, _ in inpaint_blocks(meta.num_frames, int(params["block_frames"]), context)]  # fmt: skip
     # Which frames may be copied from, decided once per frame (every frame on rendered pixels,
     # where the prior cannot tell: person_prior.synthetic_pixels).
-    free = _SourceFrames(params, check_person=not synthetic_pixels(meta.provenance))
+    free = _SourceFrames(builtin, check_person=not synthetic_pixels(meta.provenance))
     region_bits = np.zeros_like(masks.bits)
     pixels: list[np.ndarray] = []
     own = video.iter_chunks(path, [(max(0, w0 - lead), min(meta.num_frames, w1 - lead)) for _, (w0, w1) in blocks])
@@ -284,8 +287,8 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
                                        after.masks[: max(0, w1 - lead - meta.num_frames)]])  # fmt: skip
         local = range(targets.start - w0, targets.stop - w0)
         sources = free(w0, frames, window_masks)
-        if params["method"] == "builtin":
-            filled, regions, key = _builtin_block(frames, window_masks, params, local, sources, w0, key)
+        if builtin is not None:
+            filled, regions, key = _builtin_block(frames, window_masks, builtin, local, sources, w0, key)
         else:
             filled, regions = inpaint_frames(frames, window_masks, params, targets=local, sources=sources)
         for t in local:
@@ -345,7 +348,7 @@ def adjacent_frames(meta: episode_io.EpisodeMeta, episodes: list[dict[str, str]]
     return AdjacentFrames(np.concatenate([p.frames for p in ordered]), np.concatenate([p.masks for p in ordered]))
 
 
-def _builtin_block(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any], targets: range, sources: np.ndarray,
+def _builtin_block(frames: np.ndarray, masks: np.ndarray, settings: BuiltinInpainterSettings, targets: range, sources: np.ndarray,
                    start: int, key: SpatialKey | None) -> tuple[np.ndarray, np.ndarray, SpatialKey | None]:  # fmt: skip
     """One block of the built-in fill, whose frames start at frame ``start`` of the video
     :func:`run_inpaint` fills (the episode, extended by any adjacent episodes' frames); ``key``
@@ -354,24 +357,21 @@ def _builtin_block(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any]
     from ego2robot.visual.removal.fill import inpaint_video
 
     carried = key._replace(frame=key.frame - start) if key is not None and key.frame >= start else None
-    result = inpaint_video(frames, masks, (params.get("settings") or {}).get("builtin"), targets=targets,
-                           sources=sources, spatial_key=carried)  # fmt: skip
+    result = inpaint_video(frames, masks, settings, targets=targets, sources=sources, spatial_key=carried)
     out = result.spatial_key
     return result.frames, result.regions, (out._replace(frame=out.frame + start) if out is not None else None)
 
 
 class _SourceFrames:
     """:func:`~ego2robot.visual.removal.regions.person_free` of the frames of overlapping windows,
-    each frame judged once (the person prior runs only on frames with an empty mask).
-    Without ``check_person`` every frame may be a source."""
+    each frame judged once (the person prior runs only on frames with an empty mask), by the
+    built-in's ``settings`` (None: a plug-in fills, which takes no sources). Without
+    ``check_person`` every frame may be a source."""
 
-    def __init__(self, params: dict[str, Any], check_person: bool = True) -> None:
-        from ego2robot.visual.removal.settings import BuiltinInpainterSettings
-
-        self.builtin = params["method"] == "builtin"
+    def __init__(self, settings: BuiltinInpainterSettings | None, check_person: bool = True) -> None:
+        self.builtin = settings is not None
         self.check_person = check_person
-        settings = (params.get("settings") or {}).get("builtin") if self.builtin else None
-        self.max_person = BuiltinInpainterSettings.from_dict(settings).unmasked_source_max_person
+        self.max_person = settings.unmasked_source_max_person if settings is not None else None
         self.known: dict[int, bool] = {}
         self.prior = None
 
@@ -414,11 +414,12 @@ def support_plane(gripper_file: str | Path, world_up: np.ndarray) -> tuple[np.nd
 
 
 def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str | Path, out_file: str | Path,
-              params: dict[str, Any]) -> visual_io.SceneDepth:  # fmt: skip
+              params: depth_lib.DepthSettings | dict[str, Any]) -> visual_io.SceneDepth:  # fmt: skip
     """Sensor depth when the episode has it (and ``use_sensor_depth``), else the estimator."""
+    params = params if isinstance(params, depth_lib.DepthSettings) else depth_lib.DepthSettings.from_params(params)
     episode_dir = Path(episode_dir)
     meta = episode_io.read_meta(episode_dir)
-    if meta.has_sensor_depth and params["use_sensor_depth"]:
+    if meta.has_sensor_depth and params.use_sensor_depth:
         sensor = episode_io.read_npz(episode_dir / SENSOR_DEPTH_FILE)
         if "depth" not in sensor or sensor["depth"].shape != (meta.num_frames, meta.height, meta.width):
             raise InputError(episode_dir / SENSOR_DEPTH_FILE, f"expected depth ({meta.num_frames}, {meta.height}, {meta.width}) in metres")
@@ -427,7 +428,7 @@ def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str
         return result
     up = np.asarray(meta.provenance.get("world_up", [0.0, 0.0, 1.0]), float)
     plane = support_plane(gripper_file, up)
-    name = params["estimator"]
+    name = params.estimator
     if name == "builtin":
         result = visual_io.SceneDepth("none") if plane is None else visual_io.SceneDepth("plane", normal=plane[0], offset=plane[1])
         if plane is None:
@@ -455,10 +456,10 @@ def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str
     return result
 
 
-def _depth_model(name: str, params: dict[str, Any]) -> depth_lib.DepthModel:
-    settings = (params.get("settings") or {}).get(name) or {}
+def _depth_model(name: str, params: depth_lib.DepthSettings) -> depth_lib.DepthModel:
+    settings = params.settings.get(name) or {}
     if name == "torchscript":
         if "path" not in settings:
             raise ConfigError("depth.settings.torchscript.path", "the TorchScript depth model needs a local file path")
         return depth_lib.TorchScriptDepth(settings["path"])
-    return plugins.make("ego2robot.depth_models", name, params.get("settings"), "depth.estimator")
+    return plugins.make("ego2robot.depth_models", name, params.settings, "depth.estimator")

@@ -31,23 +31,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ego2robot.settings import section
+
 FINGERTIPS = (4, 8, 12, 16, 20)
 
 
+@section("masks.person_envelope")
 @dataclass(frozen=True)
 class EnvelopeSettings:
-    """``masks.person_envelope`` in ``params.yaml`` (metres)."""
+    """``masks.person_envelope`` in ``params.yaml`` (metres; no defaults: :mod:`ego2robot.settings`)."""
 
-    enabled: bool = True
-    hand_m: float = 0.02
-    grip_m: float = 0.05
-    arm_m: float = 0.10
-    wrist_m: float = 0.05
-    forearm_length_m: float = 0.30
-
-    @classmethod
-    def from_params(cls, section: dict | None) -> EnvelopeSettings:
-        return cls(**(section or {"enabled": False}))
+    enabled: bool
+    hand_m: float
+    grip_m: float
+    arm_m: float
+    wrist_m: float
+    forearm_length_m: float
 
 
 def _usable(keypoints: np.ndarray) -> bool:

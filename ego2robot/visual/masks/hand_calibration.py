@@ -29,19 +29,17 @@ import numpy as np
 
 from ego2robot.errors import ShapeError
 from ego2robot.geometry.camera import project
+from ego2robot.settings import section
 
 
+@section("masks.calibrate_recorded_hands")
 @dataclass(frozen=True)
 class CalibrationSettings:
-    """``masks.calibrate_recorded_hands`` in ``params.yaml``."""
+    """``masks.calibrate_recorded_hands`` in ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
 
-    enabled: bool = True
-    max_scale_change: float = 0.5
-    max_shift_hand_sizes: float = 1.0
-
-    @classmethod
-    def from_params(cls, section: dict | None) -> CalibrationSettings:
-        return cls(**(section or {"enabled": False}))
+    enabled: bool
+    max_scale_change: float
+    max_shift_hand_sizes: float
 
 
 def similarity_map(recorded_uv: np.ndarray, image_uv: np.ndarray) -> np.ndarray:

@@ -25,15 +25,18 @@ bit-packed masks one frame at a time (:func:`postprocess_packed`):
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Mapping
+from typing import Any
 
 import cv2
 import numpy as np
 from scipy.ndimage import distance_transform_edt, median_filter
 
 from ego2robot.errors import ConfigError, ShapeError
+from ego2robot.visual.masks.settings import PostprocessSettings, postprocess_settings
 
 
-def chunk_ranges(num_frames: int, chunk: int = 400, overlap: int = 50) -> list[tuple[int, int]]:
+def chunk_ranges(num_frames: int, chunk: int, overlap: int) -> list[tuple[int, int]]:
     """[start, end) frame ranges of the segmentation chunks."""
     if chunk <= overlap:
         raise ValueError(f"chunk ({chunk}) must be longer than its overlap ({overlap})")
@@ -83,7 +86,7 @@ def close_element(kernel: int, shape: str) -> np.ndarray:
     return cv2.getStructuringElement(KERNEL_SHAPES[shape], (kernel, kernel))
 
 
-def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray:
+def postprocess_packed(bits: np.ndarray, width: int, params: PostprocessSettings | Mapping[str, Any]) -> np.ndarray:
     """(i) → (ii) → (iii) → (iv) (the module docstring) with ``params`` = params.yaml's
     ``masks.postprocess``, on bit-packed masks ((T, H, ⌈W/8⌉) uint8, as
     :func:`ego2robot.io.visual.pack` makes them), in place and one frame at a time, so a long
@@ -91,6 +94,7 @@ def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray
     neighbours, (iii) is per frame."""
     if bits.ndim != 3 or bits.dtype != np.uint8:
         raise ShapeError("mask bits", "(T, H, ⌈W/8⌉) uint8", bits.shape)
+    params = postprocess_settings(params)
 
     def frame(t: int) -> np.ndarray:
         return np.unpackbits(bits[t], axis=-1, count=width).astype(bool)
@@ -100,7 +104,7 @@ def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray
 
     # (i) gaps of ≤ max_gap empty frames (packbits pads with zeros: any set byte = non-empty)
     present = bits.reshape(len(bits), -1).any(axis=1)
-    for start, end in short_gaps(present, params["max_gap_fill_frames"]):
+    for start, end in short_gaps(present, params.max_gap_fill_frames):
         before, after = signed_distance(frame(start - 1)), signed_distance(frame(end))
         for k in range(start, end):
             w = (k - start + 1) / (end - start + 1)
@@ -108,20 +112,20 @@ def postprocess_packed(bits: np.ndarray, width: int, params: dict) -> np.ndarray
     # (ii) small frames take the nearest passing frame's mask, with their own pixels if
     # keep_own_pixels (passing frames are not rewritten, so the order does not matter)
     area = np.bitwise_count(bits.reshape(len(bits), -1)).sum(axis=1).astype(float)
-    local = median_filter(area, size=params["median_window_frames"], mode="nearest")
-    ok = area >= params["min_area_ratio"] * local
+    local = median_filter(area, size=params.median_window_frames, mode="nearest")
+    ok = area >= params.min_area_ratio * local
     if ok.any() and not ok.all():
         good = np.flatnonzero(ok)
         for t in np.flatnonzero(~ok):
             nearest = bits[good[np.argmin(np.abs(good - t))]]
-            bits[t] = nearest | bits[t] if params["keep_own_pixels"] else nearest
+            bits[t] = nearest | bits[t] if params.keep_own_pixels else nearest
     # (iii) close, frame by frame
-    element = close_element(params["close_kernel_px"], params["close_kernel_shape"])
+    element = close_element(params.close_kernel_px, params.close_kernel_shape)
     for t in range(len(bits)):
         store(t, cv2.morphologyEx(frame(t).astype(np.uint8), cv2.MORPH_CLOSE, element) > 0)
     # (iv) temporal close on the packed bits (OR and AND act bit by bit): frames after t are
     # not rewritten yet, the k frames before are kept as they were
-    k = params["temporal_close_frames"]
+    k = params.temporal_close_frames
     if k > 0:
         before: deque[np.ndarray] = deque(maxlen=k)
         for t in range(len(bits)):

@@ -55,7 +55,7 @@ from ego2robot.visual.masks.grabcut import segment_frame
 from ego2robot.visual.masks.motion import motion_maps
 from ego2robot.visual.masks.prior import attached_prior, person_prior_maps, prior_precision, prior_regions
 from ego2robot.visual.masks.propagation import propagate_masks
-from ego2robot.visual.masks.settings import BuiltinSegmenterSettings, resolve_settings
+from ego2robot.visual.masks.settings import BuiltinSegmenterSettings, builtin_segmenter_settings
 from ego2robot.visual.masks.skeleton import draw_arms, draw_bones, usable_hands
 
 log = logging.getLogger(__name__)
@@ -133,7 +133,7 @@ def segment_arms(
     keypoints_cam: dict[str, np.ndarray],
     valid: dict[str, np.ndarray],
     K: np.ndarray,
-    settings: dict | None = None,
+    settings: BuiltinSegmenterSettings | dict[str, Any],
     arm_joints: dict[str, np.ndarray] | None = None,
     envelope_settings: Any = None,
 ) -> np.ndarray:
@@ -153,7 +153,7 @@ def segment_arms(
     "person" prompt. Where it does not agree, only its components touching a hand are kept
     (``prior_attached``, :func:`~ego2robot.visual.masks.prior.attached_prior`). A chunk without
     any tracked hand or recorded arm gets empty masks."""
-    cfg = resolve_settings(settings)
+    cfg = builtin_segmenter_settings(settings)
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3:
         raise ShapeError("frames", "(T, H, W, 3)", frames.shape)

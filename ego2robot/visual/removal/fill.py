@@ -66,7 +66,7 @@ from ego2robot.visual.removal.registration import (
     warp_free,
     warp_source,
 )
-from ego2robot.visual.removal.settings import BuiltinInpainterSettings
+from ego2robot.visual.removal.settings import BuiltinInpainterSettings, builtin_inpainter_settings
 from ego2robot.visual.removal.spatial import SpatialKey, carry_spatial_fill, fill_unseen
 
 log = logging.getLogger(__name__)
@@ -110,7 +110,7 @@ class InpaintResult(NamedTuple):
     spatial_key: SpatialKey | None = None  # the key frame after the last target (pass it on to fill the next targets)
 
 
-def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any] | None = None,
+def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: BuiltinInpainterSettings | dict[str, Any],
                   targets: range | None = None, sources: np.ndarray | None = None,
                   trace: bool = False, spatial_key: SpatialKey | None = None) -> InpaintResult:  # fmt: skip
     """Built-in inpainter (see the module docstring).
@@ -129,7 +129,7 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: dict[str, Any
     (step 4), as an earlier call over earlier targets returned it (index in these frames), so
     that filling an episode block by block gives what filling it whole does.
     """
-    s = BuiltinInpainterSettings.from_dict(settings)
+    s = builtin_inpainter_settings(settings)
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
         raise ShapeError("frames", "(T, H, W, 3) uint8", frames.shape)
