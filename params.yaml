@@ -184,7 +184,7 @@ action:
 masks:
   segmenter: builtin         # arm-segmenter plug-in name (entry point); builtin = CPU, offline
   settings:                  # per-plug-in settings, keyed by plug-in name; the named one is used
-    builtin:                 # settings of the built-in CPU segmenter (ego2robot.visual.arm_segmentation)
+    builtin:                 # settings of the built-in CPU segmenter (ego2robot.visual.masks.segmenter)
       max_side_px: 480         # working resolution: long side at most this many pixels
       bone_radius_m: 0.005     # half-width of a drawn keypoint bone (certain person pixels), metres
       wrist_radius_m: 0.06     # arm corridor half-width at the wrist, metres
@@ -222,14 +222,14 @@ masks:
   anchor: middle             # A.4 Arm segmentation: middle frame as prompt anchor for temporal propagation
   chunk_frames: 400          # A.4 Arm segmentation: chunk length
   chunk_overlap_frames: 50   # A.4 Arm segmentation: chunk overlap, merged by bitwise OR
-  person_envelope:           # where the skeleton lets the person be (ego2robot.visual.person_envelope; not from the paper, docs/visual.md): every segmenter's masks after post-processing, and the built-in's corridors and person prior, are kept inside
+  person_envelope:           # where the skeleton lets the person be (ego2robot.visual.masks.envelope; not from the paper, docs/visual.md): every segmenter's masks after post-processing, and the built-in's corridors and person prior, are kept inside
     enabled: true
     hand_m: 0.02             # near a grip, and with a recorded arm everywhere, the person lies within this of the hand's bones: what the hand holds stays in the video (0.025 let the fill's margin take a third of the pixels round the grip on EgoDex open_close)
     grip_m: 0.05             # "near a grip": within this of a fingertip (the synthetic bimanual episode's carried objects were 39 % masked without it)
     arm_m: 0.10              # where the source records the arm (EgoDex): within this of the arm's bones (a forearm's radius, a loose sleeve, the recording's error); the person prior took EgoDex's skin-coloured table
     wrist_m: 0.05            # ...narrowing along the forearm to this at the wrist: the arm's 10 cm swept round the wrist took the box the hands hold
     forearm_length_m: 0.30   # ...and each hand's axis continued this far past the wrist (widening from wrist_m to arm_m): a recorded elbow from a body model can point elsewhere than the forearm
-  calibrate_recorded_hands:  # a source's recorded hands (EgoDex, EgoVerse, ViTRA; not Path B's, not synthetic) drawn where the picture shows them: per frame the 2D similarity that puts them on the built-in landmarker's joints (hands.settings.builtin), for the segmenter only (ego2robot.visual.hand_calibration; not from the paper: EgoDex's hands project 1.1-1.4 x too large, docs/visual.md)
+  calibrate_recorded_hands:  # a source's recorded hands (EgoDex, EgoVerse, ViTRA; not Path B's, not synthetic) drawn where the picture shows them: per frame the 2D similarity that puts them on the built-in landmarker's joints (hands.settings.builtin), for the segmenter only (ego2robot.visual.masks.hand_calibration; not from the paper: EgoDex's hands project 1.1-1.4 x too large, docs/visual.md)
     enabled: true
     max_scale_change: 0.5    # a map scaling by more than x(1 +/- this) is a mismatch (the landmarker on something else), not a calibration
     max_shift_hand_sizes: 1.0  # ...and so is one moving the hand by more than this many hand sizes
@@ -249,7 +249,7 @@ inpaint:
   block_frames: 150          # frames filled per block; each block also decodes the inpainter's context either side (built-in: max_offset_frames), so memory follows the block, not the episode (docs/scale.md)
   adjacent_episodes: false   # true (Path B): the frames of the episodes cut just before and after from the same video (up to the context above, with their masks) are fill sources too, not targets: +1.8 dB real-frame completion, but the kitchen clip's person residual 0.737 -> 0.755 (docs/visual.md); ours, not the paper's
   settings:                  # per-plug-in settings, keyed by plug-in name; the named one is used
-    builtin:                 # settings of the built-in CPU inpainter (ego2robot.visual.inpaint)
+    builtin:                 # settings of the built-in CPU inpainter (ego2robot.visual.removal.fill)
       mask_dilation_px: 4      # fill region = arm mask grown by this many pixels (swallows the mask's blended edge)
       max_offset_frames: 90    # farthest source frame considered, frames either side of the target
       min_offset_frames: 2     # nearest source frame considered, frames either side (nearer ones mostly show the arm where it is now)
@@ -410,7 +410,7 @@ curation:
 # LeRobot datasets, one per (source, morphology) (stage `export`).
 export:
   # The LeRobot format version written (info.json codebase_version, v3.0 per DESIGN.md) is a fact of the
-  # writer's code (ego2robot.export.lerobot_format.CODEBASE_VERSION), not a knob: format_version is gone (issue 39).
+  # writer's code (ego2robot.export.lerobot.layout.CODEBASE_VERSION), not a knob: format_version is gone (issue 39).
   chunks_size: 1000          # files per chunk folder (LeRobot default)
   data_files_size_in_mb: 100 # Parquet file size target (LeRobot default)
   video_files_size_in_mb: 200  # video file size target (LeRobot default)

@@ -504,7 +504,7 @@ properties:
         allOf:
           - $ref: "#/definitions/plugin_settings"
           - properties:
-              builtin:  # ego2robot.visual.arm_segmentation.BuiltinSegmenterSettings
+              builtin:  # ego2robot.visual.masks.settings.BuiltinSegmenterSettings
                 type: object
                 additionalProperties: false
                 required: [max_side_px, bone_radius_m, wrist_radius_m, entry_halfwidth,
@@ -602,7 +602,7 @@ properties:
         allOf:
           - $ref: "#/definitions/plugin_settings"
           - properties:
-              builtin:  # ego2robot.visual.inpaint.BuiltinInpainterSettings
+              builtin:  # ego2robot.visual.removal.settings.BuiltinInpainterSettings
                 type: object
                 additionalProperties: false
                 required: [mask_dilation_px, max_offset_frames, min_offset_frames, max_sources,
