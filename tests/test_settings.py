@@ -57,7 +57,6 @@ DIRECT_READ_SECTIONS = {
     "inpaint": "ego2robot/visual/stage.py, workflow/rules/visual.smk (method, block_frames, adjacent_episodes)",
     "inpaint.settings.propainter": "the ProPainter plug-in, ego2robot/models/propainter.py",
     "depth.settings": "the depth plug-ins' free-form settings (DepthSettings.settings), ego2robot/models/depth_anything.py",
-    "render": "ego2robot/render/ (render/stage.py, robot_render.py)",
     "curation": "ego2robot/curation/",
     "export": "ego2robot/export/stage.py",
     "mix": "ego2robot/export/manifests.py",
@@ -233,7 +232,7 @@ def test_every_field_is_a_params_key_without_a_second_default():
     registry = _registered()
     assert {"hands", "hands.settings.builtin", "hands.temporal", "vlm", "ik", "segment", "masks.settings.builtin",
             "masks.postprocess", "masks.person_envelope", "masks.calibrate_recorded_hands", "inpaint.settings.builtin",
-            "depth", "composite"} <= set(registry)  # fmt: skip
+            "depth", "composite", "render"} <= set(registry)  # fmt: skip
     leaves = params_leaves(PARAMS)
     containers = {leaf.rsplit(".", k)[0] for leaf in leaves for k in range(1, leaf.count(".") + 1)}
     for key, cls in registry.items():

@@ -20,7 +20,9 @@ from __future__ import annotations
 
 import colorsys
 import hashlib
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -28,15 +30,37 @@ import numpy as np
 from ego2robot.render.camera import set_camera
 from ego2robot.robots.mjcf import VISUAL_GROUP
 from ego2robot.robots.registry import Robot, attach_instances
+from ego2robot.settings import section
 
 
-def robot_colour(source: str, episode: str, morphology: str, render: dict) -> np.ndarray:
+@section("render")
+@dataclass
+class RenderSettings:
+    """The ``render`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
+
+    colour_randomisation: bool  # A.6: one colour per rendered robot
+    hue_range: tuple[float, float]
+    saturation_range: tuple[float, float]
+    value_range: tuple[float, float]
+    colour_seed: int  # mixed with (source, episode, morphology)
+    hide_groups: list[int]  # MuJoCo geom groups not drawn
+    znear_m: float
+    zfar_m: float
+
+
+def render_settings(render: Mapping[str, Any] | RenderSettings) -> RenderSettings:
+    """``render`` (the whole section) typed; a typed one as it is."""
+    return render if isinstance(render, RenderSettings) else RenderSettings.from_params(render)
+
+
+def robot_colour(source: str, episode: str, morphology: str, render: RenderSettings | Mapping[str, Any]) -> np.ndarray:
     """The App. A.6 colour (RGB in [0, 1]) of one rendered robot, deterministic."""
-    digest = hashlib.sha256(f"{render['colour_seed']}|{source}|{episode}|{morphology}".encode()).digest()
+    render = render_settings(render)
+    digest = hashlib.sha256(f"{render.colour_seed}|{source}|{episode}|{morphology}".encode()).digest()
     rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
-    h = rng.uniform(*render["hue_range"])
-    s = rng.uniform(*render["saturation_range"])
-    v = rng.uniform(*render["value_range"])
+    h = rng.uniform(*render.hue_range)
+    s = rng.uniform(*render.saturation_range)
+    v = rng.uniform(*render.value_range)
     return np.array(colorsys.hsv_to_rgb(h, s, v))
 
 
@@ -56,15 +80,16 @@ class RobotScene:
     raises RuntimeError; ``model`` and ``data`` stay usable.
     """
 
-    def __init__(self, robot: Robot, bases: dict[str, np.ndarray], width: int, height: int, render: dict,
-                 colour: np.ndarray | None = None) -> None:  # fmt: skip
+    def __init__(self, robot: Robot, bases: dict[str, np.ndarray], width: int, height: int,
+                 render: RenderSettings | Mapping[str, Any], colour: np.ndarray | None = None) -> None:  # fmt: skip
         """``bases``: prefix → world 4×4 base pose; single-arm bimanual scenes pass
         ``{"left/": T_l, "right/": T_r}``, a single instance ``{"robot/": T}``."""
+        render = render_settings(render)
         spec = mujoco.MjSpec()
         spec.stat.extent = 2.0
         spec.visual.global_.offwidth, spec.visual.global_.offheight = width, height
-        spec.visual.map.znear = render["znear_m"] / spec.stat.extent
-        spec.visual.map.zfar = render["zfar_m"] / spec.stat.extent
+        spec.visual.map.znear = render.znear_m / spec.stat.extent
+        spec.visual.map.zfar = render.zfar_m / spec.stat.extent
         spec.visual.quality.offsamples = 0
         spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
         spec.visual.headlight.diffuse = [0.55, 0.55, 0.55]
@@ -93,7 +118,7 @@ class RobotScene:
         if colour is not None:
             m.geom_rgba[robot_geoms, :3] = colour
         self.option = mujoco.MjvOption()
-        for group in render["hide_groups"]:  # render.hide_groups: the collision geoms (3) and the TCP sites' group (4)
+        for group in render.hide_groups:  # render.hide_groups: the collision geoms (3) and the TCP sites' group (4)
             self.option.geomgroup[group] = 0
         self.option.sitegroup[:] = 0
         # Only geoms are drawn, so every segmentation id is a geom id (or -1 for nothing).

@@ -44,7 +44,7 @@ from ego2robot.io import tables, video
 from ego2robot.io import visual as visual_io
 from ego2robot.io.episode import write_npz
 from ego2robot.progress import progress
-from ego2robot.render.robot_render import RobotScene, robot_colour
+from ego2robot.render.robot_render import RenderSettings, RobotScene, robot_colour
 from ego2robot.robots import ik as ik_lib
 from ego2robot.robots.registry import Robot, load_robot
 from ego2robot.visual.composite import CompositeSettings, composite_depth_aware
@@ -192,8 +192,8 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
     settings = replace(ik_lib.IKSettings.from_params(params["ik"]), stall_iterations=params["ik"]["tracking_stall_iterations"])
     motions = [track_instance(robot, inst, hands, settings, params["ik"]["home_blend"], params["ik"]["tracking_start_iterations"])
                for inst in instances]  # fmt: skip
-    render = params["render"]
-    colour = robot_colour(meta.source, meta.episode, morphology, render) if render["colour_randomisation"] else None
+    render = RenderSettings.from_params(params["render"])
+    colour = robot_colour(meta.source, meta.episode, morphology, render) if render.colour_randomisation else None
     comp = CompositeSettings.from_params(params["composite"])
     facts = _FrameFacts(n, meta.hands)
     q_all = np.concatenate([m.qpos for m in motions], axis=1) if motions else np.zeros((n, 0))
