@@ -92,11 +92,11 @@ def audit_video(video_path: str | Path, description: str, fps: float, num_frames
         why = "curation.l3.enabled is false" if not l3["enabled"] else "no vlm.endpoint configured"
         return {**record, "status": UNAUDITED, "why": why}
     from ego2robot.io import video
-    from ego2robot.vlm.client import ChatClient, VLMSettings
+    from ego2robot.vlm.client import ChatClient, ChatSettings
 
     indices = sample_indices(num_frames, fps, float(l3["sample_fps"]))
     images = [downscale(f, int(vlm["max_image_side_px"])) for f in video.iter_frames_at(video_path, indices)]
-    client = client or ChatClient(VLMSettings.from_params(vlm))
+    client = client or ChatClient(ChatSettings.from_chat_params(vlm))
     answer = client.ask(audit_prompt(l3["prompt"], description), images, parse_audit)
     status = CONSISTENT if answer["is_consistent"] else INCONSISTENT
     log.info("L3 %s: %s (confidence %.2f) over %d frames", video_path, status, answer["confidence"], len(images))

@@ -28,7 +28,7 @@ import numpy as np
 import requests
 
 from ego2robot.errors import ConfigError, VLMError
-from ego2robot.settings import section
+from ego2robot.settings import build, section
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -38,11 +38,12 @@ class AnswerRejected(ValueError):
     """Raised by a parser when the model's answer is not usable (the request is retried)."""
 
 
-@section("vlm")
 @dataclass
-class VLMSettings:
-    """The ``vlm`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`);
-    ``endpoint`` None = no VLM (a :class:`ChatClient` on it is a ConfigError)."""
+class ChatSettings:
+    """What a :class:`ChatClient` reads of the ``vlm`` section (all of it but the A.2
+    segmentation's ``sample_fps``: the L3 audit gets the section without it, so that editing
+    it does not rerun the audits). ``endpoint`` None = no VLM (a :class:`ChatClient` on it is
+    a ConfigError)."""
 
     endpoint: str | None
     model: str
@@ -50,11 +51,23 @@ class VLMSettings:
     timeout_s: float
     max_retries: int
     backoff_s: float
-    sample_fps: float  # A.2 segmentation's frames per second (curation.l3 has its own)
     max_image_side_px: int
     temperature: float
     max_tokens: int
     frames_as: str  # images: one image_url part per frame; video: one video_url part
+
+    @classmethod
+    def from_chat_params(cls, values: dict[str, Any]) -> ChatSettings:
+        """The client's keys of a ``vlm`` section (``sample_fps`` there or not)."""
+        return build(cls, {k: v for k, v in values.items() if k != "sample_fps"}, "vlm")
+
+
+@section("vlm")
+@dataclass
+class VLMSettings(ChatSettings):
+    """The ``vlm`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
+
+    sample_fps: float  # A.2 segmentation's frames per second (curation.l3 has its own)
 
 
 _FENCE = re.compile(r"```(?:json)?\s*(.*?)```", re.S | re.I)
@@ -116,7 +129,7 @@ def fill_prompt(template: str, **values: Any) -> str:
 class ChatClient:
     """Chat completions against ``settings.endpoint`` with retries (see the module docstring)."""
 
-    def __init__(self, settings: VLMSettings, session: requests.Session | None = None,
+    def __init__(self, settings: ChatSettings, session: requests.Session | None = None,
                  sleep: Callable[[float], None] = time.sleep) -> None:  # fmt: skip
         if not settings.endpoint:
             raise ConfigError("vlm.endpoint", "no VLM endpoint configured (an OpenAI-compatible base URL)")
