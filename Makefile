@@ -126,16 +126,18 @@ test: install models lerobot-env slurm-deps report-deps
 	$(VENV)/bin/pytest $(PYTEST_ARGS)
 
 # dvc.yaml up to date with the imports, the workflow (snakemake --lint), the rule files'
-# formatting (snakefmt) and the Python code (ruff, rules in pyproject.toml); the first that
-# fails fails the target.
+# formatting (snakefmt) and the Python code (ruff check and ruff format, settings in
+# pyproject.toml); the first that fails fails the target.
 lint: install
 	$(VENV)/bin/python -m ego2robot.versioning.dvc_stages --check
 	$(VENV)/bin/snakemake --lint
 	$(VENV)/bin/snakefmt --check Snakefile workflow/rules
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 format: install
 	$(VENV)/bin/snakefmt Snakefile workflow/rules
+	$(VENV)/bin/ruff format .
 
 # dvc.yaml from workflow/dvc.template.yaml, each stage's package code computed from the
 # imports of its rules' scripts (ego2robot/versioning/dvc_stages.py); run after an import

@@ -42,10 +42,12 @@ def _robots(args: argparse.Namespace, params: dict) -> None:
             lo, hi = (s / 1000.0 for s in spec["gripper"]["stroke_mm"])
             reach = facts.measured_reach(robot)
             home_ok = all((a.lower <= a.home).all() and (a.home <= a.upper).all() for a in robot.arms)
-            print(f"{name:14s} dof={len(robot.arms[0].joints)} reach={reach:.3f} (table {spec['reach_m']:.3f}, "
-                  f"{100 * (reach / spec['reach_m'] - 1):+.1f}%) stroke={1000 * facts.pad_gap(robot, lo):.1f}-"
-                  f"{1000 * facts.pad_gap(robot, hi):.1f} mm home_in_limits={home_ok} "
-                  f"home_contacts={facts.self_contacts(robot, robot.home_qpos())}")
+            print(
+                f"{name:14s} dof={len(robot.arms[0].joints)} reach={reach:.3f} (table {spec['reach_m']:.3f}, "
+                f"{100 * (reach / spec['reach_m'] - 1):+.1f}%) stroke={1000 * facts.pad_gap(robot, lo):.1f}-"
+                f"{1000 * facts.pad_gap(robot, hi):.1f} mm home_in_limits={home_ok} "
+                f"home_contacts={facts.self_contacts(robot, robot.home_qpos())}"
+            )
     else:
         print(gallery.gallery(names, args.out))
 
@@ -80,16 +82,21 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("names", nargs="*", help="morphologies (default: all15)")
     gallery = commands.add_parser("gallery", help="render every morphology at home into one PNG")
     gallery.add_argument("--out", default="docs/robots.png")
-    finish = commands.add_parser("finish-stage", help="after a DVC stage's Snakemake run: export its Snakemake "
-                                 "records into its folders and write metrics/<stage>.json (docs/versioning.md)")
+    finish = commands.add_parser(
+        "finish-stage",
+        help="after a DVC stage's Snakemake run: export its Snakemake "
+        "records into its folders and write metrics/<stage>.json (docs/versioning.md)",
+    )
     finish.add_argument("stage", help="a stage of dvc.yaml")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     try:
         params = _params(args)
         if args.command == "check-params":
-            print(f"ok: {len(config.enabled_sources(params))} enabled source(s), "
-                  f"{len(config.morphologies(params))} morphologies")
+            print(
+                f"ok: {len(config.enabled_sources(params))} enabled source(s), "
+                f"{len(config.morphologies(params))} morphologies"
+            )
         elif args.command == "episodes":
             print("\n".join(sources.list_episodes(args.source, _source_cfg(params, args.source))))
         elif args.command in ("build-robots", "robot-facts", "gallery"):

@@ -48,7 +48,9 @@ def load_factory(group: str, name: str, key: str) -> Callable[[dict[str, Any]], 
                 return ep.load()
             except Exception as exc:  # a broken plug-in package: say which and why
                 raise ConfigError(key, f"plug-in {name!r} failed to load: {type(exc).__name__}: {exc}") from exc
-    raise ConfigError(key, f"no plug-in {name!r} registered in {group} (have: builtin, {', '.join(available(group)) or 'none'})")
+    raise ConfigError(
+        key, f"no plug-in {name!r} registered in {group} (have: builtin, {', '.join(available(group)) or 'none'})"
+    )
 
 
 def make(group: str, name: str, settings_by_name: dict[str, Any], key: str) -> Any:

@@ -34,11 +34,21 @@ class _LogLines:
         pass
 
 
-def progress(items: Iterable[T], total: int | None = None, desc: str = "", unit: str = "frame",
-             interval_s: float = 10.0) -> Iterator[T]:  # fmt: skip
+def progress(
+    items: Iterable[T], total: int | None = None, desc: str = "", unit: str = "frame", interval_s: float = 10.0
+) -> Iterator[T]:
     """``items`` with a progress bar logged at most every ``interval_s`` seconds."""
-    yield from tqdm(items, total=total, desc=desc, unit=unit, file=_LogLines(), mininterval=interval_s, ascii=True,
-                    ncols=80, leave=True)  # fmt: skip
+    yield from tqdm(
+        items,
+        total=total,
+        desc=desc,
+        unit=unit,
+        file=_LogLines(),
+        mininterval=interval_s,
+        ascii=True,
+        ncols=80,
+        leave=True,
+    )
 
 
 def _stage_seconds(benchmarks: Path) -> dict[str, tuple[int, float]]:
@@ -104,13 +114,18 @@ def run_summary(root: str | Path = ".") -> str:
         total_fr += rep["frames"]["total"]
     exported = sorted((root / "data/export").glob("*/*/meta/info.json"))
     out_frames = sum(json.loads(p.read_text())["total_frames"] for p in exported)
-    lines = ["", "Ego2Robot run summary", "=" * 21,
-             f"episodes: {len(episodes)} ({frames} frames) from {len({p.parent.parent.name for p in episodes})} source(s)",
-             f"morphologies: {len(morphologies)}",
-             f"curation: {kept_ep}/{total_ep} (episode, morphology) pairs kept, {kept_fr}/{total_fr} frames kept "
-             f"({total_fr - kept_fr} removed)",
-             f"exported: {len(exported)} LeRobot datasets, {out_frames} frames (data/export/)", "",
-             f"{'stage':<12}{'jobs':>6}{'seconds':>10}"]  # fmt: skip
+    lines = [
+        "",
+        "Ego2Robot run summary",
+        "=" * 21,
+        f"episodes: {len(episodes)} ({frames} frames) from {len({p.parent.parent.name for p in episodes})} source(s)",
+        f"morphologies: {len(morphologies)}",
+        f"curation: {kept_ep}/{total_ep} (episode, morphology) pairs kept, {kept_fr}/{total_fr} frames kept "
+        f"({total_fr - kept_fr} removed)",
+        f"exported: {len(exported)} LeRobot datasets, {out_frames} frames (data/export/)",
+        "",
+        f"{'stage':<12}{'jobs':>6}{'seconds':>10}",
+    ]
     for stage, (jobs, seconds) in sorted(_stage_seconds(root / "logs/benchmarks").items()):
         lines.append(f"{stage:<12}{jobs:>6}{seconds:>10.1f}")
     failed = failures(root)

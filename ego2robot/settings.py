@@ -81,7 +81,9 @@ def build(cls: type[T], values: Mapping[str, Any] | None, key: str | None = None
     except ConfigKeyError as exc:
         raise ConfigError(f"{key}.{exc.full_key}", "unknown key (misspelt?)") from None
     except MissingMandatoryValue as exc:
-        raise ConfigError(f"{key}.{exc.full_key}", "missing (params.yaml sets every knob; the code has no default)") from None
+        raise ConfigError(
+            f"{key}.{exc.full_key}", "missing (params.yaml sets every knob; the code has no default)"
+        ) from None
     except OmegaConfBaseException as exc:
         problem = str(exc.msg).splitlines()[0] if exc.msg else type(exc).__name__
         raise ConfigError(f"{key}.{exc.full_key}" if exc.full_key else key, problem) from None

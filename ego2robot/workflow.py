@@ -38,8 +38,10 @@ def shard_episodes(episodes: list[str], episodes_per_job: int) -> dict[str, list
     last shard and adds new ones (an episode inserted earlier moves every later shard)."""
     if episodes_per_job < 1:
         raise ValueError(f"episodes_per_job must be >= 1, got {episodes_per_job}")
-    return {f"shard-{i // episodes_per_job:05d}": episodes[i : i + episodes_per_job]
-            for i in range(0, len(episodes), episodes_per_job)}  # fmt: skip
+    return {
+        f"shard-{i // episodes_per_job:05d}": episodes[i : i + episodes_per_job]
+        for i in range(0, len(episodes), episodes_per_job)
+    }
 
 
 def adjacent_episodes(segments: list[dict[str, Any]], episode: str, reach: int) -> dict[str, list[str]]:
@@ -104,12 +106,15 @@ def episode_jobs(smk: Any) -> list[EpisodeJob]:
     jobs = []
     for episode in unit["episodes"]:
         names = {"source": source, "episode": episode, "morphology": morphology}
-        jobs.append(EpisodeJob(
-            input=Names(others, **{k: p.format(**names) for k, p in unit["inputs"].items()}),
-            output=Names({k: p.format(**names) for k, p in unit["outputs"].items()}),
-            wildcards=Names({k: v for k, v in names.items() if v is not None}),
-            params=smk.params, log=list(smk.log),
-        ))  # fmt: skip
+        jobs.append(
+            EpisodeJob(
+                input=Names(others, **{k: p.format(**names) for k, p in unit["inputs"].items()}),
+                output=Names({k: p.format(**names) for k, p in unit["outputs"].items()}),
+                wildcards=Names({k: v for k, v in names.items() if v is not None}),
+                params=smk.params,
+                log=list(smk.log),
+            )
+        )
     return jobs
 
 
@@ -156,7 +161,9 @@ def run_job(smk: Any, function: Callable[[Any], None]) -> None:
     handlers: list[logging.Handler] = [logging.StreamHandler(sys.stderr)]
     if smk.log:
         handlers.append(logging.FileHandler(str(smk.log[0]), mode="w"))
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s", handlers=handlers, force=True)
+    logging.basicConfig(
+        level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s", handlers=handlers, force=True
+    )
     params = smk.params.keys() if hasattr(smk.params, "keys") else []
     try:
         _remove_stale(list(smk.output))
@@ -212,19 +219,32 @@ def reach_map_job(smk: Any) -> None:
     cfg = smk.params.reach_map
     start = time.perf_counter()
     robot = load_robot(smk.wildcards.morphology)
-    reach_map = build_reach_map(robot, cfg["voxel_size_m"], cfg["orientation_bins"], cfg["roll_bins"],
-                                cfg["joint_samples"], cfg["seed"])  # fmt: skip
+    reach_map = build_reach_map(
+        robot, cfg["voxel_size_m"], cfg["orientation_bins"], cfg["roll_bins"], cfg["joint_samples"], cfg["seed"]
+    )
     save_reach_map(reach_map, smk.output.reach_map)
-    log.info("reach map %s: %s cells, %.1f %% reachable, %.1f s", smk.wildcards.morphology,
-             reach_map.occupancy.shape, 100 * reach_map.occupancy.mean(), time.perf_counter() - start)  # fmt: skip
+    log.info(
+        "reach map %s: %s cells, %.1f %% reachable, %.1f s",
+        smk.wildcards.morphology,
+        reach_map.occupancy.shape,
+        100 * reach_map.occupancy.mean(),
+        time.perf_counter() - start,
+    )
 
 
 def base_job(smk: Any) -> None:
     """Rule ``base_episode``: ``data/robot/{source}/{episode}/{morphology}/base.json``."""
     from ego2robot.base_search import stage
 
-    stage.run(smk.input.episode, smk.input.gripper, smk.input.reach_map, smk.wildcards.morphology,
-              smk.output.base, smk.params.base_search, smk.params.ik)  # fmt: skip
+    stage.run(
+        smk.input.episode,
+        smk.input.gripper,
+        smk.input.reach_map,
+        smk.wildcards.morphology,
+        smk.output.base,
+        smk.params.base_search,
+        smk.params.ik,
+    )
 
 
 def masks_job(smk: Any) -> None:
@@ -261,26 +281,46 @@ def render_job(smk: Any) -> None:
     from ego2robot.render import stage
 
     out_dir = Path(smk.output.video).parent
-    params = {"ik": smk.params.ik, "render": smk.params.render, "composite": smk.params.composite,
-              "person_visible": smk.params.person_visible}  # fmt: skip
-    stage.render_episode(smk.input.episode, smk.input.gripper, smk.input.base, smk.input.masks, smk.input.inpaint,
-                         smk.input.depth, smk.wildcards.morphology, out_dir, params)  # fmt: skip
+    params = {
+        "ik": smk.params.ik,
+        "render": smk.params.render,
+        "composite": smk.params.composite,
+        "person_visible": smk.params.person_visible,
+    }
+    stage.render_episode(
+        smk.input.episode,
+        smk.input.gripper,
+        smk.input.base,
+        smk.input.masks,
+        smk.input.inpaint,
+        smk.input.depth,
+        smk.wildcards.morphology,
+        out_dir,
+        params,
+    )
 
 
 def hands_job(smk: Any) -> None:
     """Rule ``hands_video``: ``data/hands/{source}/{video}`` (Path B)."""
     from ego2robot.hands import stage
 
-    stage.run_hands(smk.wildcards.source, smk.wildcards.video, smk.params.source, smk.params.hands, smk.output.hands,
-                    smk.params.masks)  # fmt: skip
+    stage.run_hands(
+        smk.wildcards.source,
+        smk.wildcards.video,
+        smk.params.source,
+        smk.params.hands,
+        smk.output.hands,
+        smk.params.masks,
+    )
 
 
 def segment_job(smk: Any) -> None:
     """Checkpoint ``segment_video``: ``data/segments/{source}/{video}.json``."""
     from ego2robot.hands import segmentation
 
-    segments = segmentation.run_segment(smk.input.hands, smk.output.segments, smk.params.segment, smk.params.vlm,
-                                        smk.params.grasp)
+    segments = segmentation.run_segment(
+        smk.input.hands, smk.output.segments, smk.params.segment, smk.params.vlm, smk.params.grasp
+    )
     log.info("%s/%s: %d episode(s)", smk.wildcards.source, smk.wildcards.video, len(segments))
 
 
@@ -296,7 +336,9 @@ def _dataset_items(smk: Any) -> list[tuple[str, str, str]]:
     """(episode dir, render dir, audit file) per episode of a per-dataset job."""
     from pathlib import Path
 
-    return [(str(e), str(Path(f).parent), str(a)) for e, f, a in zip(smk.input.episodes, smk.input.frames, smk.input.audits)]
+    return [
+        (str(e), str(Path(f).parent), str(a)) for e, f, a in zip(smk.input.episodes, smk.input.frames, smk.input.audits)
+    ]
 
 
 def audit_job(smk: Any) -> None:
@@ -330,8 +372,15 @@ def export_job(smk: Any) -> None:
 
     from ego2robot.export import stage
 
-    stage.run_export(_dataset_items(smk), Path(smk.input.curated).parent, smk.output.dataset, smk.wildcards.source,
-                     smk.wildcards.morphology, smk.params.source, smk.params.export)  # fmt: skip
+    stage.run_export(
+        _dataset_items(smk),
+        Path(smk.input.curated).parent,
+        smk.output.dataset,
+        smk.wildcards.source,
+        smk.wildcards.morphology,
+        smk.params.source,
+        smk.params.export,
+    )
 
 
 def manifests_job(smk: Any) -> None:
@@ -349,6 +398,8 @@ def report_job(smk: Any) -> None:
     from ego2robot.report import stage
 
     keys = ("episodes", "masks", "inpaint", "videos", "gripper", "base")
-    items = [dict(zip(("episode", "masks", "inpaint", "composite", "gripper", "base"), row))
-             for row in zip(*(smk.input[k] for k in keys))]  # fmt: skip
+    items = [
+        dict(zip(("episode", "masks", "inpaint", "composite", "gripper", "base"), row))
+        for row in zip(*(smk.input[k] for k in keys))
+    ]
     stage.run_report(items, smk.input.report, {k: smk.output[k] for k in ("sheet", "trajectory", "base", "curation")})

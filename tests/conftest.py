@@ -21,7 +21,7 @@ from tests.helpers import (
     git,
     network_blocked_env,
     set_params,
-    shared_config_repo,  # fmt: skip
+    shared_config_repo,
     snakemake,
 )
 
@@ -152,14 +152,26 @@ def pytest_configure(config):
 # Modules whose tests stand alone (each builds what it needs, or reads the session-wide
 # finished run): each test is a work unit of its own, so the two workers share the module.
 # Every other module is one work unit, so its module-scoped fixtures are built once.
-SPLIT_MODULES = {"test_workflow.py", "test_secrets_network.py", "test_export_workflow.py", "test_shards.py",
-                 "test_sources.py"}  # fmt: skip
+SPLIT_MODULES = {
+    "test_workflow.py",
+    "test_secrets_network.py",
+    "test_export_workflow.py",
+    "test_shards.py",
+    "test_sources.py",
+}
 
 # Modules that read the full-size ground-truth episodes (tests.helpers.generated_episode
 # renders each once per process, ~12 CPU-s): one work unit, so that one worker renders them
 # rather than both.
-GROUND_TRUTH_MODULES = {"test_action.py", "test_arm_segmentation.py", "test_depth.py", "test_ego_motion.py",
-                        "test_hands_association.py", "test_inpaint.py", "test_synthetic_ground_truth.py"}  # fmt: skip
+GROUND_TRUTH_MODULES = {
+    "test_action.py",
+    "test_arm_segmentation.py",
+    "test_depth.py",
+    "test_ego_motion.py",
+    "test_hands_association.py",
+    "test_inpaint.py",
+    "test_synthetic_ground_truth.py",
+}
 GROUND_TRUTH_UNIT = "ground-truth episodes"
 
 # The longest work units (as ``work_unit`` names them), longest first (docs/testing.md has

@@ -27,8 +27,15 @@ def _world_keypoints(ep, side):
     return ep.animation.keypoints_world(side)
 
 
-def build_egodex(root: Path, ep, task: str = "basic pick place", index: int = 0, *, drop: str | None = None,
-                 bad_shape: str | None = None) -> Path:
+def build_egodex(
+    root: Path,
+    ep,
+    task: str = "basic pick place",
+    index: int = 0,
+    *,
+    drop: str | None = None,
+    bad_shape: str | None = None,
+) -> Path:
     folder = root / task
     folder.mkdir(parents=True, exist_ok=True)
     n = ep.meta.num_frames
@@ -45,7 +52,11 @@ def build_egodex(root: Path, ep, task: str = "basic pick place", index: int = 0,
                 h5[f"transforms/{side}{joint}"] = T
                 h5[f"confidences/{side}{joint}"] = np.full(n, 0.9)
             # The arm as EgoDex records it: shoulder, upper arm (at the shoulder joint), forearm (at the elbow).
-            for joint, position in (("Shoulder", SHOULDER[side]), ("Arm", SHOULDER[side]), ("Forearm", ep.animation.elbow[side])):
+            for joint, position in (
+                ("Shoulder", SHOULDER[side]),
+                ("Arm", SHOULDER[side]),
+                ("Forearm", ep.animation.elbow[side]),
+            ):
                 T = np.tile(np.eye(4), (n, 1, 1))
                 T[:, :3, 3] = position
                 h5[f"transforms/{side}{joint}"] = T
@@ -116,16 +127,38 @@ def build_egoverse_zarr(root: Path, ep, name: str = "episode_0001", pad: int = 3
     T = ep.animation.T_world_cam
     xyzw = Rotation.from_matrix(T[:, :3, :3]).as_quat()
     group.create_array("obs_head_pose", data=padded(np.concatenate([T[:, :3, 3], xyzw[:, [3, 0, 1, 2]]], axis=1)))
-    group.create_array("obs_rgb_timestamps_ns", data=padded(1_700_000_000_000_000_000 + np.arange(n, dtype=np.int64) * round(1e9 / ep.meta.fps)))
+    group.create_array(
+        "obs_rgb_timestamps_ns",
+        data=padded(1_700_000_000_000_000_000 + np.arange(n, dtype=np.int64) * round(1e9 / ep.meta.fps)),
+    )
     K = np.hstack([np.asarray(ep.meta.K), np.zeros((3, 1))])
-    group.attrs.update({"embodiment": "human_bimanual", "schema_version": "v3.1", "total_frames": n, "fps": int(ep.meta.fps),
-                        "task_name": "pick_place", "task_description": "pick up the cube", "intrinsics": {"front_1": K.tolist()}})  # fmt: skip
+    group.attrs.update(
+        {
+            "embodiment": "human_bimanual",
+            "schema_version": "v3.1",
+            "total_frames": n,
+            "fps": int(ep.meta.fps),
+            "task_name": "pick_place",
+            "task_description": "pick up the cube",
+            "intrinsics": {"front_1": K.tolist()},
+        }
+    )
     return root / f"{name}.zarr"
 
 
-def build_folder_episode(root: Path, name: str, ep, *, frames: int | None = None, K=None, keypoints_shift=None,
-                         bad_keypoints: float | None = None, valid: bool = True, meta_frames: int | None = None,
-                         truncate_video: bool = False) -> Path:
+def build_folder_episode(
+    root: Path,
+    name: str,
+    ep,
+    *,
+    frames: int | None = None,
+    K=None,
+    keypoints_shift=None,
+    bad_keypoints: float | None = None,
+    valid: bool = True,
+    meta_frames: int | None = None,
+    truncate_video: bool = False,
+) -> Path:
     """One episode folder of the folder adapter (the episode contract) from a synthetic
     episode, optionally damaged: cut to ``frames`` frames, other intrinsics ``K``, keypoints
     shifted by ``keypoints_shift`` (m, camera frame) or set to ``bad_keypoints`` (NaN/inf)
@@ -150,9 +183,15 @@ def build_folder_episode(root: Path, name: str, ep, *, frames: int | None = None
             kp += np.asarray(keypoints_shift)
         if bad_keypoints is not None:
             kp[3:6] = bad_keypoints
-    tables.write_table(folder / "hands.parquet",
-                       tables.hands_table(keypoints, {side: np.full(n, valid) for side in keypoints}))  # fmt: skip
-    meta = replace(ep.meta, episode=name, num_frames=n if meta_frames is None else meta_frames,
-                   K=np.asarray(ep.meta.K if K is None else K).tolist(), has_ground_truth=False)  # fmt: skip
+    tables.write_table(
+        folder / "hands.parquet", tables.hands_table(keypoints, {side: np.full(n, valid) for side in keypoints})
+    )
+    meta = replace(
+        ep.meta,
+        episode=name,
+        num_frames=n if meta_frames is None else meta_frames,
+        K=np.asarray(ep.meta.K if K is None else K).tolist(),
+        has_ground_truth=False,
+    )
     (folder / "episode.json").write_text(json.dumps(episode_io.asdict(meta), indent=2))
     return folder

@@ -55,8 +55,14 @@ def load(root: str, repo_id: str, indices: list[int]) -> dict:
     ds = LeRobotDataset(repo_id, root=root)
     video_keys = set(ds.meta.video_keys)
     items = [{"index": i, **{k: _value(v, k in video_keys) for k, v in ds[i].items()}} for i in indices]
-    return {"len": len(ds), "fps": ds.fps, "total_episodes": ds.meta.total_episodes,
-            "total_frames": ds.meta.total_frames, "features": sorted(ds.features), "items": items}  # fmt: skip
+    return {
+        "len": len(ds),
+        "fps": ds.fps,
+        "total_episodes": ds.meta.total_episodes,
+        "total_frames": ds.meta.total_frames,
+        "features": sorted(ds.features),
+        "items": items,
+    }
 
 
 def main(argv: list[str]) -> int:

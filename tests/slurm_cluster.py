@@ -55,7 +55,10 @@ def clear_stale() -> list[str]:
     removed = []
     if os.geteuid() != 0:
         return removed
-    running = shutil.which("pgrep") is None or subprocess.run(["pgrep", "-x", "slurmctld"], capture_output=True).returncode == 0
+    running = (
+        shutil.which("pgrep") is None
+        or subprocess.run(["pgrep", "-x", "slurmctld"], capture_output=True).returncode == 0
+    )
     if not running and SYSTEM_CONF.exists() and _is_ours(SYSTEM_CONF.read_bytes()):
         SYSTEM_CONF.unlink()
         removed.append(str(SYSTEM_CONF))
@@ -87,22 +90,38 @@ class Cluster:
 
 def _config(folder: Path, cpus: int, memory_mb: int) -> str:
     ctl, node = _free_port(), _free_port()
-    return "\n".join([
-        f"ClusterName={CLUSTER_NAME}",
-        f"SlurmctldHost={socket.gethostname().split('.')[0]}(127.0.0.1)",
-        f"SlurmctldPort={ctl}", f"SlurmdPort={node}",
-        "SlurmUser=root", "SlurmdUser=root", "AuthType=auth/munge",
-        f"StateSaveLocation={folder}/state", f"SlurmdSpoolDir={folder}/spool",
-        f"SlurmctldPidFile={folder}/slurmctld.pid", f"SlurmdPidFile={folder}/slurmd.pid",
-        f"SlurmctldLogFile={folder}/slurmctld.log", f"SlurmdLogFile={folder}/slurmd.log",
-        "ProctrackType=proctrack/linuxproc", "TaskPlugin=task/none", "MpiDefault=none",
-        "SelectType=select/cons_tres", "SelectTypeParameters=CR_Core_Memory", "ReturnToService=2",
-        "MinJobAge=300", "JobAcctGatherType=jobacct_gather/none", "AccountingStorageType=accounting_storage/none",
-        "SchedulerType=sched/backfill", "SchedulerParameters=sched_interval=1", "MessageTimeout=30",
-        f"NodeName={NODE} NodeAddr=127.0.0.1 CPUs={cpus} RealMemory={memory_mb} State=UNKNOWN",
-        f"PartitionName=main Nodes={NODE} Default=YES MaxTime=INFINITE State=UP",
-        "",
-    ])  # fmt: skip
+    return "\n".join(
+        [
+            f"ClusterName={CLUSTER_NAME}",
+            f"SlurmctldHost={socket.gethostname().split('.')[0]}(127.0.0.1)",
+            f"SlurmctldPort={ctl}",
+            f"SlurmdPort={node}",
+            "SlurmUser=root",
+            "SlurmdUser=root",
+            "AuthType=auth/munge",
+            f"StateSaveLocation={folder}/state",
+            f"SlurmdSpoolDir={folder}/spool",
+            f"SlurmctldPidFile={folder}/slurmctld.pid",
+            f"SlurmdPidFile={folder}/slurmd.pid",
+            f"SlurmctldLogFile={folder}/slurmctld.log",
+            f"SlurmdLogFile={folder}/slurmd.log",
+            "ProctrackType=proctrack/linuxproc",
+            "TaskPlugin=task/none",
+            "MpiDefault=none",
+            "SelectType=select/cons_tres",
+            "SelectTypeParameters=CR_Core_Memory",
+            "ReturnToService=2",
+            "MinJobAge=300",
+            "JobAcctGatherType=jobacct_gather/none",
+            "AccountingStorageType=accounting_storage/none",
+            "SchedulerType=sched/backfill",
+            "SchedulerParameters=sched_interval=1",
+            "MessageTimeout=30",
+            f"NodeName={NODE} NodeAddr=127.0.0.1 CPUs={cpus} RealMemory={memory_mb} State=UNKNOWN",
+            f"PartitionName=main Nodes={NODE} Default=YES MaxTime=INFINITE State=UP",
+            "",
+        ]
+    )
 
 
 def _memory_mb() -> int:
@@ -136,18 +155,25 @@ def start(folder: Path, cpus: int = 2, timeout_s: float = 120.0) -> Cluster:
     if not _munge_answers():
         # (A munged killed without its shutdown leaves its socket behind, and every daemon
         # then fails to authenticate: clear_stale above removed it.)
-        cluster.processes.append(subprocess.Popen(["runuser", "-u", "munge", "--", "munged", "--foreground"],
-                                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))  # fmt: skip
+        cluster.processes.append(
+            subprocess.Popen(
+                ["runuser", "-u", "munge", "--", "munged", "--foreground"],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         _wait(_munge_answers, timeout_s, "munged to answer on its socket")
     env = cluster.env
     # The daemon writes to its own copy of the file descriptor: ours can close at once.
     with open(folder / "slurmctld.err", "w") as err:
-        cluster.processes.append(subprocess.Popen(["slurmctld", "-D", "-i"], env=env, stdout=subprocess.DEVNULL,
-                                                  stderr=err))  # fmt: skip
+        cluster.processes.append(
+            subprocess.Popen(["slurmctld", "-D", "-i"], env=env, stdout=subprocess.DEVNULL, stderr=err)
+        )
     time.sleep(1.0)
     with open(folder / "slurmd.err", "w") as err:
-        cluster.processes.append(subprocess.Popen(["slurmd", "-D", "-N", NODE], env=env, stdout=subprocess.DEVNULL,
-                                                  stderr=err))  # fmt: skip
+        cluster.processes.append(
+            subprocess.Popen(["slurmd", "-D", "-N", NODE], env=env, stdout=subprocess.DEVNULL, stderr=err)
+        )
 
     def idle() -> bool:
         out = subprocess.run(["sinfo", "-h", "-o", "%T"], env=env, capture_output=True, text=True)
@@ -158,8 +184,9 @@ def start(folder: Path, cpus: int = 2, timeout_s: float = 120.0) -> Cluster:
     except TimeoutError as error:
         stop(cluster)
         # CI shows only the traceback: carry the daemons' last words in it.
-        raise TimeoutError(f"{error}\nslurmd.log:\n{_tail(folder / 'slurmd.log')}\n"
-                           f"slurmctld.log:\n{_tail(folder / 'slurmctld.log')}") from None  # fmt: skip
+        raise TimeoutError(
+            f"{error}\nslurmd.log:\n{_tail(folder / 'slurmd.log')}\nslurmctld.log:\n{_tail(folder / 'slurmctld.log')}"
+        ) from None
     return cluster
 
 

@@ -141,8 +141,14 @@ def test_velocity_filter_removes_injected_jumps():
     error = np.linalg.norm(tr.position - tcp, axis=1)
     assert tr.filtered[jumps].all()
     assert np.median(error) < 0.01 and error.max() < 0.03
-    unfiltered = align_hand(corrupted, np.ones(len(kp), bool), cam, "right", fps,
-                            {**ACTION, "velocity_filter": {**ACTION["velocity_filter"], "rounds": 0}})
+    unfiltered = align_hand(
+        corrupted,
+        np.ones(len(kp), bool),
+        cam,
+        "right",
+        fps,
+        {**ACTION, "velocity_filter": {**ACTION["velocity_filter"], "rounds": 0}},
+    )
     # without the filter the jumps survive smoothing
     assert np.linalg.norm(unfiltered.position - tcp, axis=1).max() > 2 * error.max()
 
@@ -177,8 +183,14 @@ def test_gap_classification_and_small_gap_fill():
 
 
 def test_blend_length_at_clamps_and_between():
-    hb = dict(min_frames=5, max_frames=90, position_weight=0.6, rotation_weight=0.4,
-              position_step_m=0.00325, rotation_step_deg=1.08)
+    hb = dict(
+        min_frames=5,
+        max_frames=90,
+        position_weight=0.6,
+        rotation_weight=0.4,
+        position_step_m=0.00325,
+        rotation_step_deg=1.08,
+    )
     assert gaps.home_blend_frames(0.0, 0.0, **hb) == 5
     assert gaps.home_blend_frames(0.01, 0.0, **hb) == 5  # ⌈0.6 · 3.08⌉ = 2 → clamp 5
     assert gaps.home_blend_frames(5.0, np.pi, **hb) == 90

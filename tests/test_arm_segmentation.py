@@ -81,8 +81,12 @@ KEYPOINTS_ONLY = builtin(person_prior=False, propagate_frames=0)  # the per-fram
 def clip_truth():
     """20 frames of a one-hand episode with its ground-truth person masks."""
     episode = generated_episode(GT_CONFIG, "right-001")
-    return (episode.rendered.rgb[:20], {"right": episode.keypoints_cam["right"][:20]}, np.asarray(episode.meta.K),
-            episode.rendered.arm_mask[:20])  # fmt: skip
+    return (
+        episode.rendered.rgb[:20],
+        {"right": episode.keypoints_cam["right"][:20]},
+        np.asarray(episode.meta.K),
+        episode.rendered.arm_mask[:20],
+    )
 
 
 @pytest.fixture(scope="module")
@@ -91,8 +95,10 @@ def arm_chain():
     EgoDex records them (transforms/rightArm, rightForearm, rightHand)."""
     episode = generated_episode(GT_CONFIG, "right-001")
     anim = episode.animation
-    world = np.stack([np.broadcast_to(SHOULDER["right"], anim.elbow["right"].shape), anim.elbow["right"],
-                      anim.wrist["right"]], axis=1)[:20]  # fmt: skip
+    world = np.stack(
+        [np.broadcast_to(SHOULDER["right"], anim.elbow["right"].shape), anim.elbow["right"], anim.wrist["right"]],
+        axis=1,
+    )[:20]
     return np.stack([transform_points(invert_transform(anim.T_world_cam[t]), world[t]) for t in range(20)])
 
 
@@ -193,7 +199,12 @@ def test_recorded_arm_joints_lie_inside_the_mask(clip_truth, arm_chain):
         uv = project(arm_chain[t], K)
         for a, b in zip(uv[:-1], uv[1:]):
             points = np.round(a + np.linspace(0, 1, 200)[:, None] * (b - a)).astype(int)
-            seen = (points[:, 0] >= 0) & (points[:, 0] < masks.shape[2]) & (points[:, 1] >= 0) & (points[:, 1] < masks.shape[1])
+            seen = (
+                (points[:, 0] >= 0)
+                & (points[:, 0] < masks.shape[2])
+                & (points[:, 1] >= 0)
+                & (points[:, 1] < masks.shape[1])
+            )
             total += seen.sum()
             inside += masks[t, points[seen, 1], points[seen, 0]].sum()
     assert total > 0 and inside / total >= 0.95
@@ -217,7 +228,9 @@ def test_an_upper_arm_from_behind_the_lens_is_drawn_to_the_border_and_widens():
     # drawn at least its projected width there.
     z_bottom = points[np.argmin(np.abs(line[:, 1] - 359)), 2]
     assert drawn[-1].sum() >= 2 * 450 * 0.045 / z_bottom > 2 * 450 * 0.045 / elbow[2]
-    assert not draw_arms((360, 640), np.stack([shoulder, shoulder - [0, 0, 0.1]]), K, 0.045).any()  # all behind the lens
+    assert not draw_arms(
+        (360, 640), np.stack([shoulder, shoulder - [0, 0, 0.1]]), K, 0.045
+    ).any()  # all behind the lens
 
 
 def test_settings_override_by_name_and_reject_unknown_or_missing_keys():
@@ -352,7 +365,9 @@ def test_the_other_hand_and_a_skin_patch_do_not_pull_the_corridor():
     cv2.fillConvexPoly(crossed, cv2.convexHull(np.round(other).astype(np.int32)), skin)
     both = {"right": (uv[None], np.ones(1, bool)), "left": (other[None], np.ones(1, bool))}
     assert colour_entry(crossed, "right", 0, both, geometric, wrist_cam[2], f, cfg) is geometric
-    assert colour_entry(crossed, "right", 0, alone, geometric, wrist_cam[2], f, cfg) is not geometric  # untracked, it would
+    assert (
+        colour_entry(crossed, "right", 0, alone, geometric, wrist_cam[2], f, cfg) is not geometric
+    )  # untracked, it would
 
 
 def test_a_shadowed_forearm_is_found_by_the_skin_the_episode_has_seen():

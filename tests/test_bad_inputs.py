@@ -25,7 +25,7 @@ PROFILE = ("--cores", "2", "--workflow-profile", "workflow/profiles/default", "-
 # Every shell construct a file name could smuggle in (spaces, both quotes, a semicolon, a
 # command substitution, backticks), one name holding them all (each name is an episode that
 # runs the whole workflow, so one costs a tenth of this module's run less than two).
-SHELL_NAMES = ["has space; quote'd \"name\" $(touch pwned) semi;colon `touch pwned2`"]
+SHELL_NAMES = ['has space; quote\'d "name" $(touch pwned) semi;colon `touch pwned2`']
 
 # (source, episode id or its prefix) → the one-line error its ingest job must log.
 EXPECTED_FAILURES = {
@@ -33,14 +33,20 @@ EXPECTED_FAILURES = {
     ("broken", "zero-frames"): r"broken/zero-frames/episode\.json: num_frames must be >= 1, got 0",
     ("broken", "count-mismatch"): r"broken/count-mismatch/rgb\.mp4: has 15 frames, episode\.json says 20",
     ("broken", "negative-fx"): r"broken/negative-fx/episode\.json: intrinsics K must be a finite 3x3 with fx, fy > 0",
-    ("broken", "absurd-fx"): r"broken/absurd-fx/episode\.json: intrinsics K give a .* field of view .* outside \[5\.0, 170\.0\]",
+    (
+        "broken",
+        "absurd-fx",
+    ): r"broken/absurd-fx/episode\.json: intrinsics K give a .* field of view .* outside \[5\.0, 170\.0\]",
     ("broken", "no-hand"): r"broken/no-hand/hands\.parquet: no valid row for the right hand",
     ("egodex", "basic_pick_place--1"): r"1\.hdf5: missing key 'camera/intrinsic'",
     ("egodex", "basic_pick_place--2"): r"2\.hdf5: 'transforms/camera' has shape \(15, 3\), expected \(T, 4, 4\)",
-    ("egodex", "basic_pick_place--3"): r"3\.hdf5: 'transforms/camera' of shape \(1000000000, 4, 4\) is larger than the 4 GiB limit",
+    (
+        "egodex",
+        "basic_pick_place--3",
+    ): r"3\.hdf5: 'transforms/camera' of shape \(1000000000, 4, 4\) is larger than the 4 GiB limit",
     ("egoverse", "episode_0002"): r"episode_0002\.zarr: missing key 'obs_head_pose'",
     ("egoverse", "episode_0003"): r"episode_0003\.zarr: '.*' of shape \(.*\) is larger than the 4 GiB limit",
-}  # fmt: skip
+}
 UNUSABLE = ["good", "nan-keypoints", "inf-keypoints", "one-frame", "two-frames", "unreachable"]
 
 
@@ -52,7 +58,9 @@ def _build_sources(raw):
     build.build_folder_episode(broken, "zero-frames", ep, frames=1, meta_frames=0)
     build.build_folder_episode(broken, "count-mismatch", ep, meta_frames=ep.meta.num_frames + 5)
     build.build_folder_episode(broken, "negative-fx", ep, K=K * [[-1, 1, 1], [1, 1, 1], [1, 1, 1]])
-    build.build_folder_episode(broken, "absurd-fx", ep, K=np.diag([1e7, 1e7, 1.0]) + K * [[0, 0, 1], [0, 0, 1], [0, 0, 0]])
+    build.build_folder_episode(
+        broken, "absurd-fx", ep, K=np.diag([1e7, 1e7, 1.0]) + K * [[0, 0, 1], [0, 0, 1], [0, 0, 0]]
+    )
     build.build_folder_episode(broken, "no-hand", ep, valid=False)
     unusable = raw / "unusable"
     build.build_folder_episode(unusable, "good", ep)
@@ -137,7 +145,13 @@ def test_unusable_data_becomes_a_curation_reason(run):
     table = pq.read_table(repo / "data/curate/unusable/viperx/frames.parquet").to_pylist()
     by_episode = {e: [r for r in table if r["episode"] == e] for e in UNUSABLE}
     assert {e: len(rows) for e, rows in by_episode.items()} == {
-        "good": 15, "nan-keypoints": 15, "inf-keypoints": 15, "one-frame": 1, "two-frames": 2, "unreachable": 15}
+        "good": 15,
+        "nan-keypoints": 15,
+        "inf-keypoints": 15,
+        "one-frame": 1,
+        "two-frames": 2,
+        "unreachable": 15,
+    }
     assert all(r["valid"] for r in by_episode["good"])
     assert not any(r["valid"] for r in by_episode["unreachable"])
     assert all("ik_error" in r["reasons"] for r in by_episode["unreachable"])
@@ -201,8 +215,12 @@ def test_vlm_endpoint_down_slow_or_garbage_fails_the_audits_with_one_line(run, m
 
 def _mount_tmpfs(where, size: str) -> bool:
     where.mkdir(parents=True, exist_ok=True)
-    return subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)],
-                          capture_output=True).returncode == 0  # fmt: skip
+    return (
+        subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)], capture_output=True
+        ).returncode
+        == 0
+    )
 
 
 @pytest.mark.slow
@@ -218,8 +236,9 @@ def test_a_write_that_fails_for_want_of_space_is_one_line_and_leaves_nothing(run
         pytest.skip("cannot mount a tmpfs here (needs root and CAP_SYS_ADMIN) to simulate a full disk")
     try:
         (target / "base.json").write_bytes(saved["base.json"])
-        result = snakemake(repo, str(target.relative_to(repo) / "composite.mp4"), "--forcerun", "render_episode",
-                           *PROFILE, check=False)  # fmt: skip
+        result = snakemake(
+            repo, str(target.relative_to(repo) / "composite.mp4"), "--forcerun", "render_episode", *PROFILE, check=False
+        )
         left = sorted(p.name for p in target.iterdir())
     finally:
         subprocess.run(["umount", str(target)], check=True)

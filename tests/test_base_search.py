@@ -114,8 +114,15 @@ def test_reach_map_marks_what_fk_reaches(panda, panda_map, tmp_path):
     np.testing.assert_array_equal(again.occupancy, panda_map.occupancy)
 
 
-SMALL_GRID = shipped_settings(grid.BaseSearchSettings, lateral_reach_fractions=[0.3, 0.5], forward_reach_fractions=[0.3, 0.5],
-                              vertical_reach_fractions=[0.0, -0.2], pitch_deg=[45], yaw_deg=[0, 20], roll_deg=[0])  # fmt: skip
+SMALL_GRID = shipped_settings(
+    grid.BaseSearchSettings,
+    lateral_reach_fractions=[0.3, 0.5],
+    forward_reach_fractions=[0.3, 0.5],
+    vertical_reach_fractions=[0.0, -0.2],
+    pitch_deg=[45],
+    yaw_deg=[0, 20],
+    roll_deg=[0],
+)
 
 
 def test_dilation_is_scipys_binary_dilation_by_the_3x3x3_box():
@@ -141,10 +148,12 @@ def test_exhaustive_finds_a_fully_feasible_base_and_fast_matches_it(panda, panda
     T_cam_base[:3, :3] = grid.orientations(SMALL_GRID)[0]
     true_base = camera @ T_cam_base
     trajectory = _trajectory_from_base(panda, true_base)
-    exhaustive = stage.search_bases(panda, {"right": trajectory}, np.repeat(camera[None], 60, 0), SMALL_GRID,
-                                    PARAMS["ik"], None, "exhaustive")  # fmt: skip
-    fast = stage.search_bases(panda, {"right": trajectory}, np.repeat(camera[None], 60, 0), SMALL_GRID,
-                              PARAMS["ik"], panda_map, "fast")  # fmt: skip
+    exhaustive = stage.search_bases(
+        panda, {"right": trajectory}, np.repeat(camera[None], 60, 0), SMALL_GRID, PARAMS["ik"], None, "exhaustive"
+    )
+    fast = stage.search_bases(
+        panda, {"right": trajectory}, np.repeat(camera[None], 60, 0), SMALL_GRID, PARAMS["ik"], panda_map, "fast"
+    )
     assert exhaustive["arms"]["right"]["fr"] == 1.0
     assert exhaustive["candidates"]["generated"] == 8 * 2
     assert exhaustive["arms"]["right"]["score"] - fast["arms"]["right"]["score"] <= 0.02

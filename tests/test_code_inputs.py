@@ -27,12 +27,14 @@ def _write(root: Path, files: dict[str, str]) -> None:
 @pytest.fixture
 def toy(tmp_path) -> Path:
     """A package with top-level, lazy, relative, string-named and plug-in imports."""
-    _write(tmp_path, {
-        "pyproject.toml": '[project]\nname = "x"\n[project.entry-points."ego2robot.widgets"]\n'
-                          'fancy = "ego2robot.plugins_impl.fancy:make"\n',
-        "ego2robot/__init__.py": "",
-        "ego2robot/errors.py": "",
-        "ego2robot/workflow.py": """
+    _write(
+        tmp_path,
+        {
+            "pyproject.toml": '[project]\nname = "x"\n[project.entry-points."ego2robot.widgets"]\n'
+            'fancy = "ego2robot.plugins_impl.fancy:make"\n',
+            "ego2robot/__init__.py": "",
+            "ego2robot/errors.py": "",
+            "ego2robot/workflow.py": """
             from ego2robot.errors import *
 
             def _helper():
@@ -45,12 +47,12 @@ def toy(tmp_path) -> Path:
             def job_c(smk):
                 from ego2robot.stage_c import run
             """,
-        "ego2robot/stage_a/__init__.py": "def lazy():\n    from ego2robot import lazy_only\n",
-        "ego2robot/lazy_only.py": "",
-        "ego2robot/stage_a/core.py": "from . import util\n",
-        "ego2robot/stage_a/util.py": "",
-        "ego2robot/stage_a.py": "",  # shadowed by the package, as Python does
-        "ego2robot/stage_b.py": """
+            "ego2robot/stage_a/__init__.py": "def lazy():\n    from ego2robot import lazy_only\n",
+            "ego2robot/lazy_only.py": "",
+            "ego2robot/stage_a/core.py": "from . import util\n",
+            "ego2robot/stage_a/util.py": "",
+            "ego2robot/stage_a.py": "",  # shadowed by the package, as Python does
+            "ego2robot/stage_b.py": """
             def helper_only():
                 import ego2robot.deep.module
                 ADAPTERS = {"x": "ego2robot.named"}
@@ -58,15 +60,16 @@ def toy(tmp_path) -> Path:
             def make():
                 return make_plugin("ego2robot.widgets", "fancy")
             """,
-        "ego2robot/deep/__init__.py": "",
-        "ego2robot/deep/module.py": "",
-        "ego2robot/named.py": "",
-        "ego2robot/plugins_impl/__init__.py": "",
-        "ego2robot/plugins_impl/fancy.py": "",
-        "ego2robot/stage_c.py": "def run(): pass\n",
-        "scripts/a.py": "from ego2robot.workflow import job_a, run_job\nrun_job(snakemake, job_a)\n",
-        "scripts/pkg.py": "from ego2robot.stage_a import core\n",
-    })  # fmt: skip
+            "ego2robot/deep/__init__.py": "",
+            "ego2robot/deep/module.py": "",
+            "ego2robot/named.py": "",
+            "ego2robot/plugins_impl/__init__.py": "",
+            "ego2robot/plugins_impl/fancy.py": "",
+            "ego2robot/stage_c.py": "def run(): pass\n",
+            "scripts/a.py": "from ego2robot.workflow import job_a, run_job\nrun_job(snakemake, job_a)\n",
+            "scripts/pkg.py": "from ego2robot.stage_a import core\n",
+        },
+    )
     return tmp_path
 
 
@@ -74,22 +77,29 @@ def test_a_job_function_counts_its_lazy_imports_and_its_helpers_not_the_other_jo
     files = code_inputs.closure(toy, "ego2robot.workflow", ("job_a",))
     names = {str(f) for f in files}
     assert names == {
-        "ego2robot/__init__.py", "ego2robot/errors.py", "ego2robot/workflow.py",
+        "ego2robot/__init__.py",
+        "ego2robot/errors.py",
+        "ego2robot/workflow.py",
         "ego2robot/stage_a/__init__.py",  # the package, not the shadowed stage_a.py
         "ego2robot/lazy_only.py",  # stage_a is imported for its names: its functions count
         "ego2robot/stage_b.py",  # through _helper, which job_a calls
-        "ego2robot/deep/__init__.py", "ego2robot/deep/module.py",  # `import a.b` runs a's __init__
+        "ego2robot/deep/__init__.py",
+        "ego2robot/deep/module.py",  # `import a.b` runs a's __init__
         "ego2robot/named.py",  # a module named in a string
-        "ego2robot/plugins_impl/__init__.py", "ego2robot/plugins_impl/fancy.py",  # a plug-in group
-    }, names  # fmt: skip
+        "ego2robot/plugins_impl/__init__.py",
+        "ego2robot/plugins_impl/fancy.py",  # a plug-in group
+    }, names
     assert "ego2robot/stage_c.py" not in names  # the other job's lazy import
 
 
 def test_a_script_importing_a_submodule_counts_its_relative_imports(toy):
     # stage_a/__init__.py runs only its module level here: its lazy import does not count.
     assert code_inputs.script_code_inputs(toy, toy / "scripts/pkg.py") == [
-        "ego2robot/__init__.py", "ego2robot/stage_a/__init__.py", "ego2robot/stage_a/core.py",
-        "ego2robot/stage_a/util.py"]  # fmt: skip
+        "ego2robot/__init__.py",
+        "ego2robot/stage_a/__init__.py",
+        "ego2robot/stage_a/core.py",
+        "ego2robot/stage_a/util.py",
+    ]
     with pytest.raises(ValueError, match="no top-level function"):
         code_inputs.closure(toy, "ego2robot.workflow", ("job_z",))
 
@@ -104,7 +114,10 @@ def test_the_hands_rule_counts_the_modules_the_issue_found_missing():
     for name in ("action/retarget.py", "action/trajectory.py", "hands/segmentation.py", "vlm/subtasks.py"):
         assert f"ego2robot/{name}" in segment, name
     # The segment step runs neither the landmarker nor the mask filter's segmenter.
-    assert not {"ego2robot/hands/stage.py", "ego2robot/hands/mediapipe_estimator.py", "ego2robot/visual/stage.py"} & segment
+    assert (
+        not {"ego2robot/hands/stage.py", "ego2robot/hands/mediapipe_estimator.py", "ego2robot/visual/stage.py"}
+        & segment
+    )
     # The action step runs no visual, hands or rendering code.
     action = code_inputs.script_code_inputs(REPO, REPO / "workflow/scripts/action.py")
     assert not [f for f in action if f.split("/")[1] in {"visual", "hands", "render", "robots", "sim"}], action
@@ -189,13 +202,16 @@ def edited(repo: Path, module: str):
         os.utime(path, ns=(times.st_atime_ns, times.st_mtime_ns))
 
 
-def check_edits_plan_their_rules(repo: Path, rules: set[str], *dry_run_args: str, never_edit: set[str] = frozenset()) -> list[str]:
+def check_edits_plan_their_rules(
+    repo: Path, rules: set[str], *dry_run_args: str, never_edit: set[str] = frozenset()
+) -> list[str]:
     """On a finished run in ``repo``: for a covering set of module edits (none of
     ``never_edit``), the rules a dry run plans for each are exactly the rules (of ``rules``)
     whose code inputs hold it."""
     scripts = rule_scripts(repo)
-    closures = {rule: set(code_inputs.script_code_inputs(repo, repo / f"workflow/scripts/{scripts[rule]}.py"))
-                for rule in rules}  # fmt: skip
+    closures = {
+        rule: set(code_inputs.script_code_inputs(repo, repo / f"workflow/scripts/{scripts[rule]}.py")) for rule in rules
+    }
     candidates = sorted(str(p.relative_to(repo)) for p in (repo / "ego2robot").rglob("*.py"))
     candidates = [m for m in candidates if m not in never_edit]
     edits = edits_covering(closures, candidates)
@@ -230,4 +246,3 @@ def test_an_edited_module_reruns_exactly_the_rules_and_stages_that_import_it(rep
         changed = {stage for stage, files in modified_deps(status).items() if module in files}
         assert changed == {s for s, files in stages.items() if module in files}, (module, status)
     assert "changed deps" not in dvc(repo, "status").stdout
-

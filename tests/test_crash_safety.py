@@ -28,8 +28,14 @@ def resumed(tmp_path_factory) -> Path:
     render jobs are writing their videos, then unlocked and run to the end. Every output in it
     was computed by its own processes, before or after the kill; none is copied."""
     crashed = shared_config_repo(tmp_path_factory.mktemp("crash") / "crashed")
-    run = subprocess.Popen([sys.executable, "-m", "snakemake", *PROFILE], cwd=crashed, env=_env(),
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+    run = subprocess.Popen(
+        [sys.executable, "-m", "snakemake", *PROFILE],
+        cwd=crashed,
+        env=_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     started = crashed / "data/robot/synthetic/right-000/viperx/base.json"
     deadline = time.monotonic() + 600
     while not started.exists() and run.poll() is None and time.monotonic() < deadline:

@@ -77,7 +77,7 @@ def test_frames_a_short_gap_interpolates_count_as_detected():
     n = 42
     tracked = np.zeros(n, bool)
     for start in range(0, n, 7):
-        tracked[start:start + 4] = True
+        tracked[start : start + 4] = True
     interpolated = ~tracked
     interpolated[-3:] = False  # a gap at the end is large (no detection after it): never interpolated
     f = facts(n, detected_right=tracked, interpolated_right=interpolated)
@@ -90,9 +90,15 @@ def test_frames_a_short_gap_interpolates_count_as_detected():
 
 
 @pytest.mark.parametrize(
-    "column, value", [("tracking_error_right_m", 0.0499), ("cross_arm_contacts", 1), ("robot_mask_fraction", 0.70),
-                      ("visible_pixels", 1), ("person_fraction", L1["max_person_fraction"])],
-)  # fmt: skip
+    "column, value",
+    [
+        ("tracking_error_right_m", 0.0499),
+        ("cross_arm_contacts", 1),
+        ("robot_mask_fraction", 0.70),
+        ("visible_pixels", 1),
+        ("person_fraction", L1["max_person_fraction"]),
+    ],
+)
 def test_l1_thresholds_are_exclusive_where_the_paper_says(column, value):
     base = facts(40)
     flags = l1.l1_flags(facts(40, **{column: with_frames(base[column], range(10, 20), value)}), ["right"], FPS, L1)
@@ -102,7 +108,9 @@ def test_l1_thresholds_are_exclusive_where_the_paper_says(column, value):
 def test_self_collision_rule_can_be_switched_off():
     base = facts(40)
     params = {**L1, "reject_self_collision": False}
-    flags = l1.l1_flags(facts(40, self_contacts=with_frames(base["self_contacts"], range(5, 15), 3)), ["right"], FPS, params)
+    flags = l1.l1_flags(
+        facts(40, self_contacts=with_frames(base["self_contacts"], range(5, 15), 3)), ["right"], FPS, params
+    )
     assert flags.valid.all()
 
 
@@ -149,7 +157,9 @@ def test_erosion_keeps_an_episode_that_is_one_short_run():
 
 def test_erosion_inside_l1_flags_records_its_reason():
     base = facts(60)
-    bad = with_frames(base["visible_pixels"], list(range(10, 20)) + list(range(28, 40)), 0)  # valid run 20..27 (8 frames)
+    bad = with_frames(
+        base["visible_pixels"], list(range(10, 20)) + list(range(28, 40)), 0
+    )  # valid run 20..27 (8 frames)
     flags = l1.l1_flags(facts(60, visible_pixels=bad), ["right"], FPS, L1)
     assert not flags.valid[20:28].any() and flags.reasons[l1.UNSTABLE][20:28].all()
     assert flags.valid[40:].all() and flags.valid[:10].all()
@@ -230,8 +240,10 @@ def smooth_motion(n: int, seed: int, glitch: int | None = None) -> StateAction:
 
 
 def test_l2_flags_a_glitch_frame_in_an_otherwise_smooth_dataset():
-    inputs = [EpisodeInput(f"e{k}", 30.0, ["right"], facts(120), smooth_motion(120, k, glitch=60 if k == 2 else None))
-              for k in range(6)]  # fmt: skip
+    inputs = [
+        EpisodeInput(f"e{k}", 30.0, ["right"], facts(120), smooth_motion(120, k, glitch=60 if k == 2 else None))
+        for k in range(6)
+    ]
     cur = curate(inputs, CURATION)
     glitched = cur.episodes[2].flags
     assert not glitched.valid[60]
@@ -261,9 +273,12 @@ def test_episode_invalid_ratio_over_60_percent_is_discarded(invalid_frames, kept
 
 
 def test_l3_inconsistent_episode_is_discarded_and_unaudited_is_reported():
-    inputs = [EpisodeInput("a", 30.0, ["right"], facts(60), smooth_motion(60, 0),
-                           {"status": l3.INCONSISTENT, "confidence": 0.9}),
-              EpisodeInput("b", 30.0, ["right"], facts(60), smooth_motion(60, 1))]  # fmt: skip
+    inputs = [
+        EpisodeInput(
+            "a", 30.0, ["right"], facts(60), smooth_motion(60, 0), {"status": l3.INCONSISTENT, "confidence": 0.9}
+        ),
+        EpisodeInput("b", 30.0, ["right"], facts(60), smooth_motion(60, 1)),
+    ]
     cur = curate(inputs, CURATION)
     assert not cur.episodes[0].kept and cur.episodes[0].reasons == [l3.L3_INCONSISTENT]
     assert cur.episodes[1].kept
@@ -279,7 +294,10 @@ def test_l3_inconsistent_episode_is_discarded_and_unaudited_is_reported():
     "reply, expected",
     [
         ('{"is_consistent": true, "confidence": 0.8, "reasoning": "ok"}', (True, 0.8)),
-        ('Sure!\n```json\n{"is_consistent": false, "confidence": "0.9", "reasoning": "wrong object",}\n```', (False, 0.9)),
+        (
+            'Sure!\n```json\n{"is_consistent": false, "confidence": "0.9", "reasoning": "wrong object",}\n```',
+            (False, 0.9),
+        ),
         ('{"is_consistent": "yes", "confidence": "85%"}', (True, 0.85)),
         ('The answer: {"is_consistent": "False", "confidence": 70, "reasoning": "x"} thanks', (False, 0.7)),
     ],
@@ -289,8 +307,15 @@ def test_parse_audit_is_lenient(reply, expected):
     assert (answer["is_consistent"], answer["confidence"]) == pytest.approx(expected)
 
 
-@pytest.mark.parametrize("reply", ["I think it matches.", '{"confidence": 0.5}', '{"is_consistent": "maybe"}',
-                                   '{"is_consistent": true, "confidence": 3000}'])  # fmt: skip
+@pytest.mark.parametrize(
+    "reply",
+    [
+        "I think it matches.",
+        '{"confidence": 0.5}',
+        '{"is_consistent": "maybe"}',
+        '{"is_consistent": true, "confidence": 3000}',
+    ],
+)
 def test_parse_audit_rejects_garbage(reply):
     with pytest.raises(AnswerRejected):
         l3.parse_audit(reply)
@@ -311,7 +336,9 @@ def test_l3_prompt_is_the_papers_verbatim():
     prompt = l3.audit_prompt(CURATION["l3"]["prompt"], "put the cup on the plate")
     assert "Task Description: put the cup on the plate\n" in prompt
     assert prompt.startswith("You are evaluating whether a manipulation video matches its text description.\n")
-    assert prompt.rstrip().endswith('Respond in JSON: {"is_consistent": true/false, "confidence": 0.0-1.0, "reasoning": "..."}')
+    assert prompt.rstrip().endswith(
+        'Respond in JSON: {"is_consistent": true/false, "confidence": 0.0-1.0, "reasoning": "..."}'
+    )
 
 
 def test_person_visible_frames_are_counted_in_the_report_and_unmeasured_frames_pass():
@@ -320,8 +347,10 @@ def test_person_visible_frames_are_counted_in_the_report_and_unmeasured_frames_p
     unmeasured = facts(n, person_fraction=np.full(n, np.nan))  # a source of curation.person_visible.skip_sources
     params = copy.deepcopy(CURATION)
     params["l2"]["sudden_change"]["enabled"] = False
-    inputs = [EpisodeInput("real", 30.0, ["right"], seen, smooth_motion(n, 0)),
-              EpisodeInput("synth", 30.0, ["right"], unmeasured, smooth_motion(n, 1))]  # fmt: skip
+    inputs = [
+        EpisodeInput("real", 30.0, ["right"], seen, smooth_motion(n, 0)),
+        EpisodeInput("synth", 30.0, ["right"], unmeasured, smooth_motion(n, 1)),
+    ]
     cur = curate(inputs, params)
     assert not cur.episodes[0].flags.valid[20:30].any() and cur.episodes[1].flags.valid.all()
     rep = report(cur)

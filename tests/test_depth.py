@@ -48,8 +48,9 @@ def test_collinear_points_use_the_up_hint():
 
 def test_torchscript_plugin_loads_and_scales(tmp_path):
     torch.manual_seed(0)
-    net = torch.nn.Sequential(torch.nn.Conv2d(3, 4, 3, padding=1), torch.nn.ReLU(), torch.nn.Conv2d(4, 1, 3, padding=1),
-                              torch.nn.Softplus())  # fmt: skip
+    net = torch.nn.Sequential(
+        torch.nn.Conv2d(3, 4, 3, padding=1), torch.nn.ReLU(), torch.nn.Conv2d(4, 1, 3, padding=1), torch.nn.Softplus()
+    )
     path = tmp_path / "tiny_depth.pt"
     torch.jit.script(net).save(str(path))
     model = depth.TorchScriptDepth(path)

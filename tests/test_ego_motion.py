@@ -14,8 +14,9 @@ from tests.helpers import generated_episode
 def test_rotations_come_back_within_a_degree_and_static_is_identity():
     ep = generated_episode(GT_CONFIG, "right-000")
     truth = np.array([invert_transform(ep.animation.T_world_cam[0]) @ T for T in ep.animation.T_world_cam])
-    estimate = estimate_camera_motion(ep.rendered.rgb, ep.rendered.arm_mask, ep.meta.intrinsics,
-                                      ep.keypoints_cam["right"][:, 0])  # fmt: skip
+    estimate = estimate_camera_motion(
+        ep.rendered.rgb, ep.rendered.arm_mask, ep.meta.intrinsics, ep.keypoints_cam["right"][:, 0]
+    )
     error = [np.degrees(Rotation.from_matrix(a[:3, :3].T @ b[:3, :3]).magnitude()) for a, b in zip(truth, estimate)]
     turned = np.degrees(Rotation.from_matrix(truth[:, :3, :3]).magnitude()).max()
     assert turned > 3.0  # the head did turn

@@ -76,5 +76,7 @@ def test_the_camera_rotation_from_the_background_follows_the_head(measured):
         step_estimate = invert_transform(estimate[:-1]) @ estimate[1:]
         errors = [rotation_angle_deg(a[:3, :3].T @ b[:3, :3]) for a, b in zip(step_true, step_estimate)]
         assert np.median(errors) < 0.5 and max(errors) < 3.0, (name, np.median(errors), max(errors))
-        drift = [rotation_angle_deg((invert_transform(truth[0]) @ a)[:3, :3].T @ b[:3, :3]) for a, b in zip(truth, estimate)]
+        drift = [
+            rotation_angle_deg((invert_transform(truth[0]) @ a)[:3, :3].T @ b[:3, :3]) for a, b in zip(truth, estimate)
+        ]
         assert max(drift) < 15.0, (name, max(drift))

@@ -118,7 +118,9 @@ def test_synthetic_episode_folder_round_trip(tmp_path):
     np.testing.assert_allclose(poses, ep.animation.T_world_cam)
     hands = tables.read_table(out / "hands.parquet", tables.HANDS_SCHEMA)
     for side in ("left", "right"):
-        np.testing.assert_allclose(tables.hand_arrays(hands, side, meta.num_frames)["keypoints"], ep.keypoints_cam[side])
+        np.testing.assert_allclose(
+            tables.hand_arrays(hands, side, meta.num_frames)["keypoints"], ep.keypoints_cam[side]
+        )
     gt = synthetic.read_ground_truth(out)
     np.testing.assert_array_equal(gt["arm_mask"], ep.rendered.arm_mask)
     np.testing.assert_array_equal(gt["clean_plate"], ep.rendered.clean_plate)

@@ -70,13 +70,17 @@ def test_state_is_the_tcp_in_the_camera_and_actions_integrate_back():
     assert np.allclose(sa.state[:, 7:10], T_cam_tcp[:, :3, 3])
     assert np.allclose(Rotation.from_rotvec(sa.state[:, 10:13]).as_matrix(), T_cam_tcp[:, :3, :3], atol=1e-9)
     position, rotation = integrate_actions(cams, tcp_right[0, :3, 3], tcp_right[0, :3, :3], sa.action[:, 7:14])
-    assert np.allclose(position, tcp_right[:, :3, 3], atol=1e-9) and np.allclose(rotation, tcp_right[:, :3, :3], atol=1e-9)
+    assert np.allclose(position, tcp_right[:, :3, 3], atol=1e-9) and np.allclose(
+        rotation, tcp_right[:, :3, :3], atol=1e-9
+    )
     assert np.allclose(sa.action[:-1, 13], width[1:, 1]) and np.allclose(sa.action[-1, 7:13], 0)
 
 
 def ego_rows():
-    return [{"name": "synthetic/panda", "hours": 0.01, "frames": 324, "group": "ego2robot", "location": "x"},
-            {"name": "synthetic/ur5e", "hours": 0.03, "frames": 972, "group": "ego2robot", "location": "y"}]  # fmt: skip
+    return [
+        {"name": "synthetic/panda", "hours": 0.01, "frames": 324, "group": "ego2robot", "location": "x"},
+        {"name": "synthetic/ur5e", "hours": 0.03, "frames": 972, "group": "ego2robot", "location": "y"},
+    ]
 
 
 @pytest.mark.parametrize("ratio", PARAMS["mix"]["ratios"])
@@ -107,4 +111,6 @@ def test_manifest_with_nothing_exported_gives_the_robot_group_everything_and_say
     with pytest.raises(ConfigError, match="no data"):
         manifests.manifest(PARAMS["mix"]["ratios"][0], [], {**PARAMS["mix"], "robot_datasets": []})
     with pytest.raises(ConfigError, match="frames"):
-        manifests.manifest(PARAMS["mix"]["ratios"][0], ego_rows(), {**PARAMS["mix"], "within_group_weighting": "frames"})
+        manifests.manifest(
+            PARAMS["mix"]["ratios"][0], ego_rows(), {**PARAMS["mix"], "within_group_weighting": "frames"}
+        )

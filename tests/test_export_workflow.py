@@ -70,11 +70,21 @@ def test_real_lerobot_loads_every_demo_export(demo, tmp_path):
     spec = []
     for m in morphologies:
         total = json.loads((demo / "data/export/synthetic" / m / "meta/info.json").read_text())["total_frames"]
-        spec.append({"root": str(demo / "data/export/synthetic" / m), "repo_id": f"local/synthetic_{m}",
-                     "indices": [0, total // 2, total - 1]})  # fmt: skip
+        spec.append(
+            {
+                "root": str(demo / "data/export/synthetic" / m),
+                "repo_id": f"local/synthetic_{m}",
+                "indices": [0, total // 2, total - 1],
+            }
+        )
     (tmp_path / "spec.json").write_text(json.dumps(spec))
-    result = subprocess.run([str(LEROBOT_PYTHON), str(REPO / "tests/lerobot_load.py"), "--batch", str(tmp_path / "spec.json")],
-                            capture_output=True, text=True, env=command_env(tmp_path / "cache"), timeout=900)  # fmt: skip
+    result = subprocess.run(
+        [str(LEROBOT_PYTHON), str(REPO / "tests/lerobot_load.py"), "--batch", str(tmp_path / "spec.json")],
+        capture_output=True,
+        text=True,
+        env=command_env(tmp_path / "cache"),
+        timeout=900,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     loaded = json.loads(result.stdout.strip().splitlines()[-1])
     factor = params["sources"]["synthetic"]["speed_factor"]
@@ -98,8 +108,11 @@ def test_real_lerobot_loads_every_demo_export(demo, tmp_path):
             assert item["task"] == meta["instruction"]
             # The decoded frame is the composited frame the speed selection picked.
             mask = curated[ep["source_episode"]]
-            stretch = next(g for g in speed.split_at_gaps(speed.select_frames(mask, factor), mask)
-                           if g[0] == ep["source_start_frame"])  # fmt: skip
+            stretch = next(
+                g
+                for g in speed.split_at_gaps(speed.select_frames(mask, factor), mask)
+                if g[0] == ep["source_start_frame"]
+            )
             source_frame = int(stretch[row["frame_index"]])
             composite = video.read_frames(demo / "data/robot/synthetic" / ep["source_episode"] / m / "composite.mp4")
             expected = composite[source_frame].astype(float).mean(axis=(0, 1)) / 255.0

@@ -22,8 +22,9 @@ def bimanual():
 def test_a_perfect_estimate_scores_zero(bimanual):
     ep, K, size = bimanual
     truth = ep.keypoints_cam
-    figures = hand_truth.compare_hand("left", truth["left"], np.ones(len(truth["left"]), bool), truth["left"], truth["right"],
-                                      K, size)  # fmt: skip
+    figures = hand_truth.compare_hand(
+        "left", truth["left"], np.ones(len(truth["left"]), bool), truth["left"], truth["right"], K, size
+    )
     assert figures.in_view > 0.8 * len(truth["left"])
     assert figures.tracked_in_view == 1.0 and figures.swaps == 0
     assert figures.wrist_px < 1e-6 and figures.ray_deg < 1e-3 and figures.wrist_cm < 1e-6

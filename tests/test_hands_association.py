@@ -165,8 +165,12 @@ def _hand(centre, side: str, label: str, score: float = 0.9) -> Detection:
     centre = np.asarray(centre, float)
     forearm = np.array([-0.6, 1.0]) if side == "left" else np.array([0.6, 1.0])
     forearm /= np.linalg.norm(forearm)
-    uv = np.array([centre + 12.0 * np.array([np.cos(a), np.sin(a)]) * (1 + k % 4) for k, a in
-                   enumerate(np.linspace(-2.8, -0.3, 21))])  # fmt: skip
+    uv = np.array(
+        [
+            centre + 12.0 * np.array([np.cos(a), np.sin(a)]) * (1 + k % 4)
+            for k, a in enumerate(np.linspace(-2.8, -0.3, 21))
+        ]
+    )
     uv[9] = centre
     uv[0] = centre + 45.0 * forearm  # the wrist, towards the forearm
     return Detection(uv, label, score, np.zeros((21, 3)))
@@ -177,7 +181,9 @@ def _named(frames, **settings):
 
 
 def test_labels_wrong_all_video_long_are_undone_by_the_forearms_side():
-    frames = [[_hand((220 + t, 200), "left", "right", 0.7), _hand((420 - t, 200), "right", "left", 0.7)] for t in range(40)]
+    frames = [
+        [_hand((220 + t, 200), "left", "right", 0.7), _hand((420 - t, 200), "right", "left", 0.7)] for t in range(40)
+    ]
     for frame in _named(frames):
         assert frame["left"].keypoints_2d[0, 0] < frame["left"].keypoints_2d[9, 0]  # its forearm goes left
         assert frame["right"].keypoints_2d[0, 0] > frame["right"].keypoints_2d[9, 0]

@@ -53,10 +53,26 @@ def test_optimised_track_keeps_its_bones_and_matches_the_reference_shape(tracked
     h = PARAMS["hands"]
     track = associate(frames, None, NamingSettings.from_params(h["labels"]))
     initial, uv, conf = lift_assigned(track, "right", K)
-    keep = jump_filter(initial[:, 0], np.isfinite(initial).all(axis=(1, 2)), JumpFilterSettings.from_params(h["jump_filter"]))
+    keep = jump_filter(
+        initial[:, 0], np.isfinite(initial).all(axis=(1, 2)), JumpFilterSettings.from_params(h["jump_filter"])
+    )
     initial[~keep] = np.nan
     optimised = optimise_track(initial, uv, conf, K, TemporalSettings.from_params(h["temporal"]))
-    bones = [(0, 1), (1, 2), (2, 3), (3, 4), (5, 6), (6, 7), (7, 8), (9, 10), (10, 11), (11, 12), (0, 5), (0, 9), (0, 17)]
+    bones = [
+        (0, 1),
+        (1, 2),
+        (2, 3),
+        (3, 4),
+        (5, 6),
+        (6, 7),
+        (7, 8),
+        (9, 10),
+        (10, 11),
+        (11, 12),
+        (0, 5),
+        (0, 9),
+        (0, 17),
+    ]
     for a, b in bones:
         length = np.linalg.norm(optimised[:, b] - optimised[:, a], axis=1)
         assert length.std() / length.mean() < 0.05, (a, b)

@@ -50,7 +50,9 @@ def test_keypoints_found_in_a_rotated_crop_map_back():
         image[y, x] = 1
         ry, rx = np.argwhere(np.rot90(image, k) == 1)[0]
         # pixel centres: (c + 0.5) in the rotated crop maps to (x + 0.5) in the crop
-        uv, xyz = _from_rotated(np.array([[rx + 0.5, ry + 0.5]]), np.array([[rx + 0.5, ry + 0.5, 1.0]]), k, width, height)
+        uv, xyz = _from_rotated(
+            np.array([[rx + 0.5, ry + 0.5]]), np.array([[rx + 0.5, ry + 0.5, 1.0]]), k, width, height
+        )
         assert np.allclose(uv[0], [x + 0.5, y + 0.5]), k
         # a displacement (the camera-aligned shape) maps like the image's axes
         du, _ = _from_rotated(np.array([[rx + 1.5, ry + 0.5]]), np.zeros((1, 3)), k, width, height)

@@ -91,16 +91,24 @@ def test_no_import_loop_between_packages():
         edges |= {_package(m) for m in imported if _package(m) != _package(module)}
     loops = _cycles({name: frozenset(edges) for name, edges in packages.items()})
     where = {
-        tuple(loop): sorted(f"{m} -> {i}" for m, imported in import_graph().items() if _package(m) in loop
-                            for i in imported if _package(i) in loop and _package(i) != _package(m))
+        tuple(loop): sorted(
+            f"{m} -> {i}"
+            for m, imported in import_graph().items()
+            if _package(m) in loop
+            for i in imported
+            if _package(i) in loop and _package(i) != _package(m)
+        )
         for loop in loops
-    }  # fmt: skip
+    }
     assert loops == [], where
 
 
 def test_no_module_is_over_600_lines():
-    long = {str(path.relative_to(REPO)): n for path in _modules().values()
-            if (n := len(path.read_text().splitlines())) > MAX_LINES}  # fmt: skip
+    long = {
+        str(path.relative_to(REPO)): n
+        for path in _modules().values()
+        if (n := len(path.read_text().splitlines())) > MAX_LINES
+    }
     assert long == {}
 
 

@@ -16,8 +16,12 @@ DATASET = "source=synthetic, morphology=arx_l5"
 EPISODE = "source=synthetic, episode=right-000"
 EPISODE_ROBOT = "source=synthetic, episode=right-000, morphology=arx_l5"
 # The curation's report figure follows the curation it draws.
-CURATION_AND_EXPORT = {("curate_dataset", DATASET), ("export_dataset", DATASET), ("manifests", ""),
-                       ("report_dataset", DATASET)}  # fmt: skip
+CURATION_AND_EXPORT = {
+    ("curate_dataset", DATASET),
+    ("export_dataset", DATASET),
+    ("manifests", ""),
+    ("report_dataset", DATASET),
+}
 
 
 @pytest.mark.slow
@@ -55,15 +59,27 @@ def test_reruns_are_exactly_the_affected_jobs(reproduced_repo, tmp_path):
     source = stage.read_text()
     old = "    tables.write_table(out_file, tables.gripper_table(align_episode(episode_dir, params)))"
     assert old in source
-    stage.write_text(source.replace(old, "    trajectories = align_episode(episode_dir, params)\n"
-                                         "    for t in trajectories:\n        t.width = 0.5 * t.width\n"
-                                         "    tables.write_table(out_file, tables.gripper_table(trajectories))"))  # fmt: skip
+    stage.write_text(
+        source.replace(
+            old,
+            "    trajectories = align_episode(episode_dir, params)\n"
+            "    for t in trajectories:\n        t.width = 0.5 * t.width\n"
+            "    tables.write_table(out_file, tables.gripper_table(trajectories))",
+        )
+    )
     start = time.time()
     dvc(repo, "repro")
-    assert jobs_run(repo, start) == {
-        ("action_episode", EPISODE), ("depth_episode", EPISODE), ("base_episode", EPISODE_ROBOT),
-        ("render_episode", EPISODE_ROBOT), ("audit_episode", "source=synthetic, morphology=arx_l5, episode=right-000"),
-    } | CURATION_AND_EXPORT  # fmt: skip
+    assert (
+        jobs_run(repo, start)
+        == {
+            ("action_episode", EPISODE),
+            ("depth_episode", EPISODE),
+            ("base_episode", EPISODE_ROBOT),
+            ("render_episode", EPISODE_ROBOT),
+            ("audit_episode", "source=synthetic, morphology=arx_l5, episode=right-000"),
+        }
+        | CURATION_AND_EXPORT
+    )
 
     start = time.time()
     third = dvc(repo, "repro")

@@ -34,7 +34,9 @@ def inpainted(request):
     # baseline comparison reads every sixth, and a third of the fill's time is enough. The
     # masks are the ground truth, with no missed rim to keep out: a 2 px margin copies all
     # the background exact masks leave (10 px costs 1 dB here, docs/visual.md).
-    return ep, inpaint_video(ep.rendered.rgb, ep.rendered.arm_mask, builtin(**EXACT_MASKS), targets=range(0, ep.meta.num_frames, 3))
+    return ep, inpaint_video(
+        ep.rendered.rgb, ep.rendered.arm_mask, builtin(**EXACT_MASKS), targets=range(0, ep.meta.num_frames, 3)
+    )
 
 
 def test_pixels_outside_the_fill_region_are_bit_identical(inpainted):
@@ -43,7 +45,9 @@ def test_pixels_outside_the_fill_region_are_bit_identical(inpainted):
     assert (result.regions >= ep.rendered.arm_mask).all()  # the region covers the mask
     assert np.array_equal(result.frames[~result.regions], ep.rendered.rgb[~result.regions])
     filled = result.regions[::3]
-    assert filled.any() and not np.array_equal(result.frames[::3][filled], ep.rendered.rgb[::3][filled])  # the targets were filled
+    assert filled.any() and not np.array_equal(
+        result.frames[::3][filled], ep.rendered.rgb[::3][filled]
+    )  # the targets were filled
 
 
 def test_background_seen_elsewhere_beats_the_spatial_baseline(inpainted):
@@ -189,18 +193,22 @@ def test_flow_refinement_corrects_what_the_homography_left():
     import cv2
 
     from ego2robot.visual.removal.registration import refine_source
+
     target = _texture(96, 128)
     shifted = cv2.warpAffine(target, np.float32([[1, 0, 2.5], [0, 1, 1.5]]), (128, 96), borderMode=cv2.BORDER_REFLECT)
     region = np.zeros((96, 128), bool)
     region[36:60, 50:80] = True
     seen = np.ones((96, 128), np.uint8)
     settings = builtin(gain_compensation=False)
-    refined, _ = refine_source(target, region, shifted, seen, settings, cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST))
+    refined, _ = refine_source(
+        target, region, shifted, seen, settings, cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST)
+    )
     assert psnr(refined, target, region) > psnr(shifted, target, region) + 4.0
 
 
 def test_gain_compensation_matches_the_exposure():
     from ego2robot.visual.removal.registration import refine_source
+
     target = _texture(64, 64, seed=1)
     darker = (target * 0.8).astype(np.uint8)
     region = np.zeros((64, 64), bool)
@@ -294,13 +302,14 @@ def test_the_arm_edge_a_source_left_beside_the_unseen_pixels_is_not_spread_inwar
     element = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     edge = (cv2.dilate(unseen.astype(np.uint8), element) > 0) & ~unseen & region  # 2 px of copied skin
     frame[edge] = (200, 150, 130)
-    filled = {g: fill_unseen(frame, unseen, region, builtin(spatial_seam_px=g))
-              for g in (seam, 0)}  # fmt: skip
+    filled = {g: fill_unseen(frame, unseen, region, builtin(spatial_seam_px=g)) for g in (seam, 0)}
     error = {g: np.abs(f[unseen].astype(int) - scene[unseen]).max(axis=1) for g, f in filled.items()}
     assert np.percentile(error[seam], 95) <= 6
     assert np.percentile(error[0], 95) > 20  # without the seam band the skin is spread inward
     wide = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * seam + 1, 2 * seam + 1))
-    copied = region & ~(cv2.dilate(unseen.astype(np.uint8), wide) > 0)  # beyond the seam band (the caller keeps only unseen pixels)
+    copied = region & ~(
+        cv2.dilate(unseen.astype(np.uint8), wide) > 0
+    )  # beyond the seam band (the caller keeps only unseen pixels)
     assert np.array_equal(filled[seam][copied], frame[copied])
 
 
@@ -321,10 +330,14 @@ def test_a_spatial_fill_moves_with_the_camera_into_the_next_frames():
     frames[masks] = 255
     change = {}
     for carry in (True, False):
-        result = inpaint_video(frames, masks, builtin(mask_dilation_px=1, spatial_method="patchmatch", spatial_carry=carry))
+        result = inpaint_video(
+            frames, masks, builtin(mask_dilation_px=1, spatial_method="patchmatch", spatial_carry=carry)
+        )
         assert result.unseen[:, 40:60, 55:75].all()  # behind the arm: never seen
         # frame t's pixel x shows what frame 0 showed at x + 2t
-        steps = [np.abs(result.frames[t][31:69, 41:80].astype(int) - result.frames[0][31:69, 41 + 2 * t : 80 + 2 * t]).mean()
-                 for t in range(1, 6)]  # fmt: skip
+        steps = [
+            np.abs(result.frames[t][31:69, 41:80].astype(int) - result.frames[0][31:69, 41 + 2 * t : 80 + 2 * t]).mean()
+            for t in range(1, 6)
+        ]
         change[carry] = float(np.median(steps))
     assert change[True] < 2.0 < 4 * change[True] < change[False], change

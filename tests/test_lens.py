@@ -46,8 +46,9 @@ def test_each_pinhole_pixel_reads_where_the_lens_put_its_ray(model, balance):
     expected = lens.distort_points(_rays(und.K, uv), K, model, LENSES[model])
     col, row = np.round(uv).astype(int).T
     got = np.column_stack([und.map_x[row, col], und.map_y[row, col]])
-    expected_at_centres = lens.distort_points(_rays(und.K, np.column_stack([col, row]).astype(float)), K, model,
-                                              LENSES[model])  # fmt: skip
+    expected_at_centres = lens.distort_points(
+        _rays(und.K, np.column_stack([col, row]).astype(float)), K, model, LENSES[model]
+    )
     assert np.abs(got - expected_at_centres).max() < 0.05, "maps disagree with the lens model"
     assert np.isfinite(expected).all()
 
@@ -57,7 +58,9 @@ def test_balance_zero_leaves_no_empty_pixels_and_one_keeps_the_corners(model):
     K = _recorded_K(model)
     frame = np.full((SIZE[1], SIZE[0], 3), 200, np.uint8)
     cropped = lens.undistortion(K, model, LENSES[model], SIZE, 0.0)
-    inside = (cropped.map_x >= 0) & (cropped.map_x <= SIZE[0] - 1) & (cropped.map_y >= 0) & (cropped.map_y <= SIZE[1] - 1)
+    inside = (
+        (cropped.map_x >= 0) & (cropped.map_x <= SIZE[0] - 1) & (cropped.map_y >= 0) & (cropped.map_y <= SIZE[1] - 1)
+    )
     assert inside.mean() > 0.995, "balance 0 must read recorded pixels (almost) everywhere"
     assert (cropped.apply(frame)[2:-2, 2:-2] > 0).all()
     kept = lens.undistortion(K, model, LENSES[model], SIZE, 1.0)
@@ -120,9 +123,13 @@ def test_video_source_undistorts_its_frames_and_records_the_pinhole_K(tmp_path):
     frames = [_edge_frame(lens.equidistant_intrinsics(*SIZE, 70.0), "fisheye")] * 3
     video.write_video(folder / "clip.mp4", [cv2.resize(f, (SIZE[0] * 2, SIZE[1] * 2)) for f in frames], 10.0)
     fx, cx, cy = K_recorded[0, 0], K_recorded[0, 2], K_recorded[1, 2]
-    cfg = {"adapter": "video", "path": str(folder), "max_side_px": SIZE[0],
-           "intrinsics": {"fx": fx, "fy": fx, "cx": cx, "cy": cy},
-           "distortion": {"model": "fisheye", "coeffs": LENSES["fisheye"], "balance": 0.0}}  # fmt: skip
+    cfg = {
+        "adapter": "video",
+        "path": str(folder),
+        "max_side_px": SIZE[0],
+        "intrinsics": {"fx": fx, "fy": fx, "cx": cx, "cy": cy},
+        "distortion": {"model": "fisheye", "coeffs": LENSES["fisheye"], "balance": 0.0},
+    }
     stream = video_source.open_video(cfg, folder / "clip.mp4", 60.0, "cam")
     expected = lens.undistortion(scale_intrinsics(K_recorded, 0.5), "fisheye", LENSES["fisheye"], SIZE, 0.0)
     assert stream.size == SIZE and np.allclose(stream.K, expected.K)
@@ -162,5 +169,10 @@ def test_a_border_past_the_invertible_radius_still_gives_maps():
     kept = lens.undistortion(K, "radtan", coeffs, SIZE, 1.0)
     assert np.isfinite(kept.K).all() and np.isfinite(kept.map_x).all()
     cropped = lens.undistortion(K, "radtan", coeffs, SIZE, 0.0)
-    inside = (cropped.map_x >= -0.5) & (cropped.map_x <= SIZE[0] - 0.5) & (cropped.map_y >= -0.5) & (cropped.map_y <= SIZE[1] - 0.5)
+    inside = (
+        (cropped.map_x >= -0.5)
+        & (cropped.map_x <= SIZE[0] - 0.5)
+        & (cropped.map_y >= -0.5)
+        & (cropped.map_y <= SIZE[1] - 0.5)
+    )
     assert inside.all()

@@ -75,8 +75,18 @@ def episodes(lengths=LENGTHS, noisy_first: bool = False) -> list[ExportEpisode]:
 
 
 def write(root: Path, fps: float, noisy_first: bool = False, **kwargs) -> dict:
-    return write_dataset(root, episodes(noisy_first=noisy_first), fps=fps, video_key=VIDEO_KEY, features=FEATURES, width=W, height=H,
-                         video=kwargs.pop("video", VideoSettings()), robot_type="panda", **kwargs)  # fmt: skip
+    return write_dataset(
+        root,
+        episodes(noisy_first=noisy_first),
+        fps=fps,
+        video_key=VIDEO_KEY,
+        features=FEATURES,
+        width=W,
+        height=H,
+        video=kwargs.pop("video", VideoSettings()),
+        robot_type="panda",
+        **kwargs,
+    )
 
 
 def _parquet_files(folder: Path) -> list[Path]:
@@ -104,8 +114,11 @@ def read_dataset_summary(root: str | Path) -> dict:
     order = np.argsort(np.asarray(episodes.column("episode_index")))
     tasks = pq.read_table(root / "meta/tasks.parquet").to_pydict()
     by_index = sorted(zip(tasks["task_index"], tasks["__index_level_0__"], strict=True))
-    videos = {key: len(list((root / "videos" / key).glob("chunk-*/file-*.mp4")))
-              for key, ft in info["features"].items() if ft["dtype"] == "video"}  # fmt: skip
+    videos = {
+        key: len(list((root / "videos" / key).glob("chunk-*/file-*.mp4")))
+        for key, ft in info["features"].items()
+        if ft["dtype"] == "video"
+    }
     return {
         "total_episodes": info["total_episodes"],
         "total_frames": info["total_frames"],
@@ -135,8 +148,16 @@ def datasets(tmp_path_factory) -> dict[str, tuple[Path, dict]]:
         "fps7.5": (base / "fps7.5", write(base / "fps7.5", 7.5)),
         # h264 with B-frames (gop 30: negative dts); a 10 KiB limit that the noisy episode 0
         # (~20 KiB at crf 5) fills alone, so episodes 1 and 2 (~2 KiB each) share file 1
-        "rolled": (base / "rolled", write(base / "rolled", 9, noisy_first=True, video_files_size_in_mb=0.01,
-                                          video=VideoSettings(codec="h264", gop=30, crf=5))),  # fmt: skip
+        "rolled": (
+            base / "rolled",
+            write(
+                base / "rolled",
+                9,
+                noisy_first=True,
+                video_files_size_in_mb=0.01,
+                video=VideoSettings(codec="h264", gop=30, crf=5),
+            ),
+        ),
     }
 
 
@@ -146,8 +167,9 @@ def check_files(root: Path, info: dict, fps: float, noisy_first: bool = False) -
     assert summary["total_frames"] == summary["data_rows"] == total
     assert summary["episode_lengths"] == list(LENGTHS)
     assert summary["tasks"] == ["pick up the cup", "open the drawer"]
-    assert summary["features"] == sorted([*FEATURES, VIDEO_KEY, "timestamp", "frame_index", "episode_index",
-                                          "index", "task_index"])  # fmt: skip
+    assert summary["features"] == sorted(
+        [*FEATURES, VIDEO_KEY, "timestamp", "frame_index", "episode_index", "index", "task_index"]
+    )
     assert summary["fps"] == fps and info["fps"] == fps and type(info["fps"]) is type(fps)
 
     data = data_table(root)
@@ -161,8 +183,9 @@ def check_files(root: Path, info: dict, fps: float, noisy_first: bool = False) -
     np.testing.assert_array_equal(data["episode_index"].to_numpy(), np.repeat(np.arange(3), LENGTHS))
     np.testing.assert_array_equal(data["task_index"].to_numpy(), np.repeat([0, 1, 0], LENGTHS))
     np.testing.assert_array_equal(data["timestamp"].to_numpy(), (frame_index / fps).astype(np.float32))
-    np.testing.assert_array_equal(np.stack(data["observation.state"].to_numpy(zero_copy_only=False)),
-                                  np.stack([state(g) for g in range(total)]))  # fmt: skip
+    np.testing.assert_array_equal(
+        np.stack(data["observation.state"].to_numpy(zero_copy_only=False)), np.stack([state(g) for g in range(total)])
+    )
     assert data["embodiment"].to_pylist()[LENGTHS[0]] == "h2r_robot1"
 
     eps = episodes_table(root)
@@ -239,38 +262,58 @@ def test_files_non_integer_fps_and_roll_over(datasets):
 
 
 def test_zero_episodes_skeleton(tmp_path):
-    info = write_dataset(tmp_path / "empty", [], fps=30, video_key=VIDEO_KEY, features=FEATURES, width=W, height=H,
-                         video=VideoSettings())  # fmt: skip
+    info = write_dataset(
+        tmp_path / "empty", [], fps=30, video_key=VIDEO_KEY, features=FEATURES, width=W, height=H, video=VideoSettings()
+    )
     assert info["total_episodes"] == info["total_frames"] == info["total_tasks"] == 0
     summary = read_dataset_summary(tmp_path / "empty")
     assert summary["episode_lengths"] == [] and summary["data_rows"] == 0
     assert summary["video_files"] == {VIDEO_KEY: 0}
     schema = pq.read_schema(tmp_path / "empty/data/chunk-000/file-000.parquet")
     assert schema.field("observation.state").type == pa.list_(pa.float32(), 14)
-    assert "videos/observation.images.ego/from_timestamp" in pq.read_schema(
-        tmp_path / "empty/meta/episodes/chunk-000/file-000.parquet").names  # fmt: skip
+    assert (
+        "videos/observation.images.ego/from_timestamp"
+        in pq.read_schema(tmp_path / "empty/meta/episodes/chunk-000/file-000.parquet").names
+    )
 
 
 @pytest.mark.parametrize(
     ("change", "error", "words"),
     [
-        (lambda ep: ep.data.update(action=np.zeros((len(ep.data["action"]), 13), np.float32)), ShapeError,
-         ["data['action']", "(n, 14)", "13)"]),
+        (
+            lambda ep: ep.data.update(action=np.zeros((len(ep.data["action"]), 13), np.float32)),
+            ShapeError,
+            ["data['action']", "(n, 14)", "13)"],
+        ),
         (lambda ep: ep.data.update(valid=ep.data["valid"][:-1]), ShapeError, ["data['valid']", "rows"]),
         (lambda ep: ep.data.pop("embodiment"), InputError, ["missing ['embodiment']"]),
         (lambda ep: ep.metadata.update(length=3), InputError, ["metadata key 'length'"]),
-        (lambda ep: setattr(ep, "frames", lambda: iter([np.zeros((H, W, 3), np.uint8)])), ShapeError,
-         ["frames", "7 frames", "(1,)"]),
-        (lambda ep: setattr(ep, "frames", lambda: iter([np.zeros((H, W + 2, 3), np.uint8)])), ShapeError,
-         ["frame 0", f"({H}, {W}, 3)"]),
+        (
+            lambda ep: setattr(ep, "frames", lambda: iter([np.zeros((H, W, 3), np.uint8)])),
+            ShapeError,
+            ["frames", "7 frames", "(1,)"],
+        ),
+        (
+            lambda ep: setattr(ep, "frames", lambda: iter([np.zeros((H, W + 2, 3), np.uint8)])),
+            ShapeError,
+            ["frame 0", f"({H}, {W}, 3)"],
+        ),
     ],
-)  # fmt: skip
+)
 def test_bad_episode_names_key_and_writes_nothing(tmp_path, change, error, words):
     eps = episodes()
     change(eps[0])
     with pytest.raises(error) as exc:
-        write_dataset(tmp_path / "ds", eps, fps=9, video_key=VIDEO_KEY, features=FEATURES, width=W, height=H,
-                      video=VideoSettings())  # fmt: skip
+        write_dataset(
+            tmp_path / "ds",
+            eps,
+            fps=9,
+            video_key=VIDEO_KEY,
+            features=FEATURES,
+            width=W,
+            height=H,
+            video=VideoSettings(),
+        )
     assert all(w in str(exc.value) for w in ["episode 0", *words]), str(exc.value)
     assert list(tmp_path.iterdir()) == []
 
@@ -293,10 +336,13 @@ def loaded(datasets, tmp_path_factory) -> dict[str, dict]:
     procs = {
         name: subprocess.Popen(
             [str(LEROBOT_PYTHON), str(LOADER), str(root), f"local/{name}", *map(str, probe_indices())],
-            env=command_env(cache / name), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            env=command_env(cache / name),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         for name, (root, _) in datasets.items()
-    }  # fmt: skip
+    }
     out = {}
     for name, proc in procs.items():
         stdout, stderr = proc.communicate(timeout=180)
@@ -311,8 +357,9 @@ def test_lerobot_loads(loaded, name):
     got = loaded[name]
     assert got["len"] == got["total_frames"] == sum(LENGTHS)
     assert got["fps"] == fps and got["total_episodes"] == len(LENGTHS)
-    assert got["features"] == sorted([*FEATURES, VIDEO_KEY, "timestamp", "frame_index", "episode_index", "index",
-                                      "task_index"])  # fmt: skip
+    assert got["features"] == sorted(
+        [*FEATURES, VIDEO_KEY, "timestamp", "frame_index", "episode_index", "index", "task_index"]
+    )
     starts = np.cumsum((0, *LENGTHS))
     for item in got["items"]:
         g = item["index"]

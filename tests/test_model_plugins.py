@@ -50,7 +50,9 @@ def _frames(n=5, height=40, width=56):
 
 
 def test_the_plugins_are_registered_entry_points():
-    assert {ep.name: ep.value for ep in entry_points(group="ego2robot.segmenters")}["sam3"] == "ego2robot.models.sam3_video:make_segmenter"
+    assert {ep.name: ep.value for ep in entry_points(group="ego2robot.segmenters")}[
+        "sam3"
+    ] == "ego2robot.models.sam3_video:make_segmenter"
     assert {ep.name: ep.value for ep in entry_points(group="ego2robot.depth_models")}["depth_anything"] == (
         "ego2robot.models.depth_anything:make_depth_model"
     )
@@ -159,12 +161,24 @@ def test_sam3_chunks_are_merged_like_the_builtins(checkpoints, monkeypatch):
 
     settings = {"checkpoint": str(checkpoints["sam3"]), "prompt": "text"}
     frames = _frames(7)
-    params = {"segmenter": "sam3", "settings": {"sam3": settings}, "text_prompt": "person", "anchor": "middle",
-              "chunk_frames": 4, "chunk_overlap_frames": 1,
-              "postprocess": {"max_gap_fill_frames": 0, "min_area_ratio": 0.0, "median_window_frames": 1,
-                              "keep_own_pixels": True, "close_kernel_px": 1, "close_kernel_shape": "ellipse",
-                              "temporal_close_frames": 0},
-              "person_envelope": {**config.load_params()["masks"]["person_envelope"], "enabled": False}}  # fmt: skip
+    params = {
+        "segmenter": "sam3",
+        "settings": {"sam3": settings},
+        "text_prompt": "person",
+        "anchor": "middle",
+        "chunk_frames": 4,
+        "chunk_overlap_frames": 1,
+        "postprocess": {
+            "max_gap_fill_frames": 0,
+            "min_area_ratio": 0.0,
+            "median_window_frames": 1,
+            "keep_own_pixels": True,
+            "close_kernel_px": 1,
+            "close_kernel_shape": "ellipse",
+            "temporal_close_frames": 0,
+        },
+        "person_envelope": {**config.load_params()["masks"]["person_envelope"], "enabled": False},
+    }
     got = segment_episode(frames, {}, np.eye(3), params)
     segment = make_segmenter(settings)
     expected = np.zeros(frames.shape[:3], bool)
@@ -219,7 +233,7 @@ def test_a_gpu_asked_for_without_one_is_a_config_error(checkpoints):
 STAND_IN = {
     "model/__init__.py": "",
     "model/modules/__init__.py": "",
-    "model/modules/flow_comp_raft.py": '''
+    "model/modules/flow_comp_raft.py": """
 import torch
 CALLS = []
 class RAFT_bi:
@@ -230,8 +244,8 @@ class RAFT_bi:
         b, t, _, h, w = frames.shape
         zeros = torch.zeros(b, t - 1, 2, h, w, device=frames.device)
         return zeros, zeros.clone()
-''',
-    "model/recurrent_flow_completion.py": '''
+""",
+    "model/recurrent_flow_completion.py": """
 import torch
 from model.modules.flow_comp_raft import CALLS
 class RecurrentFlowCompleteNet(torch.nn.Module):
@@ -243,8 +257,8 @@ class RecurrentFlowCompleteNet(torch.nn.Module):
         return masked_flows_bi, None
     def combine_flow(self, masked_flows_bi, pred_flows_bi, masks):
         return pred_flows_bi
-''',
-    "model/propainter.py": '''
+""",
+    "model/propainter.py": """
 import torch
 from model.modules.flow_comp_raft import CALLS
 class InpaintGenerator(torch.nn.Module):
@@ -259,7 +273,7 @@ class InpaintGenerator(torch.nn.Module):
         local = masked_frames[:, :num_local_frames]
         grey = torch.zeros_like(local)
         return torch.where(masks_in[:, :num_local_frames] > 0.5, grey, local)
-''',
+""",
 }
 
 
@@ -282,8 +296,16 @@ def test_propainter_adapter_runs_the_checkout_and_copies_back_only_the_region(pr
     from ego2robot.models.propainter import make_inpainter
 
     repo, weights = propainter_checkout
-    settings = {"repo": str(repo), "weights": str(weights), "device": "auto", "fp16": True, "neighbor_length": 4,
-                "ref_stride": 3, "subvideo_length": 6, "raft_iter": 5}  # fmt: skip
+    settings = {
+        "repo": str(repo),
+        "weights": str(weights),
+        "device": "auto",
+        "fp16": True,
+        "neighbor_length": 4,
+        "ref_stride": 3,
+        "subvideo_length": 6,
+        "raft_iter": 5,
+    }
     inpaint = make_inpainter(settings)
     calls = importlib.import_module("model.modules.flow_comp_raft").CALLS
     calls.clear()

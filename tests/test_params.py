@@ -12,8 +12,25 @@ from ego2robot import config
 from ego2robot.errors import ConfigError
 from tests.helpers import REPO
 
-SECTIONS = ["workflow", "sources", "robots", "hands", "segment", "vlm", "action", "masks", "inpaint", "depth",
-            "base_search", "ik", "render", "composite", "curation", "export", "mix"]
+SECTIONS = [
+    "workflow",
+    "sources",
+    "robots",
+    "hands",
+    "segment",
+    "vlm",
+    "action",
+    "masks",
+    "inpaint",
+    "depth",
+    "base_search",
+    "ik",
+    "render",
+    "composite",
+    "curation",
+    "export",
+    "mix",
+]
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +53,11 @@ def test_default_params_are_valid_and_grouped_by_stage(params):
         (["workflow", "episodes_per_job"], 0, r"workflow\.episodes_per_job: 0 is less than the minimum"),
         (["masks", "settings", "builtin", "grabcut_iters"], 3, r"masks\.settings\.builtin\.grabcut_iters: unknown"),
         (["masks", "settings", "builtin", "passes"], 0, r"masks\.settings\.builtin\.passes: 0 is less than"),
-        (["inpaint", "settings", "builtin", "max_corners"], 1.5, r"inpaint\.settings\.builtin\.max_corners: 1\.5 is not"),
+        (
+            ["inpaint", "settings", "builtin", "max_corners"],
+            1.5,
+            r"inpaint\.settings\.builtin\.max_corners: 1\.5 is not",
+        ),
         (["inpaint", "settings", "builtin", "ransac_px"], 0, r"inpaint\.settings\.builtin\.ransac_px: 0 is less than"),
     ],
 )
@@ -58,7 +79,11 @@ def test_paper_constants_carry_their_section():
     """Lines holding the paper's distinctive numbers name a paper section in a comment."""
     text = (REPO / "params.yaml").read_text()
     for number in ["0.003", "0.00325", "1.08", "0.65", "0.08", "400", "0.9", "511", "2404", "3650"]:
-        lines = [line for line in text.splitlines() if re.search(rf"(?<![\d.]){re.escape(number)}(?![\d])", line.split("#")[0])]
+        lines = [
+            line
+            for line in text.splitlines()
+            if re.search(rf"(?<![\d.]){re.escape(number)}(?![\d])", line.split("#")[0])
+        ]
         lines = [line for line in lines if line.split(":")[0].strip() not in NOT_PAPER_CONSTANTS]
         assert lines, number
         for line in lines:

@@ -43,7 +43,9 @@ def _frames(n: int) -> list[np.ndarray]:
     """A blurred texture panning 1 px a frame (the camera turns) at the source size, with a
     dark patch over the right hand on every DARK-th frame."""
     width, height = SOURCE_SIZE
-    texture = cv2.GaussianBlur(np.random.default_rng(0).integers(0, 256, (height, width + n, 3), dtype=np.uint8), (5, 5), 1.5)
+    texture = cv2.GaussianBlur(
+        np.random.default_rng(0).integers(0, 256, (height, width + n, 3), dtype=np.uint8), (5, 5), 1.5
+    )
     scale = SOURCE_SIZE[0] / WORKING_SIZE[0]
     out = []
     for t in range(n):
@@ -95,9 +97,13 @@ class BrightSegmenter:
 def plugins_registered(monkeypatch):
     real = plugins.entry_points
     module = __name__
-    extra = {"ego2robot.hand_estimators": [EntryPoint("scripted", f"{module}:ScriptedHands", "ego2robot.hand_estimators"),
-                                           EntryPoint("nohands", f"{module}:NoHands", "ego2robot.hand_estimators")],
-             "ego2robot.segmenters": [EntryPoint("bright", f"{module}:BrightSegmenter", "ego2robot.segmenters")]}  # fmt: skip
+    extra = {
+        "ego2robot.hand_estimators": [
+            EntryPoint("scripted", f"{module}:ScriptedHands", "ego2robot.hand_estimators"),
+            EntryPoint("nohands", f"{module}:NoHands", "ego2robot.hand_estimators"),
+        ],
+        "ego2robot.segmenters": [EntryPoint("bright", f"{module}:BrightSegmenter", "ego2robot.segmenters")],
+    }
     monkeypatch.setattr(plugins, "entry_points", lambda group=None: list(real(group=group)) + extra.get(group, []))
 
 
@@ -121,33 +127,56 @@ def test_streamed_hands_stage_equals_the_in_memory_computation(tmp_path, plugins
     videos.mkdir()
     video.write_video(videos / "clip.mp4", _frames(30), FPS)
     cfg = {"adapter": "video", "path": str(videos), "max_side_px": WORKING_SIZE[0], "max_duration_s": 4 / 3}
-    hands = {**PARAMS["hands"], "estimator": "scripted", "temporal": {**PARAMS["hands"]["temporal"], "max_iterations": 5}}
+    hands = {
+        **PARAMS["hands"],
+        "estimator": "scripted",
+        "temporal": {**PARAMS["hands"]["temporal"], "max_iterations": 5},
+    }
     masks_params = {**PARAMS["masks"], "segmenter": "bright", "chunk_frames": 8, "chunk_overlap_frames": 3}
     meta = stage.run_hands("my", "clip", cfg, hands, tmp_path / "streamed", masks_params)
 
     # the in-memory reference
-    frames = np.stack([cv2.resize(f, WORKING_SIZE, interpolation=cv2.INTER_AREA) for f in video.read_frames(videos / "clip.mp4")[:20]])
+    frames = np.stack(
+        [cv2.resize(f, WORKING_SIZE, interpolation=cv2.INTER_AREA) for f in video.read_frames(videos / "clip.mp4")[:20]]
+    )
     stacked, fps, K = video_source.read_video(cfg, videos / "clip.mp4", FOVY)
     assert np.array_equal(stacked, frames) and fps == FPS and np.array_equal(K, K_WORKING)
     detections, size = stage.detect_hands(iter(frames), hands)
     # the filter's segmentation: without the temporal close (a hidden hand is not on the person
     # because the frames around it are)
     filter_params = {**masks_params, "postprocess": {**masks_params["postprocess"], "temporal_close_frames": 0}}
-    masks = segment_episode(frames, stage._first_lift(associate(detections, None, stage.hands_settings(hands).labels), K), K, filter_params)
+    masks = segment_episode(
+        frames, stage._first_lift(associate(detections, None, stage.hands_settings(hands).labels), K), K, filter_params
+    )
     detections = [drop_outside_mask(d, masks[t], hands["mask_drop_fraction"]) for t, d in enumerate(detections)]
     tracks = stage.tracks_from_detections(detections, None, size, K, hands)
     person = stage.person_masks(tracks, frames.shape[1:3])
-    T_world_cam = estimate_camera_motion(frames, np.stack([person(t) for t in range(len(frames))]), K,
-                                         tracks["left"]["keypoints"][:, 0])  # fmt: skip
-    write_episode_folder(tmp_path / "reference", meta, iter(frames), T_world_cam, {s: t["keypoints"] for s, t in tracks.items()},
-                         {s: t["valid"] for s, t in tracks.items()}, {s: t["confidence"] for s, t in tracks.items()})  # fmt: skip
+    T_world_cam = estimate_camera_motion(
+        frames, np.stack([person(t) for t in range(len(frames))]), K, tracks["left"]["keypoints"][:, 0]
+    )
+    write_episode_folder(
+        tmp_path / "reference",
+        meta,
+        iter(frames),
+        T_world_cam,
+        {s: t["keypoints"] for s, t in tracks.items()},
+        {s: t["valid"] for s, t in tracks.items()},
+        {s: t["confidence"] for s, t in tracks.items()},
+    )
 
     streamed = json.loads((tmp_path / "streamed/episode.json").read_text())
-    assert (streamed["num_frames"], streamed["width"], streamed["height"], streamed["hands"]) == (20, 160, 120, ["left", "right"])
+    assert (streamed["num_frames"], streamed["width"], streamed["height"], streamed["hands"]) == (
+        20,
+        160,
+        120,
+        ["left", "right"],
+    )
     assert np.array_equal(streamed["K"], K_WORKING) and streamed["camera_motion"] == "estimated"
     for name in ("episode.json", "hands.parquet", "camera.parquet", "rgb.mp4"):
         assert (tmp_path / "streamed" / name).read_bytes() == (tmp_path / "reference" / name).read_bytes(), name
-    assert np.array_equal(video.read_frames(tmp_path / "streamed/rgb.mp4"), video.read_frames(tmp_path / "reference/rgb.mp4"))
+    assert np.array_equal(
+        video.read_frames(tmp_path / "streamed/rgb.mp4"), video.read_frames(tmp_path / "reference/rgb.mp4")
+    )
     # what was compared is not trivial: the filter dropped the hidden hand, the camera turned
     assert not tracks["right"]["valid"][1::DARK].any() and tracks["right"]["valid"][::DARK].all()
     assert np.degrees(np.arccos((np.trace(T_world_cam[-1, :3, :3]) - 1) / 2)) > 2.0
@@ -168,12 +197,15 @@ def test_streamed_hands_stage_equals_the_in_memory_computation(tmp_path, plugins
     monkeypatch.setattr(vlm_client, "ChatClient", Recorder)
     segment = {**PARAMS["segment"], "method": "vlm", "presplit_s": 0.5}
     vlm = {**PARAMS["vlm"], "endpoint": "http://unused", "sample_fps": 20.0, "max_image_side_px": 64}
-    segmentation.run_segment(tmp_path / "streamed", tmp_path / "segments.json", segment, vlm,
-                      config.grasp_params(config.load_params()))
+    segmentation.run_segment(
+        tmp_path / "streamed", tmp_path / "segments.json", segment, vlm, config.grasp_params(config.load_params())
+    )
     decoded = video.read_frames(tmp_path / "streamed/rgb.mp4")
     duration = 20 / FPS
-    expected = [[vlm_client.downscale(decoded[min(int(s * FPS), 19)], 64) for s in np.arange(a, min(a + 0.5, duration), 1 / 20)]
-                for a in np.arange(0, duration, 0.5)]  # fmt: skip
+    expected = [
+        [vlm_client.downscale(decoded[min(int(s * FPS), 19)], 64) for s in np.arange(a, min(a + 0.5, duration), 1 / 20)]
+        for a in np.arange(0, duration, 0.5)
+    ]
     assert [len(clip) for clip in sent] == [len(clip) for clip in expected] == [10, 10, 7]
     assert all(np.array_equal(x, y) for got, want in zip(sent, expected) for x, y in zip(got, want))
 
@@ -190,8 +222,12 @@ def test_memory_does_not_follow_the_video_length(tmp_path, plugins_registered):
     videos.mkdir()
     hands = {**PARAMS["hands"], "estimator": "nohands"}
     for name, length in (("short", 10), ("long", n)):
-        video.write_video(videos / f"{name}.mp4", (np.full((height, width, 3), 60 + t % 120, np.uint8) for t in range(length)),
-                          30.0, codec="mpeg4")  # fmt: skip
+        video.write_video(
+            videos / f"{name}.mp4",
+            (np.full((height, width, 3), 60 + t % 120, np.uint8) for t in range(length)),
+            30.0,
+            codec="mpeg4",
+        )
     cfg = {"adapter": "video", "path": str(videos)}
     # a short video first: what is allocated once on first use (~20 MB in the writer's path) is not the video's
     stage.run_hands("my", "short", cfg, hands, tmp_path / "short", PARAMS["masks"])
@@ -224,4 +260,7 @@ def test_the_mask_filter_segments_at_its_coarser_working_size():
         k: v for k, v in masks["postprocess"].items() if k != "temporal_close_frames"
     }
     small = {**masks, "settings": {"builtin": {"max_side_px": 100}, "sam3": {"model_dir": "m"}}}
-    assert config.mask_filter_params(small, cap)["settings"] == {"builtin": {"max_side_px": 100}, "sam3": {"model_dir": "m"}}
+    assert config.mask_filter_params(small, cap)["settings"] == {
+        "builtin": {"max_side_px": 100},
+        "sam3": {"model_dir": "m"},
+    }

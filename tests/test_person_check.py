@@ -34,11 +34,12 @@ def test_robot_pixels_and_their_margin_do_not_count():
     assert grow(np.zeros((5, 5), bool), 2).sum() == 0
 
 
-
 def test_a_skipped_source_is_not_measured():
     params = PARAMS["person_visible"]
     assert skipped(params, "synthetic", {}) and not skipped(params, "my_videos", {"adapter": "video"})
-    assert skipped(params, "mine", {"adapter": "folder", "seed": 3, "kind": "right", "index": 0})  # a copied synthetic episode
+    assert skipped(
+        params, "mine", {"adapter": "folder", "seed": 3, "kind": "right", "index": 0}
+    )  # a copied synthetic episode
     with PersonCheck(params, skip=True) as check:
         assert check.prior is None and np.isnan(check(np.zeros((8, 8, 3), np.uint8), None))
     assert not _invalid(float("nan"))
@@ -46,10 +47,17 @@ def test_a_skipped_source_is_not_measured():
 
 def _invalid(fraction: float) -> bool:
     n = 20
-    facts = {"frame": np.arange(n), "visible_pixels": np.full(n, 500), "robot_mask_fraction": np.full(n, 0.1),
-             "self_contacts": np.zeros(n, int), "cross_arm_contacts": np.zeros(n, int),
-             "detected_right": np.ones(n, bool), "interpolated_right": np.zeros(n, bool), "tracking_error_right_m": np.full(n, 0.01),
-             "person_fraction": np.full(n, fraction)}  # fmt: skip
+    facts = {
+        "frame": np.arange(n),
+        "visible_pixels": np.full(n, 500),
+        "robot_mask_fraction": np.full(n, 0.1),
+        "self_contacts": np.zeros(n, int),
+        "cross_arm_contacts": np.zeros(n, int),
+        "detected_right": np.ones(n, bool),
+        "interpolated_right": np.zeros(n, bool),
+        "tracking_error_right_m": np.full(n, 0.01),
+        "person_fraction": np.full(n, fraction),
+    }
     flags = l1.l1_flags(facts, ["right"], 30.0, PARAMS["l1"])
     return bool(flags.reasons[l1.PERSON_VISIBLE].all())
 

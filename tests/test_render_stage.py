@@ -29,7 +29,6 @@ def _write_masks(path, masks: np.ndarray) -> None:
     visual_io.write_mask_bits(path, visual_io.pack(masks), masks.shape[2])
 
 
-
 def _hand_arrays(robot, frames: int, gap: slice) -> dict[str, np.ndarray]:
     """A reachable TCP trajectory of ``robot`` at the origin with a large gap over ``gap``."""
     arm = robot.arms[0]
@@ -44,8 +43,15 @@ def _hand_arrays(robot, frames: int, gap: slice) -> dict[str, np.ndarray]:
     valid[gap] = False
     labels = np.full(frames, "none", dtype=object)
     labels[gap] = "large"
-    return {"frame": np.arange(frames), "position": position, "quat": quat, "width": np.full(frames, 0.03),
-            "valid": valid, "detected": valid.copy(), "gap": labels}  # fmt: skip
+    return {
+        "frame": np.arange(frames),
+        "position": position,
+        "quat": quat,
+        "width": np.full(frames, 0.03),
+        "valid": valid,
+        "detected": valid.copy(),
+        "gap": labels,
+    }
 
 
 def test_large_gap_goes_home_with_a_smooth_blend():
@@ -74,16 +80,36 @@ def rendered_episode(tmp_path_factory):
     folder = tmp / "episode"
     synthetic.write_episode(episode, folder)
     action_stage.run(folder, tmp / "gripper.parquet", PARAMS["action"])
-    bs = {**PARAMS["base_search"], "method": "exhaustive", "max_keyframes": 8, "lateral_reach_fractions": [0.3, 0.5],
-          "forward_reach_fractions": [0.1, 0.3], "vertical_reach_fractions": [0.0, -0.2], "pitch_deg": [45],
-          "yaw_deg": [0], "roll_deg": [0]}  # fmt: skip
+    bs = {
+        **PARAMS["base_search"],
+        "method": "exhaustive",
+        "max_keyframes": 8,
+        "lateral_reach_fractions": [0.3, 0.5],
+        "forward_reach_fractions": [0.1, 0.3],
+        "vertical_reach_fractions": [0.0, -0.2],
+        "pitch_deg": [45],
+        "yaw_deg": [0],
+        "roll_deg": [0],
+    }
     base_stage.run(folder, tmp / "gripper.parquet", None, "viperx", tmp / "base.json", bs, PARAMS["ik"])
     _write_masks(tmp / "masks.npz", episode.rendered.arm_mask)
     visual_stage.run_inpaint(folder, tmp / "masks.npz", tmp / "inpaint.npz", PARAMS["inpaint"])
     visual_stage.run_depth(folder, tmp / "gripper.parquet", tmp / "masks.npz", tmp / "depth.npz", PARAMS["depth"])
-    params = {**{k: PARAMS[k] for k in ("ik", "render", "composite")}, "person_visible": PARAMS["curation"]["person_visible"]}
-    summary = stage.render_episode(folder, tmp / "gripper.parquet", tmp / "base.json", tmp / "masks.npz",
-                                   tmp / "inpaint.npz", tmp / "depth.npz", "viperx", tmp / "out", params)  # fmt: skip
+    params = {
+        **{k: PARAMS[k] for k in ("ik", "render", "composite")},
+        "person_visible": PARAMS["curation"]["person_visible"],
+    }
+    summary = stage.render_episode(
+        folder,
+        tmp / "gripper.parquet",
+        tmp / "base.json",
+        tmp / "masks.npz",
+        tmp / "inpaint.npz",
+        tmp / "depth.npz",
+        "viperx",
+        tmp / "out",
+        params,
+    )
     return episode, tmp, summary
 
 
@@ -96,8 +122,12 @@ def test_depth_model_refuses_masks_of_another_episode(rendered_episode, monkeypa
     _write_masks(tmp / "short_masks.npz", np.zeros((n - 1, 120, 160), bool))
     monkeypatch.setattr(visual_stage, "_depth_model", lambda name, params: lambda frame: np.ones(frame.shape[:2]))
     params = {**PARAMS["depth"], "estimator": "stub", "use_sensor_depth": False}
-    with pytest.raises(InputError, match=rf"short_masks\.npz: masks \({n - 1}, 120, 160\) do not match the video \({n}, 120, 160\)"):
-        visual_stage.run_depth(tmp / "episode", tmp / "gripper.parquet", tmp / "short_masks.npz", tmp / "stub_depth.npz", params)
+    with pytest.raises(
+        InputError, match=rf"short_masks\.npz: masks \({n - 1}, 120, 160\) do not match the video \({n}, 120, 160\)"
+    ):
+        visual_stage.run_depth(
+            tmp / "episode", tmp / "gripper.parquet", tmp / "short_masks.npz", tmp / "stub_depth.npz", params
+        )
     assert not (tmp / "stub_depth.npz").exists()
 
 

@@ -23,7 +23,9 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shuti
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(CHROMIUM is None, reason="no headless Chromium (make report-deps installs Debian's chromium as root)")
+@pytest.mark.skipif(
+    CHROMIUM is None, reason="no headless Chromium (make report-deps installs Debian's chromium as root)"
+)
 def test_report_opens_in_chromium_with_non_empty_images(finished_run, tmp_path):
     report = tmp_path / "report.html"  # written outside the shared run, which tests only read
     snakemake(finished_run.repo, "--report", str(report))
@@ -33,8 +35,13 @@ def test_report_opens_in_chromium_with_non_empty_images(finished_run, tmp_path):
     block = re.search(r'<script id="results">\s*var results = (\{.*?\});?\s*</script>', html, re.S)
     assert block, "no results table in the report"
     results = json.loads(block.group(1))
-    assert {r["filename"] for r in results.values()} == {"contact_sheet.png", "trajectory.png", "base.png",
-                                                          "curation.png", "robots.png"}  # fmt: skip
+    assert {r["filename"] for r in results.values()} == {
+        "contact_sheet.png",
+        "trajectory.png",
+        "base.png",
+        "curation.png",
+        "robots.png",
+    }
     for result in results.values():
         payload = result["data_uri"].split("base64,", 1)[1]
         image = cv2.imdecode(np.frombuffer(base64.b64decode(payload), np.uint8), cv2.IMREAD_COLOR)
@@ -61,11 +68,21 @@ def headless(args: list[str], tmp_path: Path, timeout_s: float = 120.0) -> str:
     """
     profile = tmp_path / "chromium-profile"
     out, err = tmp_path / "chromium.out", tmp_path / "chromium.err"
-    command = [CHROMIUM, "--headless", "--no-sandbox", "--no-zygote", "--disable-gpu", "--disable-dev-shm-usage",
-               f"--user-data-dir={profile}", "--virtual-time-budget=10000", *args]  # fmt: skip
+    command = [
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--no-zygote",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        f"--user-data-dir={profile}",
+        "--virtual-time-budget=10000",
+        *args,
+    ]
     with open(out, "wb") as stdout, open(err, "wb") as stderr:
-        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr,
-                                   start_new_session=True)  # fmt: skip
+        process = subprocess.Popen(
+            command, stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr, start_new_session=True
+        )
         try:
             returncode = process.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:

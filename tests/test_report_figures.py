@@ -21,4 +21,3 @@ def test_contact_sheet_has_original_mask_inpainted_and_composite_columns():
     row = sheet[H + 30]  # second row, below the labels
     assert (row[10] == 101).all() and not (row[W + 40] == 101).all()  # original | mask tinted over it
     assert (row[2 * W + 10] == 20).all() and (row[3 * W + 10] == 200).all()  # inpainted | composite
-

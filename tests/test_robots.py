@@ -69,7 +69,9 @@ def test_tcp_frame_is_the_grasp_frame(robot):
 def _random_q(robot, rng):
     q = robot.home_qpos()
     for arm in robot.arms:
-        q[arm.qpos] = rng.uniform(np.where(arm.continuous, -np.pi, arm.lower), np.where(arm.continuous, np.pi, arm.upper))
+        q[arm.qpos] = rng.uniform(
+            np.where(arm.continuous, -np.pi, arm.lower), np.where(arm.continuous, np.pi, arm.upper)
+        )
     return q
 
 
@@ -109,10 +111,14 @@ def test_ik_tracks_nearby_targets_within_20_iterations(robot):
     while steps < 150:
         nxt = q.copy()
         for arm in robot.arms:  # a reachable target near the current pose
-            nxt[arm.qpos] = np.clip(q[arm.qpos] + rng.normal(0, 0.05, len(arm.qpos)), arm.lower + 0.05, arm.upper - 0.05)
+            nxt[arm.qpos] = np.clip(
+                q[arm.qpos] + rng.normal(0, 0.05, len(arm.qpos)), arm.lower + 0.05, arm.upper - 0.05
+            )
         before, after = ik.forward_tcp(robot, q), ik.forward_tcp(robot, nxt)
-        if any(np.linalg.norm(a[:3, 3] - b[:3, 3]) > 0.05 or ik.rotation_angle(a[:3, :3], b[:3, :3]) > np.deg2rad(10)
-               for a, b in zip(before, after)):  # fmt: skip
+        if any(
+            np.linalg.norm(a[:3, 3] - b[:3, 3]) > 0.05 or ik.rotation_angle(a[:3, :3], b[:3, :3]) > np.deg2rad(10)
+            for a, b in zip(before, after)
+        ):
             continue
         result = solver.solve(after, q, 20)
         ok += bool(result.position_error.max() < 1e-3 and result.orientation_error.max() < 0.01)

@@ -40,8 +40,9 @@ def test_the_network_recorder_records_and_refuses_a_connection(tmp_path):
     started with its environment is logged and refused."""
     env, attempts = network_blocked_env(tmp_path)
     probe = "import socket\ntry:\n    socket.create_connection(('127.0.0.1', 9), timeout=1)\nexcept OSError as e:\n    print(e)"
-    out = subprocess.run([sys.executable, "-c", probe], env={**os.environ, **env}, capture_output=True, text=True,
-                         check=True).stdout  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", probe], env={**os.environ, **env}, capture_output=True, text=True, check=True
+    ).stdout
     assert "network blocked by the test" in out
     assert "127.0.0.1" in attempts.read_text()
 
@@ -53,8 +54,14 @@ def test_the_api_key_is_sent_but_never_written_anywhere(tmp_path):
     script = Script([("ok", answer)] * 50)
     server = serve_script(script)
     try:
-        set_params(repo, {**SMALL, "curation": {"l3": {"enabled": True}},
-                          "vlm": {"endpoint": f"http://127.0.0.1:{server.server_port}/v1", "api_key_env": "E2R_SECRET_KEY"}})  # fmt: skip
+        set_params(
+            repo,
+            {
+                **SMALL,
+                "curation": {"l3": {"enabled": True}},
+                "vlm": {"endpoint": f"http://127.0.0.1:{server.server_port}/v1", "api_key_env": "E2R_SECRET_KEY"},
+            },
+        )
         snakemake(repo, "--cores", "2", env={"E2R_SECRET_KEY": SECRET})
         snakemake(repo, "--report", "report.html", env={"E2R_SECRET_KEY": SECRET})
     finally:

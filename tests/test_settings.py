@@ -136,7 +136,9 @@ def params_leaves(value, path: str = "") -> set[str]:
     """Concrete dotted paths of every params.yaml value that is not a mapping (an empty
     mapping is a leaf too: a plug-in with no settings)."""
     if isinstance(value, dict) and value:
-        return {leaf for name, child in value.items() for leaf in params_leaves(child, f"{path}.{name}" if path else name)}
+        return {
+            leaf for name, child in value.items() for leaf in params_leaves(child, f"{path}.{name}" if path else name)
+        }
     return {path}
 
 
@@ -153,7 +155,9 @@ def test_every_params_key_is_in_the_schema_and_every_schema_key_in_params():
     unnamed = {k for k in shipped - named if not k.endswith(".*")}
     assert not unnamed, f"params.yaml keys the schema does not name: {sorted(unnamed)}"
     missing = named - shipped - set(OPTIONAL_SCHEMA_KEYS)
-    assert not missing, f"schema keys params.yaml does not set (add them, or to OPTIONAL_SCHEMA_KEYS with why): {sorted(missing)}"
+    assert not missing, (
+        f"schema keys params.yaml does not set (add them, or to OPTIONAL_SCHEMA_KEYS with why): {sorted(missing)}"
+    )
     stale = set(OPTIONAL_SCHEMA_KEYS) - named
     assert not stale, f"OPTIONAL_SCHEMA_KEYS not in the schema: {sorted(stale)}"
 
@@ -230,9 +234,22 @@ def _shipped(key: str):
 
 def test_every_field_is_a_params_key_without_a_second_default():
     registry = _registered()
-    assert {"hands", "hands.settings.builtin", "hands.temporal", "vlm", "ik", "segment", "masks.settings.builtin",
-            "masks.postprocess", "masks.person_envelope", "masks.calibrate_recorded_hands", "inpaint.settings.builtin",
-            "depth", "composite", "render"} <= set(registry)  # fmt: skip
+    assert {
+        "hands",
+        "hands.settings.builtin",
+        "hands.temporal",
+        "vlm",
+        "ik",
+        "segment",
+        "masks.settings.builtin",
+        "masks.postprocess",
+        "masks.person_envelope",
+        "masks.calibrate_recorded_hands",
+        "inpaint.settings.builtin",
+        "depth",
+        "composite",
+        "render",
+    } <= set(registry)
     leaves = params_leaves(PARAMS)
     containers = {leaf.rsplit(".", k)[0] for leaf in leaves for k in range(1, leaf.count(".") + 1)}
     for key, cls in registry.items():

@@ -41,8 +41,13 @@ def _planned(repo, episodes_per_job: int) -> dict[str, int]:
 
 def test_plan_has_one_job_per_shard(tmp_path):
     repo = copy_repo(tmp_path / "repo")
-    set_params(repo, {"sources": {"synthetic": {"episodes": {"right": 5, "left": 2, "bimanual": 0}}},
-                      "robots": {"use": ["viperx", "aloha_agilex"]}})  # fmt: skip
+    set_params(
+        repo,
+        {
+            "sources": {"synthetic": {"episodes": {"right": 5, "left": 2, "bimanual": 0}}},
+            "robots": {"use": ["viperx", "aloha_agilex"]},
+        },
+    )
     per_episode, per_shard = _planned(repo, 1), _planned(repo, 3)
     for rule in ("ingest_episode", "action_episode", "masks_episode", "inpaint_episode", "depth_episode"):
         assert (per_episode[rule], per_shard[rule]) == (7, 3), rule  # 7 episodes → shards of 3, 3, 1
@@ -70,7 +75,9 @@ def test_sharded_run_equals_per_episode_run_and_reruns_nothing(finished_run, tmp
     snakemake(sharded, "--cores", "2")
     jobs = jobs_run(sharded, since)
     assert ("action_episode", "source=synthetic, shard=shard-00000") in jobs
-    assert {"depth_episode", "base_episode", "render_episode", "curate_dataset", "export_dataset"} <= {r for r, _ in jobs}
+    assert {"depth_episode", "base_episode", "render_episode", "curate_dataset", "export_dataset"} <= {
+        r for r, _ in jobs
+    }
     assert {"ingest_episode", "masks_episode", "inpaint_episode", "reach_map"}.isdisjoint(r for r, _ in jobs)
 
 

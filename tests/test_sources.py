@@ -70,10 +70,12 @@ def test_egodex(episode, tmp_path):
 
 @pytest.mark.parametrize(
     "drop, bad_shape, message",
-    [("transforms/camera", None, "missing key 'transforms/camera'"),
-     ("camera/intrinsic", None, "missing key 'camera/intrinsic'"),
-     (None, "transforms/rightThumbTip", "'transforms/rightThumbTip' has shape")],
-)  # fmt: skip
+    [
+        ("transforms/camera", None, "missing key 'transforms/camera'"),
+        ("camera/intrinsic", None, "missing key 'camera/intrinsic'"),
+        (None, "transforms/rightThumbTip", "'transforms/rightThumbTip' has shape"),
+    ],
+)
 def test_egodex_bad_file_is_one_line_naming_file_and_key(episode, tmp_path, drop, bad_shape, message):
     path = build.build_egodex(tmp_path / "egodex", episode, drop=drop, bad_shape=bad_shape)
     cfg = {"adapter": "egodex", "path": str(tmp_path / "egodex"), "enabled": True, "speed_factor": 0.6}
@@ -188,7 +190,10 @@ def test_a_target_with_shell_syntax_matches_no_rule_and_runs_nothing(tmp_path):
     from tests.helpers import copy_repo, snakemake
 
     repo = copy_repo(tmp_path / "repo")
-    for target in ("data/action/synthetic/$(touch pwned)/gripper.parquet", "data/action/synthetic/../../x/gripper.parquet"):
+    for target in (
+        "data/action/synthetic/$(touch pwned)/gripper.parquet",
+        "data/action/synthetic/../../x/gripper.parquet",
+    ):
         result = snakemake(repo, "-n", "--cores", "1", target, check=False)
         assert result.returncode != 0 and "MissingRuleException" in result.stdout + result.stderr
     assert not list(tmp_path.rglob("pwned"))

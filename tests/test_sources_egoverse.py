@@ -32,9 +32,11 @@ W, H = 64, 48
 OPENPOSE = ["wrist", "thumb_cmc", "thumb_mcp", "thumb_ip", "thumb_tip"] + [
     f"{finger}_{joint}" for finger in ("index", "middle", "ring", "little") for joint in ("mcp", "pip", "dip", "tip")
 ]
-ARIA = (["thumb_tip", "index_tip", "middle_tip", "ring_tip", "little_tip", "wrist", "thumb_mcp", "thumb_ip"]
-        + [f"{finger}_{joint}" for finger in ("index", "middle", "ring", "little") for joint in ("mcp", "pip", "dip")]
-        + ["palm"])  # fmt: skip
+ARIA = (
+    ["thumb_tip", "index_tip", "middle_tip", "ring_tip", "little_tip", "wrist", "thumb_mcp", "thumb_ip"]
+    + [f"{finger}_{joint}" for finger in ("index", "middle", "ring", "little") for joint in ("mcp", "pip", "dip")]
+    + ["palm"]
+)
 
 
 def _hand_cam(t: int, side: str) -> np.ndarray:
@@ -97,7 +99,9 @@ def _jpegs(n: int, size: tuple[int, int]) -> np.ndarray:
 def _bytes_array(group, key: str, values: list[bytes] | np.ndarray, chunks: int | None = None) -> None:
     data = np.empty(len(values), dtype=object)
     data[:] = list(values)
-    array = group.create_array(key, shape=(len(values),), chunks=(chunks or max(1, len(values)),), dtype=VariableLengthBytes())
+    array = group.create_array(
+        key, shape=(len(values),), chunks=(chunks or max(1, len(values)),), dtype=VariableLengthBytes()
+    )
     if len(values):
         array[:] = data
 
@@ -106,9 +110,18 @@ def _padded(a: np.ndarray, rows: int = 100) -> np.ndarray:
     return np.concatenate([a, np.zeros((rows - len(a), *a.shape[1:]), a.dtype)])
 
 
-def build_store(root: Path, name: str = HASH, *, order: str = "mano", attrs: dict | None = None,
-                size: tuple[int, int] = (W, H), annotations: list[dict] | None = None, sides=("left", "right"),
-                edit=None, timestamps_fps: float = 30.0) -> Path:  # fmt: skip
+def build_store(
+    root: Path,
+    name: str = HASH,
+    *,
+    order: str = "mano",
+    attrs: dict | None = None,
+    size: tuple[int, int] = (W, H),
+    annotations: list[dict] | None = None,
+    sides=("left", "right"),
+    edit=None,
+    timestamps_fps: float = 30.0,
+) -> Path:
     """An EgoVerse store: ``images.front_1`` JPEGs (the last frame repeated as padding),
     keypoints of ``order`` and head poses zero-padded to 100 rows, ``obs_rgb_timestamps_ns``,
     optional ``annotations``; ``edit(arrays)`` may damage the arrays before writing."""
@@ -117,7 +130,11 @@ def build_store(root: Path, name: str = HASH, *, order: str = "mano", attrs: dic
     jpegs = _jpegs(N, size)
     _bytes_array(group, "images.front_1", list(jpegs) + [jpegs[-1]] * (100 - N), chunks=1)
     head = np.stack([np.concatenate([_head(t)[1], _wxyz(_head(t)[0])]) for t in range(N)])
-    arrays = {"obs_head_pose": head, "obs_rgb_timestamps_ns": 1_768_189_649_664_000_000 + np.round(np.arange(N) * 1e9 / timestamps_fps).astype(np.int64)}
+    arrays = {
+        "obs_head_pose": head,
+        "obs_rgb_timestamps_ns": 1_768_189_649_664_000_000
+        + np.round(np.arange(N) * 1e9 / timestamps_fps).astype(np.int64),
+    }
     for side in sides:
         arrays[f"{side}.obs_keypoints"] = _stored(_world(side), order)
     if edit:
@@ -135,7 +152,11 @@ def K_of(fx, fy, cx, cy) -> np.ndarray:
 
 
 K_TRUE = K_of(40.0, 40.0, 31.5, 23.5)
-CURRENT = {"embodiment": "human_bimanual", "schema_version": "v3.1", "intrinsics": {"front_1": np.hstack([K_TRUE, np.zeros((3, 1))]).tolist()}}
+CURRENT = {
+    "embodiment": "human_bimanual",
+    "schema_version": "v3.1",
+    "intrinsics": {"front_1": np.hstack([K_TRUE, np.zeros((3, 1))]).tolist()},
+}
 ARIA_OLD = {"embodiment": "aria_bimanual"}
 MECKA = {"embodiment": "MECKA_BIMANUAL"}
 
@@ -160,11 +181,15 @@ ACTION = yaml.safe_load((REPO / "params.yaml").read_text())["action"]
 
 @pytest.mark.parametrize(
     "attrs, order, size, intrinsics_from, K",
-    [(CURRENT, "mano", (W, H), "attrs.intrinsics.front_1", K_TRUE),
-     (ARIA_OLD, "aria", (W, H), "constants.aria", None),
-     (MECKA, "mediapipe", (64, 36), "constants.mecka", None)],
-)  # fmt: skip
-def test_each_vintage_goes_through_ingest_and_the_action_stage(tmp_path, monkeypatch, attrs, order, size, intrinsics_from, K):
+    [
+        (CURRENT, "mano", (W, H), "attrs.intrinsics.front_1", K_TRUE),
+        (ARIA_OLD, "aria", (W, H), "constants.aria", None),
+        (MECKA, "mediapipe", (64, 36), "constants.mecka", None),
+    ],
+)
+def test_each_vintage_goes_through_ingest_and_the_action_stage(
+    tmp_path, monkeypatch, attrs, order, size, intrinsics_from, K
+):
     build_store(tmp_path / "ev", order=order, attrs=attrs, size=size)
     cfg = _cfg(tmp_path / "ev")
     assert egoverse.list_episodes(cfg) == [HASH]
@@ -203,9 +228,11 @@ def test_each_vintage_goes_through_ingest_and_the_action_stage(tmp_path, monkeyp
 
 
 def test_annotated_spans_become_episodes_with_their_texts_and_frame_ranges(tmp_path):
-    spans = [{"text": "reach for the cup", "start_idx": 0, "end_idx": 5},
-             {"text": "lift the cup", "start_idx": 5, "end_idx": 12},
-             {"text": " look around ", "start_idx": 3, "end_idx": 9}]  # fmt: skip
+    spans = [
+        {"text": "reach for the cup", "start_idx": 0, "end_idx": 5},
+        {"text": "lift the cup", "start_idx": 5, "end_idx": 12},
+        {"text": " look around ", "start_idx": 3, "end_idx": 9},
+    ]
     build_store(tmp_path / "ev", attrs=CURRENT, annotations=spans)
     cfg = _cfg(tmp_path / "ev")
     ids = egoverse.list_episodes(cfg)
@@ -222,7 +249,9 @@ def test_annotated_spans_become_episodes_with_their_texts_and_frame_ranges(tmp_p
     # the older inclusive reading, as an option: one frame more, and the last span overruns
     with pytest.raises(InputError, match=r"'annotations'\[1\] spans frames \[5, 13\) outside \[0, 12\)"):
         egoverse.ingest(_cfg(tmp_path / "ev", annotation_end="inclusive"), "ev", f"{HASH}--seg000", tmp_path / "x")
-    assert egoverse.list_episodes(_cfg(tmp_path / "ev", annotation_end="inclusive")) == [HASH]  # listed whole, its job says why
+    assert egoverse.list_episodes(_cfg(tmp_path / "ev", annotation_end="inclusive")) == [
+        HASH
+    ]  # listed whole, its job says why
 
 
 def test_a_store_without_annotations_is_one_episode(tmp_path):
@@ -272,14 +301,24 @@ def _opengl_quats() -> np.ndarray:
     return np.stack([_wxyz(_head(t)[0] @ np.diag([1.0, -1.0, -1.0])) for t in range(N)])
 
 
-@pytest.mark.parametrize("edit, attrs, message", [
-    (lambda a: a["obs_head_pose"].__setitem__((3, slice(3, 7)), 0.0), CURRENT, r"'obs_head_pose' holds zero quaternions \(frame 3\)"),
-    (lambda a: a["obs_head_pose"].__setitem__((slice(None), slice(3, 7)), _opengl_quats()), CURRENT,
-     "the hand keypoints lie behind the camera"),  # OpenGL camera axes (y up, looking along −z)
-    (lambda a: a.pop("obs_head_pose"), CURRENT, "missing key 'obs_head_pose'"),
-    (None, {"embodiment": "SCALE_BIMANUAL"}, "cannot tell the keypoint order of embodiment 'SCALE_BIMANUAL'"),
-    (None, {"embodiment": "human_bimanual"}, "no intrinsics: no attribute 'intrinsics' or 'calibration'"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "edit, attrs, message",
+    [
+        (
+            lambda a: a["obs_head_pose"].__setitem__((3, slice(3, 7)), 0.0),
+            CURRENT,
+            r"'obs_head_pose' holds zero quaternions \(frame 3\)",
+        ),
+        (
+            lambda a: a["obs_head_pose"].__setitem__((slice(None), slice(3, 7)), _opengl_quats()),
+            CURRENT,
+            "the hand keypoints lie behind the camera",
+        ),  # OpenGL camera axes (y up, looking along −z)
+        (lambda a: a.pop("obs_head_pose"), CURRENT, "missing key 'obs_head_pose'"),
+        (None, {"embodiment": "SCALE_BIMANUAL"}, "cannot tell the keypoint order of embodiment 'SCALE_BIMANUAL'"),
+        (None, {"embodiment": "human_bimanual"}, "no intrinsics: no attribute 'intrinsics' or 'calibration'"),
+    ],
+)
 def test_a_bad_store_is_one_line_naming_it(tmp_path, edit, attrs, message):
     path = build_store(tmp_path / "ev", attrs=attrs, edit=edit)
     with pytest.raises(InputError, match=message) as err:
@@ -337,7 +376,10 @@ def test_aria_conversion_puts_every_tracked_point_in_its_slot():
 def test_intrinsics_sources_in_order():
     path = Path("x.zarr")
     K34 = np.hstack([K_TRUE, np.zeros((3, 1))]).tolist()
-    calib = {"reference_frame": "camera:front_1", "cameras": {"front_1": {"K": (K_TRUE * [[2], [2], [1]]).tolist(), "resolution": [128, 96]}}}
+    calib = {
+        "reference_frame": "camera:front_1",
+        "cameras": {"front_1": {"K": (K_TRUE * [[2], [2], [1]]).tolist(), "resolution": [128, 96]}},
+    }
     resolve = lambda attrs, size=(W, H): egoverse.resolve_intrinsics(path, attrs, size)  # noqa: E731
     K, where = resolve({"intrinsics": {"front_1": K34}, "calibration": calib})
     assert where == "attrs.intrinsics.front_1"

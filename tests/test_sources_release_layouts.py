@@ -114,8 +114,10 @@ def test_egodex_flat_and_mixed_roots(tmp_path):
     flat = tmp_path / "flat"
     _touch(flat, "basic_pick_place/1.hdf5", "basic_pick_place/0.hdf5", "fold_towel/3.hdf5")
     assert sources.list_episodes("egodex", _cfg("egodex", flat)) == [
-        "basic_pick_place--0", "basic_pick_place--1", "fold_towel--3",
-    ]  # fmt: skip
+        "basic_pick_place--0",
+        "basic_pick_place--1",
+        "fold_towel--3",
+    ]
     mixed = tmp_path / "mixed"
     _touch(mixed, "basic_pick_place/0.hdf5", "part1/basic_pick_place/0.hdf5")
     names = sources.list_episodes("egodex", _cfg("egodex", mixed))
@@ -149,7 +151,7 @@ def test_a_root_with_no_episodes_fails_in_one_line_naming_the_path(tmp_path, ada
         ({"llm_type": "reset", "which_llm_description": "2"}, "first"),
         ({}, "first"),
     ],
-)  # fmt: skip
+)
 def test_egodex_instruction_follows_apples_rule(tmp_path, attrs, expected):
     path = tmp_path / "a.hdf5"
     with h5py.File(path, "w") as h5:
@@ -167,8 +169,14 @@ def test_egodex_instruction_follows_apples_rule(tmp_path, attrs, expected):
 def test_egodex_ingests_an_mp4v_release_episode_at_the_working_size(tmp_path):
     root = tmp_path / "egodex"
     folder = root / "part3" / "basic_pick_place"
-    attrs = {"llm_type": "reversible", "which_llm_description": "2", "llm_description": "pick up the cup",
-             "llm_description2": "put the cup down", "task": "basic_pick_place", "environment": "kitchen"}  # fmt: skip
+    attrs = {
+        "llm_type": "reversible",
+        "which_llm_description": "2",
+        "llm_description": "pick up the cup",
+        "llm_description2": "put the cup down",
+        "task": "basic_pick_place",
+        "environment": "kitchen",
+    }
     right = _egodex_file(folder / "0.hdf5", attrs)
     _video(folder / "0.mp4", 64, 36, codec="mpeg4")
     with av.open(str(folder / "0.mp4")) as container:

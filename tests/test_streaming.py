@@ -23,7 +23,6 @@ def _write_masks(path, masks: np.ndarray) -> None:
     visual_io.write_mask_bits(path, visual_io.pack(masks), masks.shape[2])
 
 
-
 def _moving_square_video(num_frames: int = 24, height: int = 48, width: int = 64) -> tuple[np.ndarray, np.ndarray]:
     """A textured scene panning by one pixel per frame with a dark square moving across it."""
     texture = cv2.GaussianBlur(np.random.default_rng(3).uniform(0, 255, (height, width + num_frames, 3)), (0, 0), 1.5)
@@ -54,16 +53,23 @@ def test_packed_postprocess_reads_the_kernel_shape_and_the_temporal_close():
     rng = np.random.default_rng(0)
     T, H, W = 40, 20, 37  # W not a multiple of 8: the packed rows carry padding bits
     yy, xx = np.mgrid[:H, :W]
-    masks = np.stack([(yy - rng.integers(5, 15)) ** 2 + (xx - rng.integers(5, 30)) ** 2 < rng.integers(2, 8) ** 2
-                      for _ in range(T)])  # fmt: skip
+    masks = np.stack(
+        [(yy - rng.integers(5, 15)) ** 2 + (xx - rng.integers(5, 30)) ** 2 < rng.integers(2, 8) ** 2 for _ in range(T)]
+    )
     masks[5:7] = False  # a gap that (i) fills
     masks[30:35] = False  # one too long to fill
     masks[12] &= yy < 8  # a small frame that (ii) replaces
     closed = {}
     for shape, k in (("ellipse", 3), ("rect", 3), ("ellipse", 0)):
-        params = {"max_gap_fill_frames": 3, "min_area_ratio": 0.5, "median_window_frames": 11,
-                  "keep_own_pixels": True, "close_kernel_px": 5, "close_kernel_shape": shape,
-                  "temporal_close_frames": k}  # fmt: skip
+        params = {
+            "max_gap_fill_frames": 3,
+            "min_area_ratio": 0.5,
+            "median_window_frames": 11,
+            "keep_own_pixels": True,
+            "close_kernel_px": 5,
+            "close_kernel_shape": shape,
+            "temporal_close_frames": k,
+        }
         bits = visual_io.pack(masks)
         closed[shape, k] = visual_io.unpack(postprocess_packed(bits, W, params), W)
         assert not (bits[:, :, -1] & 0b111).any()  # the 3 padding bits of each row stay 0
@@ -76,8 +82,14 @@ def _held_still_video(num_frames: int = 24, height: int = 48, width: int = 64) -
     view (an arm that moves with the head): behind it no frame sees, so the spatial fill is
     carried from block to block."""
     frames, _ = _moving_square_video(num_frames, height, width)
-    frames = np.stack([cv2.GaussianBlur(np.random.default_rng(3).uniform(0, 255, (height, width + 2 * num_frames, 3)), (0, 0), 1.5)
-                       [:, 2 * t : 2 * t + width] for t in range(num_frames)])  # fmt: skip
+    frames = np.stack(
+        [
+            cv2.GaussianBlur(
+                np.random.default_rng(3).uniform(0, 255, (height, width + 2 * num_frames, 3)), (0, 0), 1.5
+            )[:, 2 * t : 2 * t + width]
+            for t in range(num_frames)
+        ]
+    )
     frames = cv2.normalize(frames, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
     masks = np.zeros((num_frames, height, width), bool)
     masks[:, 16:40, 20:44] = True
@@ -91,13 +103,29 @@ def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path, scene):
     folder = tmp_path / "episode"
     folder.mkdir()
     video.write_video(folder / "rgb.mp4", frames, 10.0)
-    meta = {"source": "s", "episode": "e", "fps": 10.0, "width": 64, "height": 48, "num_frames": len(frames),
-            "instruction": "", "hands": [], "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]]}  # fmt: skip
+    meta = {
+        "source": "s",
+        "episode": "e",
+        "fps": 10.0,
+        "width": 64,
+        "height": 48,
+        "num_frames": len(frames),
+        "instruction": "",
+        "hands": [],
+        "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]],
+    }
     (folder / "episode.json").write_text(json.dumps(meta))
     _write_masks(tmp_path / "masks.npz", masks)
     # exact masks on a 64 × 48 frame: the 2 px source margin they call for (the shipped 10 px,
     # against a segmenter's missed rim, leaves a 64-px-wide scene little to copy from)
-    settings = {**BUILTIN, "max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8, "source_margin_px": 2}
+    settings = {
+        **BUILTIN,
+        "max_offset_frames": 6,
+        "min_offset_frames": 2,
+        "max_sources": 4,
+        "min_inliers": 8,
+        "source_margin_px": 2,
+    }
     if scene == "held still":  # PatchMatch carried with the camera (an option; docs/visual.md)
         settings = {**settings, "spatial_method": "patchmatch", "spatial_carry": True}
     params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
@@ -126,8 +154,9 @@ def test_export_resizes_frames_and_rescales_the_intrinsics(tmp_path):
     n = 6
     video.write_video(tmp_path / "composite.mp4", [np.full((48, 64, 3), 10 * t, np.uint8) for t in range(n)], 10.0)
     K = [[60.0, 0, 31.5], [0, 60.0, 23.5], [0, 0, 1]]
-    meta = EpisodeMeta(source="s", episode="e", fps=10.0, width=64, height=48, num_frames=n, instruction="pick",
-                       hands=["right"], K=K)  # fmt: skip
+    meta = EpisodeMeta(
+        source="s", episode="e", fps=10.0, width=64, height=48, num_frames=n, instruction="pick", hands=["right"], K=K
+    )
     tcp = np.tile(np.eye(4), (n, 2, 1, 1))
     tcp[:, :, 2, 3] = 0.5
     rendered = RenderedEpisode(meta, tcp, np.full((n, 2), 0.05), np.tile(np.eye(4), (n, 1, 1)))
@@ -145,8 +174,17 @@ def test_masks_of_a_video_shorter_than_its_episode_json_fail_in_one_line(tmp_pat
     from ego2robot.io import tables
 
     video.write_video(tmp_path / "rgb.mp4", [np.zeros((48, 64, 3), np.uint8)] * 10, 10.0)
-    meta = {"source": "s", "episode": "e", "fps": 10.0, "width": 64, "height": 48, "num_frames": 12,
-            "instruction": "", "hands": [], "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]]}  # fmt: skip
+    meta = {
+        "source": "s",
+        "episode": "e",
+        "fps": 10.0,
+        "width": 64,
+        "height": 48,
+        "num_frames": 12,
+        "instruction": "",
+        "hands": [],
+        "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]],
+    }
     (tmp_path / "episode.json").write_text(json.dumps(meta))
     tables.write_table(tmp_path / "hands.parquet", tables.hands_table({}, {}))
     from ego2robot.config import load_params
@@ -161,9 +199,18 @@ def _episode_folder(folder, frames, provenance, hands=()):
 
     folder.mkdir()
     video.write_video(folder / "rgb.mp4", frames, 10.0)
-    meta = {"source": "s", "episode": "e", "fps": 10.0, "width": frames.shape[2], "height": frames.shape[1],
-            "num_frames": len(frames), "instruction": "", "hands": list(hands),
-            "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]], "provenance": provenance}  # fmt: skip
+    meta = {
+        "source": "s",
+        "episode": "e",
+        "fps": 10.0,
+        "width": frames.shape[2],
+        "height": frames.shape[1],
+        "num_frames": len(frames),
+        "instruction": "",
+        "hands": list(hands),
+        "K": [[60, 0, 31.5], [0, 60, 23.5], [0, 0, 1]],
+        "provenance": provenance,
+    }
     (folder / "episode.json").write_text(json.dumps(meta))
     tables.write_table(folder / "hands.parquet", tables.hands_table({}, {}))
     return folder
@@ -235,8 +282,13 @@ def _cut_episodes(tmp_path, frames, masks, cuts, source_file="/videos/kitchen.mp
     them: their folders (with ``frame_range`` provenance) and masks files."""
     out = []
     for k, (a, b) in enumerate(cuts):
-        provenance = {"adapter": "video", "path": "B", "video": "kitchen", "source_file": source_file,
-                      "frame_range": [a, b]}  # fmt: skip
+        provenance = {
+            "adapter": "video",
+            "path": "B",
+            "video": "kitchen",
+            "source_file": source_file,
+            "frame_range": [a, b],
+        }
         folder = _episode_folder(tmp_path / f"kitchen-{k:03d}", frames[a:b], provenance)
         _write_masks(tmp_path / f"masks-{k:03d}.npz", masks[a:b])
         out.append({"episode": str(folder), "masks": str(tmp_path / f"masks-{k:03d}.npz")})
@@ -301,13 +353,19 @@ def test_adjacent_episodes_that_do_not_meet_the_episode_are_not_sources(tmp_path
     settings = {**BUILTIN, "max_offset_frames": 8, "min_offset_frames": 2, "max_sources": 6, "min_inliers": 8}
     params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
     stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "alone.npz", params)
-    stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "with.npz", params,
-                      {"before": [before], "after": [after]})  # fmt: skip
+    stage.run_inpaint(
+        middle["episode"], middle["masks"], tmp_path / "with.npz", params, {"before": [before], "after": [after]}
+    )
     assert (tmp_path / "alone.npz").read_bytes() == (tmp_path / "with.npz").read_bytes()
     # an adjacent episode whose masks do not fit its video: one line naming the file
     (joined,) = _cut_episodes(tmp_path / "joined", frames, masks, [(0, 12)])
     _write_masks(tmp_path / "bad.npz", masks[:5])
     with pytest.raises(InputError, match=r"bad\.npz.*do not match"):
-        stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "x.npz", params,
-                          {"before": [{**joined, "masks": str(tmp_path / "bad.npz")}]})  # fmt: skip
+        stage.run_inpaint(
+            middle["episode"],
+            middle["masks"],
+            tmp_path / "x.npz",
+            params,
+            {"before": [{**joined, "masks": str(tmp_path / "bad.npz")}]},
+        )
     assert not (tmp_path / "x.npz").exists()

@@ -86,7 +86,10 @@ def test_deterministic_by_seed():
 
 def test_episode_kinds_and_instructions():
     assert synthetic.list_episodes({"episodes": {"right": 2, "left": 1, "bimanual": 1}}) == [
-        "right-000", "right-001", "left-000", "bimanual-000",
+        "right-000",
+        "right-001",
+        "left-000",
+        "bimanual-000",
     ]
     cfg = {**GT_CONFIG, "duration_s": 0.2}
     bimanual = synthetic.generate(cfg, "synthetic", "bimanual-000")

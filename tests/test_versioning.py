@@ -16,8 +16,12 @@ from tests.helpers import SMALL_SYNTHETIC, copy_repo, dvc, edit_param, git, jobs
 
 PROFILE = ("--workflow-profile", "workflow/profiles/default")
 DATASET = "source=synthetic, morphology=arx_l5"
-CURATION_AND_EXPORT = {("curate_dataset", DATASET), ("export_dataset", DATASET), ("manifests", ""),
-                       ("report_dataset", DATASET)}  # fmt: skip
+CURATION_AND_EXPORT = {
+    ("curate_dataset", DATASET),
+    ("export_dataset", DATASET),
+    ("manifests", ""),
+    ("report_dataset", DATASET),
+}
 
 
 # -- records: units ---------------------------------------------------------------------------
@@ -61,7 +65,10 @@ def test_export_then_import_restores_missing_records_with_one_mtime(tmp_path):
     assert records.export_records("data/curate", root) == 1
     assert records.export_records("data/episodes", root) == 1
     exported = json.loads((root / "data/curate" / records.RECORDS_FILE).read_text())
-    assert list(exported) == ["data/curate/s/m/report.json"] and exported["data/curate/s/m/report.json"]["rule"] == "curate"
+    assert (
+        list(exported) == ["data/curate/s/m/report.json"]
+        and exported["data/curate/s/m/report.json"]["rule"] == "curate"
+    )
 
     # A fresh clone: no .snakemake at all, files restored with arbitrary mtimes.
     clone = tmp_path / "clone"
@@ -96,12 +103,28 @@ def test_stage_out_dirs_read_dvc_yaml():
 
 
 def _report(*episodes):
-    per = {f"e{i}": {"kept": not r and x <= 0.3, "reasons": r, "frames": 10, "valid_frames": v, "invalid_ratio": x, "l3": "unaudited"}
-           for i, (x, v, r) in enumerate(episodes)}  # fmt: skip
+    per = {
+        f"e{i}": {
+            "kept": not r and x <= 0.3,
+            "reasons": r,
+            "frames": 10,
+            "valid_frames": v,
+            "invalid_ratio": x,
+            "l3": "unaudited",
+        }
+        for i, (x, v, r) in enumerate(episodes)
+    }
     kept = [e for e in per.values() if e["kept"]]
-    return {"episodes": {"total": len(per), "kept": len(kept), "removed_by_reason": {}},
-            "frames": {"total": 10 * len(per), "kept": sum(e["valid_frames"] for e in kept), "removed_by_level": {},
-                       "by_reason": {}}, "per_episode": per}  # fmt: skip
+    return {
+        "episodes": {"total": len(per), "kept": len(kept), "removed_by_reason": {}},
+        "frames": {
+            "total": 10 * len(per),
+            "kept": sum(e["valid_frames"] for e in kept),
+            "removed_by_level": {},
+            "by_reason": {},
+        },
+        "per_episode": per,
+    }
 
 
 def test_kept_vs_threshold_is_monotone_and_ignores_other_reasons():
@@ -110,16 +133,22 @@ def test_kept_vs_threshold_is_monotone_and_ignores_other_reasons():
     assert [r["kept_episodes"] for r in rows] == [0, 1, 1, 2, 2]
     assert [r["kept_frames"] for r in rows] == [0, 9, 9, 14, 14]
     tree = metrics.curate_metrics(reports)
-    assert tree["s"]["m"]["episodes"]["kept"] == 1 and tree["s"]["m"]["yield"]["episodes"] == pytest.approx(1 / 3, abs=1e-4)
+    assert tree["s"]["m"]["episodes"]["kept"] == 1 and tree["s"]["m"]["yield"]["episodes"] == pytest.approx(
+        1 / 3, abs=1e-4
+    )
 
 
 def test_export_and_robot_metrics():
     assert metrics.export_metrics({("s", "m"): {"fps": 30, "total_frames": 108000, "total_episodes": 4}}) == {
-        "s": {"m": {"episodes": 4, "frames": 108000, "hours": 1.0}}}
-    bases = [{"source": "s", "morphology": "m", "feasible": True, "arms": {"right": {"fr": 1.0}}},
-             {"source": "s", "morphology": "m", "feasible": False, "arms": {"right": {"feasible": False}}}]
-    assert metrics.robot_metrics(bases) == {"s": {"m": {"episodes": 2, "feasible": 1, "feasible_share": 0.5,
-                                                         "arm_fr_mean": 0.5}}}  # fmt: skip
+        "s": {"m": {"episodes": 4, "frames": 108000, "hours": 1.0}}
+    }
+    bases = [
+        {"source": "s", "morphology": "m", "feasible": True, "arms": {"right": {"fr": 1.0}}},
+        {"source": "s", "morphology": "m", "feasible": False, "arms": {"right": {"feasible": False}}},
+    ]
+    assert metrics.robot_metrics(bases) == {
+        "s": {"m": {"episodes": 2, "feasible": 1, "feasible_share": 0.5, "arm_fr_mean": 0.5}}
+    }
 
 
 # -- end to end -------------------------------------------------------------------------------
@@ -188,9 +217,11 @@ def _exp_metrics(repo: Path) -> dict[str, dict]:
                 data = rev.get("data") or {}
                 params = data["params"]["params.yaml"]["data"]
                 curated = data["metrics"]["metrics/curate.json"]["data"]["synthetic"]["arx_l5"]
-                out[rev.get("name") or exp.get("name")] = {"ratio": params["curation"]["l2"]["max_invalid_ratio"],
-                                                           "kept": curated["episodes"]["kept"],
-                                                           "frames": curated["frames"]["kept"]}  # fmt: skip
+                out[rev.get("name") or exp.get("name")] = {
+                    "ratio": params["curation"]["l2"]["max_invalid_ratio"],
+                    "kept": curated["episodes"]["kept"],
+                    "frames": curated["frames"]["kept"],
+                }
     return out
 
 
@@ -205,14 +236,18 @@ def test_threshold_sweep_in_the_queue(reproduced):
         if "Queued" not in status and "Running" not in status:
             break
         time.sleep(5)
-    assert "Success" in status and "Failed" not in status, status + dvc(reproduced, "queue", "logs", "ratio-0.0", check=False).stdout
+    assert "Success" in status and "Failed" not in status, (
+        status + dvc(reproduced, "queue", "logs", "ratio-0.0", check=False).stdout
+    )
     shown = _exp_metrics(reproduced)
     strict, loose = shown["ratio-0.0"], shown["ratio-1.0"]
     assert (strict["ratio"], loose["ratio"]) == (0.0, 1.0)
     assert loose["kept"] >= strict["kept"] and loose["frames"] >= strict["frames"]
     # Exactly what the baseline's kept-vs-threshold curve predicts for each value.
-    curve = {float(row.split(",")[0]): (int(row.split(",")[1]), int(row.split(",")[2])) for row in
-             (reproduced / "metrics/plots/curate_kept_vs_max_invalid_ratio.csv").read_text().splitlines()[1:]}  # fmt: skip
+    curve = {
+        float(row.split(",")[0]): (int(row.split(",")[1]), int(row.split(",")[2]))
+        for row in (reproduced / "metrics/plots/curate_kept_vs_max_invalid_ratio.csv").read_text().splitlines()[1:]
+    }
     assert (strict["kept"], strict["frames"]) == curve[0.0] and (loose["kept"], loose["frames"]) == curve[1.0]
     # Only the stages the threshold reaches ran in each experiment's workspace.
     for name in ("ratio-0.0", "ratio-1.0"):
@@ -239,9 +274,16 @@ def _folder_source(repo: Path) -> None:
 def test_a_changed_raw_file_reruns_only_its_episode(tmp_path):
     repo = copy_repo(tmp_path / "repo")
     _folder_source(repo)
-    set_params(repo, {"sources": {"synthetic": {"enabled": False},
-                                  "mine": {"adapter": "folder", "enabled": True, "path": "data/raw/mine", "speed_factor": 1.0}},
-                      "robots": {"use": "arx1"}})  # fmt: skip
+    set_params(
+        repo,
+        {
+            "sources": {
+                "synthetic": {"enabled": False},
+                "mine": {"adapter": "folder", "enabled": True, "path": "data/raw/mine", "speed_factor": 1.0},
+            },
+            "robots": {"use": "arx1"},
+        },
+    )
     dvc(repo, "add", "data/raw/mine")
     git(repo, "add", "-A")
     git(repo, "commit", "-qm", "raw source")

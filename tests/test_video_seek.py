@@ -26,8 +26,15 @@ def _scene(n: int, h: int = 48, w: int = 64) -> list[np.ndarray]:
     return frames
 
 
-def _write(path: Path, n: int, codec: str, options: dict[str, str], fmt: str = "mp4",
-           pts=lambda i: i, time_base: Fraction = Fraction(1, 30)) -> Path:  # fmt: skip
+def _write(
+    path: Path,
+    n: int,
+    codec: str,
+    options: dict[str, str],
+    fmt: str = "mp4",
+    pts=lambda i: i,
+    time_base: Fraction = Fraction(1, 30),
+) -> Path:
     with av.open(str(path), "w", format=fmt) as container:
         stream = container.add_stream(codec, rate=30)
         stream.width, stream.height, stream.pix_fmt = 64, 48, "yuv420p"
@@ -131,8 +138,22 @@ def test_seeking_gives_the_sequential_frames(videos, decoded, passes, monkeypatc
     path, frames, keyframes = videos[name]
     monkeypatch.setattr(video, "_SEEK_AFTER", 0)  # seek on every jump that passes a keyframe
     across = sorted({k + d for k in keyframes[1:6] for d in (-1, 0, 1)})
-    cases = [[0], [1], [5], [11, 12, 13], across, [N - 1], [N - 2, N - 1], [150, 3, 150, 77, 3], list(range(100, 130)),
-             [60, 190], [40, 41, 120, 199], keyframes[-3:], [N + 50], [N - 1, N + 5]]  # fmt: skip
+    cases = [
+        [0],
+        [1],
+        [5],
+        [11, 12, 13],
+        across,
+        [N - 1],
+        [N - 2, N - 1],
+        [150, 3, 150, 77, 3],
+        list(range(100, 130)),
+        [60, 190],
+        [40, 41, 120, 199],
+        keyframes[-3:],
+        [N + 50],
+        [N - 1, N + 5],
+    ]
     for indices in cases:
         _check(path, frames, indices)
     assert all(passes), f"{name}: fell back to sequential decoding"  # every seek checked out

@@ -65,13 +65,25 @@ def test_sensor_depth_is_used_when_the_episode_has_it(tmp_path):
 
     folder = tmp_path / "episode"
     folder.mkdir()
-    meta = {"source": "s", "episode": "e", "fps": 10.0, "width": 8, "height": 6, "num_frames": 2, "instruction": "",
-            "hands": ["right"], "K": [[10, 0, 3.5], [0, 10, 2.5], [0, 0, 1]], "has_sensor_depth": True}  # fmt: skip
+    meta = {
+        "source": "s",
+        "episode": "e",
+        "fps": 10.0,
+        "width": 8,
+        "height": 6,
+        "num_frames": 2,
+        "instruction": "",
+        "hands": ["right"],
+        "K": [[10, 0, 3.5], [0, 10, 2.5], [0, 0, 1]],
+        "has_sensor_depth": True,
+    }
     (folder / "episode.json").write_text(json.dumps(meta))
     depth = np.full((2, 6, 8), 0.8, np.float32)
     depth[0, 0, 0] = 0.0  # no reading
     write_npz(folder / "depth.npz", depth=depth)
-    result = stage.run_depth(folder, tmp_path / "unused.parquet", tmp_path / "unused.npz", tmp_path / "out.npz", PARAMS["depth"])
+    result = stage.run_depth(
+        folder, tmp_path / "unused.parquet", tmp_path / "unused.npz", tmp_path / "out.npz", PARAMS["depth"]
+    )
     assert result.kind == "sensor"
     stored = visual_io.read_depth(tmp_path / "out.npz")
     assert np.isinf(stored.depth[0, 0, 0]) and np.allclose(stored.depth[1], 0.8, atol=1e-3)

@@ -20,8 +20,16 @@ def _disc(shape, centre, radius):
 def _post(masks: np.ndarray, **steps) -> np.ndarray:
     """:func:`mp.postprocess_packed` with only the steps ``steps`` sets switched on (no gap
     fill, no small-frame test, a 1 × 1 close, no temporal close otherwise)."""
-    params = {"max_gap_fill_frames": 0, "min_area_ratio": 0.0, "median_window_frames": 11, "keep_own_pixels": False,
-              "close_kernel_px": 1, "close_kernel_shape": "ellipse", "temporal_close_frames": 0, **steps}  # fmt: skip
+    params = {
+        "max_gap_fill_frames": 0,
+        "min_area_ratio": 0.0,
+        "median_window_frames": 11,
+        "keep_own_pixels": False,
+        "close_kernel_px": 1,
+        "close_kernel_shape": "ellipse",
+        "temporal_close_frames": 0,
+        **steps,
+    }
     width = masks.shape[2]
     return visual_io.unpack(mp.postprocess_packed(visual_io.pack(masks), width, params), width)
 
@@ -82,7 +90,10 @@ def test_temporal_close_restores_a_dropped_forearm_and_does_not_grow_a_moving_ed
     assert np.array_equal(_post(masks, temporal_close_frames=0), masks)
     gap = masks.copy()
     gap[4:7, 5:15, 5:10] = False  # dropped for three frames: k = 1 sees no pixel before and after
-    assert not _post(gap, temporal_close_frames=1)[5, 5:15, 5:10].any() and _post(gap, temporal_close_frames=3)[5, 5:15, 5:10].all()
+    assert (
+        not _post(gap, temporal_close_frames=1)[5, 5:15, 5:10].any()
+        and _post(gap, temporal_close_frames=3)[5, 5:15, 5:10].all()
+    )
 
 
 def test_close_fills_a_thin_crack():
@@ -109,8 +120,9 @@ def _frames():
 def test_arm_body_is_drawn_over_everything():
     inpainted, rendered, robot, gripper = _frames()
     near_scene = np.full(robot.shape, 0.1)  # scene nearer than the robot everywhere
-    out, shown = composite.composite_depth_aware(inpainted, rendered, robot, gripper, near_scene,
-                                                 np.full(robot.shape, 1.0), np.zeros_like(robot), 5, 1, 0.0)  # fmt: skip
+    out, shown = composite.composite_depth_aware(
+        inpainted, rendered, robot, gripper, near_scene, np.full(robot.shape, 1.0), np.zeros_like(robot), 5, 1, 0.0
+    )
     assert shown[5:10, 5:15].all() and (out[5:10, 5:15] == 200).all()
     assert not shown[10:15].any()  # the gripper is behind the nearer scene
     assert (out[~robot] == 0).all()  # outside the robot: the inpainted frame
@@ -120,8 +132,9 @@ def test_gripper_hidden_behind_nearer_scene_only():
     inpainted, rendered, robot, gripper = _frames()
     scene = np.full(robot.shape, 2.0)
     scene[10:15, 5:10] = 0.5  # an object in front of half the gripper
-    _, shown = composite.composite_depth_aware(inpainted, rendered, robot, gripper, scene,
-                                               np.full(robot.shape, 1.0), np.zeros_like(robot), 5, 1, 0.0)  # fmt: skip
+    _, shown = composite.composite_depth_aware(
+        inpainted, rendered, robot, gripper, scene, np.full(robot.shape, 1.0), np.zeros_like(robot), 5, 1, 0.0
+    )
     assert not shown[10:15, 5:10].any() and shown[10:15, 10:15].all()
 
 
@@ -130,7 +143,8 @@ def test_gripper_shown_inside_the_dilated_hand_mask():
     scene = np.full(robot.shape, 0.5)  # nearer than the gripper everywhere
     hand = np.zeros_like(robot)
     hand[12, 8] = True  # dilated 5×5: rows 10–14, columns 6–10
-    _, shown = composite.composite_depth_aware(inpainted, rendered, robot, gripper, scene,
-                                               np.full(robot.shape, 1.0), hand, 5, 1, 0.0)  # fmt: skip
+    _, shown = composite.composite_depth_aware(
+        inpainted, rendered, robot, gripper, scene, np.full(robot.shape, 1.0), hand, 5, 1, 0.0
+    )
     assert shown[10:15, 6:11].all()
     assert not shown[10:15, 11:15].any() and not shown[10:15, 5].any()

@@ -26,9 +26,17 @@ def serve():
         script = Script(steps)
         server = serve_script(script)
         servers.append(server)
-        settings = VLMSettings.from_params({**PARAMS["vlm"], "endpoint": f"http://127.0.0.1:{server.server_port}/v1",
-                                            "model": "test-model", "api_key_env": "E2R_TEST_VLM_KEY",
-                                            "timeout_s": timeout_s, "max_retries": retries, "backoff_s": 0.01})  # fmt: skip
+        settings = VLMSettings.from_params(
+            {
+                **PARAMS["vlm"],
+                "endpoint": f"http://127.0.0.1:{server.server_port}/v1",
+                "model": "test-model",
+                "api_key_env": "E2R_TEST_VLM_KEY",
+                "timeout_s": timeout_s,
+                "max_retries": retries,
+                "backoff_s": 0.01,
+            }
+        )
         sleeps: list[float] = []
         return ChatClient(settings, sleep=sleeps.append), script, sleeps
 
@@ -77,7 +85,9 @@ def test_qwen_vl_video_request_carries_the_frames_as_one_video(serve):
     jpegs = video["video_url"]["url"][len(prefix) :].split(",")
     assert len(jpegs) == 4
     for frame, jpeg in zip(frames, jpegs):
-        decoded = cv2.cvtColor(cv2.imdecode(np.frombuffer(base64.b64decode(jpeg), np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        decoded = cv2.cvtColor(
+            cv2.imdecode(np.frombuffer(base64.b64decode(jpeg), np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB
+        )
         assert decoded.shape == frame.shape and np.abs(decoded.astype(int) - frame).max() <= 8
 
 
@@ -119,7 +129,7 @@ def test_no_endpoint_is_a_config_error():
 
 def test_prompt_template_is_filled_verbatim():
     prompt = fill_prompt(PARAMS["segment"]["prompt"], duration=60.0, task_desc="tidy the table")
-    assert prompt.startswith("You are watching a first-person manipulation video (60.0s).\nTask: \"tidy the table\"")
+    assert prompt.startswith('You are watching a first-person manipulation video (60.0s).\nTask: "tidy the table"')
     assert 'Output ONLY a JSON array: [{"description":..., "start_time":..., "end_time":...}, ...]' in prompt
 
 
@@ -130,22 +140,29 @@ def test_messy_answers_parse():
         extract_json_array("no json here")
     assert parse_time("0:12.5") == 12.5 and parse_time("3s") == 3.0 and np.isnan(parse_time("soon"))
     # outside the clip → clamped; overlap → cut; too short → dropped; bad rows → skipped
-    text = json.dumps([
-        {"description": "b", "start_time": "4", "end_time": 12},
-        {"description": "a", "start_time": -2, "end_time": 5},
-        {"description": "c", "start_time": 9.8, "end_time": 9.9},
-        {"description": "", "start_time": 1, "end_time": 2},
-        "junk",
-    ])  # fmt: skip
+    text = json.dumps(
+        [
+            {"description": "b", "start_time": "4", "end_time": 12},
+            {"description": "a", "start_time": -2, "end_time": 5},
+            {"description": "c", "start_time": 9.8, "end_time": 9.9},
+            {"description": "", "start_time": 1, "end_time": 2},
+            "junk",
+        ]
+    )
     assert subtasks_from_answer(text, 10.0) == [Subtask("a", 0.0, 5.0), Subtask("b", 5.0, 10.0)]
 
 
 def test_clips_merge_into_one_timeline():
     assert presplit(150.0) == [(0.0, 60.0), (60.0, 120.0), (120.0, 150.0)]
-    clips = [(0.0, [Subtask("open the drawer", 2.0, 40.0), Subtask("pick up the cup", 41.0, 60.0)]),
-             (60.0, [Subtask("Pick up the cup", 0.0, 5.0), Subtask("put the cup away", 6.0, 30.0)])]  # fmt: skip
-    assert merge_clips(clips) == [Subtask("open the drawer", 2.0, 40.0), Subtask("pick up the cup", 41.0, 65.0),
-                                  Subtask("put the cup away", 66.0, 90.0)]  # fmt: skip
+    clips = [
+        (0.0, [Subtask("open the drawer", 2.0, 40.0), Subtask("pick up the cup", 41.0, 60.0)]),
+        (60.0, [Subtask("Pick up the cup", 0.0, 5.0), Subtask("put the cup away", 6.0, 30.0)]),
+    ]
+    assert merge_clips(clips) == [
+        Subtask("open the drawer", 2.0, 40.0),
+        Subtask("pick up the cup", 41.0, 65.0),
+        Subtask("put the cup away", 66.0, 90.0),
+    ]
 
 
 def test_segment_checkpoint_makes_the_episodes_the_answers_describe(serve, tmp_path):
@@ -163,8 +180,9 @@ def test_segment_checkpoint_makes_the_episodes_the_answers_describe(serve, tmp_p
     client, script, _ = serve(("status", 500), ("ok", first), ("ok", second))
     segment = {**PARAMS["segment"], "presplit_s": 4.0}
     vlm = {**PARAMS["vlm"], "endpoint": client.settings.endpoint, "model": "test-model", "backoff_s": 0.01}
-    segments = segmentation.run_segment(tmp_path / "hands", tmp_path / "segments.json", segment, vlm,
-                      config.grasp_params(config.load_params()))
+    segments = segmentation.run_segment(
+        tmp_path / "hands", tmp_path / "segments.json", segment, vlm, config.grasp_params(config.load_params())
+    )
     fps = ep.meta.fps
     assert [(s["instruction"], s["start_frame"], s["end_frame"]) for s in segments] == [
         ("reach for the object", round(0.5 * fps), round(2.5 * fps)),
@@ -172,8 +190,13 @@ def test_segment_checkpoint_makes_the_episodes_the_answers_describe(serve, tmp_p
         ("put it down", round(5.0 * fps), ep.meta.num_frames),  # clamped to the clip
     ]
     assert len(script.requests[1]["messages"][0]["content"]) == 1 + 8  # prompt + 2 frames per second of a 4 s clip
-    assert 'You are watching a first-person manipulation video (4.0s).' in script.requests[1]["messages"][0]["content"][0]["text"]
-    segmentation.cut_episode(tmp_path / "hands", tmp_path / "segments.json", segments[1]["episode"], tmp_path / "episode")
+    assert (
+        "You are watching a first-person manipulation video (4.0s)."
+        in script.requests[1]["messages"][0]["content"][0]["text"]
+    )
+    segmentation.cut_episode(
+        tmp_path / "hands", tmp_path / "segments.json", segments[1]["episode"], tmp_path / "episode"
+    )
     meta = read_meta(tmp_path / "episode")
     assert meta.instruction == "pick it up" and meta.num_frames == segments[1]["end_frame"] - segments[1]["start_frame"]
 
@@ -184,8 +207,10 @@ def test_l3_audit_over_http_sends_the_prompt_and_4fps_frames(serve, tmp_path):
 
     video = tmp_path / "composite.mp4"
     write_video(video, (np.full((48, 64, 3), 8 * t, np.uint8) for t in range(30)), 15.0)
-    client, script, _ = serve(("ok", "Looks wrong."),
-                              ("ok", '```json\n{"is_consistent": false, "confidence": 0.9, "reasoning": "empty gripper"}\n```'))  # fmt: skip
+    client, script, _ = serve(
+        ("ok", "Looks wrong."),
+        ("ok", '```json\n{"is_consistent": false, "confidence": 0.9, "reasoning": "empty gripper"}\n```'),
+    )
     l3_params = {**PARAMS["curation"]["l3"], "enabled": True}
     vlm = {**PARAMS["vlm"], "endpoint": "http://unused"}
     record = l3.audit_video(video, "stack the red cube", 15.0, 30, l3_params, vlm, client=client)

@@ -120,8 +120,18 @@ def test_wilor_is_registered_as_a_hand_estimator():
 
 def test_detections_lift_onto_the_scripted_hands(stand_in):
     module, weights = stand_in
-    params = {"estimator": "wilor", "settings": {"wilor": {"weights": str(weights), "device": "cpu", "dtype": "auto",
-                                                           "detection_confidence": 0.25, "rescale_factor": 2.0}}}  # fmt: skip
+    params = {
+        "estimator": "wilor",
+        "settings": {
+            "wilor": {
+                "weights": str(weights),
+                "device": "cpu",
+                "dtype": "auto",
+                "detection_confidence": 0.25,
+                "rescale_factor": 2.0,
+            }
+        },
+    }
     estimator = make_estimator(params)
     init = next(kwargs for call, *rest in module.CALLS if call == "init" for kwargs in rest)
     assert init["wilor_pretrained_dir"] == str(weights) and str(init["device"]) == "cpu"

@@ -42,34 +42,75 @@ def test_dry_run_expands_one_job_per_episode_and_stage(repo):
         + [f"data/reach/{m}/reach_map.npz" for m in morphologies]
         + [f"data/robot/synthetic/{e}/{m}/base.json" for e in EPISODES for m in morphologies]
         + [f"data/visual/synthetic/{e}/{name}.npz" for e in EPISODES for name in ("masks", "inpaint", "depth")]
-        + [f"data/robot/synthetic/{e}/{m}/{name}" for e in EPISODES for m in morphologies
-           for name in ("composite.mp4", "joints.npz", "frames.parquet")]
+        + [
+            f"data/robot/synthetic/{e}/{m}/{name}"
+            for e in EPISODES
+            for m in morphologies
+            for name in ("composite.mp4", "joints.npz", "frames.parquet")
+        ]
         + [f"data/curate/synthetic/{m}/l3/{e}.json" for e in EPISODES for m in morphologies]
-        + [f"data/curate/synthetic/{m}/{name}" for m in morphologies for name in ("frames.parquet", "report.json", "report.md")]
+        + [
+            f"data/curate/synthetic/{m}/{name}"
+            for m in morphologies
+            for name in ("frames.parquet", "report.json", "report.md")
+        ]
         + [f"data/export/synthetic/{m}" for m in morphologies]
         + [f"data/manifests/{r['name']}.{ext}" for r in params["mix"]["ratios"] for ext in ("json", "md")]
-        + [f"data/report/synthetic/{m}/{name}.png" for m in morphologies
-           for name in ("contact_sheet", "trajectory", "base", "curation")]
+        + [
+            f"data/report/synthetic/{m}/{name}.png"
+            for m in morphologies
+            for name in ("contact_sheet", "trajectory", "base", "curation")
+        ]
         + ["data/report/robots.png"]
-    )  # fmt: skip
+    )
     assert _job_counts(result) == {
-        "ingest_episode": 4, "action_episode": 4, "reach_map": 15, "base_episode": 60, "masks_episode": 4,
-        "inpaint_episode": 4, "depth_episode": 4, "render_episode": 60, "audit_episode": 60, "curate_dataset": 15,
-        "export_dataset": 15, "manifests": 1, "report_dataset": 15, "report_gallery": 1, "all": 1, "total": 263,
-    }  # fmt: skip
+        "ingest_episode": 4,
+        "action_episode": 4,
+        "reach_map": 15,
+        "base_episode": 60,
+        "masks_episode": 4,
+        "inpaint_episode": 4,
+        "depth_episode": 4,
+        "render_episode": 60,
+        "audit_episode": 60,
+        "curate_dataset": 15,
+        "export_dataset": 15,
+        "manifests": 1,
+        "report_dataset": 15,
+        "report_gallery": 1,
+        "all": 1,
+        "total": 263,
+    }
 
 
 def test_overlay_configfile_adds_and_disables_sources(repo):
     overlay = repo / "my_sources.yaml"
-    overlay.write_text(yaml.safe_dump({"sources": {
-        "synthetic": {"enabled": False},
-        "synthetic_b": {"adapter": "synthetic", "path": None, "enabled": True, "speed_factor": 0.6, "seed": 7,
-                        "episodes": {"right": 0, "left": 2, "bimanual": 0}, "width": 160, "height": 120,
-                        "fps": 10, "fovy_deg": 70, "duration_s": 1.0},
-    }}))
+    overlay.write_text(
+        yaml.safe_dump(
+            {
+                "sources": {
+                    "synthetic": {"enabled": False},
+                    "synthetic_b": {
+                        "adapter": "synthetic",
+                        "path": None,
+                        "enabled": True,
+                        "speed_factor": 0.6,
+                        "seed": 7,
+                        "episodes": {"right": 0, "left": 2, "bimanual": 0},
+                        "width": 160,
+                        "height": 120,
+                        "fps": 10,
+                        "fovy_deg": 70,
+                        "duration_s": 1.0,
+                    },
+                }
+            }
+        )
+    )
     result = snakemake(repo, "-n", "--cores", "2", "--configfile", "my_sources.yaml")
     assert [o for o in _planned_outputs(result) if o.startswith("data/episodes")] == [
-        "data/episodes/synthetic_b/left-000", "data/episodes/synthetic_b/left-001",
+        "data/episodes/synthetic_b/left-000",
+        "data/episodes/synthetic_b/left-001",
     ]
 
 
@@ -94,11 +135,19 @@ def test_lint_is_clean(repo):
 
 @pytest.mark.slow
 def test_ingest_target_runs_for_real(repo):
-    set_params(repo, {"sources": {"synthetic": {**SMALL_SYNTHETIC, "episodes": {"right": 0, "left": 1, "bimanual": 1}}}})
+    set_params(
+        repo, {"sources": {"synthetic": {**SMALL_SYNTHETIC, "episodes": {"right": 0, "left": 1, "bimanual": 1}}}}
+    )
     snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default", "ingest")
     for episode in ("left-000", "bimanual-000"):
         folder = repo / "data/episodes/synthetic" / episode
-        assert {p.name for p in folder.iterdir()} >= {"episode.json", "rgb.mp4", "camera.parquet", "hands.parquet", "gt"}
+        assert {p.name for p in folder.iterdir()} >= {
+            "episode.json",
+            "rgb.mp4",
+            "camera.parquet",
+            "hands.parquet",
+            "gt",
+        }
         assert (repo / f"logs/ingest/synthetic/{episode}.log").is_file()
         assert (repo / f"logs/benchmarks/ingest/synthetic/{episode}.tsv").is_file()
     # Nothing left to do, and no temporary folders left behind.
@@ -126,7 +175,9 @@ def test_every_adapter_feeds_the_action_stage_inside_snakemake(repo, tmp_path):
         "mine": {"adapter": "folder", "enabled": True, "path": str(raw / "mine"), "speed_factor": 1.0},
     }
     (repo / "mine.yaml").write_text(yaml.safe_dump({"sources": sources}))
-    snakemake(repo, "action", "--cores", "2", "--workflow-profile", "workflow/profiles/default", "--configfile", "mine.yaml")
+    snakemake(
+        repo, "action", "--cores", "2", "--workflow-profile", "workflow/profiles/default", "--configfile", "mine.yaml"
+    )
     grippers = sorted((repo / "data/action").glob("*/*/gripper.parquet"))
     assert sorted(p.parts[-3] for p in grippers) == sorted(n for n, s in sources.items() if s["enabled"])
     for path in grippers:
@@ -140,12 +191,24 @@ REAL_VIDEO = SHARED_DATA / "human_hand_video.mp4"
 
 
 def _path_b_overlay(repo, videos, **extra) -> None:
-    (repo / "pb.yaml").write_text(yaml.safe_dump({
-        "sources": {"synthetic": {"enabled": False},
-                    "my_videos": {"enabled": True, "path": str(videos), "max_duration_s": 3.0, "max_side_px": 320,
-                                  "task": "move the hand over the desk", **extra}},
-        "robots": {"use": ["viperx"]},
-    }))  # fmt: skip
+    (repo / "pb.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "sources": {
+                    "synthetic": {"enabled": False},
+                    "my_videos": {
+                        "enabled": True,
+                        "path": str(videos),
+                        "max_duration_s": 3.0,
+                        "max_side_px": 320,
+                        "task": "move the hand over the desk",
+                        **extra,
+                    },
+                },
+                "robots": {"use": ["viperx"]},
+            }
+        )
+    )
 
 
 @pytest.mark.slow
@@ -187,11 +250,15 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
     # Each episode's fill also copied from the episodes cut next to it (inpaint.adjacent_episodes).
     assert len(segments) > 1, segments
     for k, seg in enumerate(segments):
-        line = re.search(r"(\d+) frames of the episodes before and (\d+) after",
-                         (repo / f"logs/inpaint/my_videos/{seg['episode']}.log").read_text())  # fmt: skip
+        line = re.search(
+            r"(\d+) frames of the episodes before and (\d+) after",
+            (repo / f"logs/inpaint/my_videos/{seg['episode']}.log").read_text(),
+        )
         counts = tuple(map(int, line.groups())) if line else (0, 0)
-        touching = (k > 0 and segments[k - 1]["end_frame"] == seg["start_frame"],
-                    k + 1 < len(segments) and segments[k + 1]["start_frame"] == seg["end_frame"])  # fmt: skip
+        touching = (
+            k > 0 and segments[k - 1]["end_frame"] == seg["start_frame"],
+            k + 1 < len(segments) and segments[k + 1]["start_frame"] == seg["end_frame"],
+        )
         assert tuple(c > 0 for c in counts) == touching, (seg, counts)
 
     # A masks key that A.1's mask filter does not read (the temporal close) reruns the masks
@@ -217,11 +284,16 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
     # code is the segment rule's) by its planned inputs when forced.
     (repo / "pb.yaml").write_text(yaml.safe_dump({k: v for k, v in overlay.items() if k not in ("masks", "inpaint")}))
     scripts = rule_scripts(repo)
-    code = {rule: set(code_inputs.script_code_inputs(repo, repo / f"workflow/scripts/{s}.py")) for rule, s in scripts.items()}
+    code = {
+        rule: set(code_inputs.script_code_inputs(repo, repo / f"workflow/scripts/{s}.py"))
+        for rule, s in scripts.items()
+    }
     after = {rule for rule in code if not code[rule] <= code["segment_video"]} - {"ingest_episode"}
     assert {"masks_episode", "render_episode", "curate_dataset", "export_dataset"} <= after, after
     check_edits_plan_their_rules(repo, after, "--configfile", "pb.yaml", never_edit=code["segment_video"])
-    forced = planned_jobs(snakemake(repo, "-n", "--cores", "2", "--configfile", "pb.yaml", "-R", "episode_from_segment").stdout)
+    forced = planned_jobs(
+        snakemake(repo, "-n", "--cores", "2", "--configfile", "pb.yaml", "-R", "episode_from_segment").stdout
+    )
     assert forced["episode_from_segment"][1] == code["episode_from_segment"]
 
 
@@ -269,4 +341,6 @@ def _no_exported_frame_shows_the_person(repo, episodes) -> None:
                 fraction = check(out, robot)
                 assert fraction <= bar + RECOMPUTE_SLACK, (episode, t, fraction)
                 exported += 1
-    print(f"person_visible: {report['frames']['by_reason']['person_visible']} frames removed, {exported} exported checked")
+    print(
+        f"person_visible: {report['frames']['by_reason']['person_visible']} frames removed, {exported} exported checked"
+    )

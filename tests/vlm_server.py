@@ -28,6 +28,7 @@ class _Server(ThreadingHTTPServer):
 
 def serve_script(script: Script) -> ThreadingHTTPServer:
     """Serve ``script`` on a loopback port in a daemon thread (``server.shutdown()`` stops it)."""
+
     class Handler(BaseHTTPRequestHandler):
         def log_message(self, *args):  # keep test output clean
             pass
@@ -45,8 +46,11 @@ def serve_script(script: Script) -> ThreadingHTTPServer:
             if step[0] == "slow":
                 time.sleep(step[1])
                 step = ("ok", step[2])
-            payload = b"<html>not json" if step[0] == "garbage" else json.dumps(
-                {"choices": [{"message": {"role": "assistant", "content": step[1]}}]}).encode()
+            payload = (
+                b"<html>not json"
+                if step[0] == "garbage"
+                else json.dumps({"choices": [{"message": {"role": "assistant", "content": step[1]}}]}).encode()
+            )
             self.send_response(200)
             self.send_header("Content-Type", "application/json")
             self.send_header("Content-Length", str(len(payload)))

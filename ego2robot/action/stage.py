@@ -22,7 +22,9 @@ def align_episode(episode_dir: str | Path, params: dict[str, Any]) -> list[HandT
     meta = episode_io.read_meta(episode_dir)
     camera = tables.camera_poses(tables.read_table(episode_dir / "camera.parquet", tables.CAMERA_SCHEMA))
     if len(camera) != meta.num_frames:
-        raise InputError(episode_dir / "camera.parquet", f"has {len(camera)} frames, episode.json says {meta.num_frames}")
+        raise InputError(
+            episode_dir / "camera.parquet", f"has {len(camera)} frames, episode.json says {meta.num_frames}"
+        )
     hands = tables.read_table(episode_dir / "hands.parquet", tables.HANDS_SCHEMA)
     out = []
     for side in meta.hands:
@@ -30,8 +32,13 @@ def align_episode(episode_dir: str | Path, params: dict[str, Any]) -> list[HandT
         trajectory = align_hand(arrays["keypoints"], arrays["valid"], camera, side, meta.fps, settings)
         log.info(
             "%s hand: %d/%d frames detected, %d small-gap, %d large-gap, %d velocity-filtered, %d frozen",
-            side, trajectory.detected.sum(), meta.num_frames, (trajectory.gap == "small").sum(),
-            (trajectory.gap == "large").sum(), trajectory.filtered.sum(), trajectory.frozen.sum(),
+            side,
+            trajectory.detected.sum(),
+            meta.num_frames,
+            (trajectory.gap == "small").sum(),
+            (trajectory.gap == "large").sum(),
+            trajectory.filtered.sum(),
+            trajectory.frozen.sum(),
         )
         out.append(trajectory)
     return out

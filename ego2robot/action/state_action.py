@@ -48,8 +48,9 @@ def state_action(tcp_world: np.ndarray, width: np.ndarray, T_world_cam: np.ndarr
     """State and action of the frames given, in order (pass the selected frames only)."""
     n = len(T_world_cam)
     if tcp_world.shape != (n, 2, 4, 4) or width.shape != (n, 2) or T_world_cam.shape != (n, 4, 4):
-        raise ShapeError("state_action inputs", f"({n},2,4,4), ({n},2), ({n},4,4)",
-                         (tcp_world.shape, width.shape, T_world_cam.shape))  # fmt: skip
+        raise ShapeError(
+            "state_action inputs", f"({n},2,4,4), ({n},2), ({n},4,4)", (tcp_world.shape, width.shape, T_world_cam.shape)
+        )
     state = np.zeros((n, 2 * ARM_VALUES))
     action = np.zeros((n, 2 * ARM_VALUES))
     arm_valid = np.isfinite(tcp_world).all(axis=(2, 3)) & np.isfinite(width)
@@ -68,8 +69,9 @@ def state_action(tcp_world: np.ndarray, width: np.ndarray, T_world_cam: np.ndarr
         # Actions only inside runs where the arm has a pose; a step into a gap is zero motion.
         for start, end in runs(ok):
             sl = slice(start, end)
-            action[sl, cols] = relative_eef_actions(T_world_cam[sl], tcp_world[sl, arm, :3, 3],
-                                                    tcp_world[sl, arm, :3, :3], width[sl, arm])  # fmt: skip
+            action[sl, cols] = relative_eef_actions(
+                T_world_cam[sl], tcp_world[sl, arm, :3, 3], tcp_world[sl, arm, :3, :3], width[sl, arm]
+            )
     return StateAction(state, action, arm_valid, R_cam_tcp)
 
 
@@ -84,4 +86,3 @@ def rotation_chart(R: np.ndarray, valid: np.ndarray) -> np.ndarray:
     R_ref = R[np.argmax(valid)]
     out[valid] = Rotation.from_matrix(np.einsum("ji,tjk->tik", R_ref, R[valid])).as_rotvec()
     return out
-

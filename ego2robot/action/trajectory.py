@@ -74,8 +74,12 @@ def grasp_settings(action: dict[str, Any]) -> dict[str, float]:
     the keys Eq. 1–3 read alone, :func:`ego2robot.config.grasp_params`, as Path B's segment
     step gets them)."""
     vf = VirtualFingertipSettings.from_params(action["virtual_fingertip"])
-    return {"index_weight": vf.index_weight, "middle_weight": vf.middle_weight,
-            "min_width": float(action["min_width_m"]), "min_cross_norm": float(action["min_cross_norm_m"])}  # fmt: skip
+    return {
+        "index_weight": vf.index_weight,
+        "middle_weight": vf.middle_weight,
+        "min_width": float(action["min_width_m"]),
+        "min_cross_norm": float(action["min_cross_norm_m"]),
+    }
 
 
 @dataclass
@@ -137,9 +141,12 @@ def align_hand(
     vf = s.virtual_fingertip
     if detected.any():
         grasp = retarget.grasp_frames(
-            world[detected], side,
-            index_weight=vf.index_weight, middle_weight=vf.middle_weight,
-            min_width=s.min_width_m, min_cross_norm=s.min_cross_norm_m,
+            world[detected],
+            side,
+            index_weight=vf.index_weight,
+            middle_weight=vf.middle_weight,
+            min_width=s.min_width_m,
+            min_cross_norm=s.min_cross_norm_m,
         )
         position[detected], rotation[detected], width[detected] = grasp.position, grasp.rotation, grasp.width
         frozen[detected] = grasp.frozen
@@ -149,9 +156,14 @@ def align_hand(
     for start, end in gaps.runs(labels != gaps.LARGE):
         frames = np.flatnonzero(detected[start:end]) + start
         p, R, replaced = filters.velocity_filter(
-            position[frames], rotation[frames], fps, frames,
-            factor=vel.median_factor, position_floor_per_s=vel.pos_floor_m_per_s,
-            rotation_floor_per_s=vel.rot_floor_rad_per_s, rounds=vel.rounds,
+            position[frames],
+            rotation[frames],
+            fps,
+            frames,
+            factor=vel.median_factor,
+            position_floor_per_s=vel.pos_floor_m_per_s,
+            rotation_floor_per_s=vel.rot_floor_rad_per_s,
+            rounds=vel.rounds,
         )
         position[frames], rotation[frames] = p, R
         filtered[frames] = replaced
@@ -169,5 +181,6 @@ def align_hand(
     R_wc = T_world_cam[:, :3, :3]
     position_cam = np.einsum("tji,tj->ti", R_wc, position - T_world_cam[:, :3, 3])
     rotation_cam = np.einsum("tji,tjk->tik", R_wc, rotation)
-    return HandTrajectory(side, detected, valid, labels, position, rotation, width,
-                          position_cam, rotation_cam, frozen, filtered)  # fmt: skip
+    return HandTrajectory(
+        side, detected, valid, labels, position, rotation, width, position_cam, rotation_cam, frozen, filtered
+    )

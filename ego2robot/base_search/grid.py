@@ -120,7 +120,11 @@ def positions(params: BaseSearchSettings, reach: float, side: str | None) -> np.
 
 
 def candidate_bases(
-    params: BaseSearchSettings, reach: float, side: str | None, T_world_cam_ref: np.ndarray, trajectory_world: np.ndarray,
+    params: BaseSearchSettings,
+    reach: float,
+    side: str | None,
+    T_world_cam_ref: np.ndarray,
+    trajectory_world: np.ndarray,
     slack: float = 0.0,
 ) -> Candidates:
     """The pruned candidates of one arm; ``trajectory_world`` is (T, 3) valid TCP positions.

@@ -91,7 +91,9 @@ def dilate_voxels(grid: np.ndarray) -> np.ndarray:
     return out
 
 
-def _tcp_poses(model: mujoco.MjModel, data: mujoco.MjData, qpos_index, site: int, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _tcp_poses(
+    model: mujoco.MjModel, data: mujoco.MjData, qpos_index, site: int, qs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) positions and (N, 3, 3) rotations of ``site`` (world frame) for each row of
     ``qs`` written at ``qpos_index``, by MuJoCo's forward kinematics. The loop runs 10^5-10^6
     times per map, so the MjData arrays are bound once (each attribute access builds a new
@@ -139,10 +141,15 @@ def build_reach_map(robot: Robot, voxel: float, bins: int, roll_bins: int, sampl
 
 def save_reach_map(reach_map: ReachMap, path: str | Path) -> None:
     with atomic_file(path) as tmp, open(tmp, "wb") as handle:
-        np.savez_compressed(handle, occupancy=np.packbits(reach_map.occupancy, axis=-1),
-                            shape=np.array(reach_map.occupancy.shape), origin=reach_map.origin,
-                            voxel=np.float64(reach_map.voxel), directions=reach_map.directions,
-                            roll_bins=np.int64(reach_map.roll_bins))  # fmt: skip
+        np.savez_compressed(
+            handle,
+            occupancy=np.packbits(reach_map.occupancy, axis=-1),
+            shape=np.array(reach_map.occupancy.shape),
+            origin=reach_map.origin,
+            voxel=np.float64(reach_map.voxel),
+            directions=reach_map.directions,
+            roll_bins=np.int64(reach_map.roll_bins),
+        )
 
 
 def load_reach_map(path: str | Path) -> ReachMap:

@@ -73,10 +73,12 @@ class KeyframeIK:
     def __init__(self, robot: Robot, arm: int, bs: BaseSearchSettings, ik_params: dict[str, Any] | IKSettings) -> None:
         settings = replace(
             ik_params if isinstance(ik_params, IKSettings) else IKSettings.from_params(ik_params),
-            max_iterations=bs.ik_iterations, position_tolerance=bs.ik_threshold,
-            orientation_tolerance=bs.ik_threshold, stall_iterations=STALL_ITERATIONS,
+            max_iterations=bs.ik_iterations,
+            position_tolerance=bs.ik_threshold,
+            orientation_tolerance=bs.ik_threshold,
+            stall_iterations=STALL_ITERATIONS,
             null_space_posture=False,  # feasibility only: the posture is irrelevant here
-        )  # fmt: skip
+        )
         self.robot = robot
         self.arm = arm
         self.ik = TcpIK(robot, settings, arms=[arm])
@@ -149,8 +151,14 @@ def exhaustive(slots: list[Slot], candidates: Candidates, bs: BaseSearchSettings
         result.index = i
         scored.append(result)
     scored.sort(key=lambda s: -s.score)
-    return ArmSearch(scored[: bs.top_k], candidates.generated, candidates.generated - candidates.count,
-                     candidates.count, 0, time.perf_counter() - start)  # fmt: skip
+    return ArmSearch(
+        scored[: bs.top_k],
+        candidates.generated,
+        candidates.generated - candidates.count,
+        candidates.count,
+        0,
+        time.perf_counter() - start,
+    )
 
 
 def map_feasibility(reach_map: ReachMap, slots: list[Slot], candidates: Candidates) -> np.ndarray:
@@ -193,8 +201,15 @@ def fast(slots: list[Slot], reach_map: ReachMap, candidates: Candidates, bs: Bas
         result.index = int(i)
         top = sorted([*top, result], key=lambda s: -s.score)[:k_top]
     pruned = candidates.generated - candidates.count
-    return ArmSearch(top, candidates.generated, pruned, scored, abandoned, time.perf_counter() - start,
-                     {"bound_skipped": skipped, "map_ranked": int(candidates.count)})  # fmt: skip
+    return ArmSearch(
+        top,
+        candidates.generated,
+        pruned,
+        scored,
+        abandoned,
+        time.perf_counter() - start,
+        {"bound_skipped": skipped, "map_ranked": int(candidates.count)},
+    )
 
 
 def two_instance_model(robot: Robot, T_left: np.ndarray, T_right: np.ndarray) -> mujoco.MjModel:

@@ -50,7 +50,11 @@ def _mounts(robot: Robot) -> list[np.ndarray]:
 
 
 def _pose_json(T: np.ndarray) -> dict[str, Any]:
-    return {"T_world_base": T.tolist(), "position": T[:3, 3].tolist(), "quat_wxyz": matrix_to_quat_wxyz(T[:3, :3]).tolist()}
+    return {
+        "T_world_base": T.tolist(),
+        "position": T[:3, 3].tolist(),
+        "quat_wxyz": matrix_to_quat_wxyz(T[:3, :3]).tolist(),
+    }
 
 
 def _run(method: str, slots, reach_map, candidates, bs) -> search.ArmSearch:
@@ -62,8 +66,13 @@ def _run(method: str, slots, reach_map, candidates, bs) -> search.ArmSearch:
 
 
 def search_bases(
-    robot: Robot, trajectories: dict[str, np.ndarray], T_world_cam: np.ndarray, bs: dict[str, Any] | BaseSearchSettings,
-    ik_params: dict[str, Any] | IKSettings, reach_map=None, method: str | None = None,
+    robot: Robot,
+    trajectories: dict[str, np.ndarray],
+    T_world_cam: np.ndarray,
+    bs: dict[str, Any] | BaseSearchSettings,
+    ik_params: dict[str, Any] | IKSettings,
+    reach_map=None,
+    method: str | None = None,
 ) -> dict[str, Any]:
     """Base poses for the hands in ``trajectories`` (side → (T, 4, 4) world TCP, NaN = none);
     ``bs`` and ``ik_params``: the ``base_search`` and ``ik`` sections (or their typed objects)."""
@@ -74,10 +83,18 @@ def search_bases(
     reach = float(robot.facts["reach_m"])
     sides = [s for s in ("left", "right") if s in trajectories and np.isfinite(trajectories[s]).all(axis=(1, 2)).any()]
     valid = {s: np.isfinite(trajectories[s]).all(axis=(1, 2)) for s in sides}
-    kf_frames = {s: keyframes.select_keyframes(trajectories[s][:, :3, 3], trajectories[s][:, :3, :3], valid[s],
-                                               bs.max_keyframes) for s in sides}  # fmt: skip
-    out: dict[str, Any] = {"morphology": robot.name, "method": method, "model": robot.source, "arms": {},
-                           "keyframes": {s: kf_frames[s].tolist() for s in sides}, "reference_frame": {}}  # fmt: skip
+    kf_frames = {
+        s: keyframes.select_keyframes(trajectories[s][:, :3, 3], trajectories[s][:, :3, :3], valid[s], bs.max_keyframes)
+        for s in sides
+    }
+    out: dict[str, Any] = {
+        "morphology": robot.name,
+        "method": method,
+        "model": robot.source,
+        "arms": {},
+        "keyframes": {s: kf_frames[s].tolist() for s in sides},
+        "reference_frame": {},
+    }
     if not sides:
         out.update(feasible=False, reason="no valid gripper pose in any frame", seconds=time.perf_counter() - start)
         return out
@@ -87,7 +104,9 @@ def search_bases(
         for side in sides:
             ref = int(np.flatnonzero(valid[side])[0])
             out["reference_frame"][side] = ref
-            candidates[side] = grid.candidate_bases(bs, reach, side, T_world_cam[ref], trajectories[side][valid[side], :3, 3])
+            candidates[side] = grid.candidate_bases(
+                bs, reach, side, T_world_cam[ref], trajectories[side][valid[side], :3, 3]
+            )
             slots[side] = search.Slot(search.KeyframeIK(robot, 0, bs, ik_params), trajectories[side][kf_frames[side]])
             results[side] = _run(method, [slots[side]], reach_map, candidates[side], bs)
             for key in counts:
@@ -95,10 +114,13 @@ def search_bases(
         chosen = {s: results[s].top[0] if results[s].top else None for s in sides}
         if len(sides) == 2 and all(results[s].top for s in sides):
             a, b, checked = search.verify_pairs(
-                robot, (slots["left"], slots["right"]), (results["left"], results["right"]),
-                (candidates["left"], candidates["right"]), (trajectories["left"], trajectories["right"]),
+                robot,
+                (slots["left"], slots["right"]),
+                (results["left"], results["right"]),
+                (candidates["left"], candidates["right"]),
+                (trajectories["left"], trajectories["right"]),
                 (kf_frames["left"], kf_frames["right"]),
-            )  # fmt: skip
+            )
             chosen = {"left": a, "right": b}
             out["pairs_verified"] = checked
         for side in sides:
@@ -106,17 +128,28 @@ def search_bases(
             if best is None:
                 out["arms"][side] = {"feasible": False, "reason": "no candidate base survived pruning"}
                 continue
-            out["arms"][side] = {**_pose_json(candidates[side].T_world_base[best.index]),
-                                 "fr": best.fr, "rho": best.rho, "score": best.score}  # fmt: skip
+            out["arms"][side] = {
+                **_pose_json(candidates[side].T_world_base[best.index]),
+                "fr": best.fr,
+                "rho": best.rho,
+                "score": best.score,
+            }
     else:
         mounts = _mounts(robot)
         ref = int(min(np.flatnonzero(valid[s])[0] for s in sides))
         out["reference_frame"] = {s: ref for s in sides}
         points = np.concatenate([trajectories[s][valid[s], :3, 3] for s in sides])
-        candidates = grid.candidate_bases(bs, reach, None, T_world_cam[ref], points,
-                                          slack=max(np.linalg.norm(m[:3, 3]) for m in mounts))  # fmt: skip
-        slots = [search.Slot(search.KeyframeIK(robot, ARM_OF_SIDE[s], bs, ik_params), trajectories[s][kf_frames[s]],
-                             mounts[ARM_OF_SIDE[s]]) for s in sides]  # fmt: skip
+        candidates = grid.candidate_bases(
+            bs, reach, None, T_world_cam[ref], points, slack=max(np.linalg.norm(m[:3, 3]) for m in mounts)
+        )
+        slots = [
+            search.Slot(
+                search.KeyframeIK(robot, ARM_OF_SIDE[s], bs, ik_params),
+                trajectories[s][kf_frames[s]],
+                mounts[ARM_OF_SIDE[s]],
+            )
+            for s in sides
+        ]
         result = _run(method, slots, reach_map, candidates, bs)
         for key in counts:
             counts[key] += getattr(result, key)
@@ -135,8 +168,12 @@ def search_bases(
             T_model = candidates.T_world_base[best.index]
             out["model_base"] = _pose_json(T_model)
             for s in sides:
-                out["arms"][s] = {**_pose_json(T_model @ mounts[ARM_OF_SIDE[s]]), "fr": best.fr, "rho": best.rho,
-                                  "score": best.score}  # fmt: skip
+                out["arms"][s] = {
+                    **_pose_json(T_model @ mounts[ARM_OF_SIDE[s]]),
+                    "fr": best.fr,
+                    "rho": best.rho,
+                    "score": best.score,
+                }
     out["candidates"] = counts
     out.setdefault("feasible", all(a.get("fr", 0) > 0 for a in out["arms"].values()) and bool(out["arms"]))
     out["seconds"] = time.perf_counter() - start
@@ -149,8 +186,15 @@ def _two_arm_clear(robot: Robot, scored: search.Scored) -> bool:
     return not any(np.isfinite(q).all() and ik.contacts(robot, q, data)[1] > 0 for q in scored.q_keyframes)
 
 
-def run(episode_dir: str | Path, gripper_file: str | Path, reach_map_file: str | Path | None, morphology: str,
-        out_file: str | Path, bs: dict[str, Any], ik_params: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
+def run(
+    episode_dir: str | Path,
+    gripper_file: str | Path,
+    reach_map_file: str | Path | None,
+    morphology: str,
+    out_file: str | Path,
+    bs: dict[str, Any],
+    ik_params: dict[str, Any],
+) -> dict[str, Any]:
     """Write ``base.json`` for one (episode, morphology)."""
     bs = base_search_settings(bs)
     episode_dir = Path(episode_dir)
@@ -165,7 +209,13 @@ def run(episode_dir: str | Path, gripper_file: str | Path, reach_map_file: str |
     # The search time goes to the log, not the file: base.json must be the same on every run.
     write_text_atomic(out_file, json.dumps({k: v for k, v in result.items() if k != "seconds"}, indent=1) + "\n")
     for side, arm in result["arms"].items():
-        log.info("%s %s arm: FR %.2f rho %.2f score %.3f", morphology, side, arm.get("fr", 0), arm.get("rho", 0),
-                 arm.get("score", float("nan")))  # fmt: skip
+        log.info(
+            "%s %s arm: FR %.2f rho %.2f score %.3f",
+            morphology,
+            side,
+            arm.get("fr", 0),
+            arm.get("rho", 0),
+            arm.get("score", float("nan")),
+        )
     log.info("candidates %s in %.1f s", result.get("candidates"), result["seconds"])
     return result

@@ -84,8 +84,15 @@ def audit_prompt(template: str, description: str) -> str:
     return fill_prompt(template, description=description)
 
 
-def audit_video(video_path: str | Path, description: str, fps: float, num_frames: int, l3: dict[str, Any],
-                vlm: dict[str, Any], client: Any = None) -> dict[str, Any]:  # fmt: skip
+def audit_video(
+    video_path: str | Path,
+    description: str,
+    fps: float,
+    num_frames: int,
+    l3: dict[str, Any],
+    vlm: dict[str, Any],
+    client: Any = None,
+) -> dict[str, Any]:
     """The audit record of one composited episode video (see the module doc for statuses)."""
     record: dict[str, Any] = {"description": description, "sample_fps": float(l3["sample_fps"])}
     if not l3["enabled"] or not vlm.get("endpoint"):
@@ -105,4 +112,6 @@ def audit_video(video_path: str | Path, description: str, fps: float, num_frames
 
 def discards(record: dict[str, Any], l3: dict[str, Any]) -> bool:
     """Whether an audit record removes its episode: inconsistent with enough confidence."""
-    return record.get("status") == INCONSISTENT and float(record.get("confidence", 1.0)) >= float(l3["discard_min_confidence"])
+    return record.get("status") == INCONSISTENT and float(record.get("confidence", 1.0)) >= float(
+        l3["discard_min_confidence"]
+    )

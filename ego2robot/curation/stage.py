@@ -36,6 +36,7 @@ INVALID_RATIO = "invalid_ratio"
 NO_ROBOT = "no_robot"
 FRAME_LEVEL = {**{r: "L1" for r in l1.L1_REASONS}, l2.OUT_OF_RANGE: "L2", l2.SUDDEN_CHANGE: "L2", L2_UNSTABLE: "L2"}
 
+
 @dataclass
 class EpisodeInput:
     """What curation reads of one rendered episode."""
@@ -169,22 +170,45 @@ def report(curation: DatasetCuration) -> dict[str, Any]:
             removed["episode"] += int(e.flags.valid.sum())
     kept_episodes = sum(e.kept for e in curation.episodes)
     return {
-        "episodes": {"total": len(curation.episodes), "kept": kept_episodes, "removed": len(curation.episodes) - kept_episodes,
-                     "removed_by_reason": dict(sorted(episode_reasons.items())), "l3_status": dict(sorted(audits.items()))},
-        "frames": {"total": total, "kept": kept_frames, "removed_by_level": dict(removed),
-                   "by_reason": dict(sorted(by_reason.items()))},
-        "per_episode": {e.episode: {"kept": e.kept, "reasons": e.reasons, "frames": len(e.flags.valid),
-                                    "valid_frames": int(e.flags.valid.sum()), "invalid_ratio": round(e.invalid_ratio, 4),
-                                    "l3": e.audit.get("status", l3.UNAUDITED)} for e in curation.episodes},
+        "episodes": {
+            "total": len(curation.episodes),
+            "kept": kept_episodes,
+            "removed": len(curation.episodes) - kept_episodes,
+            "removed_by_reason": dict(sorted(episode_reasons.items())),
+            "l3_status": dict(sorted(audits.items())),
+        },
+        "frames": {
+            "total": total,
+            "kept": kept_frames,
+            "removed_by_level": dict(removed),
+            "by_reason": dict(sorted(by_reason.items())),
+        },
+        "per_episode": {
+            e.episode: {
+                "kept": e.kept,
+                "reasons": e.reasons,
+                "frames": len(e.flags.valid),
+                "valid_frames": int(e.flags.valid.sum()),
+                "invalid_ratio": round(e.invalid_ratio, 4),
+                "l3": e.audit.get("status", l3.UNAUDITED),
+            }
+            for e in curation.episodes
+        },
         "statistics": curation.statistics,
-    }  # fmt: skip
+    }
 
 
 def report_markdown(title: str, rep: dict[str, Any]) -> str:
     """The report as a short Markdown page."""
     ep, fr = rep["episodes"], rep["frames"]
-    lines = [f"# Curation: {title}", "", f"Episodes: {ep['kept']} kept of {ep['total']}; "
-             f"frames: {fr['kept']} kept of {fr['total']}.", "", "| level | removed frames |", "|---|---|"]  # fmt: skip
+    lines = [
+        f"# Curation: {title}",
+        "",
+        f"Episodes: {ep['kept']} kept of {ep['total']}; frames: {fr['kept']} kept of {fr['total']}.",
+        "",
+        "| level | removed frames |",
+        "|---|---|",
+    ]
     lines += [f"| {level} | {count} |" for level, count in fr["removed_by_level"].items()]
     lines += ["", "| frame reason | frames |", "|---|---|"] + [f"| {r} | {c} |" for r, c in fr["by_reason"].items()]
     lines += ["", "| episode reason | episodes |", "|---|---|"]
@@ -192,16 +216,19 @@ def report_markdown(title: str, rep: dict[str, Any]) -> str:
     lines += ["", "L3 audit: " + ", ".join(f"{s} {c}" for s, c in ep["l3_status"].items()), ""]
     lines += ["| episode | kept | valid frames | invalid ratio | L3 | reasons |", "|---|---|---|---|---|---|"]
     for name, e in rep["per_episode"].items():
-        lines.append(f"| {name} | {'yes' if e['kept'] else 'no'} | {e['valid_frames']}/{e['frames']} | "
-                     f"{e['invalid_ratio']:.2f} | {e['l3']} | {', '.join(e['reasons'])} |")  # fmt: skip
+        lines.append(
+            f"| {name} | {'yes' if e['kept'] else 'no'} | {e['valid_frames']}/{e['frames']} | "
+            f"{e['invalid_ratio']:.2f} | {e['l3']} | {', '.join(e['reasons'])} |"
+        )
     return "\n".join(lines) + "\n"
 
 
 # --- I/O -----------------------------------------------------------------------------------
 
 
-def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_file: str | Path | None,
-                       need: tuple[str, ...] = ()) -> EpisodeInput:  # fmt: skip
+def read_episode_input(
+    episode_dir: str | Path, robot_dir: str | Path, audit_file: str | Path | None, need: tuple[str, ...] = ()
+) -> EpisodeInput:
     """One episode's curation input; ``need``: ``frames.parquet`` columns this curation reads
     that an older render stage did not write (:func:`needed_columns`)."""
     rendered = read_rendered(episode_dir, robot_dir)
@@ -211,8 +238,11 @@ def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_fil
     facts = tables.read_render_frames(path)
     for name in need:
         if name not in facts:
-            raise InputError(path, f"has no column {name!r} (written by an older render stage; rerun render, "
-                                   f"or set curation.l1.{LATER_COLUMN_SWITCHES[name]}: false)")  # fmt: skip
+            raise InputError(
+                path,
+                f"has no column {name!r} (written by an older render stage; rerun render, "
+                f"or set curation.l1.{LATER_COLUMN_SWITCHES[name]}: false)",
+            )
     if len(facts["frame"]) != meta.num_frames:
         raise InputError(path, f"has {len(facts['frame'])} rows, the episode {meta.num_frames}")
     return EpisodeInput(meta.episode, meta.fps, list(meta.hands), facts, motion, read_audit(audit_file))
@@ -220,8 +250,11 @@ def read_episode_input(episode_dir: str | Path, robot_dir: str | Path, audit_fil
 
 # Each later ``frames.parquet`` column (``tables.RENDER_FRAMES_LATER``) and the
 # ``curation.l1`` switch that makes L1 read it.
-LATER_COLUMN_SWITCHES = {"person_fraction": "check_person_visible", "interpolated_left": "small_gaps_detected",
-                         "interpolated_right": "small_gaps_detected"}  # fmt: skip
+LATER_COLUMN_SWITCHES = {
+    "person_fraction": "check_person_visible",
+    "interpolated_left": "small_gaps_detected",
+    "interpolated_right": "small_gaps_detected",
+}
 
 
 def needed_columns(params: dict[str, Any]) -> tuple[str, ...]:
@@ -238,13 +271,21 @@ def curated_frames_table(curation: DatasetCuration) -> pa.Table:
         valid.append(e.flags.valid & e.kept)
         per_frame = e.flags.reason_lists()
         reasons += [r + e.reasons for r in per_frame]
-    cat = (lambda xs, dt: np.concatenate(xs) if xs else np.zeros(0, dt))  # noqa: E731
-    return pa.table({"episode": pa.array(episodes, pa.string()), "frame": pa.array(cat(frames, np.int32)),
-                     "valid": pa.array(cat(valid, bool)), "reasons": pa.array(reasons, pa.list_(pa.string()))},
-                    schema=CURATED_FRAMES_SCHEMA)  # fmt: skip
+    cat = lambda xs, dt: np.concatenate(xs) if xs else np.zeros(0, dt)  # noqa: E731
+    return pa.table(
+        {
+            "episode": pa.array(episodes, pa.string()),
+            "frame": pa.array(cat(frames, np.int32)),
+            "valid": pa.array(cat(valid, bool)),
+            "reasons": pa.array(reasons, pa.list_(pa.string())),
+        },
+        schema=CURATED_FRAMES_SCHEMA,
+    )
 
 
-def run_curation(items: list[tuple[str, str, str | None]], out_dir: str | Path, params: dict[str, Any], title: str) -> dict[str, Any]:
+def run_curation(
+    items: list[tuple[str, str, str | None]], out_dir: str | Path, params: dict[str, Any], title: str
+) -> dict[str, Any]:
     """Rule ``curate_dataset``: ``items`` are (episode dir, render dir, audit file) per episode;
     writes ``frames.parquet``, ``report.json`` and ``report.md`` into ``out_dir``."""
     out_dir = Path(out_dir)
@@ -255,6 +296,12 @@ def run_curation(items: list[tuple[str, str, str | None]], out_dir: str | Path, 
     tables.write_table(out_dir / "frames.parquet", curated_frames_table(curation))
     write_text_atomic(out_dir / "report.md", report_markdown(title, rep))
     write_text_atomic(out_dir / "report.json", json.dumps(rep, indent=1) + "\n")
-    log.info("curation %s: %d/%d episodes, %d/%d frames kept", title, rep["episodes"]["kept"], rep["episodes"]["total"],
-             rep["frames"]["kept"], rep["frames"]["total"])  # fmt: skip
+    log.info(
+        "curation %s: %d/%d episodes, %d/%d frames kept",
+        title,
+        rep["episodes"]["kept"],
+        rep["episodes"]["total"],
+        rep["frames"]["kept"],
+        rep["frames"]["total"],
+    )
     return rep

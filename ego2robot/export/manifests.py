@@ -28,9 +28,16 @@ def dataset_entry(info: dict[str, Any], location: str) -> dict[str, Any]:
     extra = info.get("ego2robot", {})
     frames = int(info["total_frames"])
     fps = float(info["fps"])
-    return {"name": f"{extra.get('source')}/{extra.get('morphology')}", "group": "ego2robot", "location": location,
-            "embodiment": extra.get("embodiment"), "frames": frames, "fps": fps,
-            "hours": frames / fps / 3600.0 if fps > 0 else 0.0, "episodes": int(info["total_episodes"])}  # fmt: skip
+    return {
+        "name": f"{extra.get('source')}/{extra.get('morphology')}",
+        "group": "ego2robot",
+        "location": location,
+        "embodiment": extra.get("embodiment"),
+        "frames": frames,
+        "fps": fps,
+        "hours": frames / fps / 3600.0 if fps > 0 else 0.0,
+        "episodes": int(info["total_episodes"]),
+    }
 
 
 def _sizes(rows: list[dict[str, Any]], rule: str) -> list[float]:
@@ -41,7 +48,9 @@ def _sizes(rows: list[dict[str, Any]], rule: str) -> list[float]:
         raise ConfigError("mix.within_group_weighting", f"{rule!r} is not hours, frames or uniform")
     missing = [r["name"] for r in rows if r.get(rule) is None]
     if missing:
-        raise ConfigError("mix.within_group_weighting", f"{rule!r} needs {rule} for every dataset; missing for {missing}")
+        raise ConfigError(
+            "mix.within_group_weighting", f"{rule!r} needs {rule} for every dataset; missing for {missing}"
+        )
     return [float(r[rule]) for r in rows]
 
 
@@ -52,8 +61,17 @@ def _within(sizes: list[float]) -> list[float]:
 
 def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[str, Any]) -> dict[str, Any]:
     """The manifest of one ``mix.ratios`` entry over the exported Ego2R datasets."""
-    robot_rows = [{"name": d["name"], "group": "robot", "location": d["location"], "hours": float(d["hours"]),
-                   "frames": d.get("frames"), "embodiment": f"robot_{d['name']}"} for d in mix["robot_datasets"]]  # fmt: skip
+    robot_rows = [
+        {
+            "name": d["name"],
+            "group": "robot",
+            "location": d["location"],
+            "hours": float(d["hours"]),
+            "frames": d.get("frames"),
+            "embodiment": f"robot_{d['name']}",
+        }
+        for d in mix["robot_datasets"]
+    ]
     e, r = float(ratio["ego2robot"]), float(ratio["robot"])
     if e + r <= 0:
         raise ConfigError(f"mix.ratios.{ratio['name']}", "ego2robot + robot must be positive")
@@ -67,13 +85,18 @@ def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[st
     empty = [g for g in groups if shares[g] > 0 and sum(sizes[g]) <= 0]
     warnings = []
     if len(empty) == 2 or (empty and shares[next(g for g in groups if g not in empty)] <= 0):
-        raise ConfigError(f"mix.ratios.{ratio['name']}", f"no data to draw from: the {', '.join(empty)} group(s) "
-                          "hold nothing (nothing exported, or no mix.robot_datasets)")  # fmt: skip
+        raise ConfigError(
+            f"mix.ratios.{ratio['name']}",
+            f"no data to draw from: the {', '.join(empty)} group(s) "
+            "hold nothing (nothing exported, or no mix.robot_datasets)",
+        )
     if empty:
         (gone,) = empty
         other = "robot" if gone == "ego2robot" else "ego2robot"
-        warnings.append(f"the {gone} group holds nothing ({len(groups[gone])} dataset(s), zero {rule}); "
-                        f"its share {shares[gone]:.3f} goes to the {other} group, so the ratio is not met")  # fmt: skip
+        warnings.append(
+            f"the {gone} group holds nothing ({len(groups[gone])} dataset(s), zero {rule}); "
+            f"its share {shares[gone]:.3f} goes to the {other} group, so the ratio is not met"
+        )
         shares = {gone: 0.0, other: 1.0}
     total = int(mix["total_frames"])
     out_rows = []
@@ -84,18 +107,33 @@ def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[st
             if row.get("frames"):
                 entry["passes"] = weight * total / float(row["frames"])
             out_rows.append(entry)
-    return {"name": ratio["name"], "ratio": {"ego2robot": e, "robot": r}, "shares": shares,
-            "within_group_weighting": rule, "total_frames": total, "datasets": out_rows,
-            "weight_sum": sum(x["weight"] for x in out_rows), "ratio_met": not warnings, "warnings": warnings}  # fmt: skip
+    return {
+        "name": ratio["name"],
+        "ratio": {"ego2robot": e, "robot": r},
+        "shares": shares,
+        "within_group_weighting": rule,
+        "total_frames": total,
+        "datasets": out_rows,
+        "weight_sum": sum(x["weight"] for x in out_rows),
+        "ratio_met": not warnings,
+        "warnings": warnings,
+    }
 
 
 def summary_markdown(m: dict[str, Any]) -> str:
     """A readable page of one manifest."""
-    lines = [f"# Mix {m['name']}: Ego2R : robot = {m['ratio']['ego2robot']:g} : {m['ratio']['robot']:g}", "",
-             f"Ego2R share {m['shares']['ego2robot']:.4f}, robot share {m['shares']['robot']:.4f}; weights within a "
-             f"group by {m['within_group_weighting']}; {m['total_frames']:,} frames per configuration.", "",
-             *(f"**Warning:** {w}." for w in m.get("warnings", [])),
-             "| dataset | group | hours | weight | expected frames |", "|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        f"# Mix {m['name']}: Ego2R : robot = {m['ratio']['ego2robot']:g} : {m['ratio']['robot']:g}",
+        "",
+        f"Ego2R share {m['shares']['ego2robot']:.4f}, robot share {m['shares']['robot']:.4f}; weights within a "
+        f"group by {m['within_group_weighting']}; {m['total_frames']:,} frames per configuration.",
+        "",
+        *(f"**Warning:** {w}." for w in m.get("warnings", [])),
+        "| dataset | group | hours | weight | expected frames |",
+        "|---|---|---|---|---|",
+    ]
     for d in m["datasets"]:
-        lines.append(f"| {d['name']} | {d['group']} | {d['hours']:.4g} | {d['weight']:.6f} | {d['expected_frames']:,.0f} |")
+        lines.append(
+            f"| {d['name']} | {d['group']} | {d['hours']:.4g} | {d['weight']:.6f} | {d['expected_frames']:,.0f} |"
+        )
     return "\n".join(lines) + "\n"

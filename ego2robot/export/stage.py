@@ -50,7 +50,9 @@ FEATURES = {
     "action": FeatureSpec("float32", (14,), ARM_NAMES),
     "valid": FeatureSpec("bool", (2,), ["left", "right"]),
     "observation.camera.intrinsics": FeatureSpec("float32", (4,), ["fx", "fy", "cx", "cy"]),
-    "observation.camera.extrinsics": FeatureSpec("float32", (16,), [f"T_world_cam_{r}{c}" for r in range(4) for c in range(4)]),
+    "observation.camera.extrinsics": FeatureSpec(
+        "float32", (16,), [f"T_world_cam_{r}{c}" for r in range(4) for c in range(4)]
+    ),
     "embodiment": FeatureSpec("string", (1,), None),
 }
 
@@ -60,8 +62,16 @@ def embodiment(prefix: str, morphology: str) -> str:
     return f"{prefix}_{morphology}"
 
 
-def episode_pieces(rendered: RenderedEpisode, robot_dir: Path, curated: np.ndarray, factor: float, mode: str,
-                   emb: str, audit: dict[str, Any], size: tuple[int, int] | None = None) -> list[ExportEpisode]:  # fmt: skip
+def episode_pieces(
+    rendered: RenderedEpisode,
+    robot_dir: Path,
+    curated: np.ndarray,
+    factor: float,
+    mode: str,
+    emb: str,
+    audit: dict[str, Any],
+    size: tuple[int, int] | None = None,
+) -> list[ExportEpisode]:
     """The exported episodes of one source episode (one per curated stretch), their frames
     resized to ``size`` = (width, height) (default: the composite's) and K with them."""
     meta, T_world_cam = rendered.meta, rendered.T_world_cam
@@ -80,8 +90,13 @@ def episode_pieces(rendered: RenderedEpisode, robot_dir: Path, curated: np.ndarr
             "observation.camera.extrinsics": T_world_cam[picks].reshape(n, 16).astype(np.float32),
             "embodiment": np.array([emb] * n),
         }
-        meta_row = {"source": meta.source, "source_episode": meta.episode, "source_start_frame": int(picks[0]),
-                    "source_end_frame": int(picks[-1]) + 1, "l3_status": str(audit.get("status", "unaudited"))}  # fmt: skip
+        meta_row = {
+            "source": meta.source,
+            "source_episode": meta.episode,
+            "source_start_frame": int(picks[0]),
+            "source_end_frame": int(picks[-1]) + 1,
+            "l3_status": str(audit.get("status", "unaudited")),
+        }
         frames = functools.partial(_frames_at, robot_dir / "composite.mp4", picks, size)
         out.append(ExportEpisode(frames, data, meta.instruction, meta_row))
     return out
@@ -91,8 +106,15 @@ def _frames_at(path: Path, picks: np.ndarray, size: tuple[int, int]):
     return video.resized(video.iter_frames_at(path, picks), size)
 
 
-def run_export(items: list[tuple[str, str, str | None]], curate_dir: str | Path, out_dir: str | Path, source: str,
-               morphology: str, source_cfg: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
+def run_export(
+    items: list[tuple[str, str, str | None]],
+    curate_dir: str | Path,
+    out_dir: str | Path,
+    source: str,
+    morphology: str,
+    source_cfg: dict[str, Any],
+    params: dict[str, Any],
+) -> dict[str, Any]:
     """Rule ``export_dataset``: ``items`` are (episode dir, render dir, audit file) per episode."""
     curated = read_curated(curate_dir)
     factor, mode = float(source_cfg["speed_factor"]), params["speed_mode"]
@@ -113,8 +135,11 @@ def run_export(items: list[tuple[str, str, str | None]], curate_dir: str | Path,
             fps, size = meta.fps, (meta.width, meta.height)
             out_size = video.working_size(meta.width, meta.height, params.get("video_max_side_px"))
         elif (meta.fps, (meta.width, meta.height)) != (fps, size):
-            raise InputError(episode_dir / "episode.json", f"{meta.fps} fps {meta.width}x{meta.height} differs from the "
-                             f"dataset's {fps} fps {size[0]}x{size[1]}; one LeRobot dataset has one rate and size")  # fmt: skip
+            raise InputError(
+                episode_dir / "episode.json",
+                f"{meta.fps} fps {meta.width}x{meta.height} differs from the "
+                f"dataset's {fps} fps {size[0]}x{size[1]}; one LeRobot dataset has one rate and size",
+            )
         if not mask.any():
             continue
         curated_frames += int(mask.sum())
@@ -122,18 +147,46 @@ def run_export(items: list[tuple[str, str, str | None]], curate_dir: str | Path,
     fps_out = speed.export_fps(fps or 1.0, factor)
     width, height = out_size if size else (2, 2)
     unaudited = sorted(e for e, s in audits.items() if s == "unaudited")
-    extra = {"ego2robot": {"source": source, "morphology": morphology, "embodiment": emb,
-                           "prompt_template": params["prompt_template"], "speed_factor": factor, "speed_mode": mode,
-                           "source_fps": fps, "source_episodes": len(items), "curated_frames": curated_frames,
-                           "l3_status": {s: sum(v == s for v in audits.values()) for s in sorted(set(audits.values()))},
-                           "unaudited_episodes": unaudited}}  # fmt: skip
+    extra = {
+        "ego2robot": {
+            "source": source,
+            "morphology": morphology,
+            "embodiment": emb,
+            "prompt_template": params["prompt_template"],
+            "speed_factor": factor,
+            "speed_mode": mode,
+            "source_fps": fps,
+            "source_episodes": len(items),
+            "curated_frames": curated_frames,
+            "l3_status": {s: sum(v == s for v in audits.values()) for s in sorted(set(audits.values()))},
+            "unaudited_episodes": unaudited,
+        }
+    }
     settings = VideoSettings(codec=params["video_codec"], pix_fmt=params["pix_fmt"], crf=int(params["crf"]))
-    info = write_dataset(out_dir, pieces, fps=fps_out, video_key=VIDEO_KEY, features=FEATURES, width=width, height=height,
-                         video=settings, robot_type=morphology, chunks_size=int(params["chunks_size"]),
-                         data_files_size_in_mb=params["data_files_size_in_mb"],
-                         video_files_size_in_mb=params["video_files_size_in_mb"], extra_info=extra)  # fmt: skip
-    log.info("export %s/%s: %d episodes, %d frames at %.3g fps from %d curated frames", source, morphology,
-             info["total_episodes"], info["total_frames"], fps_out, curated_frames)  # fmt: skip
+    info = write_dataset(
+        out_dir,
+        pieces,
+        fps=fps_out,
+        video_key=VIDEO_KEY,
+        features=FEATURES,
+        width=width,
+        height=height,
+        video=settings,
+        robot_type=morphology,
+        chunks_size=int(params["chunks_size"]),
+        data_files_size_in_mb=params["data_files_size_in_mb"],
+        video_files_size_in_mb=params["video_files_size_in_mb"],
+        extra_info=extra,
+    )
+    log.info(
+        "export %s/%s: %d episodes, %d frames at %.3g fps from %d curated frames",
+        source,
+        morphology,
+        info["total_episodes"],
+        info["total_frames"],
+        fps_out,
+        curated_frames,
+    )
     return info
 
 

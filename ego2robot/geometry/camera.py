@@ -22,9 +22,7 @@ WORLD_UP = np.array([0.0, 0.0, 1.0])  # world z, the default "up" of look_at_rot
 def intrinsics_from_fovy(width: int, height: int, fovy_deg: float) -> np.ndarray:
     """3×3 K of a square-pixel camera with vertical field of view ``fovy_deg``, centred."""
     fy = (height / 2.0) / np.tan(np.deg2rad(fovy_deg) / 2.0)
-    return np.array(
-        [[fy, 0.0, (width - 1) / 2.0], [0.0, fy, (height - 1) / 2.0], [0.0, 0.0, 1.0]]
-    )
+    return np.array([[fy, 0.0, (width - 1) / 2.0], [0.0, fy, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
 
 
 def scale_intrinsics(K: np.ndarray, sx: float, sy: float | None = None) -> np.ndarray:

@@ -41,7 +41,9 @@ def _orthonormal(R: np.ndarray) -> np.ndarray:
     return out if np.linalg.det(out) > 0 else -out
 
 
-def _tracks(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarray, max_corners: int) -> tuple[np.ndarray, np.ndarray]:
+def _tracks(
+    gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarray, max_corners: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Corners of ``gray_a`` inside ``allowed`` tracked into ``gray_b`` (pyramidal LK), kept
     where tracking back lands within half a pixel of the start. The corner threshold is a
     thousandth of the strongest corner's: a plain wall and table give too few corners at a
@@ -60,9 +62,15 @@ def rotation_angle_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
 
 
-def relative_motion(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarray, K: np.ndarray,
-                    min_parallax_px: float = 1.0, max_corners: int = 500,
-                    max_disagreement_deg: float = 5.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+def relative_motion(
+    gray_a: np.ndarray,
+    gray_b: np.ndarray,
+    allowed: np.ndarray,
+    K: np.ndarray,
+    min_parallax_px: float = 1.0,
+    max_corners: int = 500,
+    max_disagreement_deg: float = 5.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(R, t_unit, inlier points in a, in b) with x_b ~ K (R X_a + t): camera a → camera b.
 
     The essential matrix's rotation is kept only where it agrees with the homography's
@@ -93,8 +101,15 @@ def relative_motion(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarray,
     return R, t[:, 0], a[keep], b[keep]
 
 
-def _step_scale(R: np.ndarray, t: np.ndarray, a: np.ndarray, b: np.ndarray, K: np.ndarray,
-                wrist_cam: np.ndarray | None, radius_px: float) -> float | None:  # fmt: skip
+def _step_scale(
+    R: np.ndarray,
+    t: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    K: np.ndarray,
+    wrist_cam: np.ndarray | None,
+    radius_px: float,
+) -> float | None:
     """Metric length of a unit-baseline step from the background next to the wrist."""
     if wrist_cam is None or not np.isfinite(wrist_cam).all() or not np.any(t) or len(a) < 8:
         return None
@@ -110,8 +125,9 @@ def _step_scale(R: np.ndarray, t: np.ndarray, a: np.ndarray, b: np.ndarray, K: n
     return float(wrist_cam[2] / np.median(depth[near]))
 
 
-def translation_known_rotation(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, threshold: float,
-                               rng: np.random.Generator, iterations: int = 200) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def translation_known_rotation(
+    x1: np.ndarray, x2: np.ndarray, R: np.ndarray, threshold: float, rng: np.random.Generator, iterations: int = 200
+) -> tuple[np.ndarray, np.ndarray]:
     """Unit t with x2 ~ R x1 + t for normalised image points (N, 3), R known.
 
     The epipolar constraint x2ᵀ [t]× R x1 = 0 is linear in t: t · ((R x1) × x2) = 0. Two
@@ -156,9 +172,17 @@ def _mask_getter(masks: Masks) -> Callable[[int], np.ndarray]:
     return masks if callable(masks) else masks.__getitem__
 
 
-def _translation_step(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarray, R_ba: np.ndarray, K: np.ndarray,
-                      wrist_a: np.ndarray | None, rng: np.random.Generator, radius_px: float,
-                      min_parallax_px: float) -> tuple[np.ndarray | None, float | None]:  # fmt: skip
+def _translation_step(
+    gray_a: np.ndarray,
+    gray_b: np.ndarray,
+    allowed: np.ndarray,
+    R_ba: np.ndarray,
+    K: np.ndarray,
+    wrist_a: np.ndarray | None,
+    rng: np.random.Generator,
+    radius_px: float,
+    min_parallax_px: float,
+) -> tuple[np.ndarray | None, float | None]:
     """(unit direction of t_ba, metric length or None) from frame a to frame b with the
     rotation R_ba known; (None, None) without enough tracks, (0, 0) without parallax.
 
@@ -177,10 +201,19 @@ def _translation_step(gray_a: np.ndarray, gray_b: np.ndarray, allowed: np.ndarra
     return direction, _step_scale(R_ba, direction, pa[inliers], pb[inliers], K, wrist_a, radius_px)
 
 
-def estimate_camera_motion(frames: Iterable[np.ndarray], masks: Masks, K: np.ndarray, wrist_cam: np.ndarray | None = None,
-                           static: bool = False, mask_margin_px: int = 8, radius_px: float = 60.0,
-                           baseline_frames: int = 10, min_parallax_px: float = 0.3,
-                           num_frames: int | None = None, max_step_deg: float = 180.0) -> np.ndarray:  # fmt: skip
+def estimate_camera_motion(
+    frames: Iterable[np.ndarray],
+    masks: Masks,
+    K: np.ndarray,
+    wrist_cam: np.ndarray | None = None,
+    static: bool = False,
+    mask_margin_px: int = 8,
+    radius_px: float = 60.0,
+    baseline_frames: int = 10,
+    min_parallax_px: float = 0.3,
+    num_frames: int | None = None,
+    max_step_deg: float = 180.0,
+) -> np.ndarray:
     """(T, 4, 4) T_world_cam (world = the first camera) of ``frames``, (H, W, 3) RGB each.
 
     ``frames`` is any iterable (a (T, H, W, 3) array, or a decoder's generator) and is gone
@@ -235,7 +268,9 @@ def estimate_camera_motion(frames: Iterable[np.ndarray], masks: Masks, K: np.nda
         (gray_a, mask_a) = window[a]
         allowed = cv2.dilate((mask_a | mask_t).astype(np.uint8), element) == 0
         wrist_a = None if wrist_cam is None else wrist_cam[a]
-        relative.append((a, *_translation_step(gray_a, gray_t, allowed, R_ba, K, wrist_a, rng, radius_px, min_parallax_px)))
+        relative.append(
+            (a, *_translation_step(gray_a, gray_t, allowed, R_ba, K, wrist_a, rng, radius_px, min_parallax_px))
+        )
     n = len(poses)
     if num_frames is not None and n != num_frames:
         raise ShapeError("frames", f"{num_frames} frames", (n,))
@@ -244,8 +279,9 @@ def estimate_camera_motion(frames: Iterable[np.ndarray], masks: Masks, K: np.nda
     return _chain_translations(np.stack(poses), relative, baseline_frames)
 
 
-def _chain_translations(poses: np.ndarray, relative: list[tuple[int, np.ndarray | None, float | None]],
-                        baseline_frames: int) -> np.ndarray:  # fmt: skip
+def _chain_translations(
+    poses: np.ndarray, relative: list[tuple[int, np.ndarray | None, float | None]], baseline_frames: int
+) -> np.ndarray:
     """``poses`` (T, 4, 4) with their rotations set, given the translation of each frame t ≥ 1
     from its frame a: centres chained, c_t = c_a + R_world_a (−R_baᵀ s d) with d the unit
     direction and s its metric length (the median of the known lengths where a step has

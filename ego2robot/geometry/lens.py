@@ -62,7 +62,9 @@ def check_coefficients(model: str, coeffs: np.ndarray) -> np.ndarray:
             raise ShapeError("fisheye distortion coeffs", "(4,): [k1, k2, k3, k4]", coeffs.shape)
     elif model == "radtan":
         if coeffs.size not in RADTAN_LENGTHS:
-            raise ShapeError("radtan distortion coeffs", "(4,), (5,) or (8,): [k1, k2, p1, p2, k3?, k4?, k5?, k6?]", coeffs.shape)
+            raise ShapeError(
+                "radtan distortion coeffs", "(4,), (5,) or (8,): [k1, k2, p1, p2, k3?, k4?, k5?, k6?]", coeffs.shape
+            )
     else:
         raise ValueError(f"lens model must be one of {MODELS}, got {model!r}")
     return coeffs
@@ -80,8 +82,9 @@ def distort_points(points_cam: np.ndarray, K: np.ndarray, model: str, coeffs: np
     return uv.reshape(-1, 2)
 
 
-def undistortion(K: np.ndarray, model: str, coeffs: np.ndarray, size: tuple[int, int],
-                 balance: float = 0.0) -> Undistortion:  # fmt: skip
+def undistortion(
+    K: np.ndarray, model: str, coeffs: np.ndarray, size: tuple[int, int], balance: float = 0.0
+) -> Undistortion:
     """The maps from recorded frames of ``size`` (width, height), taken with intrinsics
     ``K`` through the lens ``model``/``coeffs``, to pinhole frames of the same size.
 
@@ -110,11 +113,15 @@ def undistortion(K: np.ndarray, model: str, coeffs: np.ndarray, size: tuple[int,
     f_keep = np.inf
     if len(rays):
         with np.errstate(divide="ignore"):
-            f_keep = float(np.min(np.minimum(centre[0] / np.abs(rays[:, 0]), centre[1] / (aspect * np.abs(rays[:, 1])))))
+            f_keep = float(
+                np.min(np.minimum(centre[0] / np.abs(rays[:, 0]), centre[1] / (aspect * np.abs(rays[:, 1]))))
+            )
 
     # f_crop: the smallest f whose pinhole border the lens saw (larger f only zooms in)
     def sees_all(f: float) -> bool:
-        uv = distort_points(np.column_stack([border, np.ones(len(border))]) @ np.linalg.inv(pinhole(f)).T, K, model, coeffs)
+        uv = distort_points(
+            np.column_stack([border, np.ones(len(border))]) @ np.linalg.inv(pinhole(f)).T, K, model, coeffs
+        )
         return bool(((uv >= -0.5) & (uv <= [width - 0.5, height - 0.5])).all())
 
     if not np.isfinite(f_keep):  # no border pixel has a ray: start the search well below K's f
@@ -147,8 +154,14 @@ def undistort_points(uv: np.ndarray, K: np.ndarray, model: str, coeffs: np.ndarr
 def _border_pixels(width: int, height: int, per_side: int = 64) -> np.ndarray:
     """(4 per_side, 2) pixels evenly along the image's outer edge (pixel centres)."""
     xs, ys = np.linspace(0, width - 1, per_side), np.linspace(0, height - 1, per_side)
-    return np.concatenate([np.column_stack([xs, np.zeros_like(xs)]), np.column_stack([xs, np.full_like(xs, height - 1)]),
-                           np.column_stack([np.zeros_like(ys), ys]), np.column_stack([np.full_like(ys, width - 1), ys])])  # fmt: skip
+    return np.concatenate(
+        [
+            np.column_stack([xs, np.zeros_like(xs)]),
+            np.column_stack([xs, np.full_like(xs, height - 1)]),
+            np.column_stack([np.zeros_like(ys), ys]),
+            np.column_stack([np.full_like(ys, width - 1), ys]),
+        ]
+    )
 
 
 def equidistant_intrinsics(width: int, height: int, fovy_deg: float) -> np.ndarray:

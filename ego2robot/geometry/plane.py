@@ -7,7 +7,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def plane_depth(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int) -> np.ndarray:
+def plane_depth(
+    normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int
+) -> np.ndarray:
     """(H, W) z-depth of the plane n·x = offset seen by the camera (+inf where missed).
 
     The ray through pixel (u, v) is o + z·R·r with r = K⁻¹(u, v, 1)ᵀ (so its parameter is
@@ -17,8 +19,9 @@ def plane_depth(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: n
     return plane_depth_at(normal, offset, K, T_world_cam, u, v)
 
 
-def plane_depth_at(normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: np.ndarray,
-                   u: np.ndarray, v: np.ndarray) -> np.ndarray:  # fmt: skip
+def plane_depth_at(
+    normal: np.ndarray, offset: float, K: np.ndarray, T_world_cam: np.ndarray, u: np.ndarray, v: np.ndarray
+) -> np.ndarray:
     """:func:`plane_depth` at the pixels (u, v) only (Eq. 9 needs it under the gripper)."""
     x = (np.asarray(u, float) - K[0, 2]) / K[0, 0]
     y = (np.asarray(v, float) - K[1, 2]) / K[1, 1]

@@ -170,8 +170,9 @@ def _runs(assigned: list[dict[str, Detection]], settings: NamingSettings) -> lis
     return runs
 
 
-def name_runs(assigned: list[dict[str, Detection]], size: tuple[int, int] | None,
-              settings: NamingSettings) -> list[dict[str, Detection]]:  # fmt: skip
+def name_runs(
+    assigned: list[dict[str, Detection]], size: tuple[int, int] | None, settings: NamingSettings
+) -> list[dict[str, Detection]]:
     """``assigned`` with every run named by its evidence (module docstring, step 3): runs
     sharing a frame get different names, and each connected group of such runs takes the
     naming with the larger summed evidence (ties keep the association's names)."""
@@ -213,8 +214,9 @@ def name_runs(assigned: list[dict[str, Detection]], size: tuple[int, int] | None
     return out
 
 
-def associate(frames: list[list[Detection]], size: tuple[int, int] | None,
-              naming: NamingSettings) -> list[dict[str, Detection]]:  # fmt: skip
+def associate(
+    frames: list[list[Detection]], size: tuple[int, int] | None, naming: NamingSettings
+) -> list[dict[str, Detection]]:
     """Per frame, the detection of each hand (see the module docstring); ``size`` (width,
     height) of the images lets the naming use the forearm's side (None: it does not)."""
     n = len(frames)
@@ -293,5 +295,7 @@ def confirm_recovered(frames: list[list[Detection]], settings: ConfirmSettings) 
         if not frames[t][i].recovered:
             confident.add(r)
     keep = {r for r, ts in spans.items() if r in confident or len(ts) >= min_frames}
-    return [[d for i, d in enumerate(dets) if not d.recovered or root(index[(t, i)]) in keep]
-            for t, dets in enumerate(frames)]  # fmt: skip
+    return [
+        [d for i, d in enumerate(dets) if not d.recovered or root(index[(t, i)]) in keep]
+        for t, dets in enumerate(frames)
+    ]

@@ -53,8 +53,9 @@ def _linear_translation(shape: np.ndarray, uv: np.ndarray, K: np.ndarray) -> np.
     return t
 
 
-def lift_to_camera(shape_m: np.ndarray, keypoints_2d: np.ndarray, K: np.ndarray,
-                   min_depth_m: float = 0.02) -> np.ndarray:  # fmt: skip
+def lift_to_camera(
+    shape_m: np.ndarray, keypoints_2d: np.ndarray, K: np.ndarray, min_depth_m: float = 0.02
+) -> np.ndarray:
     """(21, 3) camera-frame keypoints: ``shape_m`` translated to reproject onto
     ``keypoints_2d`` through ``K`` (see the module docstring)."""
     shape = np.asarray(shape_m, float)
@@ -70,13 +71,17 @@ def lift_to_camera(shape_m: np.ndarray, keypoints_2d: np.ndarray, K: np.ndarray,
     def residual(t: np.ndarray) -> np.ndarray:
         p = shape[ok] + t
         z = np.maximum(p[:, 2], 1e-6)
-        return np.concatenate([K[0, 0] * p[:, 0] / z + K[0, 2] - uv[ok, 0], K[1, 1] * p[:, 1] / z + K[1, 2] - uv[ok, 1]])
+        return np.concatenate(
+            [K[0, 0] * p[:, 0] / z + K[0, 2] - uv[ok, 0], K[1, 1] * p[:, 1] / z + K[1, 2] - uv[ok, 1]]
+        )
 
     t = least_squares(residual, t0, method="lm").x
     return shape + t
 
 
-def lift_assigned(assigned: list[dict[str, Detection]], side: str, K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def lift_assigned(
+    assigned: list[dict[str, Detection]], side: str, K: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One hand's track from per-frame assignments (side → detection): its lifted
     keypoints (T, 21, 3), image keypoints (T, 21, 2) — NaN where the hand was not
     assigned — and scores (T,)."""

@@ -86,12 +86,13 @@ def merge_short_pieces(pieces: list[tuple[int, int]], min_frames: int) -> list[t
         else:
             j = k - 1 if pieces[k - 1][1] - pieces[k - 1][0] <= pieces[k + 1][1] - pieces[k + 1][0] else k + 1
         a, b = min(k, j), max(k, j)
-        pieces[a:b + 1] = [(pieces[a][0], pieces[b][1])]
+        pieces[a : b + 1] = [(pieces[a][0], pieces[b][1])]
     return [p for p in pieces if p[1] - p[0] >= min_frames]
 
 
-def run_segment(folder: str | Path, out_file: str | Path, segment: dict[str, Any], vlm: dict[str, Any],
-                grasp: dict[str, Any]) -> list[dict[str, Any]]:
+def run_segment(
+    folder: str | Path, out_file: str | Path, segment: dict[str, Any], vlm: dict[str, Any], grasp: dict[str, Any]
+) -> list[dict[str, Any]]:
     """Checkpoint ``segment_video``: ``segments.json`` = [{episode, start_frame, end_frame,
     instruction}] for one tracked video ([] with a reason when it has no hand). ``grasp``:
     the keys of the ``action`` section the gripper width reads (``config.grasp_params``)."""
@@ -134,8 +135,9 @@ def _frames_at(path: Path, indices: list[int]) -> Iterator[np.ndarray]:
         yield frame
 
 
-def _vlm_segments(folder: Path, meta: episode_io.EpisodeMeta, segment: SegmentSettings,
-                  settings: VLMSettings) -> list[dict[str, Any]]:  # fmt: skip
+def _vlm_segments(
+    folder: Path, meta: episode_io.EpisodeMeta, segment: SegmentSettings, settings: VLMSettings
+) -> list[dict[str, Any]]:
     from ego2robot.vlm.client import ChatClient, downscale, fill_prompt
     from ego2robot.vlm.subtasks import merge_clips, presplit, subtasks_from_answer
 
@@ -143,15 +145,22 @@ def _vlm_segments(folder: Path, meta: episode_io.EpisodeMeta, segment: SegmentSe
     duration = meta.num_frames / meta.fps
     split = presplit(duration, segment.presplit_s)
     # the sampled frame of each pick (sample_fps per second of every clip), decoded once
-    picks = [[min(int(s * meta.fps), meta.num_frames - 1) for s in np.arange(start, end, 1.0 / settings.sample_fps)]
-             for start, end in split]  # fmt: skip
+    picks = [
+        [min(int(s * meta.fps), meta.num_frames - 1) for s in np.arange(start, end, 1.0 / settings.sample_fps)]
+        for start, end in split
+    ]
     sampled = _frames_at(folder / "rgb.mp4", [t for clip in picks for t in clip])
     clips = []
     for (start, end), indices in zip(split, picks):
         length = end - start
         images = [downscale(next(sampled), settings.max_image_side_px) for _ in indices]
         prompt = fill_prompt(segment.prompt, duration=f"{length:.1f}", task_desc=meta.instruction)
-        clips.append((start, client.ask(prompt, images, lambda text, d=length: subtasks_from_answer(text, d, segment.min_subtask_s))))
+        clips.append(
+            (
+                start,
+                client.ask(prompt, images, lambda text, d=length: subtasks_from_answer(text, d, segment.min_subtask_s)),
+            )
+        )
     out = []
     for task in merge_clips(clips, segment.min_subtask_s):
         a, b = int(round(task.start_s * meta.fps)), min(meta.num_frames, int(round(task.end_s * meta.fps)))
@@ -177,9 +186,19 @@ def cut_episode(folder: str | Path, segments_file: str | Path, episode: str, out
     for side in meta.hands:
         arrays = tables.hand_arrays(table, side, meta.num_frames)
         if arrays["valid"][a:b].any():
-            keypoints[side], valid[side], confidence[side] = arrays["keypoints"][a:b], arrays["valid"][a:b], arrays["confidence"][a:b]
+            keypoints[side], valid[side], confidence[side] = (
+                arrays["keypoints"][a:b],
+                arrays["valid"][a:b],
+                arrays["confidence"][a:b],
+            )
     frames = (f for k, f in enumerate(video.iter_frames(folder / "rgb.mp4")) if a <= k < b)
-    out_meta = replace(meta, episode=episode, num_frames=b - a, instruction=seg["instruction"], hands=sorted(keypoints),
-                       provenance={**meta.provenance, "video": meta.episode, "frame_range": [a, b]})  # fmt: skip
+    out_meta = replace(
+        meta,
+        episode=episode,
+        num_frames=b - a,
+        instruction=seg["instruction"],
+        hands=sorted(keypoints),
+        provenance={**meta.provenance, "video": meta.episode, "frame_range": [a, b]},
+    )
     write_episode_folder(out_dir, out_meta, frames, T_world_cam, keypoints, valid, confidence)
     log.info("episode %s: frames [%d, %d) of %s, %s", episode, a, b, meta.episode, asdict(out_meta)["hands"])

@@ -127,7 +127,9 @@ def frame_chunks(frames: Iterable[np.ndarray], ranges: Iterable[tuple[int, int]]
         yield start, chunk
 
 
-def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any] | HandsSettings) -> tuple[list[list[Detection]], tuple[int, int]]:
+def detect_hands(
+    frames: Iterable[np.ndarray], params: dict[str, Any] | HandsSettings
+) -> tuple[list[list[Detection]], tuple[int, int]]:
     """(the per-frame estimator's detections of every frame, the frames' (width, height);
     (0, 0) without frames), in one pass over ``frames``; ``params``: the ``hands`` section."""
     hands = hands_settings(params)
@@ -145,8 +147,15 @@ def detect_hands(frames: Iterable[np.ndarray], params: dict[str, Any] | HandsSet
     return detections, size
 
 
-def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames: Callable[[], Iterable[np.ndarray]],
-                 width: int, K: np.ndarray, hands: HandsSettings, masks_params: dict[str, Any]) -> list[list[Detection]]:  # fmt: skip
+def _mask_filter(
+    detections: list[list[Detection]],
+    assigned: list[dict],
+    frames: Callable[[], Iterable[np.ndarray]],
+    width: int,
+    K: np.ndarray,
+    hands: HandsSettings,
+    masks_params: dict[str, Any],
+) -> list[list[Detection]]:
     """A.1's mask filter: the person masks of the visual stage's segmenter (seeded by the
     first association), chunk by chunk (A.4's ranges) from a fresh pass over the frames and
     kept bit-packed; a detection with more than ``mask_drop_fraction`` of its keypoints
@@ -166,9 +175,14 @@ def _mask_filter(detections: list[list[Detection]], assigned: list[dict], frames
     return [drop_outside_mask(d, masks[t], hands.mask_drop_fraction) for t, d in enumerate(detections)]
 
 
-def tracks_from_detections(detections: list[list[Detection]], frames: Callable[[], Iterable[np.ndarray]],
-                           size: tuple[int, int], K: np.ndarray, params: dict[str, Any] | HandsSettings,
-                           masks_params: dict[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
+def tracks_from_detections(
+    detections: list[list[Detection]],
+    frames: Callable[[], Iterable[np.ndarray]],
+    size: tuple[int, int],
+    K: np.ndarray,
+    params: dict[str, Any] | HandsSettings,
+    masks_params: dict[str, Any] | None = None,
+) -> dict[str, dict[str, np.ndarray]]:
     """The tracks of :func:`track_hands` from the detections already made; ``frames`` gives
     a fresh pass over the frames (``size`` = (width, height)) when the mask filter needs one.
     The estimator's second-look detections are confirmed over time first
@@ -191,12 +205,21 @@ def tracks_from_detections(detections: list[list[Detection]], frames: Callable[[
         uv[~observed] = np.nan
         optimised = optimise_track(initial, uv, score, K, hands.temporal)
         optimised[~observed] = np.nan
-        out[side] = {"keypoints": optimised, "keypoints_2d": uv, "valid": observed, "confidence": np.where(observed, score, 0.0)}
+        out[side] = {
+            "keypoints": optimised,
+            "keypoints_2d": uv,
+            "valid": observed,
+            "confidence": np.where(observed, score, 0.0),
+        }
     return out
 
 
-def track_hands(frames: FrameSource, K: np.ndarray, params: dict[str, Any] | HandsSettings,
-                masks_params: dict[str, Any] | None = None) -> dict[str, dict[str, np.ndarray]]:  # fmt: skip
+def track_hands(
+    frames: FrameSource,
+    K: np.ndarray,
+    params: dict[str, Any] | HandsSettings,
+    masks_params: dict[str, Any] | None = None,
+) -> dict[str, dict[str, np.ndarray]]:
     """Per hand seen: ``keypoints`` (T, 21, 3) camera frame (NaN where not tracked),
     ``keypoints_2d`` (T, 21, 2), ``valid`` (T,), ``confidence`` (T,).
 
@@ -213,8 +236,9 @@ def track_hands(frames: FrameSource, K: np.ndarray, params: dict[str, Any] | Han
     return tracks_from_detections(detections, passes, size, K, params, masks_params)
 
 
-def person_masks(tracks: dict[str, dict[str, np.ndarray]], size: tuple[int, int],
-                 grow_px: int = 25) -> Callable[[int], np.ndarray]:  # fmt: skip
+def person_masks(
+    tracks: dict[str, dict[str, np.ndarray]], size: tuple[int, int], grow_px: int = 25
+) -> Callable[[int], np.ndarray]:
     """Rough person masks for the camera-motion step, frame by frame: t → (H, W) bool for
     ``size`` = (H, W): the hulls of frame t's 2D keypoints and each hand's forearm — a band
     as wide as the hand from the wrist to the image border, along the middle knuckle → wrist
@@ -238,14 +262,22 @@ def person_masks(tracks: dict[str, dict[str, np.ndarray]], size: tuple[int, int]
                 if norm > 1e-6:
                     end = uv[0] + reach * direction / norm
                     thickness = max(1, int(round(np.ptp(uv, axis=0).max())))
-                    cv2.line(canvas, tuple(int(round(v)) for v in uv[0]), tuple(int(round(v)) for v in end), 1, thickness)
+                    cv2.line(
+                        canvas, tuple(int(round(v)) for v in uv[0]), tuple(int(round(v)) for v in end), 1, thickness
+                    )
         return cv2.dilate(canvas, element) > 0
 
     return mask
 
 
-def run_hands(source: str, video_id: str, cfg: dict[str, Any], params: dict[str, Any], out_dir: str | Path,
-              masks_params: dict[str, Any] | None = None) -> episode_io.EpisodeMeta:  # fmt: skip
+def run_hands(
+    source: str,
+    video_id: str,
+    cfg: dict[str, Any],
+    params: dict[str, Any],
+    out_dir: str | Path,
+    masks_params: dict[str, Any] | None = None,
+) -> episode_io.EpisodeMeta:
     """Rule ``hands_video``: the tracked-hands folder of one video.
 
     The video is never held: it is decoded afresh at the working size for each pass — the
@@ -260,20 +292,40 @@ def run_hands(source: str, video_id: str, cfg: dict[str, Any], params: dict[str,
     tracks = tracks_from_detections(detections, stream.frames, (width, height), K, hands, masks_params) if n else {}
     static = cfg.get("camera_motion", "estimate") == "static"
     wrist = next((t["keypoints"][:, 0] for t in tracks.values()), None)
-    T_world_cam = estimate_camera_motion(stream.frames(), person_masks(tracks, (height, width)), K, wrist, static=static,
-                                         num_frames=n, max_step_deg=hands.camera_motion.max_rotation_deg_per_s / fps)  # fmt: skip
+    T_world_cam = estimate_camera_motion(
+        stream.frames(),
+        person_masks(tracks, (height, width)),
+        K,
+        wrist,
+        static=static,
+        num_frames=n,
+        max_step_deg=hands.camera_motion.max_rotation_deg_per_s / fps,
+    )
     provenance = {"adapter": "video", "source_file": str(path), "path": "B"}
     if not tracks:
         provenance["no_episode_reason"] = "no hand detected in any frame"
         log.warning("%s: %s", path, provenance["no_episode_reason"])
     meta = episode_io.EpisodeMeta(
-        source=source, episode=video_id, fps=fps, width=width, height=height, num_frames=n,
-        instruction=cfg.get("task") or path.stem.replace("_", " "), hands=sorted(tracks), K=K.tolist(),
-        camera_motion="static" if static else "estimated", provenance=provenance,
-    )  # fmt: skip
-    write_episode_folder(out_dir, meta, stream.frames(), T_world_cam, {s: t["keypoints"] for s, t in tracks.items()},
-                         {s: t["valid"] for s, t in tracks.items()}, {s: t["confidence"] for s, t in tracks.items()})  # fmt: skip
+        source=source,
+        episode=video_id,
+        fps=fps,
+        width=width,
+        height=height,
+        num_frames=n,
+        instruction=cfg.get("task") or path.stem.replace("_", " "),
+        hands=sorted(tracks),
+        K=K.tolist(),
+        camera_motion="static" if static else "estimated",
+        provenance=provenance,
+    )
+    write_episode_folder(
+        out_dir,
+        meta,
+        stream.frames(),
+        T_world_cam,
+        {s: t["keypoints"] for s, t in tracks.items()},
+        {s: t["valid"] for s, t in tracks.items()},
+        {s: t["confidence"] for s, t in tracks.items()},
+    )
     log.info("hands %s/%s: %d frames, hands %s, camera %s", source, video_id, n, sorted(tracks), meta.camera_motion)
     return meta
-
-

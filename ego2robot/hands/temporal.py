@@ -38,8 +38,28 @@ from ego2robot.settings import section
 
 # Bones (parent, child) of the 21-keypoint hand and the consecutive-bone pairs whose angle
 # is a finger joint's flexion.
-BONES = ((0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (0, 9), (9, 10), (10, 11), (11, 12),
-         (0, 13), (13, 14), (14, 15), (15, 16), (0, 17), (17, 18), (18, 19), (19, 20))  # fmt: skip
+BONES = (
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (0, 5),
+    (5, 6),
+    (6, 7),
+    (7, 8),
+    (0, 9),
+    (9, 10),
+    (10, 11),
+    (11, 12),
+    (0, 13),
+    (13, 14),
+    (14, 15),
+    (15, 16),
+    (0, 17),
+    (17, 18),
+    (18, 19),
+    (19, 20),
+)
 JOINTS = tuple((a, b) for a in range(len(BONES)) for b in range(len(BONES)) if BONES[a][1] == BONES[b][0])
 
 
@@ -75,8 +95,9 @@ def _interpolate(initial: np.ndarray, observed: np.ndarray) -> np.ndarray:
     return out
 
 
-def optimise_track(initial: np.ndarray, keypoints_2d: np.ndarray, confidence: np.ndarray, K: np.ndarray,
-                   settings: TemporalSettings) -> np.ndarray:  # fmt: skip
+def optimise_track(
+    initial: np.ndarray, keypoints_2d: np.ndarray, confidence: np.ndarray, K: np.ndarray, settings: TemporalSettings
+) -> np.ndarray:
     """The optimised (T, 21, 3) track of one hand (see the module docstring).
 
     ``initial`` (T, 21, 3) per-frame lifts in the camera frame and ``keypoints_2d`` (T, 21, 2)
@@ -128,8 +149,14 @@ def optimise_track(initial: np.ndarray, keypoints_2d: np.ndarray, confidence: np
         hinge = ((torch.relu(near - depth) + torch.relu(depth - far)) ** 2).mean() / 1e-4
         return data + s.lambda_smooth * smooth + s.lambda_bio * bio + hinge
 
-    optimiser = torch.optim.LBFGS([X], lr=1.0, max_iter=s.max_iterations, line_search_fn="strong_wolfe",
-                                  tolerance_grad=1e-9, tolerance_change=1e-12)  # fmt: skip
+    optimiser = torch.optim.LBFGS(
+        [X],
+        lr=1.0,
+        max_iter=s.max_iterations,
+        line_search_fn="strong_wolfe",
+        tolerance_grad=1e-9,
+        tolerance_change=1e-12,
+    )
 
     def closure() -> torch.Tensor:
         optimiser.zero_grad()

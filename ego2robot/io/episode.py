@@ -81,11 +81,16 @@ class EpisodeMeta:
         fov_x = np.degrees(2 * np.arctan2(self.width / 2, K[0, 0]))
         fov_y = np.degrees(2 * np.arctan2(self.height / 2, K[1, 1]))
         if not (min(fov_x, fov_y) >= MIN_FOV_DEG and max(fov_x, fov_y) <= MAX_FOV_DEG):
-            raise InputError(path, f"intrinsics K give a {fov_x:.3g}° x {fov_y:.3g}° field of view for "
-                             f"{self.width}x{self.height} pixels, outside [{MIN_FOV_DEG}, {MAX_FOV_DEG}]°: K = {self.K}")  # fmt: skip
+            raise InputError(
+                path,
+                f"intrinsics K give a {fov_x:.3g}° x {fov_y:.3g}° field of view for "
+                f"{self.width}x{self.height} pixels, outside [{MIN_FOV_DEG}, {MAX_FOV_DEG}]°: K = {self.K}",
+            )
         cx, cy = K[0, 2], K[1, 2]
         if not (-0.5 * self.width <= cx <= 1.5 * self.width and -0.5 * self.height <= cy <= 1.5 * self.height):
-            raise InputError(path, f"principal point ({cx:.4g}, {cy:.4g}) lies far outside the {self.width}x{self.height} image")
+            raise InputError(
+                path, f"principal point ({cx:.4g}, {cy:.4g}) lies far outside the {self.width}x{self.height} image"
+            )
         unknown = set(self.hands) - {"left", "right"}
         if unknown:
             raise InputError(path, f"hands must be 'left'/'right', got {sorted(unknown)}")
@@ -127,12 +132,17 @@ def _check_npz_sizes(path: Path, max_bytes: int) -> None:
         for member in archive.infolist():
             with archive.open(member) as handle:
                 version = np.lib.format.read_magic(handle)
-                read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                read_header = (
+                    np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                )
                 shape, _, dtype = read_header(handle)
             total += int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
             if total > max_bytes:
-                raise InputError(path, f"'{member.filename}' of shape {tuple(shape)} takes the arrays past the "
-                                       f"{max_bytes >> 30} GiB limit")  # fmt: skip
+                raise InputError(
+                    path,
+                    f"'{member.filename}' of shape {tuple(shape)} takes the arrays past the "
+                    f"{max_bytes >> 30} GiB limit",
+                )
 
 
 def read_npz(path: str | Path, max_bytes: int = MAX_NPZ_BYTES) -> dict[str, np.ndarray]:
@@ -161,5 +171,7 @@ def read_arm_joints(folder: str | Path, num_frames: int) -> dict[str, np.ndarray
     arms = read_npz(path)
     for side, chain in arms.items():
         if side not in ("left", "right") or chain.ndim != 3 or chain.shape[0] != num_frames or chain.shape[2] != 3:
-            raise InputError(path, f"{side!r}: expected a 'left'/'right' array of shape ({num_frames}, k, 3), got {chain.shape}")
+            raise InputError(
+                path, f"{side!r}: expected a 'left'/'right' array of shape ({num_frames}, k, 3), got {chain.shape}"
+            )
     return {side: np.asarray(chain, float) for side, chain in arms.items()}

@@ -35,8 +35,12 @@ def read_rendered(episode_dir: str | Path, robot_dir: str | Path) -> RenderedEpi
     joints = episode_io.read_npz(robot_dir / "joints.npz")
     for key in ("tcp_world", "gripper_width"):
         if key not in joints:
-            raise InputError(robot_dir / "joints.npz", f"has no {key!r} (written by an older render stage; rerun render)")
+            raise InputError(
+                robot_dir / "joints.npz", f"has no {key!r} (written by an older render stage; rerun render)"
+            )
     n = meta.num_frames
     if joints["tcp_world"].shape != (n, 2, 4, 4) or T_world_cam.shape != (n, 4, 4):
-        raise InputError(robot_dir / "joints.npz", f"tcp_world is {joints['tcp_world'].shape}, the episode has {n} frames")
+        raise InputError(
+            robot_dir / "joints.npz", f"tcp_world is {joints['tcp_world'].shape}, the episode has {n} frames"
+        )
     return RenderedEpisode(meta, joints["tcp_world"], joints["gripper_width"], T_world_cam)

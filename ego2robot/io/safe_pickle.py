@@ -48,7 +48,9 @@ class RestrictedUnpickler(pickle.Unpickler):
     def find_class(self, module: str, name: str) -> Any:
         if (module, name) in _ALLOWED:
             return super().find_class(module, name)
-        raise InputError(self._path, f"refused to unpickle '{module}.{name}' (only numpy arrays and plain containers are allowed)")
+        raise InputError(
+            self._path, f"refused to unpickle '{module}.{name}' (only numpy arrays and plain containers are allowed)"
+        )
 
 
 def load_pickled_npy(path: str | Path, max_bytes: int = 2 << 30) -> Any:
@@ -65,7 +67,9 @@ def load_pickled_npy(path: str | Path, max_bytes: int = 2 << 30) -> Any:
     with open(path, "rb") as handle:
         try:
             version = np.lib.format.read_magic(handle)
-            read_header = {(1, 0): np.lib.format.read_array_header_1_0}.get(version, np.lib.format.read_array_header_2_0)
+            read_header = {(1, 0): np.lib.format.read_array_header_1_0}.get(
+                version, np.lib.format.read_array_header_2_0
+            )
             shape, _fortran, dtype = read_header(handle)
         except ValueError as exc:
             raise InputError(path, f"not a .npy file ({exc})") from exc

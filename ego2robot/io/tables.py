@@ -42,6 +42,7 @@ def arrow_array(values: Any, type: pa.DataType) -> pa.Array:
     data = np.ascontiguousarray(flat, dtype=_NUMPY_TYPES[type])
     return pa.Array.from_buffers(type, len(data), [None, pa.py_buffer(data)])
 
+
 CAMERA_SCHEMA = pa.schema(
     [
         pa.field("frame", pa.int32(), nullable=False),
@@ -84,8 +85,7 @@ def read_table(path: str | Path, schema: pa.Schema) -> pa.Table:
         if not table.schema.field(field.name).type.equals(field.type):
             raise InputError(
                 path,
-                f"column '{field.name}' has type {table.schema.field(field.name).type}, "
-                f"expected {field.type}",
+                f"column '{field.name}' has type {table.schema.field(field.name).type}, expected {field.type}",
             )
     return table.select(schema.names)
 
@@ -131,9 +131,7 @@ def camera_table(T_world_cam: np.ndarray, fps: float) -> pa.Table:
         {
             "frame": arrow_array(np.arange(n), pa.int32()),
             "timestamp": arrow_array(np.arange(n) / fps, pa.float64()),
-            "T_world_cam": pa.FixedSizeListArray.from_arrays(
-                arrow_array(T_world_cam, pa.float64()), 16
-            ),
+            "T_world_cam": pa.FixedSizeListArray.from_arrays(arrow_array(T_world_cam, pa.float64()), 16),
         },
         schema=CAMERA_SCHEMA,
     )
@@ -167,11 +165,7 @@ def hands_table(
         ok = np.asarray(valid[hand], dtype=bool)
         if ok.shape != (n,):
             raise ShapeError(f"valid[{hand}]", f"({n},)", ok.shape)
-        conf = (
-            np.asarray(confidence[hand], dtype=np.float32)
-            if confidence is not None
-            else ok.astype(np.float32)
-        )
+        conf = np.asarray(confidence[hand], dtype=np.float32) if confidence is not None else ok.astype(np.float32)
         kp_conf = (
             np.asarray(keypoint_confidence[hand], dtype=np.float32)
             if keypoint_confidence is not None
@@ -219,9 +213,7 @@ def hand_arrays(table: pa.Table, hand: str, num_frames: int) -> dict[str, np.nda
         inside = (frames >= 0) & (frames < num_frames)
         frames = frames[inside]
         keypoints[frames] = _fixed_list_to_numpy(rows.column("keypoints"), (NUM_KEYPOINTS, 3))[inside]
-        kp_conf[frames] = _fixed_list_to_numpy(rows.column("keypoint_confidence"), (NUM_KEYPOINTS,))[
-            inside
-        ]
+        kp_conf[frames] = _fixed_list_to_numpy(rows.column("keypoint_confidence"), (NUM_KEYPOINTS,))[inside]
         conf[frames] = numpy_of(rows.column("confidence"))[inside]
         valid[frames] = numpy_of(rows.column("valid"))[inside]
     return {
@@ -337,12 +329,18 @@ def render_frames_table(facts, sides: list[str]) -> pa.Table:
         columns[f"tracking_error_{side}_m"] = facts.tracking_error[:, k] if k is not None else np.full(n, np.nan)
         columns[f"interpolated_{side}"] = facts.interpolated[:, k] if k is not None else np.zeros(n, bool)
     columns.update(
-        home_blend=facts.home_blend, robot_pixels=facts.robot_pixels, gripper_pixels=facts.gripper_pixels,
-        visible_pixels=facts.visible_pixels, robot_mask_fraction=facts.mask_fraction,
-        self_contacts=facts.self_contacts, cross_arm_contacts=facts.cross_arm_contacts,
+        home_blend=facts.home_blend,
+        robot_pixels=facts.robot_pixels,
+        gripper_pixels=facts.gripper_pixels,
+        visible_pixels=facts.visible_pixels,
+        robot_mask_fraction=facts.mask_fraction,
+        self_contacts=facts.self_contacts,
+        cross_arm_contacts=facts.cross_arm_contacts,
         person_fraction=facts.person_fraction,
-    )  # fmt: skip
-    return pa.table({f.name: arrow_array(columns[f.name], f.type) for f in RENDER_FRAMES_SCHEMA}, schema=RENDER_FRAMES_SCHEMA)
+    )
+    return pa.table(
+        {f.name: arrow_array(columns[f.name], f.type) for f in RENDER_FRAMES_SCHEMA}, schema=RENDER_FRAMES_SCHEMA
+    )
 
 
 def read_render_frames(path: str | Path) -> dict[str, np.ndarray]:

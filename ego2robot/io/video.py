@@ -52,8 +52,13 @@ def yuv420p_frame(rgb: np.ndarray) -> av.VideoFrame:
 def rgb_of(frame: av.VideoFrame) -> np.ndarray:
     """A decoded frame as (H, W, 3) RGB uint8: OpenCV for untagged/BT.601 limited yuv420p,
     FFmpeg's own conversion for everything else (other matrices, full range, 10-bit…)."""
-    if (frame.format.name == "yuv420p" and frame.width % 2 == 0 and frame.height % 2 == 0
-            and int(frame.colorspace) in _BT601_OR_UNTAGGED and int(frame.color_range) in _LIMITED_OR_UNTAGGED):  # fmt: skip
+    if (
+        frame.format.name == "yuv420p"
+        and frame.width % 2 == 0
+        and frame.height % 2 == 0
+        and int(frame.colorspace) in _BT601_OR_UNTAGGED
+        and int(frame.color_range) in _LIMITED_OR_UNTAGGED
+    ):
         return cv2.cvtColor(frame.to_ndarray(), cv2.COLOR_YUV2RGB_I420)
     return frame.to_ndarray(format="rgb24")
 
@@ -75,8 +80,9 @@ class VideoInfo:
 X264_PARAMS = "no-mbtree=1"
 
 
-def _encode(path: Path, frames: Iterable[np.ndarray], fps: float, crf: int, codec: str,
-            x264_params: str = X264_PARAMS) -> int:  # fmt: skip
+def _encode(
+    path: Path, frames: Iterable[np.ndarray], fps: float, crf: int, codec: str, x264_params: str = X264_PARAMS
+) -> int:
     """Encode in this process (see :func:`write_video` for why it usually runs in a fresh one);
     ``x264_params`` other than the default only for benchmarks/encode_determinism.py."""
     count = 0
@@ -147,9 +153,21 @@ def write_video(
     height, width = first.shape[:2]
     with atomic_file(path) as tmp, tempfile.TemporaryFile() as errors:
         worker = subprocess.Popen(
-            [sys.executable, "-m", "ego2robot.io.video", str(tmp), str(width), str(height), repr(float(fps)), str(crf), codec],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=errors,
-        )  # fmt: skip
+            [
+                sys.executable,
+                "-m",
+                "ego2robot.io.video",
+                str(tmp),
+                str(width),
+                str(height),
+                repr(float(fps)),
+                str(crf),
+                codec,
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=errors,
+        )
         count = 0
         try:
             for frame in itertools.chain([first], checked):
@@ -270,8 +288,14 @@ class _KeyframeIndex:
                 if not packet.size:
                     continue  # the end-of-stream flush packet
                 pts, dts = packet.pts, packet.dts
-                if (pts is None or pts in self._seen or pts < self._final_below or packet.is_discard
-                        or (not self._pts and not packet.is_keyframe) or (self._pts and pts < self._pts[0])):  # fmt: skip
+                if (
+                    pts is None
+                    or pts in self._seen
+                    or pts < self._final_below
+                    or packet.is_discard
+                    or (not self._pts and not packet.is_keyframe)
+                    or (self._pts and pts < self._pts[0])
+                ):
                     self.usable = False
                     return False
                 self._pts.append(pts)
@@ -329,8 +353,13 @@ def _decoded(packet: av.Packet) -> list[av.VideoFrame]:
     return packet.decode()
 
 
-def _seek(container: av.container.InputContainer, stream: av.VideoStream, index: _KeyframeIndex,
-          key: tuple[int, int, int | None], limit: int) -> tuple[int, int, Iterator[av.Packet]]:  # fmt: skip
+def _seek(
+    container: av.container.InputContainer,
+    stream: av.VideoStream,
+    index: _KeyframeIndex,
+    key: tuple[int, int, int | None],
+    limit: int,
+) -> tuple[int, int, Iterator[av.Packet]]:
     """Seek to ``key`` (from :meth:`_KeyframeIndex.keyframe`): (frame index, pts, packets from
     there) of the keyframe landed on, which must be known and at or before frame ``limit``.
     Demuxers seek by pts (mp4 in FFmpeg 8) or by dts: the pts first, the dts if that overshoots."""

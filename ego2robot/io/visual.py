@@ -110,8 +110,14 @@ def write_inpainted_parts(path: str | Path, region_bits: np.ndarray, pixels: lis
         raise ShapeError("inpainted pixels", f"one array per frame ({len(region_bits)})", (len(pixels),))
     counts = np.array([len(p) for p in pixels], np.int64)
     flat = np.concatenate(pixels).astype(np.uint8) if pixels else np.zeros((0, 3), np.uint8)
-    write_npz(path, region_bits=region_bits, pixels=flat.reshape(-1, 3), counts=counts,
-              width=np.int64(width), height=np.int64(region_bits.shape[1]))  # fmt: skip
+    write_npz(
+        path,
+        region_bits=region_bits,
+        pixels=flat.reshape(-1, 3),
+        counts=counts,
+        width=np.int64(width),
+        height=np.int64(region_bits.shape[1]),
+    )
 
 
 def read_inpainted(path: str | Path) -> Inpainted:

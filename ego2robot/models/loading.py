@@ -56,7 +56,9 @@ def checkpoint_folder(settings: dict[str, Any], key: str, model_types: tuple[str
         except (OSError, ValueError) as exc:
             raise ConfigError(f"{key}.checkpoint", f"{folder}/config.json is not readable JSON ({exc})") from None
         if found not in model_types:
-            raise ConfigError(f"{key}.checkpoint", f"{folder} holds a {found!r} model, expected {' or '.join(model_types)}")
+            raise ConfigError(
+                f"{key}.checkpoint", f"{folder} holds a {found!r} model, expected {' or '.join(model_types)}"
+            )
     return folder
 
 
@@ -92,4 +94,6 @@ def load_pretrained(cls: Any, folder: Path, key: str, **kwargs: Any) -> Any:
         return cls.from_pretrained(str(folder), local_files_only=True, **kwargs)
     except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ConfigError(f"{key}.checkpoint", f"{folder}: cannot load {getattr(cls, '__name__', cls)} ({first})") from None
+        raise ConfigError(
+            f"{key}.checkpoint", f"{folder}: cannot load {getattr(cls, '__name__', cls)} ({first})"
+        ) from None

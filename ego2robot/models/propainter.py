@@ -146,17 +146,21 @@ class ProPainterInpainter:
         frames_out, masks_out = [], []
         for s, e, keep0, keep1 in subvideos(length, step, pad):
             piece_masks = masks[:, s:e]
-            images, local = self.generator.img_propagation(video[:, s:e] * (1 - piece_masks),
-                                                           (flows[0][:, s : e - 1], flows[1][:, s : e - 1]),
-                                                           piece_masks, "nearest")  # fmt: skip
+            images, local = self.generator.img_propagation(
+                video[:, s:e] * (1 - piece_masks),
+                (flows[0][:, s : e - 1], flows[1][:, s : e - 1]),
+                piece_masks,
+                "nearest",
+            )
             t = e - s
             updated = video[:, s:e] * (1 - piece_masks) + images.view(1, t, 3, h, w) * piece_masks
             frames_out.append(updated[:, keep0:keep1])
             masks_out.append(local.view(1, t, 1, h, w)[:, keep0:keep1])
         return torch.cat(frames_out, dim=1), torch.cat(masks_out, dim=1)
 
-    def _transformer(self, updated: Any, flows: tuple[Any, Any], masks: Any, updated_masks: Any,
-                     padded: np.ndarray) -> np.ndarray:  # fmt: skip
+    def _transformer(
+        self, updated: Any, flows: tuple[Any, Any], masks: Any, updated_masks: Any, padded: np.ndarray
+    ) -> np.ndarray:
         length, (h, w) = updated.shape[1], updated.shape[-2:]
         stride = max(self.neighbor_length // 2, 1)
         ref_num = self.subvideo_length // self.ref_stride if length > self.subvideo_length else -1
@@ -167,7 +171,9 @@ class ProPainterInpainter:
             neighbours = list(range(max(0, f - stride), min(length, f + stride + 1)))
             ids = neighbours + reference_frames(f, neighbours, length, self.ref_stride, ref_num)
             window_flows = (flows[0][:, neighbours[:-1]], flows[1][:, neighbours[:-1]])
-            predicted = self.generator(updated[:, ids], window_flows, masks[:, ids], updated_masks[:, ids], len(neighbours))
+            predicted = self.generator(
+                updated[:, ids], window_flows, masks[:, ids], updated_masks[:, ids], len(neighbours)
+            )
             images = ((predicted.view(-1, 3, h, w).float() + 1) / 2).clamp(0, 1).cpu().permute(0, 2, 3, 1).numpy() * 255
             for k, t in enumerate(neighbours):
                 total[t] += np.where(region[t][..., None], images[k], padded[t])
@@ -178,7 +184,9 @@ class ProPainterInpainter:
 def _folder(settings: dict[str, Any], name: str) -> Path:
     value = settings.get(name)
     if not value:
-        raise ConfigError(f"{KEY}.{name}", "not set (a local ProPainter checkout and its weights folder; docs/visual.md)")
+        raise ConfigError(
+            f"{KEY}.{name}", "not set (a local ProPainter checkout and its weights folder; docs/visual.md)"
+        )
     folder = Path(str(value)).expanduser()
     if not folder.is_dir():
         raise ConfigError(f"{KEY}.{name}", f"folder not found: {folder}")
@@ -195,7 +203,9 @@ def _import_checkout(repo: Path) -> tuple[Any, Any, Any]:
     try:
         return tuple(importlib.import_module(module) for module in MODULES)  # type: ignore[return-value]
     except Exception as exc:  # its own imports (e.g. a missing dependency of the checkout)
-        raise ConfigError(f"{KEY}.repo", f"importing ProPainter from {repo} failed: {type(exc).__name__}: {exc}") from None
+        raise ConfigError(
+            f"{KEY}.repo", f"importing ProPainter from {repo} failed: {type(exc).__name__}: {exc}"
+        ) from None
 
 
 def make_inpainter(settings: dict[str, Any]) -> ProPainterInpainter:

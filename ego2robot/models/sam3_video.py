@@ -61,11 +61,14 @@ class Sam3VideoSegmenter:
             self.text_model.to(self.device).eval()
         if self.wants_points:
             self.point_processor = loading.load_pretrained(transformers.Sam3TrackerVideoProcessor, folder, KEY)
-            self.point_model = loading.load_pretrained(transformers.Sam3TrackerVideoModel, folder, KEY, dtype=self.dtype)
+            self.point_model = loading.load_pretrained(
+                transformers.Sam3TrackerVideoModel, folder, KEY, dtype=self.dtype
+            )
             self.point_model.to(self.device).eval()
 
-    def __call__(self, frames: np.ndarray, prompt: str, anchor: int,
-                 points: dict[str, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
+    def __call__(
+        self, frames: np.ndarray, prompt: str, anchor: int, points: dict[str, np.ndarray] | None = None
+    ) -> np.ndarray:
         frames = np.asarray(frames)
         if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
             raise ShapeError("frames", "(n, H, W, 3) uint8", frames.shape)
@@ -80,8 +83,9 @@ class Sam3VideoSegmenter:
         return masks
 
     def _session(self, processor: Any, frames: np.ndarray) -> Any:
-        return processor.init_video_session(video=list(frames), inference_device=self.device,
-                                            video_storage_device="cpu", dtype=self.dtype)  # fmt: skip
+        return processor.init_video_session(
+            video=list(frames), inference_device=self.device, video_storage_device="cpu", dtype=self.dtype
+        )
 
     def _text_masks(self, frames: np.ndarray, prompt: str, anchor: int) -> np.ndarray:
         torch, processor, model = self.torch, self.text_processor, self.text_model
@@ -89,8 +93,9 @@ class Sam3VideoSegmenter:
         session = processor.add_text_prompt(self._session(processor, frames), prompt)
         with torch.inference_mode():
             for reverse in (False, True):
-                for output in model.propagate_in_video_iterator(inference_session=session, start_frame_idx=anchor,
-                                                                reverse=reverse):  # fmt: skip
+                for output in model.propagate_in_video_iterator(
+                    inference_session=session, start_frame_idx=anchor, reverse=reverse
+                ):
                     objects = processor.postprocess_outputs(session, output)["masks"]
                     if len(objects):
                         masks[output.frame_idx] |= objects.any(dim=0).cpu().numpy()
@@ -104,20 +109,27 @@ class Sam3VideoSegmenter:
         if start is None:
             return masks  # no hand tracked in this chunk: nothing to click on
         session = self._session(processor, frames)
-        processor.add_inputs_to_inference_session(session, frame_idx=start, obj_ids=list(range(1, len(clicks) + 1)),
-                                                  input_points=[[c.tolist() for c in clicks]],
-                                                  input_labels=[[[1] * len(c) for c in clicks]])  # fmt: skip
+        processor.add_inputs_to_inference_session(
+            session,
+            frame_idx=start,
+            obj_ids=list(range(1, len(clicks) + 1)),
+            input_points=[[c.tolist() for c in clicks]],
+            input_labels=[[[1] * len(c) for c in clicks]],
+        )
         with torch.inference_mode():
             model(inference_session=session, frame_idx=start)
             for reverse in (False, True):
                 for output in model.propagate_in_video_iterator(session, start_frame_idx=start, reverse=reverse):
-                    (objects,) = processor.post_process_masks([output.pred_masks], original_sizes=[[height, width]],
-                                                              binarize=True)  # fmt: skip
+                    (objects,) = processor.post_process_masks(
+                        [output.pred_masks], original_sizes=[[height, width]], binarize=True
+                    )
                     masks[output.frame_idx] |= objects.reshape(-1, height, width).any(dim=0).cpu().numpy()
         return masks
 
 
-def prompt_frame(points: dict[str, np.ndarray], anchor: int, size: tuple[int, int]) -> tuple[int | None, list[np.ndarray]]:
+def prompt_frame(
+    points: dict[str, np.ndarray], anchor: int, size: tuple[int, int]
+) -> tuple[int | None, list[np.ndarray]]:
     """The frame to click on and the clicks: the frame nearest ``anchor`` where the most
     hands have all of :data:`CLICK_KEYPOINTS` finite and inside the image, and per such
     hand a (k, 2) array of pixel coordinates. ``(None, [])`` when no frame qualifies."""
@@ -125,7 +137,13 @@ def prompt_frame(points: dict[str, np.ndarray], anchor: int, size: tuple[int, in
     usable: dict[str, np.ndarray] = {}
     for side, uv in points.items():
         uv = np.asarray(uv, float)[:, CLICK_KEYPOINTS]
-        inside = np.isfinite(uv).all(axis=2) & (uv[..., 0] >= 0) & (uv[..., 0] < width) & (uv[..., 1] >= 0) & (uv[..., 1] < height)
+        inside = (
+            np.isfinite(uv).all(axis=2)
+            & (uv[..., 0] >= 0)
+            & (uv[..., 0] < width)
+            & (uv[..., 1] >= 0)
+            & (uv[..., 1] < height)
+        )
         usable[side] = inside.all(axis=1)
     if not usable:
         return None, []

@@ -93,14 +93,17 @@ class WiLoRHands:
         try:
             module = importlib.import_module(PIPELINE_MODULE)
         except ImportError as exc:
-            raise ConfigError(KEY, f"needs wilor-mini (pip install git+https://github.com/warmshao/WiLoR-mini): {exc}") from None
+            raise ConfigError(
+                KEY, f"needs wilor-mini (pip install git+https://github.com/warmshao/WiLoR-mini): {exc}"
+            ) from None
         device = loading.resolve_device(settings.get("device", "auto"), KEY)
         dtype = loading.resolve_dtype(settings.get("dtype", "auto"), device, KEY, "float16")
         # WiLoR-mini's defaults as params.yaml gives them (the schema requires each).
         self.confidence = float(settings["detection_confidence"])
         self.rescale_factor = float(settings["rescale_factor"])
         self.pipeline = module.WiLorHandPose3dEstimationPipeline(
-            device=device, dtype=dtype, wilor_pretrained_dir=str(folder), verbose=False)  # fmt: skip
+            device=device, dtype=dtype, wilor_pretrained_dir=str(folder), verbose=False
+        )
 
     def __call__(self, rgb: np.ndarray) -> list[Detection]:
         if rgb.ndim != 3 or rgb.shape[2] != 3:

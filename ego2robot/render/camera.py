@@ -19,7 +19,9 @@ from ego2robot.geometry.camera import CV_TO_MUJOCO
 from ego2robot.geometry.rotations import matrix_to_quat_wxyz
 
 
-def set_camera(model: mujoco.MjModel, camera: int, K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int) -> None:
+def set_camera(
+    model: mujoco.MjModel, camera: int, K: np.ndarray, T_world_cam: np.ndarray, width: int, height: int
+) -> None:
     """Configure camera ``camera`` (a worldbody camera) to K and the OpenCV pose."""
     model.cam_resolution[camera] = (width, height)
     model.cam_sensorsize[camera] = (width, height)

@@ -80,8 +80,15 @@ class RobotScene:
     raises RuntimeError; ``model`` and ``data`` stay usable.
     """
 
-    def __init__(self, robot: Robot, bases: dict[str, np.ndarray], width: int, height: int,
-                 render: RenderSettings | Mapping[str, Any], colour: np.ndarray | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        robot: Robot,
+        bases: dict[str, np.ndarray],
+        width: int,
+        height: int,
+        render: RenderSettings | Mapping[str, Any],
+        colour: np.ndarray | None = None,
+    ) -> None:
         """``bases``: prefix → world 4×4 base pose; single-arm bimanual scenes pass
         ``{"left/": T_l, "right/": T_r}``, a single instance ``{"robot/": T}``."""
         render = render_settings(render)
@@ -122,9 +129,15 @@ class RobotScene:
             self.option.geomgroup[group] = 0
         self.option.sitegroup[:] = 0
         # Only geoms are drawn, so every segmentation id is a geom id (or -1 for nothing).
-        for flag in (mujoco.mjtVisFlag.mjVIS_TENDON, mujoco.mjtVisFlag.mjVIS_SKIN, mujoco.mjtVisFlag.mjVIS_FLEXVERT,
-                     mujoco.mjtVisFlag.mjVIS_FLEXEDGE, mujoco.mjtVisFlag.mjVIS_FLEXFACE, mujoco.mjtVisFlag.mjVIS_FLEXSKIN):
-            self.option.flags[flag] = 0  # fmt: skip
+        for flag in (
+            mujoco.mjtVisFlag.mjVIS_TENDON,
+            mujoco.mjtVisFlag.mjVIS_SKIN,
+            mujoco.mjtVisFlag.mjVIS_FLEXVERT,
+            mujoco.mjtVisFlag.mjVIS_FLEXEDGE,
+            mujoco.mjtVisFlag.mjVIS_FLEXFACE,
+            mujoco.mjtVisFlag.mjVIS_FLEXSKIN,
+        ):
+            self.option.flags[flag] = 0
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self.camera.fixedcamid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "view")
@@ -160,8 +173,9 @@ class RobotScene:
         self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
-        mujoco.mjv_updateScene(self.model, self.data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
-                               self.scene)  # fmt: skip
+        mujoco.mjv_updateScene(
+            self.model, self.data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self.scene
+        )
         self.gl.make_current()
         rgb = np.empty((self.height, self.width, 3), np.uint8)
         window_depth = np.empty((self.height, self.width), np.float32)

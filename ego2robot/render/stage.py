@@ -69,7 +69,11 @@ def instances_from_base(robot: Robot, base: dict[str, Any], sides: list[str]) ->
         if "model_base" not in base:
             return []
         tracked = [s for s in sides if s in arms and "T_world_base" in arms[s]]
-        return [Instance("robot/", np.asarray(base["model_base"]["T_world_base"]), [ARM_OF_SIDE[s] for s in tracked], tracked)]
+        return [
+            Instance(
+                "robot/", np.asarray(base["model_base"]["T_world_base"]), [ARM_OF_SIDE[s] for s in tracked], tracked
+            )
+        ]
     out = []
     for side in sides:
         if side in arms and "T_world_base" in arms[side]:
@@ -85,8 +89,14 @@ class InstanceMotion:
     home: np.ndarray  # (T,) bool, in a large gap (home blend)
 
 
-def track_instance(robot: Robot, instance: Instance, hands: dict[str, dict[str, np.ndarray]],
-                   settings: ik_lib.IKSettings, home_blend: dict[str, Any], start_budget: int = 0) -> InstanceMotion:  # fmt: skip
+def track_instance(
+    robot: Robot,
+    instance: Instance,
+    hands: dict[str, dict[str, np.ndarray]],
+    settings: ik_lib.IKSettings,
+    home_blend: dict[str, Any],
+    start_budget: int = 0,
+) -> InstanceMotion:
     """IK of one instance over the episode, then the home blend over large gaps."""
     T_base_world = invert_transform(instance.T_world_base)
     n = len(next(iter(hands.values()))["frame"])
@@ -131,8 +141,9 @@ def achieved_width(arm, qpos: np.ndarray) -> np.ndarray:
     return lo + np.clip(s, 0.0, 1.0) * (hi - lo)
 
 
-def eef_of_hands(robot: Robot, instances: list[Instance], motions: list[InstanceMotion],
-                 n: int) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def eef_of_hands(
+    robot: Robot, instances: list[Instance], motions: list[InstanceMotion], n: int
+) -> tuple[np.ndarray, np.ndarray]:
     """(``tcp_world`` (n, 2, 4, 4), ``gripper_width`` (n, 2)), hands in ``tables.HANDS`` order:
     ``T_world_tcp = T_world_base · T_base_tcp(q_t)`` for every arm that follows a hand."""
     tcp_world = np.full((n, len(tables.HANDS), 4, 4), np.nan)
@@ -141,7 +152,9 @@ def eef_of_hands(robot: Robot, instances: list[Instance], motions: list[Instance
     for inst, motion in zip(instances, motions):
         hand_columns = [tables.HANDS.index(side) for side in inst.sides]
         for t in range(n):
-            tcp_world[t, hand_columns] = inst.T_world_base @ np.stack(ik_lib.forward_tcp(robot, motion.qpos[t], inst.arms, data))
+            tcp_world[t, hand_columns] = inst.T_world_base @ np.stack(
+                ik_lib.forward_tcp(robot, motion.qpos[t], inst.arms, data)
+            )
         for arm_index, side in zip(inst.arms, inst.sides):
             width[:, tables.HANDS.index(side)] = achieved_width(robot.arms[arm_index], motion.qpos)
     return tcp_world, width
@@ -151,23 +164,43 @@ def _blend_length(edge: np.ndarray | None, home_tcp: np.ndarray, p: dict[str, An
     if edge is None or not np.isfinite(edge).all():
         return 0
     return home_blend_frames(
-        float(np.linalg.norm(edge[:3, 3] - home_tcp[:3, 3])), ik_lib.rotation_angle(edge[:3, :3], home_tcp[:3, :3]),
-        min_frames=p["min_frames"], max_frames=p["max_frames"], position_weight=p["pos_weight"],
-        rotation_weight=p["rot_weight"], position_step_m=p["pos_step_m"], rotation_step_deg=p["rot_step_deg"],
-    )  # fmt: skip
+        float(np.linalg.norm(edge[:3, 3] - home_tcp[:3, 3])),
+        ik_lib.rotation_angle(edge[:3, :3], home_tcp[:3, :3]),
+        min_frames=p["min_frames"],
+        max_frames=p["max_frames"],
+        position_weight=p["pos_weight"],
+        rotation_weight=p["rot_weight"],
+        position_step_m=p["pos_step_m"],
+        rotation_step_deg=p["rot_step_deg"],
+    )
 
 
-def _scene_contacts(robot: Robot, scene: RobotScene, instances: list[Instance], motions: list[InstanceMotion],
-                    q_scene: np.ndarray, t: int, data: dict[str, mujoco.MjData]) -> tuple[int, int]:  # fmt: skip
+def _scene_contacts(
+    robot: Robot,
+    scene: RobotScene,
+    instances: list[Instance],
+    motions: list[InstanceMotion],
+    q_scene: np.ndarray,
+    t: int,
+    data: dict[str, mujoco.MjData],
+) -> tuple[int, int]:
     """(self-collision contacts, cross-arm contacts) of frame ``t``."""
     if len(instances) == 1:  # one model: its own arm prefixes tell the arms apart
         return ik_lib.contacts(robot, motions[0].qpos[t], data["robot"])
     return ik_lib.count_contacts(scene.model, data["scene"], q_scene)
 
 
-def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file: str | Path, masks_file: str | Path,
-                   inpaint_file: str | Path, depth_file: str | Path, morphology: str, out_dir: str | Path,
-                   params: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
+def render_episode(
+    episode_dir: str | Path,
+    gripper_file: str | Path,
+    base_file: str | Path,
+    masks_file: str | Path,
+    inpaint_file: str | Path,
+    depth_file: str | Path,
+    morphology: str,
+    out_dir: str | Path,
+    params: dict[str, Any],
+) -> dict[str, Any]:
     """Write ``composite.mp4``, ``joints.npz`` and ``frames.parquet`` into ``out_dir``."""
     start = time.perf_counter()
     episode_dir, out_dir = Path(episode_dir), Path(out_dir)
@@ -189,9 +222,15 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
     robot = load_robot(morphology)
     instances = instances_from_base(robot, base, meta.hands)
     # An unreachable target stops improving within a few steps; stop there.
-    settings = replace(ik_lib.IKSettings.from_params(params["ik"]), stall_iterations=params["ik"]["tracking_stall_iterations"])
-    motions = [track_instance(robot, inst, hands, settings, params["ik"]["home_blend"], params["ik"]["tracking_start_iterations"])
-               for inst in instances]  # fmt: skip
+    settings = replace(
+        ik_lib.IKSettings.from_params(params["ik"]), stall_iterations=params["ik"]["tracking_stall_iterations"]
+    )
+    motions = [
+        track_instance(
+            robot, inst, hands, settings, params["ik"]["home_blend"], params["ik"]["tracking_start_iterations"]
+        )
+        for inst in instances
+    ]
     render = RenderSettings.from_params(params["render"])
     colour = robot_colour(meta.source, meta.episode, morphology, render) if render.colour_randomisation else None
     comp = CompositeSettings.from_params(params["composite"])
@@ -213,8 +252,9 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
             data["scene"] = mujoco.MjData(scene.model)
 
         def composited():
-            frames = progress(video.iter_frames(episode_dir / "rgb.mp4"), total=n,
-                              desc=f"render {meta.episode} {morphology}")  # fmt: skip
+            frames = progress(
+                video.iter_frames(episode_dir / "rgb.mp4"), total=n, desc=f"render {meta.episode} {morphology}"
+            )
             for t, frame in enumerate(frames):
                 if t >= n:
                     break
@@ -225,10 +265,18 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
                     continue
                 rendered = scene.render(q_all[t], meta.intrinsics, T_world_cam[t])
                 D_scene = scene_depth.under(t, meta.intrinsics, T_world_cam[t], rendered.gripper_mask)
-                out, shown = composite_depth_aware(background, rendered.rgb, rendered.robot_mask,
-                                                   rendered.gripper_mask, D_scene, rendered.depth, masks[t],
-                                                   comp.hand_mask_dilation_kernel_px,
-                                                   comp.hand_mask_dilation_iterations, comp.depth_margin_m)  # fmt: skip
+                out, shown = composite_depth_aware(
+                    background,
+                    rendered.rgb,
+                    rendered.robot_mask,
+                    rendered.gripper_mask,
+                    D_scene,
+                    rendered.depth,
+                    masks[t],
+                    comp.hand_mask_dilation_kernel_px,
+                    comp.hand_mask_dilation_iterations,
+                    comp.depth_margin_m,
+                )
                 facts.robot_pixels[t] = int(rendered.robot_mask.sum())
                 facts.gripper_pixels[t] = int(rendered.gripper_mask.sum())
                 facts.visible_pixels[t] = int(shown.sum())
@@ -243,11 +291,20 @@ def render_episode(episode_dir: str | Path, gripper_file: str | Path, base_file:
     facts.mask_fraction = facts.robot_pixels / float(H * W)
     names = [scene.model.joint(j).name for j in range(scene.model.njnt)] if scene is not None else []
     tcp_world, gripper_width = eef_of_hands(robot, instances, motions, n)
-    write_npz(out_dir / "joints.npz", qpos=q_all.astype(np.float64), joint_names=np.array(names, dtype=np.str_),
-              tcp_world=tcp_world, gripper_width=gripper_width)  # fmt: skip
+    write_npz(
+        out_dir / "joints.npz",
+        qpos=q_all.astype(np.float64),
+        joint_names=np.array(names, dtype=np.str_),
+        tcp_world=tcp_world,
+        gripper_width=gripper_width,
+    )
     tables.write_table(out_dir / "frames.parquet", facts.table(meta.hands))
-    summary = {"frames": n, "instances": [i.prefix for i in instances], "seconds": time.perf_counter() - start,
-               "visible_frames": int((facts.visible_pixels > 0).sum())}  # fmt: skip
+    summary = {
+        "frames": n,
+        "instances": [i.prefix for i in instances],
+        "seconds": time.perf_counter() - start,
+        "visible_frames": int((facts.visible_pixels > 0).sum()),
+    }
     log.info("render %s: %s", morphology, summary)
     return summary
 

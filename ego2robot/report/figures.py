@@ -35,13 +35,27 @@ def mask_overlay(rgb: np.ndarray, mask: np.ndarray, colour=(255, 60, 60), alpha:
     return out.astype(np.uint8)
 
 
-def contact_sheet(original: list[np.ndarray], masks: list[np.ndarray], inpainted: list[np.ndarray],
-                  composite: list[np.ndarray], frame_ids: list[int]) -> np.ndarray:  # fmt: skip
+def contact_sheet(
+    original: list[np.ndarray],
+    masks: list[np.ndarray],
+    inpainted: list[np.ndarray],
+    composite: list[np.ndarray],
+    frame_ids: list[int],
+) -> np.ndarray:
     """One row per sampled frame: original | mask | inpainted | composite."""
     rows = []
     for o, m, i, c, t in zip(original, masks, inpainted, composite, frame_ids):
-        rows.append(np.concatenate([_label(o, f"frame {t}"), _label(mask_overlay(o, m), "person mask"),
-                                    _label(i, "inpainted"), _label(c, "composite")], axis=1))  # fmt: skip
+        rows.append(
+            np.concatenate(
+                [
+                    _label(o, f"frame {t}"),
+                    _label(mask_overlay(o, m), "person mask"),
+                    _label(i, "inpainted"),
+                    _label(c, "composite"),
+                ],
+                axis=1,
+            )
+        )
     return np.concatenate(rows, axis=0)
 
 

@@ -31,7 +31,10 @@ def run_report(items: list[dict[str, str]], curate_report: str | Path, out: dict
         for hand in meta.hands:
             arrays = tables.gripper_arrays(table, hand)
             position = np.where(arrays["valid"][:, None], arrays["position"], np.nan)
-            tracks[meta.episode][hand] = {"position": position, "width": np.where(arrays["valid"], arrays["width"], np.nan)}
+            tracks[meta.episode][hand] = {
+                "position": position,
+                "width": np.where(arrays["valid"], arrays["width"], np.nan),
+            }
         bases[meta.episode] = json.loads(Path(item["base"]).read_text())
     figures.save_png(out["curation"], figures.curation_figure(json.loads(Path(curate_report).read_text())))
     if not items:  # a source that yielded no episode (e.g. no hand in any video)
@@ -46,8 +49,9 @@ def run_report(items: list[dict[str, str]], curate_report: str | Path, out: dict
     composite = list(video.iter_frames_at(first["composite"], picks))
     masks = visual_io.open_masks(first["masks"])
     inpainted = visual_io.read_inpainted(first["inpaint"])
-    sheet = figures.contact_sheet(source, [masks[t] for t in picks],
-                                  [inpainted.apply(t, f) for t, f in zip(picks, source)], composite, picks)  # fmt: skip
+    sheet = figures.contact_sheet(
+        source, [masks[t] for t in picks], [inpainted.apply(t, f) for t, f in zip(picks, source)], composite, picks
+    )
     figures.save_png(out["sheet"], sheet)
     figures.save_png(out["trajectory"], figures.trajectory_figure(tracks, fps))
     figures.save_png(out["base"], figures.base_figure(bases, tracks))

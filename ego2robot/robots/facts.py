@@ -42,8 +42,13 @@ def measured_reach(robot: Robot, samples: int = 4000, seed: int = 0, arm: int = 
     best = qs[np.argsort(distances)[-8:]]
     reach = distances.max()
     for q0 in best:
-        result = minimize(lambda q: -tcp_distance(robot, data, q, arm), q0, method="L-BFGS-B",
-                          bounds=list(zip(lower, upper)), options={"maxiter": 200})  # fmt: skip
+        result = minimize(
+            lambda q: -tcp_distance(robot, data, q, arm),
+            q0,
+            method="L-BFGS-B",
+            bounds=list(zip(lower, upper)),
+            options={"maxiter": 200},
+        )
         reach = max(reach, -result.fun)
     return float(reach)
 

@@ -87,13 +87,19 @@ class IKSettings:
 
         ik = ik if isinstance(ik, IKSection) else IKSection.from_params(ik)
         if ik.solver not in qpsolvers.available_solvers:
-            raise ConfigError("ik.solver", f"QP backend {ik.solver!r} is not installed (have {qpsolvers.available_solvers})")
+            raise ConfigError(
+                "ik.solver", f"QP backend {ik.solver!r} is not installed (have {qpsolvers.available_solvers})"
+            )
         return cls(
-            solver=ik.solver, damping=ik.damping, position_cost=ik.position_cost,
-            orientation_cost=ik.orientation_cost, posture_cost=ik.posture_cost,
-            max_iterations=ik.max_iterations_per_frame, position_tolerance=ik.position_tolerance_m,
+            solver=ik.solver,
+            damping=ik.damping,
+            position_cost=ik.position_cost,
+            orientation_cost=ik.orientation_cost,
+            posture_cost=ik.posture_cost,
+            max_iterations=ik.max_iterations_per_frame,
+            position_tolerance=ik.position_tolerance_m,
             orientation_tolerance=ik.orientation_tolerance_rad,
-        )  # fmt: skip
+        )
 
 
 @dataclass
@@ -130,10 +136,15 @@ class TcpIK:
         self.arms = [robot.arms[i] for i in (range(len(robot.arms)) if arms is None else arms)]
         self.configuration = mink.Configuration(robot.model)
         self.frame_tasks = [
-            mink.FrameTask(arm.tcp, "site", position_cost=settings.position_cost,
-                           orientation_cost=settings.orientation_cost, lm_damping=settings.damping)
+            mink.FrameTask(
+                arm.tcp,
+                "site",
+                position_cost=settings.position_cost,
+                orientation_cost=settings.orientation_cost,
+                lm_damping=settings.damping,
+            )
             for arm in self.arms
-        ]  # fmt: skip
+        ]
         self.redundant = robot.facts["dof"] >= 7
         self.tasks: list = list(self.frame_tasks)
         if not self.redundant:
@@ -178,9 +189,15 @@ class TcpIK:
         done = 0
         history = [float(pos.sum() + rot.sum())]
         while done < iterations and not ((pos < s.position_tolerance).all() and (rot < s.orientation_tolerance).all()):
-            if s.stall_iterations and len(history) > s.stall_iterations and history[-1] > 0.99 * history[-1 - s.stall_iterations]:
+            if (
+                s.stall_iterations
+                and len(history) > s.stall_iterations
+                and history[-1] > 0.99 * history[-1 - s.stall_iterations]
+            ):
                 break
-            velocity = mink.solve_ik(self.configuration, self.tasks, s.dt, s.solver, damping=s.damping, limits=self.limits)
+            velocity = mink.solve_ik(
+                self.configuration, self.tasks, s.dt, s.solver, damping=s.damping, limits=self.limits
+            )
             q = self.configuration.integrate(velocity, s.dt)
             if self.redundant and s.null_space_posture:
                 self.configuration.update(q)
@@ -193,14 +210,15 @@ class TcpIK:
         return IKResult(self.configuration.q.copy(), pos, rot, done, converged)
 
 
-def forward_tcp(robot: Robot, qpos: np.ndarray, arms: list[int] | None = None,
-                data: mujoco.MjData | None = None) -> list[np.ndarray]:  # fmt: skip
+def forward_tcp(
+    robot: Robot, qpos: np.ndarray, arms: list[int] | None = None, data: mujoco.MjData | None = None
+) -> list[np.ndarray]:
     """World 4×4 TCP pose of every arm (or of ``arms``) at ``qpos`` (``data``: scratch to reuse)."""
     data = mujoco.MjData(robot.model) if data is None else data
     data.qpos[:] = qpos
     mujoco.mj_kinematics(robot.model, data)
     out = []
-    for arm in (robot.arms if arms is None else [robot.arms[i] for i in arms]):
+    for arm in robot.arms if arms is None else [robot.arms[i] for i in arms]:
         T = np.eye(4)
         T[:3, :3] = data.site(arm.tcp).xmat.reshape(3, 3)
         T[:3, 3] = data.site(arm.tcp).xpos
@@ -279,8 +297,14 @@ class Tracking:
     cross_arm_contacts: np.ndarray  # (T,) int, contacts between arms
 
 
-def track(ik: TcpIK, targets: np.ndarray, widths: np.ndarray, start: np.ndarray | None = None,
-          start_budget: int = 0, seed: int = 0) -> Tracking:  # fmt: skip
+def track(
+    ik: TcpIK,
+    targets: np.ndarray,
+    widths: np.ndarray,
+    start: np.ndarray | None = None,
+    start_budget: int = 0,
+    seed: int = 0,
+) -> Tracking:
     """Solve frame by frame, warm-starting each frame from the previous solution.
 
     ``targets`` is (T, A, 4, 4) world TCP poses for the solver's arms and ``widths`` (T, A)
@@ -295,8 +319,14 @@ def track(ik: TcpIK, targets: np.ndarray, widths: np.ndarray, start: np.ndarray 
     q = (robot.home_qpos() if start is None else np.asarray(start, float)).copy()
     data = mujoco.MjData(robot.model)
     rng = np.random.default_rng(seed)
-    out = Tracking(np.empty((n, robot.model.nq)), np.full((n, len(ik.arms)), np.nan),
-                   np.full((n, len(ik.arms)), np.nan), np.zeros(n, int), np.zeros(n, bool), np.zeros(n, int))  # fmt: skip
+    out = Tracking(
+        np.empty((n, robot.model.nq)),
+        np.full((n, len(ik.arms)), np.nan),
+        np.full((n, len(ik.arms)), np.nan),
+        np.zeros(n, int),
+        np.zeros(n, bool),
+        np.zeros(n, int),
+    )
     fresh = True
     for t in range(n):
         if np.isfinite(targets[t]).all():

@@ -98,7 +98,9 @@ def derive_tcp(model: mujoco.MjModel, dof: int) -> tuple[list[int], list[int], i
     below = set(_subtree(model, hand)) - {hand}
     fingers = [j for j in range(model.njnt) if model.jnt_bodyid[j] in below][:2]
     if len(fingers) != 2:
-        raise InputError("menagerie", f"expected two finger joints below body {model.body(hand).name!r}, found {len(fingers)}")
+        raise InputError(
+            "menagerie", f"expected two finger joints below body {model.body(hand).name!r}, found {len(fingers)}"
+        )
     data = mujoco.MjData(model)
     for j in fingers:
         data.qpos[model.jnt_qposadr[j]] = model.jnt_range[j].mean()
@@ -121,7 +123,9 @@ def load_menagerie(name: str, root: str | Path | None = None) -> Robot:
     facts = config.robot_facts(name)
     path = menagerie_path(name, root)
     if path is None:
-        raise ConfigError("MENAGERIE_ROOT", f"no Menagerie model of {name!r} found (looked for {MENAGERIE_FILES.get(name)})")
+        raise ConfigError(
+            "MENAGERIE_ROOT", f"no Menagerie model of {name!r} found (looked for {MENAGERIE_FILES.get(name)})"
+        )
     spec = mujoco.MjSpec.from_file(str(path))
     arm_ids, finger_ids, hand, position, rotation = derive_tcp(spec.compile(), facts["dof"])
     model0 = spec.compile()
@@ -133,12 +137,18 @@ def load_menagerie(name: str, root: str | Path | None = None) -> Robot:
     names = [model.joint(j).name for j in arm_ids]
     continuous = np.array([not model.jnt_limited[j] for j in arm_ids])
     arm = Arm(
-        prefix="", joints=names, qpos=model.jnt_qposadr[arm_ids].copy(), dofs=model.jnt_dofadr[arm_ids].copy(),
-        fingers=[model.joint(j).name for j in finger_ids], finger_qpos=model.jnt_qposadr[finger_ids].copy(),
-        tcp="tcp", home=np.deg2rad(np.asarray(facts["home_deg"], float)),
+        prefix="",
+        joints=names,
+        qpos=model.jnt_qposadr[arm_ids].copy(),
+        dofs=model.jnt_dofadr[arm_ids].copy(),
+        fingers=[model.joint(j).name for j in finger_ids],
+        finger_qpos=model.jnt_qposadr[finger_ids].copy(),
+        tcp="tcp",
+        home=np.deg2rad(np.asarray(facts["home_deg"], float)),
         lower=np.where(continuous, -np.inf, model.jnt_range[arm_ids, 0]),
-        upper=np.where(continuous, np.inf, model.jnt_range[arm_ids, 1]), continuous=continuous,
-    )  # fmt: skip
+        upper=np.where(continuous, np.inf, model.jnt_range[arm_ids, 1]),
+        continuous=continuous,
+    )
     robot = Robot(name, facts, model, [arm], "menagerie", path)
     _calibrate_fingers(robot, finger_ids)
     log.info("robot %s: Menagerie model %s (tcp re-derived at the pad midpoint)", name, path)

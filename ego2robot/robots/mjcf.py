@@ -40,7 +40,9 @@ def _quat(R: np.ndarray) -> str:
     return _vec([w, x, y, z])
 
 
-def joint_origins(spec: dict[str, Any]) -> tuple[list[np.ndarray], list[np.ndarray], list[tuple[float, float]], np.ndarray]:
+def joint_origins(
+    spec: dict[str, Any],
+) -> tuple[list[np.ndarray], list[np.ndarray], list[tuple[float, float]], np.ndarray]:
     """Per joint: origin transform, axis, limits (rad); then the flange transform."""
     kin = spec["kinematics"]
     if "dh" in kin:
@@ -62,19 +64,25 @@ def joint_origins(spec: dict[str, Any]) -> tuple[list[np.ndarray], list[np.ndarr
 def _capsule(a, b, radius, rgba, name: str, collide: bool) -> str:
     if np.linalg.norm(np.asarray(b) - np.asarray(a)) < 1e-6:
         return ""
-    visual = (f'<geom name="{name}" type="capsule" fromto="{_vec([*a, *b])}" size="{radius:.4g}" '
-              f'rgba="{_vec(rgba)}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>')  # fmt: skip
+    visual = (
+        f'<geom name="{name}" type="capsule" fromto="{_vec([*a, *b])}" size="{radius:.4g}" '
+        f'rgba="{_vec(rgba)}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
+    )
     if not collide:
         return visual
-    return visual + (f'<geom name="{name}_collision" type="capsule" fromto="{_vec([*a, *b])}" size="{0.8 * radius:.4g}" '
-                     f'group="{COLLISION_GROUP}" contype="1" conaffinity="1" rgba="0 0 0 0"/>')  # fmt: skip
+    return visual + (
+        f'<geom name="{name}_collision" type="capsule" fromto="{_vec([*a, *b])}" size="{0.8 * radius:.4g}" '
+        f'group="{COLLISION_GROUP}" contype="1" conaffinity="1" rgba="0 0 0 0"/>'
+    )
 
 
 def _housing(axis, radius, rgba, name: str) -> str:
     half = 0.9 * radius
     a, b = -half * axis, half * axis
-    return (f'<geom name="{name}" type="cylinder" fromto="{_vec([*a, *b])}" size="{1.2 * radius:.4g}" '
-            f'rgba="{_vec(rgba)}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>')  # fmt: skip
+    return (
+        f'<geom name="{name}" type="cylinder" fromto="{_vec([*a, *b])}" size="{1.2 * radius:.4g}" '
+        f'rgba="{_vec(rgba)}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
+    )
 
 
 def _gripper(spec: dict[str, Any], p: str) -> str:
@@ -88,10 +96,12 @@ def _gripper(spec: dict[str, Any], p: str) -> str:
     # TCP axes in the flange frame: x = approach (flange z), z = jaw travel, y = z × x.
     R_tcp = np.stack([[0, 0, 1.0], np.cross(jaw, [0, 0, 1.0]), jaw], axis=1)
     palm_half = 0.5 * np.abs(jaw * (hi + 2 * PAD_THICKNESS + 0.01) + normal * 0.045 + np.array([0, 0, PALM_HEIGHT]))
-    palm = (f'<geom name="{p}palm" type="box" pos="0 0 {PALM_HEIGHT / 2:.4g}" size="{_vec(palm_half)}" '
-            f'rgba="{_vec(rgba)}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
-            f'<geom name="{p}palm_collision" type="box" pos="0 0 {PALM_HEIGHT / 2:.4g}" size="{_vec(0.9 * palm_half)}" '
-            f'group="{COLLISION_GROUP}" contype="1" conaffinity="1" rgba="0 0 0 0"/>')  # fmt: skip
+    palm = (
+        f'<geom name="{p}palm" type="box" pos="0 0 {PALM_HEIGHT / 2:.4g}" size="{_vec(palm_half)}" '
+        f'rgba="{_vec(rgba)}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
+        f'<geom name="{p}palm_collision" type="box" pos="0 0 {PALM_HEIGHT / 2:.4g}" size="{_vec(0.9 * palm_half)}" '
+        f'group="{COLLISION_GROUP}" contype="1" conaffinity="1" rgba="0 0 0 0"/>'
+    )
     fingers = []
     tip = offset + PAD_LENGTH / 2
     length = tip - PALM_HEIGHT
@@ -109,7 +119,7 @@ def _gripper(spec: dict[str, Any], p: str) -> str:
             f'<geom name="{p}pad_{side}" type="box" pos="{_vec(pad_centre)}" size="{_vec(pad_half)}" rgba="{_vec(pad_rgba)}" '
             f'group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
             f"</body>"
-        )  # fmt: skip
+        )
     site = f'<site name="{p}tcp" pos="0 0 {offset:.6g}" quat="{_quat(R_tcp)}" size="0.006" group="4" rgba="1 0 0 1"/>'
     return palm + "".join(fingers) + site
 
@@ -123,16 +133,22 @@ def _arm(spec: dict[str, Any], p: str, base_pos, base_quat) -> str:
     radii = radii if isinstance(radii, list) else [radii] * len(origins)
     continuous = set(spec["kinematics"].get("continuous", []))
     base_r = 1.3 * radii[0]
-    xml = [f'<body name="{p}base" pos="{_vec(base_pos)}" quat="{base_quat}">',
-           f'<geom name="{p}base" type="cylinder" fromto="0 0 0 0 0 {max(0.02, origins[0][2, 3] * 0.5):.4g}" size="{base_r:.4g}" '
-           f'rgba="{_vec(colors.get("base", colors["link"]) + [1])}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>']  # fmt: skip
+    xml = [
+        f'<body name="{p}base" pos="{_vec(base_pos)}" quat="{base_quat}">',
+        f'<geom name="{p}base" type="cylinder" fromto="0 0 0 0 0 {max(0.02, origins[0][2, 3] * 0.5):.4g}" size="{base_r:.4g}" '
+        f'rgba="{_vec(colors.get("base", colors["link"]) + [1])}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>',
+    ]
     for i, (T, axis, (lo, hi)) in enumerate(zip(origins, axes, limits), start=1):
         nxt = origins[i][:3, 3] if i < len(origins) else flange[:3, 3]
         if i == 1:  # the base pedestal up to the first joint
-            xml.append(_capsule([0, 0, 0], T[:3, 3], radii[0], colors.get("base", colors["link"]) + [1], f"{p}pedestal", False))
+            xml.append(
+                _capsule([0, 0, 0], T[:3, 3], radii[0], colors.get("base", colors["link"]) + [1], f"{p}pedestal", False)
+            )
         limited = "" if i - 1 in continuous else f' range="{lo:.6g} {hi:.6g}"'
         xml.append(f'<body name="{p}link{i}" pos="{_vec(T[:3, 3])}" quat="{_quat(T[:3, :3])}">')
-        xml.append(f'<joint name="{p}joint{i}" axis="{_vec(axis)}"{limited} limited="{"false" if i - 1 in continuous else "true"}"/>')
+        xml.append(
+            f'<joint name="{p}joint{i}" axis="{_vec(axis)}"{limited} limited="{"false" if i - 1 in continuous else "true"}"/>'
+        )
         xml.append(_housing(axis, radii[i - 1], joint_rgba, f"{p}housing{i}"))
         xml.append(_capsule([0, 0, 0], nxt, radii[i - 1], link_rgba, f"{p}link{i}", True))
     xml.append(f'<body name="{p}gripper" pos="{_vec(flange[:3, 3])}" quat="{_quat(flange[:3, :3])}">')
@@ -161,8 +177,8 @@ def build_mjcf(spec: dict[str, Any]) -> str:
             R = Rotation.from_euler("xyz", mount.get("rpy", [0, 0, 0])).as_matrix()
             bodies += _arm(spec, f"{side}/", mount["xyz"], _quat(R))
             excludes += _excludes(f"{side}/", n)
-    return f"""<mujoco model="{spec['name']}">
-  <!-- Generated by ego2robot.robots.mjcf from robots/{spec['name']}.yaml ({spec['kinematics_source']}); do not edit. -->
+    return f"""<mujoco model="{spec["name"]}">
+  <!-- Generated by ego2robot.robots.mjcf from robots/{spec["name"]}.yaml ({spec["kinematics_source"]}); do not edit. -->
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002"/>
   <visual><global offwidth="1280" offheight="960"/></visual>

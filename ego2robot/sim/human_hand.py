@@ -21,12 +21,22 @@ from scipy.optimize import least_squares
 
 # Bones as (parent, child) keypoint pairs; every bone is drawn as one capsule.
 BONES: tuple[tuple[int, int], ...] = (
-    (1, 2), (2, 3), (3, 4),
-    (5, 6), (6, 7), (7, 8),
-    (9, 10), (10, 11), (11, 12),
-    (13, 14), (14, 15), (15, 16),
-    (17, 18), (18, 19), (19, 20),
-)  # fmt: skip
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (5, 6),
+    (6, 7),
+    (7, 8),
+    (9, 10),
+    (10, 11),
+    (11, 12),
+    (13, 14),
+    (14, 15),
+    (15, 16),
+    (17, 18),
+    (18, 19),
+    (19, 20),
+)
 
 # Finger base (MCP) positions in the right-hand frame (m), spread about z (rad), phalanx
 # lengths (m) and the joint angles at full closure (rad); adult hand proportions.

@@ -27,9 +27,17 @@ HEAD_PITCH_DEG = 58.0
 SIDE_SIGN = {"right": -1.0, "left": 1.0}  # world y of the hand's own side
 # Phase durations (s) of one hand at the nominal 8 s episode; scaled to the real length.
 PHASES = (
-    ("rest", 0.40), ("reach", 1.40), ("descend", 0.60), ("close", 0.45), ("lift", 0.50),
-    ("carry", 1.30), ("place", 0.55), ("open", 0.45), ("retreat", 1.20), ("settle", 1.15),
-)  # fmt: skip
+    ("rest", 0.40),
+    ("reach", 1.40),
+    ("descend", 0.60),
+    ("close", 0.45),
+    ("lift", 0.50),
+    ("carry", 1.30),
+    ("place", 0.55),
+    ("open", 0.45),
+    ("retreat", 1.20),
+    ("settle", 1.15),
+)
 FINGER_CLEARANCE = 0.004  # gap between fingertip capsule and object face when closed (m)
 
 
@@ -282,7 +290,9 @@ def _head_camera(plan: EpisodePlan, times: np.ndarray, wrist: dict[str, np.ndarr
     wrists = np.mean([w for w in wrist.values()], axis=0)
     gaze_yaw = 0.3 * np.arctan2(wrists[:, 1], wrists[:, 0] - HEAD[0])
     yaw = gaze_yaw + np.deg2rad(3.0) * np.sin(2 * np.pi * times / 9.0 + ph[0])
-    pitch = np.deg2rad(HEAD_PITCH_DEG + 2.5 * np.sin(2 * np.pi * times / 6.5 + ph[1]) + 0.4 * np.sin(2 * np.pi * 1.3 * times + ph[2]))
+    pitch = np.deg2rad(
+        HEAD_PITCH_DEG + 2.5 * np.sin(2 * np.pi * times / 6.5 + ph[1]) + 0.4 * np.sin(2 * np.pi * 1.3 * times + ph[2])
+    )
     roll = np.deg2rad(1.5 * np.sin(2 * np.pi * times / 7.7 + ph[3]))
     position = HEAD + np.stack(
         [

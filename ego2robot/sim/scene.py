@@ -46,7 +46,7 @@ OBJECTS: tuple[SceneObject, ...] = (
     SceneObject("yellow ball", "sphere", (0.024,), (0.95, 0.80, 0.10, 1), 0.024, True, 0.048),
     SceneObject("plate", "cylinder", (0.085, 0.006), (0.93, 0.93, 0.90, 1), 0.006, False, 0.0),
     SceneObject("tray", "box", (0.09, 0.07, 0.006), (0.25, 0.25, 0.28, 1), 0.006, False, 0.0),
-)  # fmt: skip
+)
 
 
 def object_body(name: str) -> str:

@@ -53,7 +53,9 @@ def safe_id(*parts: str) -> str:
     return cleaned
 
 
-def check_shape(path: Path, key: str, shape: tuple[int, ...], expected: tuple[int | None, ...], itemsize: int = 8) -> None:
+def check_shape(
+    path: Path, key: str, shape: tuple[int, ...], expected: tuple[int | None, ...], itemsize: int = 8
+) -> None:
     """Raise an :class:`InputError` naming ``key`` when ``shape`` does not match
     ``expected`` (None = any length) or the array would be too large to load."""
     if len(shape) != len(expected) or any(e is not None and s != e for s, e in zip(shape, expected)):
@@ -78,7 +80,9 @@ def choose_camera_convention(
         z = np.concatenate([zz[np.isfinite(zz)] for zz in zs]) if zs else np.array([])
         if z.size and np.median(z) > 0:
             return T, name
-    raise InputError(path, f"no camera convention among {list(candidates)} puts the hand keypoints in front of the camera")
+    raise InputError(
+        path, f"no camera convention among {list(candidates)} puts the hand keypoints in front of the camera"
+    )
 
 
 def validate_intrinsics(path: Path, K: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -88,7 +92,9 @@ def validate_intrinsics(path: Path, K: np.ndarray, width: int, height: int) -> n
         raise InputError(path, f"intrinsics must be a finite 3x3 matrix, got shape {K.shape}")
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     if not (fx > 0 and fy > 0 and 0 < cx < width and 0 < cy < height and fx < 100 * width and fy < 100 * height):
-        raise InputError(path, f"implausible intrinsics fx={fx:g} fy={fy:g} cx={cx:g} cy={cy:g} for a {width}x{height} image")
+        raise InputError(
+            path, f"implausible intrinsics fx={fx:g} fy={fy:g} cx={cx:g} cy={cy:g} for a {width}x{height} image"
+        )
     return K
 
 
@@ -134,13 +140,17 @@ def write_episode_folder(
             video = resized(video, size)
             written = write_video(tmp / "rgb.mp4", video, meta.fps)
             if written != meta.num_frames:
-                raise InputError(meta.provenance.get("source_file", out_dir), f"decoded {written} frames, expected {meta.num_frames}")
+                raise InputError(
+                    meta.provenance.get("source_file", out_dir), f"decoded {written} frames, expected {meta.num_frames}"
+                )
         tables.write_table(tmp / "camera.parquet", tables.camera_table(T_world_cam, meta.fps))
         tables.write_table(
             tmp / "hands.parquet", tables.hands_table(keypoints_cam, valid, confidence, keypoint_confidence)
         )
         if arm_joints_cam:
-            episode_io.write_npz(tmp / episode_io.ARM_JOINTS_FILE, **{s: np.asarray(a, np.float32) for s, a in arm_joints_cam.items()})
+            episode_io.write_npz(
+                tmp / episode_io.ARM_JOINTS_FILE, **{s: np.asarray(a, np.float32) for s, a in arm_joints_cam.items()}
+            )
         episode_io.write_meta(tmp, meta)
 
 

@@ -46,9 +46,12 @@ LAYOUTS = ("<path>/<task>/<N>.hdf5 + <N>.mp4", "<path>/<part>/<task>/<N>.hdf5 + 
 _FINGERS = ("Index", "Middle", "Ring", "Little")
 JOINTS: tuple[str, ...] = (
     "Hand",
-    "ThumbKnuckle", "ThumbIntermediateBase", "ThumbIntermediateTip", "ThumbTip",
+    "ThumbKnuckle",
+    "ThumbIntermediateBase",
+    "ThumbIntermediateTip",
+    "ThumbTip",
     *[f"{f}Finger{part}" for f in _FINGERS for part in ("Knuckle", "IntermediateBase", "IntermediateTip", "Tip")],
-)  # fmt: skip
+)
 
 # The arm chain the segmenter draws (docs/visual.md): shoulder, upper arm (at the shoulder
 # joint), forearm (at the elbow), then the wrist, which is the hand's keypoint 0.
@@ -230,7 +233,9 @@ def _arms(h5: h5py.File, path: Path, n: int, sides: list[str]) -> dict[str, np.n
     for side in sides:
         names = [j for j in ARM_CHAIN if f"transforms/{side}{j}" in h5]
         if len(names) >= 2:
-            arms[side] = np.stack([_dataset(h5, path, f"transforms/{side}{j}", (n, 4, 4))[:, :3, 3] for j in names], axis=1)
+            arms[side] = np.stack(
+                [_dataset(h5, path, f"transforms/{side}{j}", (n, 4, 4))[:, :3, 3] for j in names], axis=1
+            )
     return arms
 
 
@@ -264,17 +269,41 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
     for side, points in world.items():
         keypoints_cam[side] = np.stack([transform_points(T, p) for T, p in zip(T_cam_world, points)])
         valid[side] = np.isfinite(keypoints_cam[side]).all(axis=(1, 2)) & (confidence[side][:, 0] > 0)
-    arms_cam = {side: np.stack([transform_points(T, p) for T, p in zip(T_cam_world, chain)]) for side, chain in arms_world.items()}
+    arms_cam = {
+        side: np.stack([transform_points(T, p) for T, p in zip(T_cam_world, chain)])
+        for side, chain in arms_world.items()
+    }
     meta = EpisodeMeta(
-        source=source, episode=episode, fps=fps, width=width, height=height, num_frames=n,
-        instruction=text, hands=sorted(world), K=K.tolist(), has_sensor_depth=False,
+        source=source,
+        episode=episode,
+        fps=fps,
+        width=width,
+        height=height,
+        num_frames=n,
+        instruction=text,
+        hands=sorted(world),
+        K=K.tolist(),
+        has_sensor_depth=False,
         camera_motion="source",
-        provenance={"adapter": "egodex", "source_file": str(path), "video": str(video),
-                    "frame_range": [0, n], "camera_convention": convention,
-                    "task": task_attr, "part": entry.part},
-    )  # fmt: skip
+        provenance={
+            "adapter": "egodex",
+            "source_file": str(path),
+            "video": str(video),
+            "frame_range": [0, n],
+            "camera_convention": convention,
+            "task": task_attr,
+            "part": entry.part,
+        },
+    )
     write_episode_folder(
-        out_dir, meta, video, T_world_cam, keypoints_cam, valid,
-        confidence={s: c.mean(axis=1) for s, c in confidence.items()}, keypoint_confidence=confidence,
-        max_side_px=cfg.get("max_side_px"), arm_joints_cam=arms_cam,
-    )  # fmt: skip
+        out_dir,
+        meta,
+        video,
+        T_world_cam,
+        keypoints_cam,
+        valid,
+        confidence={s: c.mean(axis=1) for s, c in confidence.items()},
+        keypoint_confidence=confidence,
+        max_side_px=cfg.get("max_side_px"),
+        arm_joints_cam=arms_cam,
+    )

@@ -179,10 +179,14 @@ def read_annotations(store: Store, end: str = "exclusive") -> list[Segment]:
             entry = json.loads(raw.decode("utf-8") if isinstance(raw, bytes) else str(raw))
             text, start, stop = str(entry["text"]), int(entry["start_idx"]), int(entry["end_idx"])
         except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
-            raise InputError(path, f"'{ANNOTATIONS}'[{index}] is not a {{text, start_idx, end_idx}} JSON object ({exc})") from exc
+            raise InputError(
+                path, f"'{ANNOTATIONS}'[{index}] is not a {{text, start_idx, end_idx}} JSON object ({exc})"
+            ) from exc
         stop += 1 if end == "inclusive" else 0
         if not 0 <= start < stop <= total:
-            raise InputError(path, f"'{ANNOTATIONS}'[{index}] spans frames [{start}, {stop}) outside [0, {total}) ({end} end_idx)")
+            raise InputError(
+                path, f"'{ANNOTATIONS}'[{index}] spans frames [{start}, {stop}) outside [0, {total}) ({end} end_idx)"
+            )
         segments.append(Segment(index, start, stop, text.strip()))
     return segments
 
@@ -295,8 +299,11 @@ def keypoint_order(path: Path, cfg: dict[str, Any], attrs: dict[str, Any]) -> tu
     for prefix, order in (("human_", "mano"), ("aria", "aria"), ("mecka", "mediapipe")):
         if embodiment.startswith(prefix):
             return order, f"embodiment {attrs['embodiment']}"
-    raise InputError(path, f"cannot tell the keypoint order of embodiment {attrs.get('embodiment')!r} without a "
-                     "schema_version; set the source's keypoint_order to mano, aria or mediapipe")  # fmt: skip
+    raise InputError(
+        path,
+        f"cannot tell the keypoint order of embodiment {attrs.get('embodiment')!r} without a "
+        "schema_version; set the source's keypoint_order to mano, aria or mediapipe",
+    )
 
 
 def to_openpose(points: np.ndarray, order: str) -> np.ndarray:
@@ -372,7 +379,9 @@ def _rescaled(path: Path, K: np.ndarray, at: tuple[int, int], size: tuple[int, i
         return K
     sx, sy = size[0] / at[0], size[1] / at[1]
     if abs(sx - sy) > 0.01 * max(sx, sy):
-        raise InputError(path, f"the frames are {size[0]}x{size[1]} but {what} is for {at[0]}x{at[1]} (another aspect ratio)")
+        raise InputError(
+            path, f"the frames are {size[0]}x{size[1]} but {what} is for {at[0]}x{at[1]} (another aspect ratio)"
+        )
     return scale_intrinsics(K, sx, sy)
 
 
@@ -395,7 +404,10 @@ def resolve_intrinsics(path: Path, attrs: dict[str, Any], size: tuple[int, int])
     if entry and isinstance(entry[1], dict) and entry[1].get("K") is not None:
         name, camera = entry
         if camera.get("rectified", True) is False:
-            raise InputError(path, f"calibration camera {name!r} declares unrectified frames (model {camera.get('model')}); a pinhole K cannot describe them")
+            raise InputError(
+                path,
+                f"calibration camera {name!r} declares unrectified frames (model {camera.get('model')}); a pinhole K cannot describe them",
+            )
         K = _pinhole(path, camera["K"], f"calibration.cameras[{name!r}].K")
         resolution = camera.get("resolution")
         if resolution is not None:
@@ -406,7 +418,10 @@ def resolve_intrinsics(path: Path, attrs: dict[str, Any], size: tuple[int, int])
         if embodiment.startswith(name):
             K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
             return _rescaled(path, K, at, size, f"the {name} constant intrinsics"), f"constants.{name}"
-    raise InputError(path, f"no intrinsics: no attribute 'intrinsics' or 'calibration', and no constants for embodiment {attrs.get('embodiment')!r}")
+    raise InputError(
+        path,
+        f"no intrinsics: no attribute 'intrinsics' or 'calibration', and no constants for embodiment {attrs.get('embodiment')!r}",
+    )
 
 
 def decode_jpeg(path: Path, data: Any, index: int) -> np.ndarray:
@@ -431,7 +446,10 @@ def _frames(path: Path, images: Any, start: int, end: int, size: tuple[int, int]
         for offset, data in enumerate(np.asarray(images[chunk : min(chunk + FRAMES_PER_READ, end)])):
             frame = decode_jpeg(path, data, chunk + offset)
             if frame.shape[1::-1] != size:
-                raise InputError(path, f"'{IMAGES}'[{chunk + offset}] is {frame.shape[1]}x{frame.shape[0]}, frame {start} is {size[0]}x{size[1]}")
+                raise InputError(
+                    path,
+                    f"'{IMAGES}'[{chunk + offset}] is {frame.shape[1]}x{frame.shape[0]}, frame {start} is {size[0]}x{size[1]}",
+                )
             yield frame
 
 
@@ -480,7 +498,10 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
     path, store, index = _locate(cfg, episode)
     segments = {s.index: s for s in _segments(path, cfg)}
     if index not in segments:
-        raise InputError(path, f"no episode {episode!r} in this store (its episodes: {[_episode_id(store, s) for s in segments.values()]})")
+        raise InputError(
+            path,
+            f"no episode {episode!r} in this store (its episodes: {[_episode_id(store, s) for s in segments.values()]})",
+        )
     segment = segments[index]
     store = open_store(path)
     attrs = store.attrs
@@ -507,22 +528,44 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
         if not ok.any():
             continue
         points = np.where(ok[:, None, None], points[frames], np.nan)
-        keypoints_cam[side] = _to_camera(T_world_cam, points) if cfg.get("keypoints_frame", "world") == "world" else points
+        keypoints_cam[side] = (
+            _to_camera(T_world_cam, points) if cfg.get("keypoints_frame", "world") == "world" else points
+        )
         present[side] = ok
     if not present:
         raise InputError(path, f"no hand keypoints in any frame of [{segment.start}, {segment.end})")
     z = np.concatenate([kp[ok][..., 2].ravel() for kp, ok in zip(keypoints_cam.values(), present.values())])
     if not np.median(z) > 0:
-        raise InputError(path, f"the hand keypoints lie behind the camera under '{HEAD_POSE}' (read as camera-to-world "
-                         "[x y z qw qx qy qz], OpenCV axes); check the quaternion order and keypoints_frame")  # fmt: skip
+        raise InputError(
+            path,
+            f"the hand keypoints lie behind the camera under '{HEAD_POSE}' (read as camera-to-world "
+            "[x y z qw qx qy qz], OpenCV axes); check the quaternion order and keypoints_frame",
+        )
     meta = EpisodeMeta(
-        source=source, episode=episode, fps=fps, width=size[0], height=size[1], num_frames=segment.end - segment.start,
-        instruction=_instruction(segment, attrs), hands=sorted(present), K=K.tolist(), camera_motion="source",
-        provenance={"adapter": "egoverse", "source_file": str(path), "frame_range": [segment.start, segment.end],
-                    "annotation_index": segment.index, "embodiment": attr_text(attrs.get("embodiment", "")),
-                    "schema_version": attr_text(attrs["schema_version"]) if attrs.get("schema_version") else None,
-                    "keypoint_order": order, "keypoint_order_from": order_why, "intrinsics_from": intrinsics_from,
-                    "declared_fps": attrs.get("fps"), "timestamps_fps": measured, "camera_convention": "opencv"},
-    )  # fmt: skip
+        source=source,
+        episode=episode,
+        fps=fps,
+        width=size[0],
+        height=size[1],
+        num_frames=segment.end - segment.start,
+        instruction=_instruction(segment, attrs),
+        hands=sorted(present),
+        K=K.tolist(),
+        camera_motion="source",
+        provenance={
+            "adapter": "egoverse",
+            "source_file": str(path),
+            "frame_range": [segment.start, segment.end],
+            "annotation_index": segment.index,
+            "embodiment": attr_text(attrs.get("embodiment", "")),
+            "schema_version": attr_text(attrs["schema_version"]) if attrs.get("schema_version") else None,
+            "keypoint_order": order,
+            "keypoint_order_from": order_why,
+            "intrinsics_from": intrinsics_from,
+            "declared_fps": attrs.get("fps"),
+            "timestamps_fps": measured,
+            "camera_convention": "opencv",
+        },
+    )
     video = _frames(path, images, segment.start, segment.end, size)
     write_episode_folder(out_dir, meta, video, T_world_cam, keypoints_cam, present, max_side_px=cfg.get("max_side_px"))

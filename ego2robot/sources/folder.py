@@ -37,8 +37,10 @@ def list_episodes(cfg: dict[str, Any]) -> list[str]:
 
 
 def episode_files(cfg: dict[str, Any]) -> dict[str, list[Path]]:
-    return {episode: [folder / name for name in episode_io.EPISODE_FILES if (folder / name).is_file()]
-            for episode, folder in _folders(cfg).items()}  # fmt: skip
+    return {
+        episode: [folder / name for name in episode_io.EPISODE_FILES if (folder / name).is_file()]
+        for episode, folder in _folders(cfg).items()
+    }
 
 
 def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) -> None:
@@ -62,6 +64,10 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
     with atomic_dir(out_dir) as tmp:
         for name in episode_io.EPISODE_FILES[1:]:
             shutil.copyfile(src / name, tmp / name)
-        meta = replace(meta, source=source, episode=episode,
-                       provenance={**meta.provenance, "adapter": "folder", "source_file": str(src)})
+        meta = replace(
+            meta,
+            source=source,
+            episode=episode,
+            provenance={**meta.provenance, "adapter": "folder", "source_file": str(src)},
+        )
         episode_io.write_meta(tmp, meta)

@@ -106,8 +106,13 @@ def generate(cfg: dict[str, Any], source: str, episode: str) -> SyntheticEpisode
         has_sensor_depth=False,
         has_ground_truth=True,
         camera_motion="source",
-        provenance={"adapter": "synthetic", "seed": int(cfg["seed"]), "kind": kind, "index": index,
-                    "frame_range": [0, num_frames]},
+        provenance={
+            "adapter": "synthetic",
+            "seed": int(cfg["seed"]),
+            "kind": kind,
+            "index": index,
+            "frame_range": [0, num_frames],
+        },
     )
     return SyntheticEpisode(meta, plan, animation, rendered, keypoints_cam)
 
@@ -133,7 +138,9 @@ def write_episode(episode: SyntheticEpisode, out_dir: str | Path) -> None:
         gt = tmp / "gt"
         gt.mkdir()
         episode_io.write_npz(gt / "arm_mask.npz", mask=episode.rendered.arm_mask)
-        episode_io.write_npz(gt / "object_mask.npz", mask=episode.rendered.object_mask, held=held_frames(episode.animation))
+        episode_io.write_npz(
+            gt / "object_mask.npz", mask=episode.rendered.object_mask, held=held_frames(episode.animation)
+        )
         episode_io.write_npz(gt / "clean_plate.npz", rgb=episode.rendered.clean_plate)
         episode_io.write_npz(
             gt / "depth.npz",

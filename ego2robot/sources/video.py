@@ -66,7 +66,9 @@ class SourceVideo:
         return frames if self.undistort is None else map(self.undistort.apply, frames)
 
 
-def open_video(cfg: dict[str, Any], path: str | Path, default_fovy_deg: float, source: str = "<video source>") -> SourceVideo:
+def open_video(
+    cfg: dict[str, Any], path: str | Path, default_fovy_deg: float, source: str = "<video source>"
+) -> SourceVideo:
     """The working-size description of one video: the long side at most ``max_side_px``
     (area filter), K from ``intrinsics`` scaled to that size, or from ``default_fovy_deg``
     (a pinhole's, or an equidistant lens's for ``distortion.model: fisheye``); with a

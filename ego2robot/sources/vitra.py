@@ -148,8 +148,10 @@ def _find(cfg: dict[str, Any], name: str) -> Annotation:
         candidates.append(Annotation(root / "annotations" / f"{name}.npy", None))
     elif len(pieces) == 2:
         dataset, stem = pieces
-        candidates += [Annotation(root / top / dataset / "episodic_annotations" / f"{stem}.npy", dataset)
-                       for top in ANNOTATION_FOLDERS]  # fmt: skip
+        candidates += [
+            Annotation(root / top / dataset / "episodic_annotations" / f"{stem}.npy", dataset)
+            for top in ANNOTATION_FOLDERS
+        ]
     hits = [a for a in candidates if a.path.is_file() and episode_id(a) == name]
     if len(hits) == 1:
         return hits[0]
@@ -205,8 +207,10 @@ def video_folder(cfg: dict[str, Any], source: str, annotation: Annotation) -> Pa
     videos = cfg.get("videos") or {}
     for kind in UNDISTORTED:
         if kind in videos:
-            raise ConfigError(f"sources.{source}.videos.{kind}",
-                              f"{kind} videos must be undistorted: name their folder in sources.{source}.undistorted_videos.{kind}")  # fmt: skip
+            raise ConfigError(
+                f"sources.{source}.videos.{kind}",
+                f"{kind} videos must be undistorted: name their folder in sources.{source}.undistorted_videos.{kind}",
+            )
     kind = annotation.kind
     if kind in UNDISTORTED:
         folder = (cfg.get("undistorted_videos") or {}).get(kind)
@@ -277,12 +281,33 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
     # Episodes that take every s-th frame of the video play at video_fps / s.
     step = float(np.median(np.diff(decode))) if n > 1 else 1.0
     meta = EpisodeMeta(
-        source=source, episode=episode, fps=video_fps / step, width=width, height=height, num_frames=n,
-        instruction=_instruction(info), hands=sorted(keypoints_cam), K=K.tolist(), camera_motion="source",
-        provenance={"adapter": "vitra", "source_file": str(path), "video": str(video),
-                    "frame_range": [int(decode[0]), int(decode[-1]) + 1], "decode_step": step,
-                    "anno_type": str(info.get("anno_type", "")), "dataset": annotation.dataset,
-                    "undistorted": annotation.dataset is not None and annotation.kind in UNDISTORTED},
-    )  # fmt: skip
-    write_episode_folder(out_dir, meta, iter_frames_at(video, decode.tolist()), invert_transform(extrinsics),
-                         keypoints_cam, valid, max_side_px=cfg.get("max_side_px"))  # fmt: skip
+        source=source,
+        episode=episode,
+        fps=video_fps / step,
+        width=width,
+        height=height,
+        num_frames=n,
+        instruction=_instruction(info),
+        hands=sorted(keypoints_cam),
+        K=K.tolist(),
+        camera_motion="source",
+        provenance={
+            "adapter": "vitra",
+            "source_file": str(path),
+            "video": str(video),
+            "frame_range": [int(decode[0]), int(decode[-1]) + 1],
+            "decode_step": step,
+            "anno_type": str(info.get("anno_type", "")),
+            "dataset": annotation.dataset,
+            "undistorted": annotation.dataset is not None and annotation.kind in UNDISTORTED,
+        },
+    )
+    write_episode_folder(
+        out_dir,
+        meta,
+        iter_frames_at(video, decode.tolist()),
+        invert_transform(extrinsics),
+        keypoints_cam,
+        valid,
+        max_side_px=cfg.get("max_side_px"),
+    )

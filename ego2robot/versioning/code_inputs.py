@@ -84,9 +84,10 @@ def _plugin_modules(root: Path) -> dict[str, frozenset[str]]:
     if not pyproject.is_file():
         return {}
     groups = tomllib.loads(pyproject.read_text()).get("project", {}).get("entry-points", {})
-    return {group: frozenset(target.split(":")[0] for target in entries.values()
-                             if target.startswith(PACKAGE + "."))
-            for group, entries in groups.items()}  # fmt: skip
+    return {
+        group: frozenset(target.split(":")[0] for target in entries.values() if target.startswith(PACKAGE + "."))
+        for group, entries in groups.items()
+    }
 
 
 PARENT = "^"  # before a package imported only for its submodules: its __init__'s module level runs, not its functions
@@ -158,16 +159,18 @@ def parse_imports(root: Path, path: Path, named: bool = True) -> ModuleImports:
         if isinstance(item, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
             by_function[item.name] = imports_in(item, skip_functions=False)
             names_by_function[item.name] = frozenset(n.id for n in ast.walk(item) if isinstance(n, ast.Name))
-    return ModuleImports(module_level=imports_in(tree, skip_functions=True), by_function=by_function,
-                         names_by_function=names_by_function)  # fmt: skip
+    return ModuleImports(
+        module_level=imports_in(tree, skip_functions=True), by_function=by_function, names_by_function=names_by_function
+    )
 
 
 def _with_parents(module: str) -> list[str]:
     """``a.b.c`` → ``^a``, ``^a.b``, ``a.b.c`` (importing a module runs its packages' module level)."""
     direct = not module.startswith(PARENT)
     parts = module.lstrip(PARENT).split(".")
-    return [PARENT + ".".join(parts[: i + 1]) for i in range(len(parts) - 1)] + [(
-        "" if direct else PARENT) + ".".join(parts)]
+    return [PARENT + ".".join(parts[: i + 1]) for i in range(len(parts) - 1)] + [
+        ("" if direct else PARENT) + ".".join(parts)
+    ]
 
 
 def closure(root: Path, entry: str, names: tuple[str, ...] | None = None) -> list[Path]:

@@ -22,8 +22,10 @@ from ego2robot.versioning.code_inputs import script_code_inputs
 
 TEMPLATE = Path("workflow/dvc.template.yaml")
 OUTPUT = Path("dvc.yaml")
-HEADER = ("# Written by `make dvc-yaml` from workflow/dvc.template.yaml (edit that file): the\n"
-          "# package files in each stage's deps are computed from the imports of its scripts.\n")  # fmt: skip
+HEADER = (
+    "# Written by `make dvc-yaml` from workflow/dvc.template.yaml (edit that file): the\n"
+    "# package files in each stage's deps are computed from the imports of its scripts.\n"
+)
 _CODE_LINE = re.compile(r"^(?P<indent>\s*)- code: \[(?P<scripts>[\w ,]*)\]\s*$")
 
 

@@ -52,11 +52,15 @@ def visual_metrics(per_episode: dict[str, dict[str, list[float]]]) -> dict[str, 
         source = key.split("/")[0]
         for name in ("iou", "psnr"):
             pooled[source][name] += [v for v in values[name] if np.isfinite(v)]
-    return {source: {"episodes": sum(k.split("/")[0] == source for k in per_episode),
-                     "frames": len(v["iou"]),
-                     "mask_iou_median": _round(np.median(v["iou"])) if v["iou"] else None,
-                     "inpaint_psnr_median": _round(np.median(v["psnr"]), 2) if v["psnr"] else None}
-            for source, v in sorted(pooled.items())}  # fmt: skip
+    return {
+        source: {
+            "episodes": sum(k.split("/")[0] == source for k in per_episode),
+            "frames": len(v["iou"]),
+            "mask_iou_median": _round(np.median(v["iou"])) if v["iou"] else None,
+            "inpaint_psnr_median": _round(np.median(v["psnr"]), 2) if v["psnr"] else None,
+        }
+        for source, v in sorted(pooled.items())
+    }
 
 
 def robot_metrics(bases: list[dict[str, Any]]) -> dict[str, Any]:
@@ -69,9 +73,12 @@ def robot_metrics(bases: list[dict[str, Any]]) -> dict[str, Any]:
     for (source, morphology), items in sorted(groups.items()):
         frs = [arm.get("fr", 0.0) for b in items for arm in b.get("arms", {}).values()]
         feasible = sum(bool(b.get("feasible")) for b in items)
-        out[source][morphology] = {"episodes": len(items), "feasible": feasible,
-                                   "feasible_share": _round(feasible / len(items)),
-                                   "arm_fr_mean": _round(np.mean(frs)) if frs else 0.0}  # fmt: skip
+        out[source][morphology] = {
+            "episodes": len(items),
+            "feasible": feasible,
+            "feasible_share": _round(feasible / len(items)),
+            "arm_fr_mean": _round(np.mean(frs)) if frs else 0.0,
+        }
     return dict(out)
 
 
@@ -83,16 +90,23 @@ def curate_metrics(reports: dict[tuple[str, str], dict[str, Any]]) -> dict[str, 
         ep, fr = rep["episodes"], rep["frames"]
         out[source][morphology] = {
             "episodes": {"total": ep["total"], "kept": ep["kept"], "removed_by_reason": ep["removed_by_reason"]},
-            "frames": {"total": fr["total"], "kept": fr["kept"], "removed_by_level": fr["removed_by_level"],
-                       "by_reason": fr["by_reason"]},
-            "yield": {"episodes": _round(ep["kept"] / ep["total"]) if ep["total"] else 0.0,
-                      "frames": _round(fr["kept"] / fr["total"]) if fr["total"] else 0.0},
-        }  # fmt: skip
+            "frames": {
+                "total": fr["total"],
+                "kept": fr["kept"],
+                "removed_by_level": fr["removed_by_level"],
+                "by_reason": fr["by_reason"],
+            },
+            "yield": {
+                "episodes": _round(ep["kept"] / ep["total"]) if ep["total"] else 0.0,
+                "frames": _round(fr["kept"] / fr["total"]) if fr["total"] else 0.0,
+            },
+        }
     return dict(out)
 
 
-def kept_vs_threshold(reports: dict[tuple[str, str], dict[str, Any]],
-                      grid: tuple[float, ...] = THRESHOLD_GRID) -> list[dict[str, Any]]:  # fmt: skip
+def kept_vs_threshold(
+    reports: dict[tuple[str, str], dict[str, Any]], grid: tuple[float, ...] = THRESHOLD_GRID
+) -> list[dict[str, Any]]:
     """The curve "episodes and frames kept if ``curation.l2.max_invalid_ratio`` were x",
     over every dataset: an episode is kept at x when its invalid-frame ratio is ≤ x and no
     reason other than the ratio removed it (the other reasons do not depend on x)."""
@@ -100,8 +114,9 @@ def kept_vs_threshold(reports: dict[tuple[str, str], dict[str, Any]],
     episodes = [e for rep in reports.values() for e in rep["per_episode"].values()]
     for x in grid:
         kept = [e for e in episodes if e["invalid_ratio"] <= x and not set(e["reasons"]) - {"invalid_ratio"}]
-        rows.append({"max_invalid_ratio": x, "kept_episodes": len(kept),
-                     "kept_frames": sum(e["valid_frames"] for e in kept)})  # fmt: skip
+        rows.append(
+            {"max_invalid_ratio": x, "kept_episodes": len(kept), "kept_frames": sum(e["valid_frames"] for e in kept)}
+        )
     return rows
 
 
@@ -112,8 +127,11 @@ def export_metrics(infos: dict[tuple[str, str], dict[str, Any]]) -> dict[str, An
     for (source, morphology), info in sorted(infos.items()):
         fps = float(info.get("fps") or 0.0)
         frames = int(info["total_frames"])
-        out[source][morphology] = {"episodes": int(info["total_episodes"]), "frames": frames,
-                                   "hours": _round(frames / fps / 3600.0, 6) if fps else 0.0}  # fmt: skip
+        out[source][morphology] = {
+            "episodes": int(info["total_episodes"]),
+            "frames": frames,
+            "hours": _round(frames / fps / 3600.0, 6) if fps else 0.0,
+        }
     return dict(out)
 
 
@@ -163,8 +181,10 @@ def collect(stage: str, root: Path) -> tuple[dict[str, Any] | None, dict[str, li
         reports = {(p.parent.parent.name, p.parent.name): _json(p) for p in sorted(data.glob("curate/*/*/report.json"))}
         return curate_metrics(reports), {"curate_kept_vs_max_invalid_ratio": kept_vs_threshold(reports)}
     if stage == "export":
-        infos = {(p.parent.parent.parent.name, p.parent.parent.name): _json(p)
-                 for p in sorted(data.glob("export/*/*/meta/info.json"))}  # fmt: skip
+        infos = {
+            (p.parent.parent.parent.name, p.parent.parent.name): _json(p)
+            for p in sorted(data.glob("export/*/*/meta/info.json"))
+        }
         return export_metrics(infos), {}
     return None, {}
 

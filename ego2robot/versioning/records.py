@@ -152,5 +152,7 @@ def stage_out_dirs(dvc_yaml: str | Path = "dvc.yaml") -> dict[str, list[str]]:
     if not path.is_file():
         return {}
     stages = (yaml.safe_load(path.read_text()) or {}).get("stages", {})
-    return {name: [next(iter(o)) if isinstance(o, dict) else o for o in stage.get("outs", [])]
-            for name, stage in stages.items()}  # fmt: skip
+    return {
+        name: [next(iter(o)) if isinstance(o, dict) else o for o in stage.get("outs", [])]
+        for name, stage in stages.items()
+    }

@@ -94,9 +94,14 @@ class FrameTracker:
             return None
         start = cv2.perspectiveTransform(points, guess).astype(np.float32)
         tracked, status, _ = cv2.calcOpticalFlowPyrLK(
-            self.grey[source], self.grey[target], points, start,
-            winSize=(s.window_px, s.window_px), maxLevel=s.pyramid_levels, flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-        )  # fmt: skip
+            self.grey[source],
+            self.grey[target],
+            points,
+            start,
+            winSize=(s.window_px, s.window_px),
+            maxLevel=s.pyramid_levels,
+            flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+        )
         keep = np.flatnonzero(status[:, 0] == 1)
         if s.drop_excluded_landings:
             px = tracked[keep, 0].round().astype(int)
@@ -106,7 +111,9 @@ class FrameTracker:
             keep = keep[~self.exclude[target][px[:, 1], px[:, 0]]]
         if len(keep) < s.min_tracks:
             return None
-        H, inliers = cv2.findHomography(points[keep], tracked[keep], cv2.RANSAC, s.ransac_px, maxIters=s.ransac_max_iters)
+        H, inliers = cv2.findHomography(
+            points[keep], tracked[keep], cv2.RANSAC, s.ransac_px, maxIters=s.ransac_max_iters
+        )
         if H is None or inliers.sum() < s.min_inliers:
             return None
         return H

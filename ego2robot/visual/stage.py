@@ -42,8 +42,13 @@ def anchor_index(length: int, anchor: str) -> int:
     return {"first": 0, "middle": length // 2, "last": length - 1}[anchor]
 
 
-def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, params: dict[str, Any],
-                     arms: dict[str, np.ndarray] | None = None, envelope: EnvelopeSettings | None = None):  # fmt: skip
+def _chunk_segmenter(
+    hands: dict[str, dict[str, np.ndarray]],
+    K: np.ndarray,
+    params: dict[str, Any],
+    arms: dict[str, np.ndarray] | None = None,
+    envelope: EnvelopeSettings | None = None,
+):
     """``segment(start, frames) -> (n, H, W) bool`` for the segmenter ``params`` names;
     ``arms`` (side → (T, k, 3) camera-frame arm chain) where the source records the arm."""
     name = params["segmenter"]
@@ -54,9 +59,15 @@ def _chunk_segmenter(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, par
 
         def segment(start: int, frames: np.ndarray) -> np.ndarray:
             end = start + len(frames)
-            return segment_arms(frames, {h: a["keypoints"][start:end] for h, a in hands.items()},
-                                {h: a["valid"][start:end] for h, a in hands.items()}, K, settings,
-                                {h: a[start:end] for h, a in (arms or {}).items()}, envelope)  # fmt: skip
+            return segment_arms(
+                frames,
+                {h: a["keypoints"][start:end] for h, a in hands.items()},
+                {h: a["valid"][start:end] for h, a in hands.items()},
+                K,
+                settings,
+                {h: a[start:end] for h, a in (arms or {}).items()},
+                envelope,
+            )
     else:
         model = plugins.make("ego2robot.segmenters", name, params.get("settings"), "masks.segmenter")
 
@@ -81,8 +92,14 @@ def hand_pixels(hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, start: i
     return out
 
 
-def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, hands: dict[str, dict[str, np.ndarray]],
-                   K: np.ndarray, params: dict[str, Any], arms: dict[str, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
+def segment_chunks(
+    chunks: Iterable[tuple[int, np.ndarray]],
+    num_frames: int,
+    hands: dict[str, dict[str, np.ndarray]],
+    K: np.ndarray,
+    params: dict[str, Any],
+    arms: dict[str, np.ndarray] | None = None,
+) -> np.ndarray:
     """Bit-packed person masks ((T, H, ⌈W/8⌉) uint8) of an episode given as its A.4 chunks
     ``(start, frames)``: each chunk segmented, the overlaps OR-merged (an OR of packed bits
     is the OR of the masks), then the A.4 post-processing. Only one chunk's frames and
@@ -94,8 +111,11 @@ def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, ha
     for start, frames in chunks:
         masks = segment(start, frames)
         if masks.shape != frames.shape[:3]:
-            raise ConfigError("masks.segmenter", f"{params['segmenter']!r} returned masks of shape {masks.shape} for "
-                              f"{len(frames)} frames of {frames.shape[1:3]}")  # fmt: skip
+            raise ConfigError(
+                "masks.segmenter",
+                f"{params['segmenter']!r} returned masks of shape {masks.shape} for "
+                f"{len(frames)} frames of {frames.shape[1:3]}",
+            )
         if bits is None:
             bits = np.zeros((num_frames, frames.shape[1], (frames.shape[2] + 7) // 8), np.uint8)
         bits[start : start + len(masks)] |= visual_io.pack(masks)
@@ -108,21 +128,33 @@ def segment_chunks(chunks: Iterable[tuple[int, np.ndarray]], num_frames: int, ha
     return bits
 
 
-def clamp_to_envelope(bits: np.ndarray, width: int, hands: dict[str, dict[str, np.ndarray]], arms: dict[str, np.ndarray],
-                      K: np.ndarray, settings: EnvelopeSettings) -> None:  # fmt: skip
+def clamp_to_envelope(
+    bits: np.ndarray,
+    width: int,
+    hands: dict[str, dict[str, np.ndarray]],
+    arms: dict[str, np.ndarray],
+    K: np.ndarray,
+    settings: EnvelopeSettings,
+) -> None:
     """The post-processed masks (bit-packed, in place) kept where the skeleton allows the
     person (:mod:`ego2robot.visual.masks.envelope`), frame by frame; a frame with neither a
     hand nor a recorded arm is left as it is."""
     height = bits.shape[1]
     for t in range(len(bits)):
-        frame = allowed((height, width), [a["keypoints"][t] for a in hands.values() if a["valid"][t]],
-                        [chain[t] for chain in arms.values()], K, settings)  # fmt: skip
+        frame = allowed(
+            (height, width),
+            [a["keypoints"][t] for a in hands.values() if a["valid"][t]],
+            [chain[t] for chain in arms.values()],
+            K,
+            settings,
+        )
         if frame is not None:
             bits[t] &= np.packbits(frame, axis=-1)
 
 
-def segment_episode(frames: np.ndarray, hands: dict[str, dict[str, np.ndarray]], K: np.ndarray,
-                    params: dict[str, Any]) -> np.ndarray:  # fmt: skip
+def segment_episode(
+    frames: np.ndarray, hands: dict[str, dict[str, np.ndarray]], K: np.ndarray, params: dict[str, Any]
+) -> np.ndarray:
     """Person masks of every frame of an in-memory video, (T, H, W) bool (see
     :func:`segment_chunks`, which :func:`run_masks` feeds from the decoder instead)."""
     ranges = chunk_ranges(len(frames), params["chunk_frames"], params["chunk_overlap_frames"])
@@ -142,12 +174,20 @@ def _matching_masks(masks_file: str | Path, meta: episode_io.EpisodeMeta) -> vis
     """The masks file of the episode ``meta`` describes, checked to be one mask per frame at its size."""
     masks = visual_io.open_masks(masks_file)
     if masks.shape != (meta.num_frames, meta.height, meta.width):
-        raise InputError(masks_file, f"masks {masks.shape} do not match the video ({meta.num_frames}, {meta.height}, {meta.width})")
+        raise InputError(
+            masks_file, f"masks {masks.shape} do not match the video ({meta.num_frames}, {meta.height}, {meta.width})"
+        )
     return masks
 
 
-def calibrated_hands(path: Path, hands: dict[str, dict[str, np.ndarray]], arms: dict[str, np.ndarray], K: np.ndarray,
-                     params: dict[str, Any], landmarker: Callable[[], Any] | None) -> tuple[dict, dict]:  # fmt: skip
+def calibrated_hands(
+    path: Path,
+    hands: dict[str, dict[str, np.ndarray]],
+    arms: dict[str, np.ndarray],
+    K: np.ndarray,
+    params: dict[str, Any],
+    landmarker: Callable[[], Any] | None,
+) -> tuple[dict, dict]:
     """A source's recorded hands (and arms) moved where the picture shows them
     (:mod:`ego2robot.visual.masks.hand_calibration`, ``masks.calibrate_recorded_hands``), from one
     pass over the episode video of the hand landmarker ``landmarker()`` makes (the workflow's
@@ -159,20 +199,25 @@ def calibrated_hands(path: Path, hands: dict[str, dict[str, np.ndarray]], arms: 
     if not settings.enabled:
         return hands, arms
     if landmarker is None:
-        raise ConfigError("masks.calibrate_recorded_hands", "needs the hand landmarker: pass run_masks(..., landmarker=...)")
+        raise ConfigError(
+            "masks.calibrate_recorded_hands", "needs the hand landmarker: pass run_masks(..., landmarker=...)"
+        )
     estimator = landmarker()
     try:
         detected = [[d.keypoints_2d for d in estimator(frame) if not d.recovered] for frame in video.iter_frames(path)]
     finally:
         estimator.close()
     hands, arms, share = calibrate(hands, arms, detected, K, settings)
-    log.info("recorded hands calibrated to the landmarker: %s of the frames from their own detection",
-             ", ".join(f"{side} {value:.0%}" for side, value in sorted(share.items())))  # fmt: skip
+    log.info(
+        "recorded hands calibrated to the landmarker: %s of the frames from their own detection",
+        ", ".join(f"{side} {value:.0%}" for side, value in sorted(share.items())),
+    )
     return hands, arms
 
 
-def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, Any],
-              landmarker: Callable[[], Any] | None = None) -> visual_io.PackedMasks:  # fmt: skip
+def run_masks(
+    episode_dir: str | Path, out_file: str | Path, params: dict[str, Any], landmarker: Callable[[], Any] | None = None
+) -> visual_io.PackedMasks:
     """Rule ``masks``: the episode is decoded once, chunk by chunk (A.4's 400-frame chunks);
     a source's recorded hands are first calibrated to the picture with the hand landmarker
     ``landmarker()`` makes (:func:`calibrated_hands`)."""
@@ -202,13 +247,22 @@ def run_masks(episode_dir: str | Path, out_file: str | Path, params: dict[str, A
     masks = visual_io.PackedMasks(bits, meta.width)
     visual_io.write_mask_bits(out_file, bits, meta.width)
     area = np.bitwise_count(bits.reshape(len(bits), -1)).sum() / max(bits.shape[0] * bits.shape[1] * meta.width, 1)
-    log.info("masks: %d frames, mean area %.2f %%, %.2f s/frame", len(masks), 100 * area,
-             (time.perf_counter() - start) / max(len(masks), 1))  # fmt: skip
+    log.info(
+        "masks: %d frames, mean area %.2f %%, %.2f s/frame",
+        len(masks),
+        100 * area,
+        (time.perf_counter() - start) / max(len(masks), 1),
+    )
     return masks
 
 
-def inpaint_frames(frames: np.ndarray, masks: np.ndarray, params: dict[str, Any],
-                   targets: range | None = None, sources: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def inpaint_frames(
+    frames: np.ndarray,
+    masks: np.ndarray,
+    params: dict[str, Any],
+    targets: range | None = None,
+    sources: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """(filled frames, fill regions) by the inpainter ``params['method']`` names; only the
     frames in ``targets`` (default all) are filled, the others serve as sources. The
     built-in copies only from the frames ``sources`` allows (default: :func:`person_free`)."""
@@ -242,8 +296,13 @@ def inpaint_blocks(num_frames: int, block: int, context: int) -> list[tuple[rang
     return out
 
 
-def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str | Path, params: dict[str, Any],
-                adjacent: dict[str, list[dict[str, str]]] | None = None) -> None:  # fmt: skip
+def run_inpaint(
+    episode_dir: str | Path,
+    masks_file: str | Path,
+    out_file: str | Path,
+    params: dict[str, Any],
+    adjacent: dict[str, list[dict[str, str]]] | None = None,
+) -> None:
     """Rule ``inpaint``: blocks of ``block_frames`` targets, each with the context frames the
     inpainter reads either side, so memory follows the block, not the episode. For the
     built-in this gives exactly the whole-episode result: a target only reads frames within
@@ -262,15 +321,23 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
     masks = _matching_masks(masks_file, meta)
     context = inpaint_context_frames(params)
     # the built-in's settings typed once for the job, passed to every block
-    builtin = BuiltinInpainterSettings.from_params(params["settings"]["builtin"]) if params["method"] == "builtin" else None
+    builtin = (
+        BuiltinInpainterSettings.from_params(params["settings"]["builtin"]) if params["method"] == "builtin" else None
+    )
     before = adjacent_frames(meta, (adjacent or {}).get("before", []), "before", context)
     after = adjacent_frames(meta, (adjacent or {}).get("after", []), "after", context)
     if len(before.frames) or len(after.frames):
-        log.info("inpaint: %d frames of the episodes before and %d after are sources too", len(before.frames), len(after.frames))
+        log.info(
+            "inpaint: %d frames of the episodes before and %d after are sources too",
+            len(before.frames),
+            len(after.frames),
+        )
     lead, total = len(before.frames), len(before.frames) + meta.num_frames + len(after.frames)
     # Blocks of the episode's own frames, in the coordinates of the extended video.
-    blocks = [(range(lead + t.start, lead + t.stop), (max(0, lead + t.start - context), min(total, lead + t.stop + context)))
-              for t, _ in inpaint_blocks(meta.num_frames, int(params["block_frames"]), context)]  # fmt: skip
+    blocks = [
+        (range(lead + t.start, lead + t.stop), (max(0, lead + t.start - context), min(total, lead + t.stop + context)))
+        for t, _ in inpaint_blocks(meta.num_frames, int(params["block_frames"]), context)
+    ]
     # Which frames may be copied from, decided once per frame (every frame on rendered pixels,
     # where the prior cannot tell: person_prior.synthetic_pixels).
     free = _SourceFrames(builtin, check_person=not synthetic_pixels(meta.provenance))
@@ -278,13 +345,16 @@ def run_inpaint(episode_dir: str | Path, masks_file: str | Path, out_file: str |
     pixels: list[np.ndarray] = []
     own = video.iter_chunks(path, [(max(0, w0 - lead), min(meta.num_frames, w1 - lead)) for _, (w0, w1) in blocks])
     key = None  # the built-in's spatial fill carried on from block to block (frame index in the extended video)
-    for (targets, (w0, w1)), (_, own_frames) in progress(zip(blocks, own), total=len(blocks), desc="inpaint", unit="block"):
+    for (targets, (w0, w1)), (_, own_frames) in progress(
+        zip(blocks, own), total=len(blocks), desc="inpaint", unit="block"
+    ):
         o0, o1 = max(0, w0 - lead), min(meta.num_frames, w1 - lead)
         if len(own_frames) != o1 - o0:
             raise InputError(path, f"decoded {o0 + len(own_frames)} frames, episode.json says {meta.num_frames}")
         frames = np.concatenate([before.frames[w0:], own_frames, after.frames[: max(0, w1 - lead - meta.num_frames)]])
-        window_masks = np.concatenate([before.masks[w0:], masks.frames(o0, o1),
-                                       after.masks[: max(0, w1 - lead - meta.num_frames)]])  # fmt: skip
+        window_masks = np.concatenate(
+            [before.masks[w0:], masks.frames(o0, o1), after.masks[: max(0, w1 - lead - meta.num_frames)]]
+        )
         local = range(targets.start - w0, targets.stop - w0)
         sources = free(w0, frames, window_masks)
         if builtin is not None:
@@ -305,8 +375,9 @@ class AdjacentFrames(NamedTuple):
     masks: np.ndarray  # (n, H, W) bool
 
 
-def adjacent_frames(meta: episode_io.EpisodeMeta, episodes: list[dict[str, str]], side: str,
-                    reach: int) -> AdjacentFrames:  # fmt: skip
+def adjacent_frames(
+    meta: episode_io.EpisodeMeta, episodes: list[dict[str, str]], side: str, reach: int
+) -> AdjacentFrames:
     """The last (``side="before"``) or first (``"after"``) ``reach`` frames of the episodes
     next to ``meta``'s, nearest first in ``episodes`` (each ``{"episode": folder, "masks":
     masks.npz}``), in video order. An episode is taken only while it is cut from the same
@@ -328,8 +399,11 @@ def adjacent_frames(meta: episode_io.EpisodeMeta, episodes: list[dict[str, str]]
         folder = Path(entry["episode"])
         other = episode_io.read_meta(folder)
         other_range = other.provenance.get("frame_range")
-        same = (other.provenance.get("source_file") == meta.provenance.get("source_file")
-                and (other.height, other.width) == size and other_range is not None)  # fmt: skip
+        same = (
+            other.provenance.get("source_file") == meta.provenance.get("source_file")
+            and (other.height, other.width) == size
+            and other_range is not None
+        )
         if not same or int(other_range[1] if side == "before" else other_range[0]) != edge:
             log.info("inpaint: %s is not cut next to this episode from the same video; not a source", folder)
             break
@@ -339,7 +413,9 @@ def adjacent_frames(meta: episode_io.EpisodeMeta, episodes: list[dict[str, str]]
         other_masks = _matching_masks(entry["masks"], other)
         _, frames = next(video.iter_chunks(_video_matches(folder, other), [(first, first + take)]))
         if len(frames) != take:
-            raise InputError(folder / "rgb.mp4", f"decoded {first + len(frames)} frames, episode.json says {other.num_frames}")
+            raise InputError(
+                folder / "rgb.mp4", f"decoded {first + len(frames)} frames, episode.json says {other.num_frames}"
+            )
         parts.append(AdjacentFrames(frames, other_masks.frames(first, first + take)))
         held += take
     if not parts:
@@ -348,8 +424,15 @@ def adjacent_frames(meta: episode_io.EpisodeMeta, episodes: list[dict[str, str]]
     return AdjacentFrames(np.concatenate([p.frames for p in ordered]), np.concatenate([p.masks for p in ordered]))
 
 
-def _builtin_block(frames: np.ndarray, masks: np.ndarray, settings: BuiltinInpainterSettings, targets: range, sources: np.ndarray,
-                   start: int, key: SpatialKey | None) -> tuple[np.ndarray, np.ndarray, SpatialKey | None]:  # fmt: skip
+def _builtin_block(
+    frames: np.ndarray,
+    masks: np.ndarray,
+    settings: BuiltinInpainterSettings,
+    targets: range,
+    sources: np.ndarray,
+    start: int,
+    key: SpatialKey | None,
+) -> tuple[np.ndarray, np.ndarray, SpatialKey | None]:
     """One block of the built-in fill, whose frames start at frame ``start`` of the video
     :func:`run_inpaint` fills (the episode, extended by any adjacent episodes' frames); ``key``
     (indices in that video) is the spatial fill carried in from the block before, and the one to
@@ -413,8 +496,13 @@ def support_plane(gripper_file: str | Path, world_up: np.ndarray) -> tuple[np.nd
     return depth_lib.fit_support_plane(events, world_up)
 
 
-def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str | Path, out_file: str | Path,
-              params: depth_lib.DepthSettings | dict[str, Any]) -> visual_io.SceneDepth:  # fmt: skip
+def run_depth(
+    episode_dir: str | Path,
+    gripper_file: str | Path,
+    masks_file: str | Path,
+    out_file: str | Path,
+    params: depth_lib.DepthSettings | dict[str, Any],
+) -> visual_io.SceneDepth:
     """Sensor depth when the episode has it (and ``use_sensor_depth``), else the estimator."""
     params = params if isinstance(params, depth_lib.DepthSettings) else depth_lib.DepthSettings.from_params(params)
     episode_dir = Path(episode_dir)
@@ -422,7 +510,10 @@ def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str
     if meta.has_sensor_depth and params.use_sensor_depth:
         sensor = episode_io.read_npz(episode_dir / SENSOR_DEPTH_FILE)
         if "depth" not in sensor or sensor["depth"].shape != (meta.num_frames, meta.height, meta.width):
-            raise InputError(episode_dir / SENSOR_DEPTH_FILE, f"expected depth ({meta.num_frames}, {meta.height}, {meta.width}) in metres")
+            raise InputError(
+                episode_dir / SENSOR_DEPTH_FILE,
+                f"expected depth ({meta.num_frames}, {meta.height}, {meta.width}) in metres",
+            )
         result = visual_io.SceneDepth("sensor", depth=np.where(sensor["depth"] > 0, sensor["depth"], np.inf))
         visual_io.write_depth(out_file, result)
         return result
@@ -430,7 +521,11 @@ def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str
     plane = support_plane(gripper_file, up)
     name = params.estimator
     if name == "builtin":
-        result = visual_io.SceneDepth("none") if plane is None else visual_io.SceneDepth("plane", normal=plane[0], offset=plane[1])
+        result = (
+            visual_io.SceneDepth("none")
+            if plane is None
+            else visual_io.SceneDepth("plane", normal=plane[0], offset=plane[1])
+        )
         if plane is None:
             log.warning("depth: no valid gripper pose to fit a support plane; nothing will occlude the gripper")
         visual_io.write_depth(out_file, result)
@@ -444,7 +539,10 @@ def run_depth(episode_dir: str | Path, gripper_file: str | Path, masks_file: str
         estimate = np.asarray(model(frame), np.float32)
         if getattr(model, "relative", True):
             if plane is None:
-                raise InputError(gripper_file, "a relative depth model needs a support plane to scale it, and no gripper pose is valid")
+                raise InputError(
+                    gripper_file,
+                    "a relative depth model needs a support plane to scale it, and no gripper pose is valid",
+                )
             reference = plane_depth(plane[0], plane[1], meta.intrinsics, T_world_cam[t], meta.width, meta.height)
             if getattr(model, "disparity", False):
                 estimate = depth_lib.align_disparity_to_plane(estimate, reference, masks[t])

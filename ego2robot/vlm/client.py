@@ -116,7 +116,10 @@ def video_part(frames: Sequence[np.ndarray], quality: int = 85) -> dict[str, Any
     """Frames as one ``video_url`` content part: a ``data:video/jpeg;base64,`` URL of the
     frames' base64 JPEGs joined by commas, the form vLLM's OpenAI-compatible server reads
     as a video of those frames (Qwen VL then sees them with its temporal encoding)."""
-    return {"type": "video_url", "video_url": {"url": "data:video/jpeg;base64," + ",".join(jpeg_base64(f, quality) for f in frames)}}
+    return {
+        "type": "video_url",
+        "video_url": {"url": "data:video/jpeg;base64," + ",".join(jpeg_base64(f, quality) for f in frames)},
+    }
 
 
 def fill_prompt(template: str, **values: Any) -> str:
@@ -129,8 +132,12 @@ def fill_prompt(template: str, **values: Any) -> str:
 class ChatClient:
     """Chat completions against ``settings.endpoint`` with retries (see the module docstring)."""
 
-    def __init__(self, settings: ChatSettings, session: requests.Session | None = None,
-                 sleep: Callable[[float], None] = time.sleep) -> None:  # fmt: skip
+    def __init__(
+        self,
+        settings: ChatSettings,
+        session: requests.Session | None = None,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
         if not settings.endpoint:
             raise ConfigError("vlm.endpoint", "no VLM endpoint configured (an OpenAI-compatible base URL)")
         self.settings = settings
@@ -151,10 +158,15 @@ class ChatClient:
             content.append(video_part(images))
         else:
             content.extend(image_part(im) for im in images)
-        body = {"model": self.settings.model, "messages": [{"role": "user", "content": content}],
-                "temperature": self.settings.temperature, "max_tokens": self.settings.max_tokens}  # fmt: skip
-        response = self.session.post(f"{self.endpoint}/chat/completions", json=body, headers=self._headers(),
-                                     timeout=self.settings.timeout_s)  # fmt: skip
+        body = {
+            "model": self.settings.model,
+            "messages": [{"role": "user", "content": content}],
+            "temperature": self.settings.temperature,
+            "max_tokens": self.settings.max_tokens,
+        }
+        response = self.session.post(
+            f"{self.endpoint}/chat/completions", json=body, headers=self._headers(), timeout=self.settings.timeout_s
+        )
         if response.status_code == 429 or response.status_code >= 500:
             raise _Retryable(f"HTTP {response.status_code}")
         if response.status_code >= 400:

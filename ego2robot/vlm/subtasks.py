@@ -102,7 +102,9 @@ def subtasks_from_answer(text: str, duration_s: float, min_subtask_s: float = 1.
     return subtasks
 
 
-def merge_clips(clips: list[tuple[float, list[Subtask]]], min_subtask_s: float = 1.0, join_gap_s: float = 0.5) -> list[Subtask]:
+def merge_clips(
+    clips: list[tuple[float, list[Subtask]]], min_subtask_s: float = 1.0, join_gap_s: float = 0.5
+) -> list[Subtask]:
     """One timeline from per-clip subtasks (clip start, clip-relative subtasks).
 
     A subtask cut by a clip boundary comes back as two with the same description, one
@@ -111,7 +113,11 @@ def merge_clips(clips: list[tuple[float, list[Subtask]]], min_subtask_s: float =
     absolute = [Subtask(t.description, start + t.start_s, start + t.end_s) for start, tasks in clips for t in tasks]
     merged: list[Subtask] = []
     for task in _clean(absolute, 0.0):
-        if merged and task.description.lower() == merged[-1].description.lower() and task.start_s - merged[-1].end_s <= join_gap_s:
+        if (
+            merged
+            and task.description.lower() == merged[-1].description.lower()
+            and task.start_s - merged[-1].end_s <= join_gap_s
+        ):
             merged[-1] = Subtask(merged[-1].description, merged[-1].start_s, task.end_s)
         else:
             merged.append(task)

@@ -83,12 +83,29 @@ DEFAULT_FEATURES: dict[str, dict[str, Any]] = {
     "task_index": {"dtype": "int64", "shape": [1], "names": None},
 }
 #: the keys of info.json that the writer fills (extra_info must not shadow them)
-INFO_KEYS = ("codebase_version", "robot_type", "total_episodes", "total_frames", "total_tasks", "chunks_size",
-             "data_files_size_in_mb", "video_files_size_in_mb", "fps", "splits", "data_path", "video_path",
-             "features")  # fmt: skip
+INFO_KEYS = (
+    "codebase_version",
+    "robot_type",
+    "total_episodes",
+    "total_frames",
+    "total_tasks",
+    "chunks_size",
+    "data_files_size_in_mb",
+    "video_files_size_in_mb",
+    "fps",
+    "splits",
+    "data_path",
+    "video_path",
+    "features",
+)
 
-ARROW_TYPES = {"float32": pa.float32(), "float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_(),
-                "string": pa.string()}  # fmt: skip
+ARROW_TYPES = {
+    "float32": pa.float32(),
+    "float64": pa.float64(),
+    "int64": pa.int64(),
+    "bool": pa.bool_(),
+    "string": pa.string(),
+}
 #: VideoSettings.codec -> (PyAV encoder, the codec name lerobot's get_video_info records)
 ENCODERS = {"av1": ("libsvtav1", "av1"), "h264": ("libx264", "h264")}
 
@@ -163,19 +180,32 @@ def fps_value(rate: Fraction) -> int | float:
     return int(rate) if rate.denominator == 1 else float(rate)
 
 
-def feature_info(features: dict[str, FeatureSpec], video_key: str, width: int, height: int, rate: Fraction,
-                  video: VideoSettings) -> dict[str, Any]:  # fmt: skip
+def feature_info(
+    features: dict[str, FeatureSpec], video_key: str, width: int, height: int, rate: Fraction, video: VideoSettings
+) -> dict[str, Any]:
     video_info = {
-        "video.height": height, "video.width": width, "video.codec": ENCODERS[video.codec][1],
-        "video.pix_fmt": video.pix_fmt, "video.is_depth_map": False, "video.fps": fps_value(rate),
-        "video.channels": 3, "has_audio": False,
-    }  # fmt: skip
+        "video.height": height,
+        "video.width": width,
+        "video.codec": ENCODERS[video.codec][1],
+        "video.pix_fmt": video.pix_fmt,
+        "video.is_depth_map": False,
+        "video.fps": fps_value(rate),
+        "video.channels": 3,
+        "has_audio": False,
+    }
     out: dict[str, Any] = {
-        video_key: {"dtype": "video", "shape": [height, width, 3], "names": ["height", "width", "channels"],
-                    "info": video_info},  # fmt: skip
+        video_key: {
+            "dtype": "video",
+            "shape": [height, width, 3],
+            "names": ["height", "width", "channels"],
+            "info": video_info,
+        },
     }
     for key, spec in features.items():
-        out[key] = {"dtype": spec.dtype, "shape": list(spec.shape),
-                    "names": list(spec.names) if spec.names is not None else None}  # fmt: skip
+        out[key] = {
+            "dtype": spec.dtype,
+            "shape": list(spec.shape),
+            "names": list(spec.names) if spec.names is not None else None,
+        }
     out.update({key: dict(ft) for key, ft in DEFAULT_FEATURES.items()})
     return out

@@ -152,33 +152,57 @@ def tasks_table(tasks: dict[str, int]) -> pa.Table:
     """meta/tasks.parquet as pandas writes ``DataFrame({"task_index": ...}, index=tasks)``."""
     pandas_meta = {
         "index_columns": ["__index_level_0__"],
-        "column_indexes": [{"name": None, "field_name": None, "pandas_type": "unicode", "numpy_type": "object",
-                            "metadata": {"encoding": "UTF-8"}}],  # fmt: skip
+        "column_indexes": [
+            {
+                "name": None,
+                "field_name": None,
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": {"encoding": "UTF-8"},
+            }
+        ],
         "columns": [
-            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64",
-             "metadata": None},  # fmt: skip
-            {"name": None, "field_name": "__index_level_0__", "pandas_type": "unicode", "numpy_type": "object",
-             "metadata": None},  # fmt: skip
+            {
+                "name": "task_index",
+                "field_name": "task_index",
+                "pandas_type": "int64",
+                "numpy_type": "int64",
+                "metadata": None,
+            },
+            {
+                "name": None,
+                "field_name": "__index_level_0__",
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": None,
+            },
         ],
         "attributes": {},
         "creator": {"library": "pyarrow", "version": pa.__version__},
         "pandas_version": "2.2.3",
     }
-    schema = pa.schema([pa.field("task_index", pa.int64()), pa.field("__index_level_0__", pa.string())],
-                       metadata={b"pandas": json.dumps(pandas_meta).encode()})  # fmt: skip
+    schema = pa.schema(
+        [pa.field("task_index", pa.int64()), pa.field("__index_level_0__", pa.string())],
+        metadata={b"pandas": json.dumps(pandas_meta).encode()},
+    )
     return pa.table({"task_index": list(tasks.values()), "__index_level_0__": list(tasks)}, schema=schema)
 
 
-def write_episodes(root: Path, rows: list[dict[str, Any]], video_key: str, limit_mb: float,
-                    chunks_size: int) -> None:  # fmt: skip
+def write_episodes(root: Path, rows: list[dict[str, Any]], video_key: str, limit_mb: float, chunks_size: int) -> None:
     """meta/episodes/chunk-CCC/file-FFF.parquet, split so a file stays under ``limit_mb``."""
-    base = [pa.field("episode_index", pa.int64()), pa.field("tasks", pa.list_(pa.string())),
-            pa.field("length", pa.int64()), pa.field("data/chunk_index", pa.int64()),
-            pa.field("data/file_index", pa.int64()), pa.field("dataset_from_index", pa.int64()),
-            pa.field("dataset_to_index", pa.int64()), pa.field(f"videos/{video_key}/chunk_index", pa.int64()),
-            pa.field(f"videos/{video_key}/file_index", pa.int64()),
-            pa.field(f"videos/{video_key}/from_timestamp", pa.float64()),
-            pa.field(f"videos/{video_key}/to_timestamp", pa.float64())]  # fmt: skip
+    base = [
+        pa.field("episode_index", pa.int64()),
+        pa.field("tasks", pa.list_(pa.string())),
+        pa.field("length", pa.int64()),
+        pa.field("data/chunk_index", pa.int64()),
+        pa.field("data/file_index", pa.int64()),
+        pa.field("dataset_from_index", pa.int64()),
+        pa.field("dataset_to_index", pa.int64()),
+        pa.field(f"videos/{video_key}/chunk_index", pa.int64()),
+        pa.field(f"videos/{video_key}/file_index", pa.int64()),
+        pa.field(f"videos/{video_key}/from_timestamp", pa.float64()),
+        pa.field(f"videos/{video_key}/to_timestamp", pa.float64()),
+    ]
     tail = [pa.field("meta/episodes/chunk_index", pa.int64()), pa.field("meta/episodes/file_index", pa.int64())]
     if not rows:
         path = root / EPISODES_PATH.format(chunk_index=0, file_index=0)

@@ -18,8 +18,15 @@ from ego2robot.export.lerobot.layout import ENCODERS, VIDEO_PATH, VideoSettings,
 from ego2robot.io.video import X264_PARAMS, yuv420p_frame
 
 
-def encode_episode(path: Path, frames: Iterable[np.ndarray], rate: Fraction, width: int, height: int,
-                    settings: VideoSettings, where: str) -> tuple[int, np.ndarray]:  # fmt: skip
+def encode_episode(
+    path: Path,
+    frames: Iterable[np.ndarray],
+    rate: Fraction,
+    width: int,
+    height: int,
+    settings: VideoSettings,
+    where: str,
+) -> tuple[int, np.ndarray]:
     """Encode one episode to ``path`` (pts = frame number, time base 1 / rate).
 
     Returns the frame count and the (3, 256) per-channel histogram of all its frames.
@@ -80,8 +87,9 @@ class VideoFiles:
             self.close()
             self.chunk_index, self.file_index = advance(self.chunk_index, self.file_index, self.chunks_size)
         if self.container is None:
-            path = self.root / VIDEO_PATH.format(video_key=self.video_key, chunk_index=self.chunk_index,
-                                                 file_index=self.file_index)  # fmt: skip
+            path = self.root / VIDEO_PATH.format(
+                video_key=self.video_key, chunk_index=self.chunk_index, file_index=self.file_index
+            )
             path.parent.mkdir(parents=True, exist_ok=True)
             self.container = av.open(str(path), mode="w", format="mp4", options={"movflags": "faststart"})
             self.stream, self.position, self.size_mb = None, 0, 0.0

@@ -143,12 +143,18 @@ def write_dataset(
                     episode_stats.setdefault(key, []).append(value)
 
                 row: dict[str, Any] = {
-                    "episode_index": episode_index, "tasks": [ep.task], "length": count,
-                    "data/chunk_index": chunk_d, "data/file_index": file_d,
-                    "dataset_from_index": total_frames, "dataset_to_index": total_frames + count,
-                    f"videos/{video_key}/chunk_index": chunk_v, f"videos/{video_key}/file_index": file_v,
-                    f"videos/{video_key}/from_timestamp": from_ts, f"videos/{video_key}/to_timestamp": to_ts,
-                }  # fmt: skip
+                    "episode_index": episode_index,
+                    "tasks": [ep.task],
+                    "length": count,
+                    "data/chunk_index": chunk_d,
+                    "data/file_index": file_d,
+                    "dataset_from_index": total_frames,
+                    "dataset_to_index": total_frames + count,
+                    f"videos/{video_key}/chunk_index": chunk_v,
+                    f"videos/{video_key}/file_index": file_v,
+                    f"videos/{video_key}/from_timestamp": from_ts,
+                    f"videos/{video_key}/to_timestamp": to_ts,
+                }
                 row.update(metadata)
                 for key, value in stats.items():
                     row.update({f"stats/{key}/{name}": v.tolist() for name, v in value.items()})

@@ -74,8 +74,14 @@ def border_exit(start: np.ndarray, d: np.ndarray, shape: tuple[int, int]) -> np.
     return np.clip(start + step * d, 0, [w - 1, h - 1])
 
 
-def entry_on_shoulder_side(entry: np.ndarray, wrists_uv: np.ndarray, wrists: np.ndarray, K: np.ndarray, side: str,
-                           cfg: BuiltinSegmenterSettings) -> bool:  # fmt: skip
+def entry_on_shoulder_side(
+    entry: np.ndarray,
+    wrists_uv: np.ndarray,
+    wrists: np.ndarray,
+    K: np.ndarray,
+    side: str,
+    cfg: BuiltinSegmenterSettings,
+) -> bool:
     """Whether the episode's entry point lies within 90° of the shoulder's direction as
     seen from the median wrist (True when that direction is unknown)."""
     toward = shoulder_direction(np.nanmedian(wrists, axis=0), K, side, cfg)
@@ -94,8 +100,15 @@ def entry_agrees(entry: np.ndarray, wrist_uv: np.ndarray, toward: np.ndarray | N
     return float(along @ toward) / length >= float(np.cos(np.deg2rad(max_angle_deg)))
 
 
-def forearm_exit(uv: np.ndarray, wrist: np.ndarray, K: np.ndarray, side: str, shape: tuple[int, int],
-                 cfg: BuiltinSegmenterSettings, min_axis_px: float = 3.0) -> np.ndarray | None:  # fmt: skip
+def forearm_exit(
+    uv: np.ndarray,
+    wrist: np.ndarray,
+    K: np.ndarray,
+    side: str,
+    shape: tuple[int, int],
+    cfg: BuiltinSegmenterSettings,
+    min_axis_px: float = 3.0,
+) -> np.ndarray | None:
     """Where the forearm leaves the image, from one frame's projected keypoints ``uv``
     (21, 2) and 3-D wrist: along the hand's axis (middle knuckle → wrist) continued past the
     wrist when that points within 90° of the shoulder's direction (a straight wrist),
@@ -120,7 +133,9 @@ def forearm_exit(uv: np.ndarray, wrist: np.ndarray, K: np.ndarray, side: str, sh
 FOREARM_DIRECTIONS = 36  # candidate forearm directions scored per frame, every 10°
 FOREARM_SAMPLES = (12, 5)  # points per strip: along the forearm, across it
 STRIP_PARTS = 3  # pieces along a strip, each of which must have the hand's colour
-SCENE_DISTANCE_M = 0.2  # pixels farther than this from every wrist (at its depth) stand for the scene in the skin models
+SCENE_DISTANCE_M = (
+    0.2  # pixels farther than this from every wrist (at its depth) stand for the scene in the skin models
+)
 
 
 def skin_bins(cfg: BuiltinSegmenterSettings) -> int:
@@ -138,8 +153,9 @@ def clear_wrist(far: np.ndarray, wrist_uv: np.ndarray, f: float, wrist_z: float)
     cv2.circle(far, pixel(wrist_uv, far.shape), int(round(max(f * SCENE_DISTANCE_M / wrist_z, 4.0))), 0, -1)
 
 
-def hand_colour_posterior(index: np.ndarray, hull: np.ndarray, wrist_uv: np.ndarray, f: float, wrist_z: float,
-                          bins: int) -> np.ndarray | None:  # fmt: skip
+def hand_colour_posterior(
+    index: np.ndarray, hull: np.ndarray, wrist_uv: np.ndarray, f: float, wrist_z: float, bins: int
+) -> np.ndarray | None:
     """(h, w) float P(the hand's colour | pixel colour) in one frame, given its pixels' colour
     bins ``index`` (:func:`~ego2robot.visual.masks.colour.colour_index` at ``bins``): a colour
     model (:func:`~ego2robot.visual.masks.colour.colour_posterior`) of the pixels inside the
@@ -173,13 +189,17 @@ def strip_score(posterior: np.ndarray, start: np.ndarray, d: np.ndarray, length:
         return float("nan")
     values = np.zeros(x.shape)
     values[inside] = posterior[np.round(y[inside]).astype(int), np.round(x[inside]).astype(int)]
-    means = [values[part][inside[part]].mean() for part in np.array_split(np.arange(n_along), STRIP_PARTS)
-             if inside[part].any()]  # fmt: skip
+    means = [
+        values[part][inside[part]].mean()
+        for part in np.array_split(np.arange(n_along), STRIP_PARTS)
+        if inside[part].any()
+    ]
     return float(min(means))
 
 
-def forearm_exit_by_colour(posterior: np.ndarray, uv: np.ndarray, wrist_z: float, entry: np.ndarray, f: float,
-                           cfg: BuiltinSegmenterSettings) -> np.ndarray | None:  # fmt: skip
+def forearm_exit_by_colour(
+    posterior: np.ndarray, uv: np.ndarray, wrist_z: float, entry: np.ndarray, f: float, cfg: BuiltinSegmenterSettings
+) -> np.ndarray | None:
     """Where one frame's forearm leaves the image judged by its pixels: of
     ``FOREARM_DIRECTIONS`` directions from the wrist pixel (the half-plane facing away from
     the fingers: the forearm continues the hand, it does not run back over it), the one whose
@@ -275,9 +295,9 @@ def spatial_priors(
         # for the whole episode or for the frames where the entry is off the shoulder's side.
         per_frame = not entry_on_shoulder_side(episode_entry, uv[ok, WRIST], kp[ok, WRIST], K, side, cfg)
         for t in np.flatnonzero(ok):
-            off_side = per_frame or not entry_agrees(episode_entry, uv[t, WRIST],
-                                                     shoulder_direction(kp[t, WRIST], K, side, cfg),
-                                                     cfg.entry_max_angle_deg)  # fmt: skip
+            off_side = per_frame or not entry_agrees(
+                episode_entry, uv[t, WRIST], shoulder_direction(kp[t, WRIST], K, side, cfg), cfg.entry_max_angle_deg
+            )
             exit_t = forearm_exit(uv[t], kp[t, WRIST], K, side, shape, cfg) if off_side else None
             entry = episode_entry if exit_t is None else exit_t
             if frames is not None and cfg.forearm_colour:
@@ -287,8 +307,13 @@ def spatial_priors(
     return region, wide
 
 
-def episode_skin_table(frames: np.ndarray, projected: dict[str, tuple[np.ndarray, np.ndarray]],
-                       hands: dict[str, tuple[np.ndarray, np.ndarray]], f: float, bins: int) -> np.ndarray:  # fmt: skip
+def episode_skin_table(
+    frames: np.ndarray,
+    projected: dict[str, tuple[np.ndarray, np.ndarray]],
+    hands: dict[str, tuple[np.ndarray, np.ndarray]],
+    f: float,
+    bins: int,
+) -> np.ndarray:
     """Lookup table bin → P(skin | colour) over the episode (:func:`~ego2robot.visual.masks.colour.colour_posterior`):
     every tracked hand's keypoint hull (:func:`hand_interior`) in every frame, against every 4th
     pixel more than ``SCENE_DISTANCE_M`` (at the wrist's depth) from all of that frame's wrists.
@@ -316,9 +341,17 @@ def episode_skin_table(frames: np.ndarray, projected: dict[str, tuple[np.ndarray
     return colour_posterior(labels, is_person, ~is_person, bins)
 
 
-def colour_entry(frame: np.ndarray, side: str, t: int, projected: dict[str, tuple[np.ndarray, np.ndarray]],
-                 entry: np.ndarray, wrist_z: float, f: float, cfg: BuiltinSegmenterSettings,
-                 skin: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+def colour_entry(
+    frame: np.ndarray,
+    side: str,
+    t: int,
+    projected: dict[str, tuple[np.ndarray, np.ndarray]],
+    entry: np.ndarray,
+    wrist_z: float,
+    f: float,
+    cfg: BuiltinSegmenterSettings,
+    skin: np.ndarray | None = None,
+) -> np.ndarray:
     """One frame's border point for ``side``'s corridor: ``entry`` (the geometric one) unless
     the hand's colour runs on to the border elsewhere (:func:`forearm_exit_by_colour`). The
     colour evidence is the larger of this frame's hand model and the episode's ``skin`` table

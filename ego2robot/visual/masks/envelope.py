@@ -53,7 +53,9 @@ def _usable(keypoints: np.ndarray) -> bool:
     return bool(np.isfinite(keypoints).all() and (keypoints[:, 2] > 0).all())
 
 
-def grip_guard(shape: tuple[int, int], hands: list[np.ndarray], K: np.ndarray, settings: EnvelopeSettings) -> np.ndarray:
+def grip_guard(
+    shape: tuple[int, int], hands: list[np.ndarray], K: np.ndarray, settings: EnvelopeSettings
+) -> np.ndarray:
     """(H, W) bool: the pixels near a grip that are not the person — within ``grip_m`` of a
     fingertip of one of the frame's hands (21, 3, camera frame), farther than ``hand_m`` from
     every hand's bones."""
@@ -76,8 +78,9 @@ def grip_guard(shape: tuple[int, int], hands: list[np.ndarray], K: np.ndarray, s
     return (near > 0) & ~person
 
 
-def recorded_envelope(shape: tuple[int, int], hands: list[np.ndarray], arms: list[np.ndarray], K: np.ndarray,
-                      settings: EnvelopeSettings) -> np.ndarray | None:  # fmt: skip
+def recorded_envelope(
+    shape: tuple[int, int], hands: list[np.ndarray], arms: list[np.ndarray], K: np.ndarray, settings: EnvelopeSettings
+) -> np.ndarray | None:
     """(H, W) bool: the recorded arms' (k, 3, shoulder → wrist) and hands' (21, 3) envelope of
     one frame (module docstring); None where no arm is recorded in the frame."""
     from ego2robot.visual.masks.skeleton import draw_arms, draw_bones
@@ -101,8 +104,9 @@ def recorded_envelope(shape: tuple[int, int], hands: list[np.ndarray], arms: lis
     return out
 
 
-def allowed(shape: tuple[int, int], hands: list[np.ndarray], arms: list[np.ndarray], K: np.ndarray,
-            settings: EnvelopeSettings) -> np.ndarray | None:  # fmt: skip
+def allowed(
+    shape: tuple[int, int], hands: list[np.ndarray], arms: list[np.ndarray], K: np.ndarray, settings: EnvelopeSettings
+) -> np.ndarray | None:
     """(H, W) bool: where the person may be in one frame — inside the recorded envelope where
     an arm is recorded, outside the grip guard everywhere; None where the frame has neither
     a usable hand nor a recorded arm (nothing bounds it)."""
@@ -116,8 +120,14 @@ def allowed(shape: tuple[int, int], hands: list[np.ndarray], arms: list[np.ndarr
     return out
 
 
-def episode_allowed(shape: tuple[int, int], hands: dict[str, tuple[np.ndarray, np.ndarray]], arms: dict[str, np.ndarray],
-                    K: np.ndarray, settings: EnvelopeSettings, grip: bool = True) -> np.ndarray:  # fmt: skip
+def episode_allowed(
+    shape: tuple[int, int],
+    hands: dict[str, tuple[np.ndarray, np.ndarray]],
+    arms: dict[str, np.ndarray],
+    K: np.ndarray,
+    settings: EnvelopeSettings,
+    grip: bool = True,
+) -> np.ndarray:
     """(T, H, W) bool :func:`allowed` of every frame (without the grip guard unless ``grip``),
     all True where nothing bounds it; ``hands`` side → ((T, 21, 3) keypoints, (T,) usable),
     ``arms`` side → (T, k, 3)."""
@@ -126,7 +136,11 @@ def episode_allowed(shape: tuple[int, int], hands: dict[str, tuple[np.ndarray, n
     for t in range(T):
         usable = [kp[t] for kp, ok in hands.values() if ok[t]]
         chains = [chain[t] for chain in arms.values()]
-        frame = allowed(shape, usable, chains, K, settings) if grip else recorded_envelope(shape, usable, chains, K, settings)
+        frame = (
+            allowed(shape, usable, chains, K, settings)
+            if grip
+            else recorded_envelope(shape, usable, chains, K, settings)
+        )
         if frame is not None:
             out[t] = frame
     return out

@@ -67,8 +67,13 @@ def plausible(A: np.ndarray, recorded_uv: np.ndarray, settings: CalibrationSetti
     return abs(A[0, 0] - 1.0) <= settings.max_scale_change and shift <= settings.max_shift_hand_sizes * max(size, 1.0)
 
 
-def fit_maps(recorded_cam: np.ndarray, valid: np.ndarray, detected: list[list[np.ndarray]], K: np.ndarray,
-             settings: CalibrationSettings) -> tuple[np.ndarray, int]:  # fmt: skip
+def fit_maps(
+    recorded_cam: np.ndarray,
+    valid: np.ndarray,
+    detected: list[list[np.ndarray]],
+    K: np.ndarray,
+    settings: CalibrationSettings,
+) -> tuple[np.ndarray, int]:
     """((T, 3, 3) per-frame maps of one recorded hand, frames fitted from their own
     detection). ``recorded_cam`` (T, 21, 3), ``valid`` (T,), ``detected`` per frame the
     landmarker's (21, 2) hands (each frame's nearest to the recorded projection is tried)."""
@@ -77,7 +82,11 @@ def fit_maps(recorded_cam: np.ndarray, valid: np.ndarray, detected: list[list[np
         raise ShapeError("recorded hand", "(T, 21, 3)", recorded_cam.shape)
     maps: list[np.ndarray | None] = [None] * T
     for t in range(T):
-        if not valid[t] or not detected[t] or not (np.isfinite(recorded_cam[t]).all() and (recorded_cam[t][:, 2] > 0).all()):
+        if (
+            not valid[t]
+            or not detected[t]
+            or not (np.isfinite(recorded_cam[t]).all() and (recorded_cam[t][:, 2] > 0).all())
+        ):
             continue
         uv = project(recorded_cam[t], K)
         nearest = min(detected[t], key=lambda d: float(np.median(np.linalg.norm(d - uv, axis=1))))
@@ -109,8 +118,13 @@ def move_in_image(points_cam: np.ndarray, A: np.ndarray, K: np.ndarray) -> np.nd
     return out
 
 
-def calibrate(hands: dict[str, dict[str, np.ndarray]], arms: dict[str, np.ndarray], detected: list[list[np.ndarray]],
-              K: np.ndarray, settings: CalibrationSettings) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, np.ndarray], dict[str, float]]:  # fmt: skip
+def calibrate(
+    hands: dict[str, dict[str, np.ndarray]],
+    arms: dict[str, np.ndarray],
+    detected: list[list[np.ndarray]],
+    K: np.ndarray,
+    settings: CalibrationSettings,
+) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, np.ndarray], dict[str, float]]:
     """(hands with calibrated ``keypoints``, arms moved with them, per side the share of its
     valid frames fitted from their own detection). ``hands`` side → {"keypoints" (T, 21, 3),
     "valid" (T,), ...}; ``arms`` side → (T, k, 3) chain ending at the wrist; ``detected`` per

@@ -131,6 +131,8 @@ def postprocess_packed(bits: np.ndarray, width: int, params: PostprocessSettings
         for t in range(len(bits)):
             own = bits[t].copy()
             if before and t + 1 < len(bits):
-                bits[t] |= np.bitwise_or.reduce(np.stack(before), axis=0) & np.bitwise_or.reduce(bits[t + 1 : t + 1 + k], axis=0)
+                bits[t] |= np.bitwise_or.reduce(np.stack(before), axis=0) & np.bitwise_or.reduce(
+                    bits[t + 1 : t + 1 + k], axis=0
+                )
             before.append(own)
     return bits

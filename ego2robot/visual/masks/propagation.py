@@ -31,8 +31,9 @@ class _Carrier:
     mask itself probable, a band around it possible; moving pixels of the person's colour in
     the band probable too)."""
 
-    def __init__(self, frames: np.ndarray, diffs: np.ndarray, colour: Callable[[int], np.ndarray],
-                 cfg: BuiltinSegmenterSettings) -> None:  # fmt: skip
+    def __init__(
+        self, frames: np.ndarray, diffs: np.ndarray, colour: Callable[[int], np.ndarray], cfg: BuiltinSegmenterSettings
+    ) -> None:
         self.frames, self.diffs, self.colour, self.cfg = frames, diffs, colour, cfg
         self._grey: dict[int, np.ndarray] = {}
         self.dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_FAST)
@@ -54,12 +55,17 @@ class _Carrier:
             return np.zeros_like(carried)
         labels = np.full(predicted.shape, cv2.GC_BGD, np.uint8)
         labels[cv2.dilate(predicted, self.band) > 0] = cv2.GC_PR_BGD
-        labels[(predicted > 0) | ((labels == cv2.GC_PR_BGD) & (self.colour(t) > cfg.colour_prob) & (self.diffs[t] > cfg.motion_weak))] = cv2.GC_PR_FGD
+        labels[
+            (predicted > 0)
+            | ((labels == cv2.GC_PR_BGD) & (self.colour(t) > cfg.colour_prob) & (self.diffs[t] > cfg.motion_weak))
+        ] = cv2.GC_PR_FGD
         labels[certain] = cv2.GC_FGD
         return keep_touching(grabcut(self.frames[t], labels, cfg.grabcut_iterations), certain)
 
 
-def _carry(out: np.ndarray, start: Callable[[int], np.ndarray | None], into: np.ndarray, limit: int, step: _Carrier) -> None:
+def _carry(
+    out: np.ndarray, start: Callable[[int], np.ndarray | None], into: np.ndarray, limit: int, step: _Carrier
+) -> None:
     """Forward and backward over the frames: where ``start(t)`` gives a mask the chain
     restarts from it; through the frames ``into`` marks it is carried (``step``) for at most
     ``limit`` frames and united into ``out``; any other frame ends the chain."""
@@ -79,8 +85,15 @@ def _carry(out: np.ndarray, start: Callable[[int], np.ndarray | None], into: np.
             carried, age, previous = mask, age + 1, t
 
 
-def propagate_masks(frames: np.ndarray, masks: np.ndarray, seeded: np.ndarray, diffs: np.ndarray, colour: Callable[[int], np.ndarray],
-                    cfg: BuiltinSegmenterSettings, hand_bones: dict[str, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
+def propagate_masks(
+    frames: np.ndarray,
+    masks: np.ndarray,
+    seeded: np.ndarray,
+    diffs: np.ndarray,
+    colour: Callable[[int], np.ndarray],
+    cfg: BuiltinSegmenterSettings,
+    hand_bones: dict[str, np.ndarray] | None = None,
+) -> np.ndarray:
     """Masks carried by optical flow, one frame at a time, each step refined by GrabCut
     (:class:`_Carrier`); forward and backward results are united. A hand the landmarker loses
     keeps its arm masked:
@@ -111,6 +124,11 @@ def propagate_masks(frames: np.ndarray, masks: np.ndarray, seeded: np.ndarray, d
         found = tracked[side]
         lost = ~found & (hands_tracked > found)  # this hand lost, another one tracked
         if cfg.lost_hand_carry_frames > 0 and found.any() and lost.any():
-            _carry(out, lambda t, bones=bones, found=found: keep_touching(masks[t], bones[t]) if found[t] else None,
-                   lost, cfg.lost_hand_carry_frames, step)  # fmt: skip
+            _carry(
+                out,
+                lambda t, bones=bones, found=found: keep_touching(masks[t], bones[t]) if found[t] else None,
+                lost,
+                cfg.lost_hand_carry_frames,
+                step,
+            )
     return out

@@ -199,8 +199,11 @@ def segment_arms(
             near, far = prior_regions(prior, cfg)
             region |= near
             wide |= far
-        log.debug("person prior: %.2f of it inside the arm corridors, %s", precision,
-                  "used" if trusted else "used where it touches a hand" if prior.any() else "not used")  # fmt: skip
+        log.debug(
+            "person prior: %.2f of it inside the arm corridors, %s",
+            precision,
+            "used" if trusted else "used where it touches a hand" if prior.any() else "not used",
+        )
     envelope = None
     if envelope_settings is not None and envelope_settings.enabled:
         # With a recorded arm, GrabCut and the prior stay inside its envelope: the prior's

@@ -37,7 +37,9 @@ class BuiltinSegmenterSettings:
     prior_attached: bool  # in a chunk where it is not trusted, keep the prior's components touching a hand
     prior_attached_max_area: float  # ...unless such a component covers more than this share of the frame
     shoulder_offset_m: tuple[float, ...]  # right shoulder in a head camera's frame (x mirrored for the left), metres
-    entry_max_angle_deg: float  # a frame uses the episode's entry point only within this angle of its shoulder direction
+    entry_max_angle_deg: (
+        float  # a frame uses the episode's entry point only within this angle of its shoulder direction
+    )
     propagate_frames: int  # a mask is carried by optical flow into at most this many seedless frames either side
     lost_hand_carry_frames: int  # a hand lost while another is tracked: its own mask is carried at most this far
     forearm_colour: bool  # a frame's corridor may follow the hand's colour on to the border

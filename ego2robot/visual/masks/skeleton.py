@@ -17,13 +17,30 @@ from ego2robot.geometry.camera import project
 
 # OpenPose/MANO hand skeleton: (parent, child) keypoint indices.
 BONES: tuple[tuple[int, int], ...] = (
-    (0, 1), (1, 2), (2, 3), (3, 4),
-    (0, 5), (5, 6), (6, 7), (7, 8),
-    (0, 9), (9, 10), (10, 11), (11, 12),
-    (0, 13), (13, 14), (14, 15), (15, 16),
-    (0, 17), (17, 18), (18, 19), (19, 20),
-    (5, 9), (9, 13), (13, 17),
-)  # fmt: skip
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (0, 5),
+    (5, 6),
+    (6, 7),
+    (7, 8),
+    (0, 9),
+    (9, 10),
+    (10, 11),
+    (11, 12),
+    (0, 13),
+    (13, 14),
+    (14, 15),
+    (15, 16),
+    (0, 17),
+    (17, 18),
+    (18, 19),
+    (19, 20),
+    (5, 9),
+    (9, 13),
+    (13, 17),
+)
 WRIST = 0
 MIDDLE_MCP = 9  # the middle finger's knuckle: wrist → knuckle is the hand's axis
 
@@ -121,8 +138,9 @@ def clip_segment_to_box(p: np.ndarray, q: np.ndarray, low: np.ndarray, high: np.
     return (s0, s1) if s0 <= s1 else None
 
 
-def draw_tapered_bone(canvas: np.ndarray, a: np.ndarray, b: np.ndarray, K: np.ndarray, radius_m: float,
-                      radius_b_m: float | None = None) -> None:  # fmt: skip
+def draw_tapered_bone(
+    canvas: np.ndarray, a: np.ndarray, b: np.ndarray, K: np.ndarray, radius_m: float, radius_b_m: float | None = None
+) -> None:
     """Draw (in place, value 1) the image of a camera-frame bone a–b swept by a sphere of
     ``radius_m`` (at b ``radius_b_m`` when given, the radius varying linearly in the image):
     both ends in front of ``ARM_NEAR_PLANE_M`` (:func:`clip_to_near_plane`).
@@ -153,8 +171,9 @@ def draw_tapered_bone(canvas: np.ndarray, a: np.ndarray, b: np.ndarray, K: np.nd
         cv2.fillConvexPoly(canvas, np.round(quad).astype(np.int32), 1)
 
 
-def draw_arms(shape: tuple[int, int], chain: np.ndarray, K: np.ndarray, radius_m: float,
-              last_radius_m: float | None = None) -> np.ndarray:  # fmt: skip
+def draw_arms(
+    shape: tuple[int, int], chain: np.ndarray, K: np.ndarray, radius_m: float, last_radius_m: float | None = None
+) -> np.ndarray:
     """(h, w) bool: one frame's arm chain (k, 3) (e.g. shoulder, elbow, wrist in the camera
     frame) drawn as bones of ``radius_m`` in perspective (:func:`draw_tapered_bone`), the last
     one narrowing to ``last_radius_m`` at its end when given; the part of a bone behind

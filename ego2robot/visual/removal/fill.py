@@ -106,13 +106,21 @@ class InpaintResult(NamedTuple):
     frames: np.ndarray  # (T, H, W, 3) uint8, the filled video
     regions: np.ndarray  # (T, H, W) bool, the pixels that were filled
     unseen: np.ndarray  # (T, H, W) bool, filled spatially: no frame saw their background
-    source_offset: np.ndarray | None = None  # (T, H, W) int16 with trace=True: |s − t| of the nearest source s that filled the pixel, 0 if none
+    source_offset: np.ndarray | None = (
+        None  # (T, H, W) int16 with trace=True: |s − t| of the nearest source s that filled the pixel, 0 if none
+    )
     spatial_key: SpatialKey | None = None  # the key frame after the last target (pass it on to fill the next targets)
 
 
-def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: BuiltinInpainterSettings | dict[str, Any],
-                  targets: range | None = None, sources: np.ndarray | None = None,
-                  trace: bool = False, spatial_key: SpatialKey | None = None) -> InpaintResult:  # fmt: skip
+def inpaint_video(
+    frames: np.ndarray,
+    masks: np.ndarray,
+    settings: BuiltinInpainterSettings | dict[str, Any],
+    targets: range | None = None,
+    sources: np.ndarray | None = None,
+    trace: bool = False,
+    spatial_key: SpatialKey | None = None,
+) -> InpaintResult:
     """Built-in inpainter (see the module docstring).
 
     ``frames`` (T, H, W, 3) uint8, ``masks`` (T, H, W) bool arm masks. Outside the returned
@@ -173,7 +181,10 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: BuiltinInpain
                 continue  # this source sees none of the pixels still open
             if (s.flow_refine or s.gain_compensation) and opens >= REFINE_MIN_PX:
                 warped, seen = refine_source(target_crop, crop_target, warped, seen, s, dis, ring)
-            if s.max_context_error > 0 and context_error(target_crop, warped, (seen > 0) & ring & ~crop_target) > s.max_context_error:
+            if (
+                s.max_context_error > 0
+                and context_error(target_crop, warped, (seen > 0) & ring & ~crop_target) > s.max_context_error
+            ):
                 continue  # misregistered (a wrong homography, parallax the flow did not follow): it would paste a shifted scene
             # Shrink what counts as seen by a pixel: bilinear samples at its edge mix in
             # the arm and the black outside the image.
@@ -202,8 +213,13 @@ def inpaint_video(frames: np.ndarray, masks: np.ndarray, settings: BuiltinInpain
             if left.any():
                 out[t][left] = fill_unseen(out[t], left, target, s)[left]
             if s.spatial_carry and left.sum() > 0.5 * unseen.sum():
-                key = SpatialKey(t, out[t].copy(), unseen)  # most of this spatial fill is new: later targets carry it from here
+                key = SpatialKey(
+                    t, out[t].copy(), unseen
+                )  # most of this spatial fill is new: later targets carry it from here
     filled_px = int(regions.sum()) if targets is None else int(regions[targets.start : targets.stop].sum())
-    log.debug("inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
-              filled_px, 100.0 * never.sum() / max(filled_px, 1))  # fmt: skip
+    log.debug(
+        "inpaint: %d fill pixels, %.1f %% filled spatially (never seen)",
+        filled_px,
+        100.0 * never.sum() / max(filled_px, 1),
+    )
     return InpaintResult(out, regions, never, offsets, key)

@@ -34,8 +34,12 @@ def tracker_settings(s: BuiltinInpainterSettings) -> TrackerSettings:
 
 def crop_box(ys: np.ndarray, xs: np.ndarray, margin: int, height: int, width: int) -> tuple[int, int, int, int]:
     """[y0, y1) × [x0, x1): the region's bounding box grown by ``margin``, inside the image."""
-    return (max(int(ys.min()) - margin, 0), min(int(ys.max()) + margin + 1, height),
-            max(int(xs.min()) - margin, 0), min(int(xs.max()) + margin + 1, width))  # fmt: skip
+    return (
+        max(int(ys.min()) - margin, 0),
+        min(int(ys.max()) + margin + 1, height),
+        max(int(xs.min()) - margin, 0),
+        min(int(xs.max()) + margin + 1, width),
+    )
 
 
 def crop_homography(H: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
@@ -46,10 +50,14 @@ def crop_homography(H: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray
 def warp_free(free: np.ndarray, H: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
     """(h, w) uint8: a source's person-free pixels ``free`` warped by ``H`` into the crop ``box``."""
     y0, y1, x0, x1 = box
-    return cv2.warpPerspective(free.astype(np.uint8), crop_homography(H, box), (x1 - x0, y1 - y0), flags=cv2.INTER_NEAREST)
+    return cv2.warpPerspective(
+        free.astype(np.uint8), crop_homography(H, box), (x1 - x0, y1 - y0), flags=cv2.INTER_NEAREST
+    )
 
 
-def warp_source(frame: np.ndarray, free: np.ndarray, H: np.ndarray, box: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray]:
+def warp_source(
+    frame: np.ndarray, free: np.ndarray, H: np.ndarray, box: tuple[int, int, int, int]
+) -> tuple[np.ndarray, np.ndarray]:
     """The source frame and its person-free pixels warped by ``H`` into the target's crop
     ``box`` only (the homography composed with the crop's translation)."""
     y0, y1, x0, x1 = box
@@ -72,8 +80,15 @@ def context_error(target: np.ndarray, warped: np.ndarray, band: np.ndarray) -> f
     return float(np.mean(cv2.mean(cv2.absdiff(target, warped), band.astype(np.uint8))[:3]))
 
 
-def refine_source(target: np.ndarray, region: np.ndarray, warped: np.ndarray, seen: np.ndarray,
-                  s: BuiltinInpainterSettings, dis=None, near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def refine_source(
+    target: np.ndarray,
+    region: np.ndarray,
+    warped: np.ndarray,
+    seen: np.ndarray,
+    s: BuiltinInpainterSettings,
+    dis=None,
+    near: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """A homography-warped source crop made to fit the target crop better.
 
     - **Flow**: the homography is exact only for a rotating camera or a plane; the rest is

@@ -29,7 +29,9 @@ class BuiltinInpainterSettings:
     max_corners: int  # corners tracked per frame pair
     corner_margin_px: int  # corners this close to a fill region are skipped (occluder edges move with it)
     ransac_px: float  # RANSAC reprojection threshold of the homography (px)
-    ransac_max_iters: int  # RANSAC iterations at most per homography (OpenCV's 2000 took 40 % of the fill's time, for the same fill)
+    ransac_max_iters: (
+        int  # RANSAC iterations at most per homography (OpenCV's 2000 took 40 % of the fill's time, for the same fill)
+    )
     max_context_error: float  # a warped source whose band around the region differs from the target's by more (mean |Δ|, grey levels) is misregistered: not copied
     min_inliers: int  # homographies with fewer inlier tracks are not trusted
     spatial_method: str  # never-seen pixels: "telea" (cv2.inpaint) or "patchmatch" (scene texture; docs/visual.md)
@@ -42,12 +44,16 @@ class BuiltinInpainterSettings:
     flow_refine: bool  # align each warped source to the target by DIS optical flow (parallax the homography leaves)
     gain_compensation: bool  # match each warped source's colour to the target's around the region (exposure, speculars)
     context_px: int  # the band around the region that registration refinement and gain read
-    unmasked_source_max_person: float  # a frame without a mask is a source only if the person prior finds less of the frame than this
+    unmasked_source_max_person: (
+        float  # a frame without a mask is a source only if the person prior finds less of the frame than this
+    )
 
     def __post_init__(self) -> None:
         if self.spatial_method not in SPATIAL_METHODS:
-            raise ConfigError("inpaint.settings.builtin.spatial_method",
-                              f"expected one of {list(SPATIAL_METHODS)}, got {self.spatial_method!r}")  # fmt: skip
+            raise ConfigError(
+                "inpaint.settings.builtin.spatial_method",
+                f"expected one of {list(SPATIAL_METHODS)}, got {self.spatial_method!r}",
+            )
 
 
 def builtin_inpainter_settings(settings: Mapping[str, Any] | BuiltinInpainterSettings) -> BuiltinInpainterSettings:

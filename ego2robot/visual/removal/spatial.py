@@ -37,8 +37,14 @@ class SpatialKey(NamedTuple):
     never: np.ndarray  # (H, W) bool, its pixels filled spatially
 
 
-def carry_spatial_fill(out: np.ndarray, key: SpatialKey, t: int, unseen: np.ndarray,
-                       registration: FrameTracker, box: tuple[int, int, int, int]) -> np.ndarray:  # fmt: skip
+def carry_spatial_fill(
+    out: np.ndarray,
+    key: SpatialKey,
+    t: int,
+    unseen: np.ndarray,
+    registration: FrameTracker,
+    box: tuple[int, int, int, int],
+) -> np.ndarray:
     """The key frame's spatially filled pixels warped into target ``t`` by their homography,
     written into ``out[t]`` where ``t``'s ``unseen`` pixels fall on them (pixels one step
     inside the warped fill, where bilinear samples do not reach past it); returns the unseen
@@ -77,12 +83,16 @@ def fill_unseen(frame: np.ndarray, unseen: np.ndarray, region: np.ndarray, s: Bu
     if not len(ys):
         return frame.copy()
     guard, seam = max(s.spatial_guard_px, 0), max(s.spatial_seam_px, 0)
-    context = max(guard, seam) + (s.spatial_radius_px + 1 if s.spatial_method == "telea" else max(s.patch_context_px, 2 * s.patch_radius_px + 1))
+    context = max(guard, seam) + (
+        s.spatial_radius_px + 1 if s.spatial_method == "telea" else max(s.patch_context_px, 2 * s.patch_radius_px + 1)
+    )
     y0, y1, x0, x1 = crop_box(ys, xs, context, *unseen.shape)
     crop = (slice(y0, y1), slice(x0, x1))
     unknown = unseen[crop]
     if guard > 0:
-        wide = region[max(y0 - guard, 0) : y1 + guard, max(x0 - guard, 0) : x1 + guard]  # the band of region pixels just outside the crop too
+        wide = region[
+            max(y0 - guard, 0) : y1 + guard, max(x0 - guard, 0) : x1 + guard
+        ]  # the band of region pixels just outside the crop too
         grown = fill_regions(wide[None], guard)[0]
         oy, ox = y0 - max(y0 - guard, 0), x0 - max(x0 - guard, 0)
         grown = grown[oy : oy + (y1 - y0), ox : ox + (x1 - x0)]
@@ -93,7 +103,9 @@ def fill_unseen(frame: np.ndarray, unseen: np.ndarray, region: np.ndarray, s: Bu
     if s.spatial_method == "patchmatch":
         out[crop] = _patchmatch(np.ascontiguousarray(frame[crop]), unknown, s.patch_radius_px)
     else:
-        out[crop] = cv2.inpaint(np.ascontiguousarray(frame[crop]), unknown.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA)
+        out[crop] = cv2.inpaint(
+            np.ascontiguousarray(frame[crop]), unknown.astype(np.uint8), s.spatial_radius_px, cv2.INPAINT_TELEA
+        )
     return out
 
 
@@ -104,7 +116,9 @@ def _patchmatch(image: np.ndarray, hole: np.ndarray, radius: int) -> np.ndarray:
     try:
         from patchmatch import patch_match
     except ImportError as exc:  # installed by `make` (pyproject.toml)
-        raise ConfigError("inpaint.settings.builtin.spatial_method",
-                          f"'patchmatch' needs the pypatchmatch package ({exc}); or set it to 'telea'") from None  # fmt: skip
+        raise ConfigError(
+            "inpaint.settings.builtin.spatial_method",
+            f"'patchmatch' needs the pypatchmatch package ({exc}); or set it to 'telea'",
+        ) from None
     patch_match.set_random_seed(0)
     return patch_match.inpaint(image, hole.astype(np.uint8), patch_size=radius)
