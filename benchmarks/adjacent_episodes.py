@@ -41,8 +41,15 @@ from ego2robot.visual.removal.settings import inpaint_context_frames
 PARAMS = config.load_params()
 
 
-def fill_episodes(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, cuts: list[tuple[int, int]],
-                  settings: dict, reach: int, adjacent: bool) -> tuple[list[np.ndarray], int, int, float]:  # fmt: skip
+def fill_episodes(
+    frames: np.ndarray,
+    masks: np.ndarray,
+    person: np.ndarray,
+    cuts: list[tuple[int, int]],
+    settings: dict,
+    reach: int,
+    adjacent: bool,
+) -> tuple[list[np.ndarray], int, int, float]:
     """(squared errors on the compared pixels, unseen pixels, mask pixels, seconds) of filling
     every cut, alone or with up to ``reach`` frames of the neighbouring cuts as sources."""
     errors: list[np.ndarray] = []
@@ -87,13 +94,18 @@ def main() -> None:
             rows[adjacent] = fill_episodes(frames, masks, person, cuts, settings, reach, adjacent)
             totals[adjacent] = [total + row for total, row in zip(totals[adjacent], rows[adjacent])]
         alone, adj = rows[False], rows[True]
-        print(f"{safe_id(clip.stem):<22} {len(cuts):>8} {pooled_psnr(alone[0]):>8.2f}"
-              f" {pooled_psnr(adj[0]):>7.2f} {alone[1] / alone[2]:>7.3f} {adj[1] / adj[2]:>6.3f}"
-              f" {alone[3]:>6.0f} {adj[3]:>6.0f}", flush=True)  # fmt: skip
+        print(
+            f"{safe_id(clip.stem):<22} {len(cuts):>8} {pooled_psnr(alone[0]):>8.2f}"
+            f" {pooled_psnr(adj[0]):>7.2f} {alone[1] / alone[2]:>7.3f} {adj[1] / adj[2]:>6.3f}"
+            f" {alone[3]:>6.0f} {adj[3]:>6.0f}",
+            flush=True,
+        )
     alone, adj = totals[False], totals[True]
-    print(f"adjacent_episodes psnr_alone={pooled_psnr(alone[0]):.2f} psnr_adjacent={pooled_psnr(adj[0]):.2f}"
-          f" unseen_alone={alone[1] / alone[2]:.3f} unseen_adjacent={adj[1] / adj[2]:.3f}"
-          f" time_ratio={adj[3] / max(alone[3], 1e-9):.2f}")  # fmt: skip
+    print(
+        f"adjacent_episodes psnr_alone={pooled_psnr(alone[0]):.2f} psnr_adjacent={pooled_psnr(adj[0]):.2f}"
+        f" unseen_alone={alone[1] / alone[2]:.3f} unseen_adjacent={adj[1] / adj[2]:.3f}"
+        f" time_ratio={adj[3] / max(alone[3], 1e-9):.2f}"
+    )
 
 
 if __name__ == "__main__":

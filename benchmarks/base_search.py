@@ -90,17 +90,23 @@ def main() -> None:
     args = parser.parse_args()
     params = config.load_params()
     robots = args.robots or (["viperx", "piper"] if args.quick else ROBOTS)
-    episodes = args.episodes if args.episodes is not None else (
-        ["right-000"] if args.quick else ["right-000", "left-000", "bimanual-000"])
+    episodes = (
+        args.episodes
+        if args.episodes is not None
+        else (["right-000"] if args.quick else ["right-000", "left-000", "bimanual-000"])
+    )
     random_cases = 0 if args.quick else args.random_cases
     cfg = params["base_search"]["reach_map"]
-    print(f"{'robot':13s} {'case':14s} {'fast':>7s} {'exhaust':>7s} {'gap':>6s} {'fast s':>7s} {'exh s':>7s} {'ratio':>7s} {'scored':>7s}")
+    print(
+        f"{'robot':13s} {'case':14s} {'fast':>7s} {'exhaust':>7s} {'gap':>6s} {'fast s':>7s} {'exh s':>7s} {'ratio':>7s} {'scored':>7s}"
+    )
     ratios, within = [], []
     synthetic_cases = {e: synthetic_case(params, e) for e in episodes}
     for name in robots:
         robot = load_robot(name)
-        reach_map = rm.build_reach_map(robot, cfg["voxel_size_m"], cfg["orientation_bins"], cfg["roll_bins"],
-                                       cfg["joint_samples"], cfg["seed"])  # fmt: skip
+        reach_map = rm.build_reach_map(
+            robot, cfg["voxel_size_m"], cfg["orientation_bins"], cfg["roll_bins"], cfg["joint_samples"], cfg["seed"]
+        )
         rng = np.random.default_rng(7)
         cases = [(e, *synthetic_cases[e]) for e in episodes]
         cases += [(f"random-{i}", *random_case(robot, rng)) for i in range(random_cases)]
@@ -109,8 +115,10 @@ def main() -> None:
             ratio = exact_s / max(fast_s, 1e-9)
             ratios.append(ratio)
             within.append(exact - fast <= 0.02)
-            print(f"{name:13s} {label:14s} {fast:7.3f} {exact:7.3f} {exact - fast:6.3f} {fast_s:7.2f} {exact_s:7.1f} {ratio:7.0f} {scored:7d}",
-                  flush=True)  # fmt: skip
+            print(
+                f"{name:13s} {label:14s} {fast:7.3f} {exact:7.3f} {exact - fast:6.3f} {fast_s:7.2f} {exact_s:7.1f} {ratio:7.0f} {scored:7d}",
+                flush=True,
+            )
     print(f"base_search speedup_median={np.median(ratios):.0f} within_0.02={np.mean(within):.2f} cases={len(ratios)}")
 
 

@@ -54,8 +54,9 @@ def psnr_on(a: np.ndarray, b: np.ndarray, where: np.ndarray) -> float:
     return psnr(a, b, where)
 
 
-def fill_by_offset(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, targets: list[int],
-                   settings: dict) -> dict[str, tuple[float, float]]:  # fmt: skip
+def fill_by_offset(
+    frames: np.ndarray, masks: np.ndarray, person: np.ndarray, targets: list[int], settings: dict
+) -> dict[str, tuple[float, float]]:
     """Class → (share of compared pixels, pooled PSNR) of the shipped fill."""
     result = inpaint_video(frames, masks, settings, targets=range(len(frames)), trace=True)
     errors: dict[str, list[np.ndarray]] = {}
@@ -65,7 +66,9 @@ def fill_by_offset(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, ta
         offset = result.source_offset[t]
         classes = {"never seen": compared & result.unseen[t]}
         for lo, hi in CLASSES:
-            classes[f"{lo}-{hi}" if hi < 10_000 else f">{lo - 1}"] = compared & ~result.unseen[t] & (offset >= lo) & (offset <= hi)
+            classes[f"{lo}-{hi}" if hi < 10_000 else f">{lo - 1}"] = (
+                compared & ~result.unseen[t] & (offset >= lo) & (offset <= hi)
+            )
         classes["all"] = compared
         for name, where in classes.items():
             errors.setdefault(name, []).append(squared[where])
@@ -73,8 +76,9 @@ def fill_by_offset(frames: np.ndarray, masks: np.ndarray, person: np.ndarray, ta
     return {name: (sum(e.size for e in errs) / max(total, 1), pooled_psnr(errs)) for name, errs in errors.items()}
 
 
-def single_source(frames: np.ndarray, masks: np.ndarray, targets: list[int], offsets: list[int],
-                  settings: dict) -> dict[int, tuple[float, float]]:  # fmt: skip
+def single_source(
+    frames: np.ndarray, masks: np.ndarray, targets: list[int], offsets: list[int], settings: dict
+) -> dict[int, tuple[float, float]]:
     """Offset → (median ring PSNR, median in-mask PSNR) of one source that far, registered
     as the fill registers it."""
     s = BuiltinInpainterSettings.from_params(settings)
@@ -102,8 +106,10 @@ def single_source(frames: np.ndarray, masks: np.ndarray, targets: list[int], off
             warped, seen = refine_source(target, region, warped, seen, s, dis, ring)
             out[k][0].append(psnr_on(warped, target, (seen > 0) & ring & ~region))
             out[k][1].append(psnr_on(warped, target, (seen > 0) & pasted))
-    return {k: (float(np.nanmedian(a)) if a else float("nan"), float(np.nanmedian(b)) if b else float("nan"))
-            for k, (a, b) in out.items()}  # fmt: skip
+    return {
+        k: (float(np.nanmedian(a)) if a else float("nan"), float(np.nanmedian(b)) if b else float("nan"))
+        for k, (a, b) in out.items()
+    }
 
 
 def main() -> None:
@@ -133,8 +139,11 @@ def main() -> None:
         for k, (ring, inside) in singles.items():
             print(f"{name:<22} one source {k:>3} frames away: ring psnr={ring:.2f} in mask psnr={inside:.2f}")
         print(f"# {name}: {len(targets)} targets in {time.perf_counter() - start:.0f} s", flush=True)
-        print(f"completion_sources {name} fill_psnr={by_offset['all'][1]:.2f} single_source_in_mask "
-              + " ".join(f"off{k}={inside:.2f}" for k, (_, inside) in singles.items()), flush=True)  # fmt: skip
+        print(
+            f"completion_sources {name} fill_psnr={by_offset['all'][1]:.2f} single_source_in_mask "
+            + " ".join(f"off{k}={inside:.2f}" for k, (_, inside) in singles.items()),
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

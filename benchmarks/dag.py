@@ -33,13 +33,24 @@ from ego2robot.evaluation.workspace import copy_repo, set_params
 
 def plan(repo: Path, episodes: int, episodes_per_job: int, timeout_s: float) -> tuple[float | None, float, int]:
     """(seconds or None on timeout, peak GB of the dry run, jobs planned)."""
-    set_params(repo, {"sources": {"synthetic": {"episodes": {"right": episodes, "left": 0, "bimanual": 0}}},
-                      "robots": {"use": "all15"}, "workflow": {"episodes_per_job": episodes_per_job}})  # fmt: skip
+    set_params(
+        repo,
+        {
+            "sources": {"synthetic": {"episodes": {"right": episodes, "left": 0, "bimanual": 0}}},
+            "robots": {"use": "all15"},
+            "workflow": {"episodes_per_job": episodes_per_job},
+        },
+    )
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     start = time.perf_counter()
     try:
-        result = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--cores", "1", "--quiet", "rules"],
-                                cwd=repo, capture_output=True, text=True, timeout=timeout_s)  # fmt: skip
+        result = subprocess.run(
+            [sys.executable, "-m", "snakemake", "-n", "--cores", "1", "--quiet", "rules"],
+            cwd=repo,
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+        )
     except subprocess.TimeoutExpired:
         return None, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1e6, 0
     seconds = time.perf_counter() - start

@@ -65,8 +65,13 @@ DEFAULT_OUT = config.REPO_ROOT / "benchmarks" / "out" / "egodex_removal"
 
 def prepare(work: Path, folder: Path, robots: list[str], overrides: dict) -> Path:
     repo = workspace.copy_repo(work / "repo", shipped=True)
-    workspace.set_params(repo, {"sources": {"synthetic": {"enabled": False}, SOURCE: {"enabled": True, "path": str(folder)}},
-                                "robots": {"use": robots}})  # fmt: skip
+    workspace.set_params(
+        repo,
+        {
+            "sources": {"synthetic": {"enabled": False}, SOURCE: {"enabled": True, "path": str(folder)}},
+            "robots": {"use": robots},
+        },
+    )
     if overrides:
         workspace.set_params(repo, overrides)
     return repo
@@ -88,8 +93,9 @@ def run_in_process(work: Path, folder: Path, params: dict) -> list[str]:
     names = sorted(egodex.episode_files({"path": str(folder)}))
     for name in names:
         episode_dir = work / "data" / "episodes" / SOURCE / name
-        egodex.ingest({"path": str(folder), "max_side_px": params["sources"][SOURCE]["max_side_px"]}, SOURCE, name,
-                      episode_dir)  # fmt: skip
+        egodex.ingest(
+            {"path": str(folder), "max_side_px": params["sources"][SOURCE]["max_side_px"]}, SOURCE, name, episode_dir
+        )
         action = work / "data" / "action" / SOURCE / name
         action.mkdir(parents=True, exist_ok=True)
         action_stage.run(episode_dir, action / "gripper.parquet", params["action"])
@@ -101,8 +107,9 @@ def run_in_process(work: Path, folder: Path, params: dict) -> list[str]:
     return names
 
 
-def calibrations(meta: episode_io.EpisodeMeta, episode_dir: Path, hands: dict[str, dict[str, np.ndarray]],
-                 params: dict) -> tuple[dict[str, list[np.ndarray]], float]:  # fmt: skip
+def calibrations(
+    meta: episode_io.EpisodeMeta, episode_dir: Path, hands: dict[str, dict[str, np.ndarray]], params: dict
+) -> tuple[dict[str, list[np.ndarray]], float]:
     """Per side, the pixel map of each frame (module docstring of removal_truth) and the
     share of (side, frame) pairs calibrated from their own frame."""
     K = np.asarray(meta.K)
@@ -150,8 +157,10 @@ def measure_episode(repo: Path, name: str, params: dict, morphology: str, sheet:
     masks = visual_io.open_masks(visual / "masks.npz")
     inpaint = visual_io.read_inpainted(visual / "inpaint.npz")
     maps, calibrated = calibrations(meta, episode_dir, hands, params)
-    grasping = {side: grasp_frames(repo / "data" / "action" / SOURCE / name / "gripper.parquet", side, meta.num_frames)
-                for side in hands}  # fmt: skip
+    grasping = {
+        side: grasp_frames(repo / "data" / "action" / SOURCE / name / "gripper.parquet", side, meta.num_frames)
+        for side in hands
+    }
     composite_file = repo / "data" / "robot" / SOURCE / name / morphology / "composite.mp4"
     composite = video.iter_frames(composite_file) if composite_file.is_file() else None
     totals = {side: rt.FrameFigures() for side in hands}
@@ -169,13 +178,28 @@ def measure_episode(repo: Path, name: str, params: dict, morphology: str, sheet:
                     continue
                 hand_cam = arrays["keypoints"][t]
                 A = maps[side][t]
-                drawn[side] = (hand_cam, arms[side][t] if side in arms else None, A @ K,
-                               translation_map(A, project(hand_cam[0], K)) @ K)  # fmt: skip
+                drawn[side] = (
+                    hand_cam,
+                    arms[side][t] if side in arms else None,
+                    A @ K,
+                    translation_map(A, project(hand_cam[0], K)) @ K,
+                )
             near = rt.arm_region(mask.shape, list(drawn.values()))
             background = rt.ring_background(frame, region) if region.any() else None
             for side, (hand_cam, arm_cam, K_hand, K_arm) in drawn.items():
-                counts = rt.side_figures(frame, filled, mask, region, hand_cam, arm_cam, K_hand, K_arm,
-                                         bool(grasping[side][t]), near, background)  # fmt: skip
+                counts = rt.side_figures(
+                    frame,
+                    filled,
+                    mask,
+                    region,
+                    hand_cam,
+                    arm_cam,
+                    K_hand,
+                    K_arm,
+                    bool(grasping[side][t]),
+                    near,
+                    background,
+                )
                 total = totals[side]
                 for key in vars(counts):
                     setattr(total, key, getattr(total, key) + getattr(counts, key))
@@ -183,21 +207,28 @@ def measure_episode(repo: Path, name: str, params: dict, morphology: str, sheet:
                 precision.append(float((mask & near).sum() / mask.sum()))
             person.add(person_pixels(prior(frame)), person_pixels(prior(filled)))
             if t in picks:
-                rows.append(_sheet_row(frame, mask, filled, composed, list(drawn.values()), f"{name} t={t}", morphology))
+                rows.append(
+                    _sheet_row(frame, mask, filled, composed, list(drawn.values()), f"{name} t={t}", morphology)
+                )
     if sheet is not None and rows:
         sheet.mkdir(parents=True, exist_ok=True)
         cv2.imwrite(str(sheet / f"{name}.png"), cv2.cvtColor(np.vstack(rows), cv2.COLOR_RGB2BGR))
     recall = {side: c.covered / c.samples for side, c in totals.items() if c.samples}
     samples = sum(c.bone_samples for c in totals.values())
     grip = sum(c.grip_pixels for c in totals.values())
-    return {"episode": name, "recall": min(recall.values()) if recall else float("nan"), "recall_sides": recall,
-            "precision": float(np.median(precision)) if precision else float("nan"),
-            "arm_left": sum(c.same_colour for c in totals.values()) / samples if samples else float("nan"),
-            "arm_left_plain": sum(c.same_colour_plain for c in totals.values()) / samples if samples else float("nan"),
-            "object_kept": sum(c.grip_kept for c in totals.values()) / grip if grip else float("nan"),
-            "person": person.ratio, "calibrated": calibrated,
-            "scale": float(np.median([A[0, 0] for side in maps for A in maps[side]])),
-            "mask_area": float(np.median([masks[t].mean() for t in range(meta.num_frames)]))}  # fmt: skip
+    return {
+        "episode": name,
+        "recall": min(recall.values()) if recall else float("nan"),
+        "recall_sides": recall,
+        "precision": float(np.median(precision)) if precision else float("nan"),
+        "arm_left": sum(c.same_colour for c in totals.values()) / samples if samples else float("nan"),
+        "arm_left_plain": sum(c.same_colour_plain for c in totals.values()) / samples if samples else float("nan"),
+        "object_kept": sum(c.grip_kept for c in totals.values()) / grip if grip else float("nan"),
+        "person": person.ratio,
+        "calibrated": calibrated,
+        "scale": float(np.median([A[0, 0] for side in maps for A in maps[side]])),
+        "mask_area": float(np.median([masks[t].mean() for t in range(meta.num_frames)])),
+    }
 
 
 def _sheet_row(frame, mask, filled, composed, drawn, label, morphology) -> np.ndarray:
@@ -215,20 +246,30 @@ def _sheet_row(frame, mask, filled, composed, drawn, label, morphology) -> np.nd
                     if np.isfinite([*p, *q]).all() and np.abs([*p, *q]).max() < 1e5:
                         cv2.line(skeleton, tuple(np.int32(p)), tuple(np.int32(q)), (255, 255, 0), 2, cv2.LINE_AA)
     composite = composed if composed is not None else np.zeros_like(frame)
-    return np.hstack([tile(skeleton, label), tile(overlay(frame, mask), "mask"), tile(filled, "inpainted"),
-                      tile(composite, morphology if composed is not None else "no composite")])  # fmt: skip
+    return np.hstack(
+        [
+            tile(skeleton, label),
+            tile(overlay(frame, mask), "mask"),
+            tile(filled, "inpainted"),
+            tile(composite, morphology if composed is not None else "no composite"),
+        ]
+    )
 
 
 def report(results: list[dict]) -> None:
     print("episode recall(left,right) precision arm_left(plain) object_kept person calibrated scale mask_area")
     for r in results:
         sides = ",".join(f"{s}:{v:.3f}" for s, v in sorted(r["recall_sides"].items()))
-        print(f"{r['episode']} {r['recall']:.3f}({sides}) {r['precision']:.3f} {r['arm_left']:.3f}({r['arm_left_plain']:.3f}) {r['object_kept']:.3f} "
-              f"{r['person']:.3f} {r['calibrated']:.2f} {r['scale']:.2f} {r['mask_area']:.3f}")  # fmt: skip
+        print(
+            f"{r['episode']} {r['recall']:.3f}({sides}) {r['precision']:.3f} {r['arm_left']:.3f}({r['arm_left_plain']:.3f}) {r['object_kept']:.3f} "
+            f"{r['person']:.3f} {r['calibrated']:.2f} {r['scale']:.2f} {r['mask_area']:.3f}"
+        )
     med = lambda key: float(np.nanmedian([r[key] for r in results])) if results else float("nan")  # noqa: E731
-    print(f"egodex_removal arm_recall_min={min((r['recall'] for r in results), default=float('nan')):.3f} "
-          f"precision_median={med('precision'):.3f} arm_left_median={med('arm_left'):.3f} "
-          f"object_kept_median={med('object_kept'):.3f} person_ratio_median={med('person'):.3f}")  # fmt: skip
+    print(
+        f"egodex_removal arm_recall_min={min((r['recall'] for r in results), default=float('nan')):.3f} "
+        f"precision_median={med('precision'):.3f} arm_left_median={med('arm_left'):.3f} "
+        f"object_kept_median={med('object_kept'):.3f} person_ratio_median={med('person'):.3f}"
+    )
 
 
 def main() -> None:

@@ -79,16 +79,33 @@ def prepare(work: Path, folder: Path, max_side_px: int, overrides: dict) -> tupl
             K = np.asarray(h5["camera/intrinsic"][()], float)
         this = {"fx": float(K[0, 0]), "fy": float(K[1, 1]), "cx": float(K[0, 2]), "cy": float(K[1, 2])}
         if intrinsics not in (None, this):
-            raise SystemExit(f"{hdf5}: intrinsics {this} differ from the other episodes' {intrinsics}; run one folder per K")
+            raise SystemExit(
+                f"{hdf5}: intrinsics {this} differ from the other episodes' {intrinsics}; run one folder per K"
+            )
         intrinsics = this
     repo = workspace.copy_repo(work / "repo", shipped=True)
-    workspace.set_params(repo, {"sources": {"synthetic": {"enabled": False},
-                                  PATH_A: {"enabled": True, "path": str(folder), "max_side_px": max_side_px},
-                                  PATH_B: {"adapter": "video", "enabled": True, "path": str(videos), "speed_factor": 0.6,
-                                           "task": None, "intrinsics": intrinsics, "distortion": None,
-                                           "camera_motion": "estimate", "max_side_px": max_side_px,
-                                           "max_duration_s": None}},
-                      "robots": {"use": ["panda"]}})  # fmt: skip
+    workspace.set_params(
+        repo,
+        {
+            "sources": {
+                "synthetic": {"enabled": False},
+                PATH_A: {"enabled": True, "path": str(folder), "max_side_px": max_side_px},
+                PATH_B: {
+                    "adapter": "video",
+                    "enabled": True,
+                    "path": str(videos),
+                    "speed_factor": 0.6,
+                    "task": None,
+                    "intrinsics": intrinsics,
+                    "distortion": None,
+                    "camera_motion": "estimate",
+                    "max_side_px": max_side_px,
+                    "max_duration_s": None,
+                },
+            },
+            "robots": {"use": ["panda"]},
+        },
+    )
     if overrides:
         workspace.set_params(repo, overrides)
         print(f"# params.yaml overrides (--set): {json.dumps(overrides)}", flush=True)
@@ -98,7 +115,9 @@ def prepare(work: Path, folder: Path, max_side_px: int, overrides: dict) -> tupl
 def run_rules(repo: Path, episodes: list[str], cores: int) -> None:
     """The workflow's ``ingest``, ``action_episode`` (Path A) and ``hands_video`` (Path B)
     jobs of every episode."""
-    targets = [f"data/hands/{PATH_B}/{e}" for e in episodes] + [f"data/action/{PATH_A}/{e}/gripper.parquet" for e in episodes]
+    targets = [f"data/hands/{PATH_B}/{e}" for e in episodes] + [
+        f"data/action/{PATH_A}/{e}/gripper.parquet" for e in episodes
+    ]
     workspace.run_snakemake(repo, targets, cores, "egodex_truth_snakemake.log", label="", tail_lines=30)
 
 
@@ -126,9 +145,15 @@ def run_in_process(work: Path, folder: Path, max_side_px: int, params: dict) -> 
         action_dir = work / "data" / "action" / PATH_A / name
         action_dir.mkdir(parents=True, exist_ok=True)
         action_stage.run(episode_dir, action_dir / "gripper.parquet", params["action"])
-        cfg = {"path": str(videos), "intrinsics": {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]},
-               "max_side_px": max_side_px, "camera_motion": "estimate", "task": None, "distortion": None,
-               "max_duration_s": None}  # fmt: skip
+        cfg = {
+            "path": str(videos),
+            "intrinsics": {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]},
+            "max_side_px": max_side_px,
+            "camera_motion": "estimate",
+            "task": None,
+            "distortion": None,
+            "max_duration_s": None,
+        }
         run_hands(PATH_B, name, cfg, params["hands"], work / "data" / "hands" / PATH_B / name, masks)
     return sorted(episodes)
 
@@ -146,7 +171,9 @@ def _grippers(folder: Path, params: dict) -> dict[str, object]:
 
 def _gripper_file(path: Path) -> dict[str, dict[str, np.ndarray]]:
     table = tables.read_table(path, tables.GRIPPER_SCHEMA)
-    return {side: tables.gripper_arrays(table, side) for side in SIDES if len(tables.gripper_arrays(table, side)["frame"])}
+    return {
+        side: tables.gripper_arrays(table, side) for side in SIDES if len(tables.gripper_arrays(table, side)["frame"])
+    }
 
 
 def measure_episode(repo: Path, name: str, params: dict) -> list[dict]:
@@ -174,8 +201,9 @@ def measure_episode(repo: Path, name: str, params: dict) -> list[dict]:
         tcp_cm = width_cm = float("nan")
         if side in grippers_a and side in grippers_b:
             ga, gb = grippers_a[side], grippers_b[side]
-            tcp_cm, width_cm, _ = hand_truth.compare_grippers(ga["position_cam"], ga["width"], ga["detected"],
-                                                              gb.position_cam, gb.width, gb.detected)  # fmt: skip
+            tcp_cm, width_cm, _ = hand_truth.compare_grippers(
+                ga["position_cam"], ga["width"], ga["detected"], gb.position_cam, gb.width, gb.detected
+            )
         tcp_a_px = tcp_b_px = float("nan")
         seen_tcp = 0.5 * (joints[side][:, 4] + 0.7 * joints[side][:, 8] + 0.3 * joints[side][:, 12])
         with np.errstate(invalid="ignore"):
@@ -195,16 +223,47 @@ def measure_episode(repo: Path, name: str, params: dict) -> list[dict]:
         knuckles = list(hand_truth.KNUCKLES)
         ratio_rec = [truth[side][t, knuckles, 2].mean() / z for t, z in parallax]
         ratio_est = [est[t, knuckles, 2].mean() / z for t, z in parallax if valid[t]]
-        rows.append({"episode": name, "figures": figures, "tcp_cm": tcp_cm, "width_cm": width_cm, "bound": bound,
-                     "tcp_a_px": tcp_a_px, "tcp_b_px": tcp_b_px,
-                     "width_px": size[0], "parallax": len(parallax),
-                     "parallax_recorded": float(np.median(ratio_rec)) if ratio_rec else float("nan"),
-                     "parallax_estimated": float(np.median(ratio_est)) if ratio_est else float("nan")})  # fmt: skip
+        rows.append(
+            {
+                "episode": name,
+                "figures": figures,
+                "tcp_cm": tcp_cm,
+                "width_cm": width_cm,
+                "bound": bound,
+                "tcp_a_px": tcp_a_px,
+                "tcp_b_px": tcp_b_px,
+                "width_px": size[0],
+                "parallax": len(parallax),
+                "parallax_recorded": float(np.median(ratio_rec)) if ratio_rec else float("nan"),
+                "parallax_estimated": float(np.median(ratio_est)) if ratio_est else float("nan"),
+            }
+        )
     return rows
 
 
-BONES = ((0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (5, 9), (9, 10), (10, 11), (11, 12),
-         (9, 13), (13, 14), (14, 15), (15, 16), (13, 17), (0, 17), (17, 18), (18, 19), (19, 20))  # fmt: skip
+BONES = (
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (0, 5),
+    (5, 6),
+    (6, 7),
+    (7, 8),
+    (5, 9),
+    (9, 10),
+    (10, 11),
+    (11, 12),
+    (9, 13),
+    (13, 14),
+    (14, 15),
+    (15, 16),
+    (13, 17),
+    (0, 17),
+    (17, 18),
+    (18, 19),
+    (19, 20),
+)
 
 
 def contact_sheet(repo: Path, name: str, out: Path, frames_shown: int = 6) -> Path:
@@ -222,8 +281,10 @@ def contact_sheet(repo: Path, name: str, out: Path, frames_shown: int = 6) -> Pa
         if t not in picks:
             continue
         image = cv2.cvtColor(frame, cv2.COLOR_RGB2BGR)
-        for hands, colours, width in ((recorded, {"left": (0, 0, 255), "right": (255, 0, 255)}, 2),
-                                      (estimated, {"left": (0, 255, 0), "right": (255, 255, 0)}, 1)):  # fmt: skip
+        for hands, colours, width in (
+            (recorded, {"left": (0, 0, 255), "right": (255, 0, 255)}, 2),
+            (estimated, {"left": (0, 255, 0), "right": (255, 255, 0)}, 1),
+        ):
             for side, arrays in hands.items():
                 if not arrays["valid"][t]:
                     continue
@@ -252,28 +313,36 @@ def _nanmedian(values: list[float]) -> float:
 
 
 def report(rows: list[dict]) -> None:
-    print("episode hand in_view tracked swaps wrist_px ray_deg depth_ratio wrist_cm knuckle_ratio knuckle_cm tcp_cm "
-          "width_cm | proj_px proj_pct proj_scale tcp_a_px tcp_b_px parallax_n parallax_recorded parallax_estimated")  # fmt: skip
+    print(
+        "episode hand in_view tracked swaps wrist_px ray_deg depth_ratio wrist_cm knuckle_ratio knuckle_cm tcp_cm "
+        "width_cm | proj_px proj_pct proj_scale tcp_a_px tcp_b_px parallax_n parallax_recorded parallax_estimated"
+    )
     for row in rows:
         f, b = row["figures"], row["bound"]
-        print(f"{row['episode']} {f.side} {f.in_view} {f.tracked_in_view:.3f} {f.swaps} {f.wrist_px:.1f} {f.ray_deg:.1f} "
-              f"{f.depth_ratio:.2f} {f.wrist_cm:.1f} {f.knuckle_depth_ratio:.2f} {f.knuckle_cm:.1f} {row['tcp_cm']:.1f} "
-              f"{row['width_cm']:.1f} | {b.offset_px:.1f} {100 * b.offset_px / row['width_px']:.2f} {b.scale:.2f} "
-              f"{row['tcp_a_px']:.1f} {row['tcp_b_px']:.1f} "
-              f"{row['parallax']} {row['parallax_recorded']:.3f} {row['parallax_estimated']:.3f}")  # fmt: skip
+        print(
+            f"{row['episode']} {f.side} {f.in_view} {f.tracked_in_view:.3f} {f.swaps} {f.wrist_px:.1f} {f.ray_deg:.1f} "
+            f"{f.depth_ratio:.2f} {f.wrist_cm:.1f} {f.knuckle_depth_ratio:.2f} {f.knuckle_cm:.1f} {row['tcp_cm']:.1f} "
+            f"{row['width_cm']:.1f} | {b.offset_px:.1f} {100 * b.offset_px / row['width_px']:.2f} {b.scale:.2f} "
+            f"{row['tcp_a_px']:.1f} {row['tcp_b_px']:.1f} "
+            f"{row['parallax']} {row['parallax_recorded']:.3f} {row['parallax_estimated']:.3f}"
+        )
     fig = [row["figures"] for row in rows]
     med = lambda key: _nanmedian([getattr(f, key) for f in fig])  # noqa: E731
-    print(f"egodex_bounds proj_offset_px={_nanmedian([r['bound'].offset_px for r in rows]):.1f} "
-          f"proj_offset_pct={_nanmedian([100 * r['bound'].offset_px / r['width_px'] for r in rows]):.2f} "
-          f"proj_scale={_nanmedian([r['bound'].scale for r in rows]):.3f} "
-          f"tcp_a_pct={_nanmedian([100 * r['tcp_a_px'] / r['width_px'] for r in rows]):.2f} knuckle_depth_ratio={med('knuckle_depth_ratio'):.3f} "
-          f"knuckle_cm={med('knuckle_cm'):.1f} parallax_frames={sum(r['parallax'] for r in rows)} "
-          f"parallax_recorded_ratio={_nanmedian([r['parallax_recorded'] for r in rows]):.3f} "
-          f"parallax_estimated_ratio={_nanmedian([r['parallax_estimated'] for r in rows]):.3f}")  # fmt: skip
-    print(f"egodex_truth tracked_in_view={med('tracked_in_view'):.3f} swaps={sum(f.swaps for f in fig)} "
-          f"depth_ratio_median={med('depth_ratio'):.3f} wrist_cm_median={med('wrist_cm'):.1f} "
-          f"tcp_cm_median={_nanmedian([r['tcp_cm'] for r in rows]):.1f} "
-          f"width_cm_median={_nanmedian([r['width_cm'] for r in rows]):.1f}")  # fmt: skip
+    print(
+        f"egodex_bounds proj_offset_px={_nanmedian([r['bound'].offset_px for r in rows]):.1f} "
+        f"proj_offset_pct={_nanmedian([100 * r['bound'].offset_px / r['width_px'] for r in rows]):.2f} "
+        f"proj_scale={_nanmedian([r['bound'].scale for r in rows]):.3f} "
+        f"tcp_a_pct={_nanmedian([100 * r['tcp_a_px'] / r['width_px'] for r in rows]):.2f} knuckle_depth_ratio={med('knuckle_depth_ratio'):.3f} "
+        f"knuckle_cm={med('knuckle_cm'):.1f} parallax_frames={sum(r['parallax'] for r in rows)} "
+        f"parallax_recorded_ratio={_nanmedian([r['parallax_recorded'] for r in rows]):.3f} "
+        f"parallax_estimated_ratio={_nanmedian([r['parallax_estimated'] for r in rows]):.3f}"
+    )
+    print(
+        f"egodex_truth tracked_in_view={med('tracked_in_view'):.3f} swaps={sum(f.swaps for f in fig)} "
+        f"depth_ratio_median={med('depth_ratio'):.3f} wrist_cm_median={med('wrist_cm'):.1f} "
+        f"tcp_cm_median={_nanmedian([r['tcp_cm'] for r in rows]):.1f} "
+        f"width_cm_median={_nanmedian([r['width_cm'] for r in rows]):.1f}"
+    )
 
 
 def main() -> None:
@@ -295,7 +364,10 @@ def main() -> None:
         work = args.keep or Path(tempfile.mkdtemp(prefix="egodex_truth_"))
         work.mkdir(parents=True, exist_ok=True)
         repo, episodes = prepare(work, args.folder, args.max_side_px, workspace.parse_overrides(args.set))
-        print(f"# {len(episodes)} episodes from {args.folder}, working size {args.max_side_px} px, run in {repo}", flush=True)
+        print(
+            f"# {len(episodes)} episodes from {args.folder}, working size {args.max_side_px} px, run in {repo}",
+            flush=True,
+        )
         run_rules(repo, episodes, args.cores)
     params = yaml.safe_load((repo / "params.yaml").read_text())
     rows = [row for name in episodes for row in measure_episode(repo, name, params)]

@@ -60,12 +60,27 @@ def main() -> None:
             procs = []
             for k in range(args.processes):
                 (Path(tmp) / str(k)).mkdir()
-                procs.append(subprocess.Popen([sys.executable, __file__, "--encodes", str(args.encodes), "--worker", params,
-                                               str(Path(tmp) / str(k))], stdout=subprocess.PIPE, text=True))  # fmt: skip
+                procs.append(
+                    subprocess.Popen(
+                        [
+                            sys.executable,
+                            __file__,
+                            "--encodes",
+                            str(args.encodes),
+                            "--worker",
+                            params,
+                            str(Path(tmp) / str(k)),
+                        ],
+                        stdout=subprocess.PIPE,
+                        text=True,
+                    )
+                )
             hashes = {h for p in procs for h in p.communicate()[0].split()}
         distinct[name] = len(hashes)
-        print(f"{name:8s} x264-params={params}: {len(hashes)} distinct bitstream(s) from "
-              f"{args.processes} x {args.encodes} encodes")
+        print(
+            f"{name:8s} x264-params={params}: {len(hashes)} distinct bitstream(s) from "
+            f"{args.processes} x {args.encodes} encodes"
+        )
     print(f"encode distinct_default={distinct['default']} distinct_ours={distinct['ours']}")
 
 

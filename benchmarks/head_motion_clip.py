@@ -45,15 +45,20 @@ def smoothed_noise(rng: np.random.Generator, n: int, amplitude: float, sigma_fra
     return amplitude * smooth / max(smooth.std(), 1e-9)
 
 
-def head_motion(n: int, fps: float, width: int, height: int, roll_deg: float, pan_fraction: float, zoom: float,
-                seed: int) -> np.ndarray:  # fmt: skip
+def head_motion(
+    n: int, fps: float, width: int, height: int, roll_deg: float, pan_fraction: float, zoom: float, seed: int
+) -> np.ndarray:
     """(n, 2, 3) affine maps, frame pixels → moved frame pixels (the module docstring's
     similarity per frame)."""
     rng = np.random.default_rng(seed)
     t = np.arange(n) / fps
     roll = roll_deg * np.sin(2 * np.pi * ROLL_HZ * t) + smoothed_noise(rng, n, roll_deg / 4, JITTER_FRAMES)
-    dx = pan_fraction * width * np.sin(2 * np.pi * PAN_HZ[0] * t + 1.0) + smoothed_noise(rng, n, pan_fraction * width / 4, JITTER_FRAMES)
-    dy = pan_fraction * height * np.sin(2 * np.pi * PAN_HZ[1] * t + 2.0) + smoothed_noise(rng, n, pan_fraction * height / 4, JITTER_FRAMES)
+    dx = pan_fraction * width * np.sin(2 * np.pi * PAN_HZ[0] * t + 1.0) + smoothed_noise(
+        rng, n, pan_fraction * width / 4, JITTER_FRAMES
+    )
+    dy = pan_fraction * height * np.sin(2 * np.pi * PAN_HZ[1] * t + 2.0) + smoothed_noise(
+        rng, n, pan_fraction * height / 4, JITTER_FRAMES
+    )
     scale = zoom * (1.0 + 0.04 * np.sin(2 * np.pi * ZOOM_HZ * t))
     maps = np.empty((n, 2, 3))
     for i in range(n):
@@ -65,8 +70,9 @@ def head_motion(n: int, fps: float, width: int, height: int, roll_deg: float, pa
 def moved_frames(path: Path, maps: np.ndarray):
     """The clip's frames, each warped by its map (bilinear, the border reflected)."""
     for frame, A in zip(video.iter_frames(path), maps):
-        yield cv2.warpAffine(frame, A, (frame.shape[1], frame.shape[0]), flags=cv2.INTER_LINEAR,
-                             borderMode=cv2.BORDER_REFLECT)  # fmt: skip
+        yield cv2.warpAffine(
+            frame, A, (frame.shape[1], frame.shape[0]), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT
+        )
 
 
 def main() -> None:
@@ -81,10 +87,20 @@ def main() -> None:
     info = video.video_info(args.clip)
     # a container's frame count is what its header claims (the kitchen clip claims 1051 of
     # 901): draw the path long enough for any clip; zip stops at the last decoded frame
-    maps = head_motion(2 * info.num_frames + 1000, info.fps, info.width, info.height, args.roll_deg, args.pan_fraction, args.zoom,
-                       args.seed)  # fmt: skip
+    maps = head_motion(
+        2 * info.num_frames + 1000,
+        info.fps,
+        info.width,
+        info.height,
+        args.roll_deg,
+        args.pan_fraction,
+        args.zoom,
+        args.seed,
+    )
     n = video.write_video(args.out, moved_frames(args.clip, maps), info.fps, crf=20)
-    print(f"head_motion_clip {args.out} frames={n} roll_deg={args.roll_deg} pan_fraction={args.pan_fraction} zoom={args.zoom}")
+    print(
+        f"head_motion_clip {args.out} frames={n} roll_deg={args.roll_deg} pan_fraction={args.pan_fraction} zoom={args.zoom}"
+    )
 
 
 if __name__ == "__main__":

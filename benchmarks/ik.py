@@ -50,7 +50,9 @@ def main() -> None:
         for _ in range(args.targets):
             q = robot.home_qpos()
             for arm in robot.arms:
-                q[arm.qpos] = rng.uniform(np.where(arm.continuous, -np.pi, arm.lower), np.where(arm.continuous, np.pi, arm.upper))
+                q[arm.qpos] = rng.uniform(
+                    np.where(arm.continuous, -np.pi, arm.lower), np.where(arm.continuous, np.pi, arm.upper)
+                )
             targets.append(ik.forward_tcp(robot, q))
         baseline = None
         for backend in backends:

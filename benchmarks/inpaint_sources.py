@@ -72,7 +72,10 @@ def main() -> None:
     if not clips:
         sys.exit(f"no clip found among {[str(v) for v in args.videos]}")
     shipped = dict((PARAMS["inpaint"].get("settings") or {}).get("builtin") or {})
-    settings = {"before": ({**shipped, **BEFORE}, BEFORE_GRID_SIGMA_PX), "after": (shipped, registration.FLOW_FILL_GRID_SIGMA_PX)}
+    settings = {
+        "before": ({**shipped, **BEFORE}, BEFORE_GRID_SIGMA_PX),
+        "after": (shipped, registration.FLOW_FILL_GRID_SIGMA_PX),
+    }
     shapes = protocol.arm_shapes("right-000", PARAMS)
     windows = []
     for index, clip in enumerate(clips):
@@ -94,11 +97,16 @@ def main() -> None:
                 total += seconds
                 if repeat == 0:
                     psnrs[name].extend(values_db)
-                print(f"{name:<7} {clip.stem:<22} repeat {repeat}  psnr_median={np.median(values_db):.2f}  {seconds:.1f} s", flush=True)
+                print(
+                    f"{name:<7} {clip.stem:<22} repeat {repeat}  psnr_median={np.median(values_db):.2f}  {seconds:.1f} s",
+                    flush=True,
+                )
             times[name].append(total)
     registration.FLOW_FILL_GRID_SIGMA_PX = settings["after"][1]
     ratio = float(np.median(times["after"]) / np.median(times["before"]))
-    print(f"inpaint_sources psnr_before={np.median(psnrs['before']):.2f} psnr_after={np.median(psnrs['after']):.2f} time_ratio={ratio:.2f}")
+    print(
+        f"inpaint_sources psnr_before={np.median(psnrs['before']):.2f} psnr_after={np.median(psnrs['after']):.2f} time_ratio={ratio:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -50,8 +50,11 @@ def full_size_sam3(folder: Path) -> Path:
     from ego2robot.evaluation.offline_models import clip_tokenizer
 
     Sam3VideoModel(Sam3VideoConfig()).save_pretrained(folder)
-    Sam3VideoProcessor(image_processor=Sam3ImageProcessor(), video_processor=Sam2VideoVideoProcessor(size={"height": 1008, "width": 1008}),
-                       tokenizer=clip_tokenizer(folder / "tokenizer_files")).save_pretrained(folder)  # fmt: skip
+    Sam3VideoProcessor(
+        image_processor=Sam3ImageProcessor(),
+        video_processor=Sam2VideoVideoProcessor(size={"height": 1008, "width": 1008}),
+        tokenizer=clip_tokenizer(folder / "tokenizer_files"),
+    ).save_pretrained(folder)
     return folder
 
 
@@ -60,13 +63,33 @@ def full_size_depth_anything(folder: Path) -> Path:
     and its processor (518 px, multiple of 14, aspect kept)."""
     from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config, DPTImageProcessorPil
 
-    backbone = Dinov2Config(hidden_size=384, num_hidden_layers=12, num_attention_heads=6, intermediate_size=1536,
-                            patch_size=14, image_size=518, out_indices=[3, 6, 9, 12], reshape_hidden_states=False)  # fmt: skip
-    config = DepthAnythingConfig(backbone_config=backbone, reassemble_hidden_size=384, neck_hidden_sizes=[48, 96, 192, 384],
-                                 fusion_hidden_size=64, head_hidden_size=32, patch_size=14)  # fmt: skip
+    backbone = Dinov2Config(
+        hidden_size=384,
+        num_hidden_layers=12,
+        num_attention_heads=6,
+        intermediate_size=1536,
+        patch_size=14,
+        image_size=518,
+        out_indices=[3, 6, 9, 12],
+        reshape_hidden_states=False,
+    )
+    config = DepthAnythingConfig(
+        backbone_config=backbone,
+        reassemble_hidden_size=384,
+        neck_hidden_sizes=[48, 96, 192, 384],
+        fusion_hidden_size=64,
+        head_hidden_size=32,
+        patch_size=14,
+    )
     DepthAnythingForDepthEstimation(config).save_pretrained(folder)
-    DPTImageProcessorPil(size={"height": 518, "width": 518}, keep_aspect_ratio=True, ensure_multiple_of=14, do_pad=False,
-                         image_mean=[0.485, 0.456, 0.406], image_std=[0.229, 0.224, 0.225]).save_pretrained(folder)  # fmt: skip
+    DPTImageProcessorPil(
+        size={"height": 518, "width": 518},
+        keep_aspect_ratio=True,
+        ensure_multiple_of=14,
+        do_pad=False,
+        image_mean=[0.485, 0.456, 0.406],
+        image_std=[0.229, 0.224, 0.225],
+    ).save_pretrained(folder)
     return folder
 
 
@@ -106,7 +129,11 @@ def main() -> None:
     from ego2robot.models.sam3_video import make_segmenter
     from ego2robot.visual.masks.segmenter import segment_arms
 
-    device = "cuda" if args.device == "auto" and torch.cuda.is_available() else ("cpu" if args.device == "auto" else args.device)
+    device = (
+        "cuda"
+        if args.device == "auto" and torch.cuda.is_available()
+        else ("cpu" if args.device == "auto" else args.device)
+    )
     name = torch.cuda.get_device_name(0) if device == "cuda" else f"cpu ({torch.get_num_threads()} threads)"
     scratch = Path(tempfile.mkdtemp(prefix="e2r_models_"))
     segmenter = depth = None
@@ -139,8 +166,10 @@ def main() -> None:
     def median(key: str) -> str:
         return f"{np.median(rows[key]):.1f}" if rows[key] else "nan"
 
-    print(f"models sam3_ms_per_frame={median('sam3')} depth_ms_per_frame={median('depth')} "
-          f"builtin_masks_ms_per_frame={median('builtin_masks')} device={name.replace(' ', '_')}")  # fmt: skip
+    print(
+        f"models sam3_ms_per_frame={median('sam3')} depth_ms_per_frame={median('depth')} "
+        f"builtin_masks_ms_per_frame={median('builtin_masks')} device={name.replace(' ', '_')}"
+    )
 
 
 if __name__ == "__main__":

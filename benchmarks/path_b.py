@@ -58,10 +58,39 @@ from ego2robot.sources.common import safe_id
 
 PARAMS = config.load_params()
 DEFAULT_VIDEOS = workspace.REAL_CLIPS
-L1_REASONS = {"no_hand", "ik_error", "robot_not_visible", "self_collision", "cross_arm_contacts",
-              "robot_mask_too_large", "person_visible", "unstable_short_run"}  # fmt: skip
-BONES = ((0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (5, 9), (9, 10), (10, 11), (11, 12),
-         (9, 13), (13, 14), (14, 15), (15, 16), (13, 17), (0, 17), (17, 18), (18, 19), (19, 20))  # fmt: skip
+L1_REASONS = {
+    "no_hand",
+    "ik_error",
+    "robot_not_visible",
+    "self_collision",
+    "cross_arm_contacts",
+    "robot_mask_too_large",
+    "person_visible",
+    "unstable_short_run",
+}
+BONES = (
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (0, 5),
+    (5, 6),
+    (6, 7),
+    (7, 8),
+    (5, 9),
+    (9, 10),
+    (10, 11),
+    (11, 12),
+    (9, 13),
+    (13, 14),
+    (14, 15),
+    (15, 16),
+    (13, 17),
+    (0, 17),
+    (17, 18),
+    (18, 19),
+    (19, 20),
+)
 
 
 class Timer:
@@ -84,8 +113,9 @@ class Timer:
         setattr(self.module, self.name, self.original)
 
 
-def measure_clip(path: Path, max_side_px: int, max_duration_s: float | None, mask_filter: bool,
-                 distortion: dict | None = None) -> dict:  # fmt: skip
+def measure_clip(
+    path: Path, max_side_px: int, max_duration_s: float | None, mask_filter: bool, distortion: dict | None = None
+) -> dict:
     cfg = {"max_side_px": max_side_px, "max_duration_s": max_duration_s, "distortion": distortion}
     hands = PARAMS["hands"]
     stream = video_source.open_video(cfg, path, hands["default_fovy_deg"])
@@ -95,8 +125,9 @@ def measure_clip(path: Path, max_side_px: int, max_duration_s: float | None, mas
     timers = [Timer(stage, "_mask_filter"), Timer(stage, "optimise_track")]
     try:
         start = time.perf_counter()
-        tracks = stage.tracks_from_detections(detections, stream.frames, size, stream.K, hands,
-                                              PARAMS["masks"] if mask_filter else None)  # fmt: skip
+        tracks = stage.tracks_from_detections(
+            detections, stream.frames, size, stream.K, hands, PARAMS["masks"] if mask_filter else None
+        )
         track_s = time.perf_counter() - start
     finally:
         for timer in timers:
@@ -106,12 +137,22 @@ def measure_clip(path: Path, max_side_px: int, max_duration_s: float | None, mas
     for track in tracks.values():
         tracked |= track["valid"]
     mask_s, temporal_s = timers[0].seconds, timers[1].seconds
-    return {"frames": n, "detected_share": float(np.mean([len(d) > 0 for d in detections])) if n else 0.0,
-            "tracked_share": float(tracked.mean()) if n else 0.0, "tracked": tracked, "tracks": tracks,
-            "detections": detections, "stream": stream,
-            "ms": {"total": 1000 * (detect_s + track_s) / max(n, 1), "detect": 1000 * detect_s / max(n, 1),
-                   "mask": 1000 * mask_s / max(n, 1), "temporal": 1000 * temporal_s / max(n, 1),
-                   "rest": 1000 * (track_s - mask_s - temporal_s) / max(n, 1)}}  # fmt: skip
+    return {
+        "frames": n,
+        "detected_share": float(np.mean([len(d) > 0 for d in detections])) if n else 0.0,
+        "tracked_share": float(tracked.mean()) if n else 0.0,
+        "tracked": tracked,
+        "tracks": tracks,
+        "detections": detections,
+        "stream": stream,
+        "ms": {
+            "total": 1000 * (detect_s + track_s) / max(n, 1),
+            "detect": 1000 * detect_s / max(n, 1),
+            "mask": 1000 * mask_s / max(n, 1),
+            "temporal": 1000 * temporal_s / max(n, 1),
+            "rest": 1000 * (track_s - mask_s - temporal_s) / max(n, 1),
+        },
+    }
 
 
 def runs_of(mask: np.ndarray) -> list[int]:
@@ -131,7 +172,11 @@ def contact_sheet(result: dict, out: Path, rows: int = 4, cols: int = 4) -> None
     """Evenly spaced frames with a detection or a track, keypoints drawn (green kept, red dropped)."""
     n = result["frames"]
     candidates = [t for t in range(n) if result["tracked"][t] or result["detections"][t]]
-    picks = set(candidates[int(i)] for i in np.linspace(0, len(candidates) - 1, min(rows * cols, len(candidates)))) if candidates else set()
+    picks = (
+        set(candidates[int(i)] for i in np.linspace(0, len(candidates) - 1, min(rows * cols, len(candidates))))
+        if candidates
+        else set()
+    )
     tiles = []
     for t, frame in enumerate(result["stream"].frames()):
         if t not in picks:
@@ -150,19 +195,31 @@ def contact_sheet(result: dict, out: Path, rows: int = 4, cols: int = 4) -> None
         return
     blank = np.zeros_like(tiles[0])
     tiles += [blank] * (-len(tiles) % cols)
-    grid = np.vstack([np.hstack(tiles[r * cols:(r + 1) * cols]) for r in range(len(tiles) // cols)])
+    grid = np.vstack([np.hstack(tiles[r * cols : (r + 1) * cols]) for r in range(len(tiles) // cols)])
     out.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(out), grid)
 
 
-def configure_workdir(repo: Path, videos_folder: Path, max_duration_s: float | None, robots: list[str],
-                      distortion: dict | None) -> None:  # fmt: skip
+def configure_workdir(
+    repo: Path, videos_folder: Path, max_duration_s: float | None, robots: list[str], distortion: dict | None
+) -> None:
     """The clips as the copy's only (video) source, with this run's hands settings."""
-    workspace.set_params(repo, {"sources": {"synthetic": {"enabled": False},
-                                  SOURCE: {"enabled": True, "path": str(videos_folder), "max_duration_s": max_duration_s,
-                                           "distortion": distortion}},
-                      "robots": {"use": robots},
-                      "hands": {"default_fovy_deg": PARAMS["hands"]["default_fovy_deg"]}})  # fmt: skip
+    workspace.set_params(
+        repo,
+        {
+            "sources": {
+                "synthetic": {"enabled": False},
+                SOURCE: {
+                    "enabled": True,
+                    "path": str(videos_folder),
+                    "max_duration_s": max_duration_s,
+                    "distortion": distortion,
+                },
+            },
+            "robots": {"use": robots},
+            "hands": {"default_fovy_deg": PARAMS["hands"]["default_fovy_deg"]},
+        },
+    )
 
 
 def update_workdir(repo: Path) -> None:
@@ -198,8 +255,10 @@ def curated_shares(repo: Path, videos: list[Path]) -> dict[str, float]:
         rows = [row for row in table if row["episode"] in episodes]
         kept = sum(1 for row in rows if not L1_REASONS & set(row["reasons"] or []))
         reasons = collections.Counter(r for row in rows for r in (row["reasons"] or []) if r in L1_REASONS)
-        print(f"# {name}: {len(segments)} episode(s), lengths {[s['end_frame'] - s['start_frame'] for s in segments]}; "
-              f"L1 reasons among {len(rows)} frames: {dict(reasons.most_common())}")  # fmt: skip
+        print(
+            f"# {name}: {len(segments)} episode(s), lengths {[s['end_frame'] - s['start_frame'] for s in segments]}; "
+            f"L1 reasons among {len(rows)} frames: {dict(reasons.most_common())}"
+        )
         out[name] = kept / total if total else float("nan")
     return out
 
@@ -234,18 +293,33 @@ def main() -> None:
     parser.add_argument("--max-duration-s", type=float, default=None)
     parser.add_argument("--max-side-px", type=int, default=640)
     parser.add_argument("--no-mask-filter", action="store_true", help="leave out A.1's mask filter (the segmenter)")
-    parser.add_argument("--no-recover", action="store_true",
-                        help="the estimator without its second look (hands.settings.builtin.recover: false), the baseline")
-    parser.add_argument("--mask-filter-max-side-px", type=int, default=None,
-                        help="the mask filter's working size (hands.mask_filter_max_side_px); 480, the masks stage's, is the baseline")
-    parser.add_argument("--distortion", type=json.loads, default=None,
-                        help='the source\'s lens as JSON, e.g. \'{"model": "fisheye"}\' (sources.<name>.distortion; default none)')
-    parser.add_argument("--fovy-deg", type=float, default=None, help="hands.default_fovy_deg (the uncalibrated lens's field of view)")
+    parser.add_argument(
+        "--no-recover",
+        action="store_true",
+        help="the estimator without its second look (hands.settings.builtin.recover: false), the baseline",
+    )
+    parser.add_argument(
+        "--mask-filter-max-side-px",
+        type=int,
+        default=None,
+        help="the mask filter's working size (hands.mask_filter_max_side_px); 480, the masks stage's, is the baseline",
+    )
+    parser.add_argument(
+        "--distortion",
+        type=json.loads,
+        default=None,
+        help='the source\'s lens as JSON, e.g. \'{"model": "fisheye"}\' (sources.<name>.distortion; default none)',
+    )
+    parser.add_argument(
+        "--fovy-deg", type=float, default=None, help="hands.default_fovy_deg (the uncalibrated lens's field of view)"
+    )
     parser.add_argument("--sheet", type=Path, default=None, help="write a keypoint contact sheet per clip here")
     parser.add_argument("--curated", action="store_true", help="run the workflow for curated_share (slow)")
     parser.add_argument("--keep", type=Path, default=None, help="run the workflow in this (new) folder and keep it")
     parser.add_argument("--workdir", type=Path, default=None, help="curated_share of a kept run (a --keep folder)")
-    parser.add_argument("--update", action="store_true", help="with --workdir: copy the working tree over it and rerun what changed")
+    parser.add_argument(
+        "--update", action="store_true", help="with --workdir: copy the working tree over it and rerun what changed"
+    )
     parser.add_argument("--curated-only", action="store_true", help="skip the tracked_share pass (printed as nan)")
     parser.add_argument("--robots", nargs="+", default=["panda"])
     parser.add_argument("--cores", type=int, default=2)
@@ -264,10 +338,13 @@ def main() -> None:
         r = measure_clip(path, args.max_side_px, args.max_duration_s, not args.no_mask_filter, args.distortion)
         runs = runs_of(r["tracked"])
         t = r["ms"]
-        print(f"{path.name}: frames={r['frames']} detected_share={r['detected_share']:.3f} "
-              f"tracked_share={r['tracked_share']:.3f} runs={len(runs)} median_run={np.median(runs) if runs else 0:.0f} "
-              f"ms_per_frame={t['total']:.1f} (detect {t['detect']:.1f}, mask {t['mask']:.1f}, "
-              f"temporal {t['temporal']:.1f}, rest {t['rest']:.1f})", flush=True)  # fmt: skip
+        print(
+            f"{path.name}: frames={r['frames']} detected_share={r['detected_share']:.3f} "
+            f"tracked_share={r['tracked_share']:.3f} runs={len(runs)} median_run={np.median(runs) if runs else 0:.0f} "
+            f"ms_per_frame={t['total']:.1f} (detect {t['detect']:.1f}, mask {t['mask']:.1f}, "
+            f"temporal {t['temporal']:.1f}, rest {t['rest']:.1f})",
+            flush=True,
+        )
         if args.sheet:
             contact_sheet(r, args.sheet / f"{safe_id(path.stem)}.png")
         tracked.append(r["tracked_share"])

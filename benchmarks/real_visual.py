@@ -130,8 +130,9 @@ def with_overrides(params: dict, overrides: dict) -> dict:
     return config.resolve(OmegaConf.to_container(merged, resolve=False))
 
 
-def prepare_workdir(work: Path, videos: list[Path], max_duration_s: float | None, robots: list[str],
-                    overrides: dict | None = None) -> Path:  # fmt: skip
+def prepare_workdir(
+    work: Path, videos: list[Path], max_duration_s: float | None, robots: list[str], overrides: dict | None = None
+) -> Path:
     """A copy of the repository in ``work/repo`` with the clips as its only (video) source,
     and ``overrides`` (``--set``) merged into its ``params.yaml``."""
     repo = workspace.video_source_repo(work, videos, max_duration_s, robots, SOURCE)
@@ -173,8 +174,12 @@ class StaticHands:
         from ego2robot.hands.mediapipe_estimator import MediaPipeSettings
 
         s = MediaPipeSettings.from_dict(settings)
-        self._hands = mp_hands.Hands(static_image_mode=True, max_num_hands=s.max_hands, model_complexity=s.model_complexity,
-                                     min_detection_confidence=s.min_detection_confidence)  # fmt: skip
+        self._hands = mp_hands.Hands(
+            static_image_mode=True,
+            max_num_hands=s.max_hands,
+            model_complexity=s.model_complexity,
+            min_detection_confidence=s.min_detection_confidence,
+        )
 
     def __call__(self, rgb: np.ndarray) -> list[Hand]:
         height, width = rgb.shape[:2]
@@ -285,8 +290,16 @@ def contact_sheet(picks: list[tuple[Path, int]], repo: Path, morphology: str, pa
             next(iter(video.iter_frames_at(composite_file, [t]))) if composite_file.is_file() else np.zeros_like(frame)
         )
         name = f"{episode.name} t={t}"
-        rows.append(np.hstack([tile(frame, name), tile(overlay(frame, mask), "masks"), tile(filled, "inpainted"),
-                               tile(composed, morphology if composite_file.is_file() else "no composite")]))  # fmt: skip
+        rows.append(
+            np.hstack(
+                [
+                    tile(frame, name),
+                    tile(overlay(frame, mask), "masks"),
+                    tile(filled, "inpainted"),
+                    tile(composed, morphology if composite_file.is_file() else "no composite"),
+                ]
+            )
+        )
     if rows:
         path.parent.mkdir(parents=True, exist_ok=True)
         cv2.imwrite(str(path), cv2.cvtColor(np.vstack(rows), cv2.COLOR_RGB2BGR))
@@ -296,8 +309,10 @@ def residuals(repo: Path, clips: list[Path], tracking: bool, out: Path) -> None:
     """The residual figures of every clip, and its contact sheet."""
     morphology = workspace.first_morphology(repo)
     ratios, rest_ratios, inpainted_rates, composite_rates = [], [], [], []
-    print(f"{'clip':<22} {'episodes':>8} {'frames':>6} {'hand fr':>7} {'person':>7} {'untouch':>7} {'spill':>6}"
-          f" {'rest':>6} {'inpaint':>7} {'compos':>7} {'s':>5}")  # fmt: skip
+    print(
+        f"{'clip':<22} {'episodes':>8} {'frames':>6} {'hand fr':>7} {'person':>7} {'untouch':>7} {'spill':>6}"
+        f" {'rest':>6} {'inpaint':>7} {'compos':>7} {'s':>5}"
+    )
     for clip in clips:
         name, episodes = clip_episodes(repo, clip)
         if not episodes:
@@ -314,17 +329,23 @@ def residuals(repo: Path, clips: list[Path], tracking: bool, out: Path) -> None:
             inpainted_rates.append(counts.inpainted_rate)
         if counts.composite_frames:
             composite_rates.append(counts.composite_rate)
-        print(f"{name:<22} {len(episodes):>8} {counts.frames:>6} {counts.hand_frames:>7} {counts.person.ratio:>7.3f}"
-              f" {counts.person.untouched_ratio:>7.3f} {counts.person.spill_share:>6.3f} {counts.person.rest_ratio:>6.3f} {counts.inpainted_rate:>7.3f} {counts.composite_rate:>7.3f} {time.perf_counter() - start:>5.0f}",
-              flush=True)  # fmt: skip
+        print(
+            f"{name:<22} {len(episodes):>8} {counts.frames:>6} {counts.hand_frames:>7} {counts.person.ratio:>7.3f}"
+            f" {counts.person.untouched_ratio:>7.3f} {counts.person.spill_share:>6.3f} {counts.person.rest_ratio:>6.3f} {counts.inpainted_rate:>7.3f} {counts.composite_rate:>7.3f} {time.perf_counter() - start:>5.0f}",
+            flush=True,
+        )
     print(
         "# untouch: the part of person on pixels more than"
         f" {UNTOUCHED_MARGIN_PX} px from the fill region (a missed arm, or a surface called person in both videos)"
     )
-    print(f"# spill: share of the original's person pixels in frames the segmenter calls more than {SPILL_FRAME_SHARE:.0%}"
-          f" a person; rest: person over the other frames; rest median={median(rest_ratios):.3f}")  # fmt: skip
-    print(f"# contact sheets: {out}/<clip>.png; composites of {morphology}; hand rates over the {len(inpainted_rates)}"
-          " clips where the landmarker found a hand in the original")  # fmt: skip
+    print(
+        f"# spill: share of the original's person pixels in frames the segmenter calls more than {SPILL_FRAME_SHARE:.0%}"
+        f" a person; rest: person over the other frames; rest median={median(rest_ratios):.3f}"
+    )
+    print(
+        f"# contact sheets: {out}/<clip>.png; composites of {morphology}; hand rates over the {len(inpainted_rates)}"
+        " clips where the landmarker found a hand in the original"
+    )
     print(f"residual person_ratio={median(ratios):.3f}")
     print(f"residual inpainted_rate={median(inpainted_rates):.3f} composite_rate={median(composite_rates):.3f}")
 
@@ -356,8 +377,10 @@ def completion(clips: list[Path], length: int, shapes_episode: str, amplitude: f
         "frame": [],
         "baseline_frame": [],
     }
-    print(f"{'clip':<22} {'frames':>6} {'size':>8} {'mask%':>6} {'person%':>7} {'PSNR':>6} {'SSIM':>6}"
-          f" {'cv2':>6} {'cv2SSIM':>7} {'framePSNR':>9} {'s':>5}")  # fmt: skip
+    print(
+        f"{'clip':<22} {'frames':>6} {'size':>8} {'mask%':>6} {'person%':>7} {'PSNR':>6} {'SSIM':>6}"
+        f" {'cv2':>6} {'cv2SSIM':>7} {'framePSNR':>9} {'s':>5}"
+    )
     for index, clip in enumerate(clips):
         start = time.perf_counter()
         frames = protocol.window(clip, length, PARAMS, SOURCE)
@@ -381,13 +404,18 @@ def completion(clips: list[Path], length: int, shapes_episode: str, amplitude: f
                 out[f"{key}_frame" if key else "frame"].append(value - 10 * np.log10(share))
         for key, values in out.items():
             totals[key].extend(values)
-        print(f"{safe_id(clip.stem):<22} {len(out['psnr']):>6} {width:>4}x{height:<3} {100 * masks.mean():>6.1f}"
-              f" {100 * excluded / max(masks.sum(), 1):>7.1f} {median(out['psnr']):>6.2f} {median(out['ssim']):>6.3f}"
-              f" {median(out['baseline']):>6.2f} {median(out['baseline_ssim']):>7.3f} {median(out['frame']):>9.2f}"
-              f" {time.perf_counter() - start:>5.0f}", flush=True)  # fmt: skip
-    print(f"# completion frame_psnr_median={median(totals['frame']):.2f} baseline_frame_psnr_median="
-          f"{median(totals['baseline_frame']):.2f} baseline_ssim_median={median(totals['baseline_ssim']):.3f}"
-          " (whole-frame PSNR, as ProPainter 34.43 / E2FGVI 33.71 on YouTube-VOS)")  # fmt: skip
+        print(
+            f"{safe_id(clip.stem):<22} {len(out['psnr']):>6} {width:>4}x{height:<3} {100 * masks.mean():>6.1f}"
+            f" {100 * excluded / max(masks.sum(), 1):>7.1f} {median(out['psnr']):>6.2f} {median(out['ssim']):>6.3f}"
+            f" {median(out['baseline']):>6.2f} {median(out['baseline_ssim']):>7.3f} {median(out['frame']):>9.2f}"
+            f" {time.perf_counter() - start:>5.0f}",
+            flush=True,
+        )
+    print(
+        f"# completion frame_psnr_median={median(totals['frame']):.2f} baseline_frame_psnr_median="
+        f"{median(totals['baseline_frame']):.2f} baseline_ssim_median={median(totals['baseline_ssim']):.3f}"
+        " (whole-frame PSNR, as ProPainter 34.43 / E2FGVI 33.71 on YouTube-VOS)"
+    )
     print(
         f"completion psnr_median={median(totals['psnr']):.2f} ssim_median={median(totals['ssim']):.3f}"
         f" baseline_psnr_median={median(totals['baseline']):.2f}"
@@ -426,10 +454,14 @@ def main() -> None:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
-        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="a params.yaml key for the workflow run and the completion fill, e.g. masks.segmenter=sam3 "
         "(repeatable; a plug-in's weights come from its settings' local folder)",
-    )  # fmt: skip
+    )
     args = parser.parse_args()
     global PARAMS
     overrides = workspace.parse_overrides(args.overrides)

@@ -59,9 +59,15 @@ def bench_robot(name: str, ep, work: Path) -> np.ndarray:
     robot = load_robot(name)
     base_file, map_file = work / f"{name}.json", work / f"{name}_reach.npz"
     cfg = PARAMS["base_search"]["reach_map"]
-    save_reach_map(build_reach_map(robot, cfg["voxel_size_m"], cfg["orientation_bins"], cfg["roll_bins"],
-                                   cfg["joint_samples"], cfg["seed"]), map_file)  # fmt: skip
-    base_stage.run(work / "episode", work / "gripper.parquet", map_file, name, base_file, PARAMS["base_search"], PARAMS["ik"])
+    save_reach_map(
+        build_reach_map(
+            robot, cfg["voxel_size_m"], cfg["orientation_bins"], cfg["roll_bins"], cfg["joint_samples"], cfg["seed"]
+        ),
+        map_file,
+    )
+    base_stage.run(
+        work / "episode", work / "gripper.parquet", map_file, name, base_file, PARAMS["base_search"], PARAMS["ik"]
+    )
     gripper = tables.read_table(work / "gripper.parquet", tables.GRIPPER_SCHEMA)
     hands = {s: tables.gripper_arrays(gripper, s) for s in ep.meta.hands}
     instances = render_stage.instances_from_base(robot, json.loads(base_file.read_text()), ep.meta.hands)
@@ -69,7 +75,9 @@ def bench_robot(name: str, ep, work: Path) -> np.ndarray:
         raise SystemExit(f"{name}: benchmark needs one instance, got {len(instances)}")
     inst = instances[0]
     settings = ik.IKSettings.from_params(PARAMS["ik"])
-    solver = ik.TcpIK(robot, replace(settings, stall_iterations=PARAMS["ik"]["tracking_stall_iterations"]), arms=inst.arms)
+    solver = ik.TcpIK(
+        robot, replace(settings, stall_iterations=PARAMS["ik"]["tracking_stall_iterations"]), arms=inst.arms
+    )
     T_base_world = np.linalg.inv(inst.T_world_base)
     targets = [T_base_world @ base_stage.world_tcp(hands[s]) for s in inst.sides]
     W, H = ep.meta.width, ep.meta.height
@@ -79,8 +87,10 @@ def bench_robot(name: str, ep, work: Path) -> np.ndarray:
     q = robot.home_qpos()
     ratios = []
     colour = np.array([0.8, 0.3, 0.2])
-    with (RobotScene(robot, {inst.prefix: inst.T_world_base}, W, H, PARAMS["render"], colour) as scene,
-          mujoco.Renderer(scene.model, H, W) as bare):
+    with (
+        RobotScene(robot, {inst.prefix: inst.T_world_base}, W, H, PARAMS["render"], colour) as scene,
+        mujoco.Renderer(scene.model, H, W) as bare,
+    ):
         bare_data = mujoco.MjData(scene.model)
         for t in range(ep.meta.num_frames):
             T_cam = ep.animation.T_world_cam[t]
@@ -89,16 +99,25 @@ def bench_robot(name: str, ep, work: Path) -> np.ndarray:
                 continue
             start = time.perf_counter()
             if not ratios:  # as the render stage does: the first frame from random restarts
-                q = ik.solve_with_restarts(solver, frame_targets, q, PARAMS["ik"]["tracking_start_iterations"],
-                                           np.random.default_rng(0))[0].qpos  # fmt: skip
+                q = ik.solve_with_restarts(
+                    solver, frame_targets, q, PARAMS["ik"]["tracking_start_iterations"], np.random.default_rng(0)
+                )[0].qpos
             else:
                 q = solver.solve(frame_targets, q).qpos
             rendered = scene.render(q, K, T_cam)
             D_scene = scene_depth.under(t, K, T_cam, rendered.gripper_mask)
-            composite_depth_aware(ep.rendered.clean_plate[t], rendered.rgb, rendered.robot_mask, rendered.gripper_mask,
-                                  D_scene, rendered.depth, ep.rendered.arm_mask[t],
-                                  comp["hand_mask_dilation_kernel_px"], comp["hand_mask_dilation_iterations"],
-                                  comp["depth_margin_m"])  # fmt: skip
+            composite_depth_aware(
+                ep.rendered.clean_plate[t],
+                rendered.rgb,
+                rendered.robot_mask,
+                rendered.gripper_mask,
+                D_scene,
+                rendered.depth,
+                ep.rendered.arm_mask[t],
+                comp["hand_mask_dilation_kernel_px"],
+                comp["hand_mask_dilation_iterations"],
+                comp["depth_margin_m"],
+            )
             pipeline = time.perf_counter() - start
             start = time.perf_counter()
             set_camera(scene.model, 0, K, T_cam, W, H)

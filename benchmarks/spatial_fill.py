@@ -90,7 +90,9 @@ def main() -> None:
     parser.add_argument("--shapes-episode", default="right-000")
     args = parser.parse_args()
     shipped = (PARAMS["inpaint"].get("settings") or {}).get("builtin") or {}
-    results: dict[str, dict[str, list[float]]] = {v: {"psnr": [], "texture": [], "flicker": [], "s": []} for v in VARIANTS}
+    results: dict[str, dict[str, list[float]]] = {
+        v: {"psnr": [], "texture": [], "flicker": [], "s": []} for v in VARIANTS
+    }
     for clip in args.videos:
         frames = protocol.window(clip, args.window, PARAMS)
         height, width = frames.shape[1:3]
@@ -109,26 +111,40 @@ def main() -> None:
         unseen = filled["telea"].unseen & masks & ~person  # the same for every variant: the sources do not change
         real = flicker(frames, unseen, steps)
         real_texture = np.mean([texture(frames[t], unseen[t]) for t in range(len(frames)) if unseen[t].any()])
-        print(f"# {clip.stem}: {len(frames)} frames {width}x{height}, unseen {unseen.sum() / max(masks.sum(), 1):.3f} of the mask,"
-              f" real flicker {real:.2f}, real texture {real_texture:.2f}")  # fmt: skip
+        print(
+            f"# {clip.stem}: {len(frames)} frames {width}x{height}, unseen {unseen.sum() / max(masks.sum(), 1):.3f} of the mask,"
+            f" real flicker {real:.2f}, real texture {real_texture:.2f}"
+        )
         for name, result in filled.items():
             where = unseen.any(axis=(1, 2))
-            squared = [((result.frames[t].astype(float) - frames[t].astype(float)) ** 2)[unseen[t]].ravel()
-                       for t in np.flatnonzero(where)]  # fmt: skip
+            squared = [
+                ((result.frames[t].astype(float) - frames[t].astype(float)) ** 2)[unseen[t]].ravel()
+                for t in np.flatnonzero(where)
+            ]
             value = {
                 "psnr": pooled_psnr(squared),
-                "texture": float(np.mean([texture(result.frames[t], unseen[t]) for t in np.flatnonzero(where)]) / real_texture),
+                "texture": float(
+                    np.mean([texture(result.frames[t], unseen[t]) for t in np.flatnonzero(where)]) / real_texture
+                ),
                 "flicker": flicker(result.frames, unseen, steps) - real,
             }
             for key, v in value.items():
                 results[name][key].append(v)
-            print(f"{clip.stem:<22} {name:<11} psnr={value['psnr']:.2f} texture={value['texture']:.2f}"
-                  f" flicker={value['flicker']:+.2f} s={results[name]['s'][-1]:.1f}", flush=True)  # fmt: skip
+            print(
+                f"{clip.stem:<22} {name:<11} psnr={value['psnr']:.2f} texture={value['texture']:.2f}"
+                f" flicker={value['flicker']:+.2f} s={results[name]['s'][-1]:.1f}",
+                flush=True,
+            )
     med = {name: {k: float(np.median(v)) for k, v in r.items()} for name, r in results.items()}
-    print("spatial_fill " + " ".join(f"{n}_psnr={med[n]['psnr']:.2f}" for n in VARIANTS) + " "
-          + " ".join(f"{n}_texture={med[n]['texture']:.2f}" for n in VARIANTS) + " "
-          + " ".join(f"{n}_flicker={med[n]['flicker']:+.2f}" for n in VARIANTS)
-          + f" time_ratio={med['carried']['s'] / med['telea']['s']:.2f}")  # fmt: skip
+    print(
+        "spatial_fill "
+        + " ".join(f"{n}_psnr={med[n]['psnr']:.2f}" for n in VARIANTS)
+        + " "
+        + " ".join(f"{n}_texture={med[n]['texture']:.2f}" for n in VARIANTS)
+        + " "
+        + " ".join(f"{n}_flicker={med[n]['flicker']:+.2f}" for n in VARIANTS)
+        + f" time_ratio={med['carried']['s'] / med['telea']['s']:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -59,9 +59,18 @@ PER_MORPHOLOGY = {"base", "render", "audit", "export"}
 # start-up cost would be charged to its frames, while over EgoDex's 338k episodes it is nil.
 ONCE_PER_DATASET = {"reach", "curate", "report", "manifests"}
 ROBOT_SETS = ("arx1", "five", "ten", "all15")  # params.yaml robots.sets
-JOINTS = ("Hand", "ThumbKnuckle", "ThumbIntermediateBase", "ThumbIntermediateTip", "ThumbTip",
-          *[f"{f}Finger{p}" for f in ("Index", "Middle", "Ring", "Little")
-            for p in ("Knuckle", "IntermediateBase", "IntermediateTip", "Tip")])  # fmt: skip
+JOINTS = (
+    "Hand",
+    "ThumbKnuckle",
+    "ThumbIntermediateBase",
+    "ThumbIntermediateTip",
+    "ThumbTip",
+    *[
+        f"{f}Finger{p}"
+        for f in ("Index", "Middle", "Ring", "Little")
+        for p in ("Knuckle", "IntermediateBase", "IntermediateTip", "Tip")
+    ],
+)
 
 
 def ping_pong(num_frames: int, period: int) -> np.ndarray:
@@ -72,8 +81,9 @@ def ping_pong(num_frames: int, period: int) -> np.ndarray:
     return cycle[np.arange(num_frames) % len(cycle)]
 
 
-def write_egodex_episode(root: Path, duration_s: float, render_s: float, width: int, height: int,
-                         layout: str = "release") -> Path:  # fmt: skip
+def write_egodex_episode(
+    root: Path, duration_s: float, render_s: float, width: int, height: int, layout: str = "release"
+) -> Path:
     """Render a synthetic one-hand episode and write it in EgoDex's ``release`` layout
     (``<root>/part1/<task>/0.hdf5``) or the ``flat`` one (``<root>/<task>/0.hdf5``)."""
     import av
@@ -82,8 +92,15 @@ def write_egodex_episode(root: Path, duration_s: float, render_s: float, width: 
     from ego2robot.sources.synthetic import generate
 
     fps = EGODEX_FPS
-    cfg = {"seed": 0, "width": width, "height": height, "fps": fps, "fovy_deg": 70.0,
-           "duration_s": min(duration_s, render_s), "episodes": {"right": 1, "left": 0, "bimanual": 0}}  # fmt: skip
+    cfg = {
+        "seed": 0,
+        "width": width,
+        "height": height,
+        "fps": fps,
+        "fovy_deg": 70.0,
+        "duration_s": min(duration_s, render_s),
+        "episodes": {"right": 1, "left": 0, "bimanual": 0},
+    }
     episode = generate(cfg, "throughput", "right-000")
     n = int(round(duration_s * fps))
     order = ping_pong(n, episode.meta.num_frames)
@@ -98,8 +115,15 @@ def write_egodex_episode(root: Path, duration_s: float, render_s: float, width: 
             pose[:, :3, 3] = world[:, j]
             h5[f"transforms/right{name}"] = pose
             h5[f"confidences/right{name}"] = np.full(n, 0.95, np.float32)
-        h5.attrs.update({"task": "synthetic_pick_place", "llm_description": episode.meta.instruction,
-                         "llm_description2": "None", "llm_type": "reset", "session_name": "throughput"})  # fmt: skip
+        h5.attrs.update(
+            {
+                "task": "synthetic_pick_place",
+                "llm_description": episode.meta.instruction,
+                "llm_description2": "None",
+                "llm_type": "reset",
+                "session_name": "throughput",
+            }
+        )
     with av.open(str(folder / "0.mp4"), "w") as container:  # MPEG-4 Part 2, as EgoDex ships
         stream = container.add_stream("mpeg4", rate=Fraction(int(fps)))
         stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
@@ -120,19 +144,36 @@ def read_benchmarks(repo: Path) -> dict[str, list[dict[str, float]]]:
         stage = tsv.relative_to(repo / "logs" / "benchmarks").parts[0].removesuffix(".tsv")
         with tsv.open() as handle:
             for row in csv.DictReader(handle, delimiter="\t"):
-                rows[stage].append({k: float(v) for k, v in row.items() if k in ("s", "max_rss", "cpu_time") and v not in ("", "NA", "-")})
+                rows[stage].append(
+                    {
+                        k: float(v)
+                        for k, v in row.items()
+                        if k in ("s", "max_rss", "cpu_time") and v not in ("", "NA", "-")
+                    }
+                )
     return rows
 
 
 def run_workflow(repo: Path, egodex_root: Path, robots: str, cores: int, updates: dict | None = None) -> dict:
     """Run the workflow in ``repo`` on the EgoDex-layout episode; its per-stage figures."""
     use = robots if robots in ROBOT_SETS else robots.split(",")
-    set_params(repo, {"sources": {"synthetic": {"enabled": False},
-                                  "egodex": {"enabled": True, "path": str(egodex_root), **(updates or {})}},
-                      "robots": {"use": use}})  # fmt: skip
+    set_params(
+        repo,
+        {
+            "sources": {
+                "synthetic": {"enabled": False},
+                "egodex": {"enabled": True, "path": str(egodex_root), **(updates or {})},
+            },
+            "robots": {"use": use},
+        },
+    )
     start = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "snakemake", "--cores", str(cores), "--quiet", "rules"],
-                            cwd=repo, capture_output=True, text=True)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--cores", str(cores), "--quiet", "rules"],
+        cwd=repo,
+        capture_output=True,
+        text=True,
+    )
     wall = time.perf_counter() - start
     if result.returncode != 0:
         sys.stderr.write(result.stdout[-4000:] + result.stderr[-4000:])
@@ -153,20 +194,32 @@ def run_workflow(repo: Path, egodex_root: Path, robots: str, cores: int, updates
         scale = ALL_MORPHOLOGIES / morphologies if stage in PER_MORPHOLOGY else 1.0
         stages[stage] = (cpu * scale / meta.num_frames, peak)
         total += stages[stage][0]
-    return {"meta": meta, "morphologies": morphologies, "wall": wall, "stages": stages, "once": once,
-            "total": total, "peak_max": peak_max}  # fmt: skip
+    return {
+        "meta": meta,
+        "morphologies": morphologies,
+        "wall": wall,
+        "stages": stages,
+        "once": once,
+        "total": total,
+        "peak_max": peak_max,
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--duration-s", type=float, default=8.8, help="episode length (default 8.8 s, EgoDex's mean: 829 h / 338k)")
-    parser.add_argument("--render-s", type=float, default=4.0, help="seconds actually rendered (longer episodes ping-pong)")
+    parser.add_argument(
+        "--duration-s", type=float, default=8.8, help="episode length (default 8.8 s, EgoDex's mean: 829 h / 338k)"
+    )
+    parser.add_argument(
+        "--render-s", type=float, default=4.0, help="seconds actually rendered (longer episodes ping-pong)"
+    )
     parser.add_argument("--size", default="1920x1080", help="source video size (default 1920x1080)")
     parser.add_argument("--robots", default="all15", help="a robots set name or comma-separated morphologies")
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--layout", choices=("release", "flat"), default="release", help="EgoDex folder layout")
-    parser.add_argument("--baseline", action="store_true",
-                        help="also run at the source size (max_side_px: null) and print the ratio")  # fmt: skip
+    parser.add_argument(
+        "--baseline", action="store_true", help="also run at the source size (max_side_px: null) and print the ratio"
+    )
     parser.add_argument("--keep", type=Path, default=None, help="run in this folder and keep it")
     args = parser.parse_args()
     width, height = (int(v) for v in args.size.split("x"))
@@ -174,15 +227,25 @@ def main() -> None:
     try:
         start = time.perf_counter()
         write_egodex_episode(tmp / "egodex", args.duration_s, args.render_s, width, height, args.layout)
-        print(f"# setup: rendered and wrote the {width}x{height} EgoDex-layout episode in {time.perf_counter() - start:.0f} s", flush=True)
+        print(
+            f"# setup: rendered and wrote the {width}x{height} EgoDex-layout episode in {time.perf_counter() - start:.0f} s",
+            flush=True,
+        )
         runs = {"working": run_workflow(copy_repo(tmp / "repo", shipped=True), tmp / "egodex", args.robots, args.cores)}
         if args.baseline:
-            runs["source size"] = run_workflow(copy_repo(tmp / "repo-source-size", shipped=True), tmp / "egodex", args.robots,
-                                               args.cores, {"max_side_px": None})  # fmt: skip
+            runs["source size"] = run_workflow(
+                copy_repo(tmp / "repo-source-size", shipped=True),
+                tmp / "egodex",
+                args.robots,
+                args.cores,
+                {"max_side_px": None},
+            )
         for name, run in runs.items():
             meta = run["meta"]
-            print(f"# {name}: {meta.num_frames} source frames at {meta.width}x{meta.height}, {run['morphologies']} "
-                  f"morphologies, snakemake wall {run['wall']:.0f} s on {args.cores} cores")  # fmt: skip
+            print(
+                f"# {name}: {meta.num_frames} source frames at {meta.width}x{meta.height}, {run['morphologies']} "
+                f"morphologies, snakemake wall {run['wall']:.0f} s on {args.cores} cores"
+            )
             for stage, (cpu, peak) in run["once"].items():
                 print(f"# {name}: once per dataset: stage={stage} cpu_s={cpu:.1f} peak_gb={peak:.2f}")
         if args.baseline:
@@ -195,7 +258,9 @@ def main() -> None:
         for stage, (s_per_frame, peak) in run["stages"].items():
             print(f"throughput stage={stage} s_per_frame={s_per_frame:.3f} peak_gb={peak:.2f}")
         hours = run["total"] * EGODEX_HOURS * EGODEX_FPS  # s/frame × frames / (s/h)
-        print(f"throughput total_s_per_frame={run['total']:.2f} peak_gb_max={run['peak_max']:.2f} egodex_cpu_hours={hours:.0f}")
+        print(
+            f"throughput total_s_per_frame={run['total']:.2f} peak_gb_max={run['peak_max']:.2f} egodex_cpu_hours={hours:.0f}"
+        )
     finally:
         if args.keep is None:
             shutil.rmtree(tmp, ignore_errors=True)

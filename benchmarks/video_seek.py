@@ -59,8 +59,10 @@ def main() -> None:
         path = Path(tmp) / "long.mp4"
         start = time.perf_counter()
         video.write_video(path, frames(args.frames), 30.0)
-        print(f"wrote {args.frames} frames 320x240 in {time.perf_counter() - start:.1f} s "
-              f"({path.stat().st_size / 1e6:.1f} MB)")  # fmt: skip
+        print(
+            f"wrote {args.frames} frames 320x240 in {time.perf_counter() - start:.1f} s "
+            f"({path.stat().st_size / 1e6:.1f} MB)"
+        )
         t_seq, a = best(lambda: sequential(path, late), args.repeats)
         t_seek, b = best(lambda: next(video.iter_frames_at(path, [late])), args.repeats)
         if not np.array_equal(a, b):

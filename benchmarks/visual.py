@@ -111,10 +111,12 @@ def evaluate(episode: str, stride: int, work: Path) -> dict[str, list[float]]:
         out["never"].append(float(never.sum() / gt[t].sum()))
     unseen = float((oracle.unseen & gt).sum() / max(gt.sum(), 1))
     kept = out["kept"][0] if out["kept"] else float("nan")
-    print(f"{episode:<14} {np.median(out['iou']):>6.3f} {kept:>6.3f} {np.median(out['psnr']):>7.2f} {np.median(out['baseline']):>7.2f}"
-          f" {np.median(out['psnr_gt']):>7.2f} {np.median(out['baseline_gt']):>7.2f} {np.median(out['seen_gt']):>7.2f}"
-          f" {100 * unseen:>7.1f} {100 * np.mean(out['never']):>6.1f} {np.median(out['bound']):>6.2f}"
-          f" {seconds_masks:>6.2f} {seconds_inpaint:>6.2f}")  # fmt: skip
+    print(
+        f"{episode:<14} {np.median(out['iou']):>6.3f} {kept:>6.3f} {np.median(out['psnr']):>7.2f} {np.median(out['baseline']):>7.2f}"
+        f" {np.median(out['psnr_gt']):>7.2f} {np.median(out['baseline_gt']):>7.2f} {np.median(out['seen_gt']):>7.2f}"
+        f" {100 * unseen:>7.1f} {100 * np.mean(out['never']):>6.1f} {np.median(out['bound']):>6.2f}"
+        f" {seconds_masks:>6.2f} {seconds_inpaint:>6.2f}"
+    )
     return out
 
 
@@ -123,20 +125,28 @@ def main() -> None:
     parser.add_argument("--episodes", nargs="+", default=["right-000", "right-001", "left-000", "bimanual-000"])
     parser.add_argument("--stride", type=int, default=2, help="evaluate every n-th frame")
     args = parser.parse_args()
-    print(f"{'episode':<14} {'IoU':>6} {'kept':>6} {'PSNR':>7} {'cv2':>7} {'PSNRgt':>7} {'cv2gt':>7} {'seen':>7} {'unseen%':>7}"
-          f" {'never%':>6} {'bound':>6} {'s/f m':>6} {'s/f i':>6}")  # fmt: skip
+    print(
+        f"{'episode':<14} {'IoU':>6} {'kept':>6} {'PSNR':>7} {'cv2':>7} {'PSNRgt':>7} {'cv2gt':>7} {'seen':>7} {'unseen%':>7}"
+        f" {'never%':>6} {'bound':>6} {'s/f m':>6} {'s/f i':>6}"
+    )
     totals: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for episode in args.episodes:
             for key, values in evaluate(episode, args.stride, Path(tmp)).items():
                 totals.setdefault(key, []).extend(values)
-    print(f"all frames: PSNR with GT masks {np.median(totals['psnr_gt']):.2f} dB (cv2.inpaint {np.median(totals['baseline_gt']):.2f});"
-          f" on pixels some frame saw {np.median(totals['seen_gt']):.2f} dB")  # fmt: skip
-    print(f"bound: {100 * np.mean(totals['never']):.1f} % of GT arm pixels are visible in no other frame (exact poses"
-          f" and depth); copying every visible one exactly gives {np.median(totals['bound']):.2f} dB")  # fmt: skip
+    print(
+        f"all frames: PSNR with GT masks {np.median(totals['psnr_gt']):.2f} dB (cv2.inpaint {np.median(totals['baseline_gt']):.2f});"
+        f" on pixels some frame saw {np.median(totals['seen_gt']):.2f} dB"
+    )
+    print(
+        f"bound: {100 * np.mean(totals['never']):.1f} % of GT arm pixels are visible in no other frame (exact poses"
+        f" and depth); copying every visible one exactly gives {np.median(totals['bound']):.2f} dB"
+    )
     print(f"masks iou_median={np.median(totals['iou']):.3f}")
     print(f"objects kept_median={np.median(totals['kept']) if totals['kept'] else float('nan'):.3f}")
-    print(f"inpaint psnr_median={np.median(totals['psnr']):.2f} baseline_psnr_median={np.median(totals['baseline']):.2f}")
+    print(
+        f"inpaint psnr_median={np.median(totals['psnr']):.2f} baseline_psnr_median={np.median(totals['baseline']):.2f}"
+    )
 
 
 if __name__ == "__main__":

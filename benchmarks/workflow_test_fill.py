@@ -41,8 +41,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     params = config.load_params()
-    episode = synthetic.generate({**params["sources"]["synthetic"], **SHARED_RUN["sources"]["synthetic"]}, "synthetic",
-                                 "bimanual-000")  # fmt: skip
+    episode = synthetic.generate(
+        {**params["sources"]["synthetic"], **SHARED_RUN["sources"]["synthetic"]}, "synthetic", "bimanual-000"
+    )
     frames, masks = episode.rendered.rgb, episode.rendered.arm_mask
     shipped = params["inpaint"]["settings"]["builtin"]
     test = {**shipped, **TEST_INPAINT["inpaint"]["settings"]["builtin"]}
@@ -56,8 +57,10 @@ def main() -> None:
             cpu[name].append(time.process_time() - start)
             print(f"run setting={name} repeat={repeat} cpu_s={cpu[name][-1]:.2f}", flush=True)
     median = {name: float(np.median(v)) for name, v in cpu.items()}
-    print(f"workflow_test_fill shipped_cpu_s={median['shipped']:.2f} budget_cpu_s={median['budget']:.2f} "
-          f"test_cpu_s={median['test']:.2f} test_over_budget={median['test'] / median['budget']:.2f}")  # fmt: skip
+    print(
+        f"workflow_test_fill shipped_cpu_s={median['shipped']:.2f} budget_cpu_s={median['budget']:.2f} "
+        f"test_cpu_s={median['test']:.2f} test_over_budget={median['test'] / median['budget']:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -74,10 +74,15 @@ def edit_param(repo: Path, dotted: str, value) -> None:
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
 
 
-def snakemake(repo: Path, *args: str, check: bool = True, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+def snakemake(
+    repo: Path, *args: str, check: bool = True, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess:
     """Run Snakemake in ``repo`` (with extra environment ``env``); output is captured as text."""
     result = subprocess.run(
-        [sys.executable, "-m", "snakemake", *args], cwd=repo, env={**_env(), **(env or {})}, capture_output=True,
+        [sys.executable, "-m", "snakemake", *args],
+        cwd=repo,
+        env={**_env(), **(env or {})},
+        capture_output=True,
         text=True,
     )
     if check and result.returncode != 0:
@@ -93,8 +98,19 @@ def dvc(repo: Path, *args: str, check: bool = True) -> subprocess.CompletedProce
     return result
 
 
-AGGREGATE_RULES = {"all", "ingest", "action", "reach", "base", "visual", "render", "curate", "export_datasets", "export",
-                   "report_figures"}
+AGGREGATE_RULES = {
+    "all",
+    "ingest",
+    "action",
+    "reach",
+    "base",
+    "visual",
+    "render",
+    "curate",
+    "export_datasets",
+    "export",
+    "report_figures",
+}
 
 
 def jobs_run(repo: Path, since: float) -> set[tuple[str, str]]:
@@ -157,7 +173,7 @@ def assert_same_outputs(a: Path, b: Path) -> None:
 
 # Loaded by every Python process of a run (Snakemake and each job) through PYTHONPATH: an
 # inet connection attempt is recorded in $E2R_NETWORK_LOG, then refused.
-BLOCK_NETWORK = '''
+BLOCK_NETWORK = """
 import os, socket
 _connect = socket.socket.connect
 def _refuse(self, address):
@@ -167,7 +183,7 @@ def _refuse(self, address):
         raise OSError("network blocked by the test")
     return _connect(self, address)
 socket.socket.connect = _refuse
-'''
+"""
 
 
 def network_blocked_env(folder: Path) -> tuple[dict[str, str], Path]:

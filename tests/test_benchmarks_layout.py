@@ -28,9 +28,14 @@ def imported_modules(tree: ast.AST) -> list[tuple[int, str]]:
 
 def sys_path_changes(tree: ast.AST) -> list[int]:
     """Lines that call ``sys.path.<anything>(...)`` or assign to ``sys.path``."""
+
     def is_sys_path(node: ast.AST) -> bool:
-        return (isinstance(node, ast.Attribute) and node.attr == "path" and isinstance(node.value, ast.Name)
-                and node.value.id == "sys")  # fmt: skip
+        return (
+            isinstance(node, ast.Attribute)
+            and node.attr == "path"
+            and isinstance(node.value, ast.Name)
+            and node.value.id == "sys"
+        )
 
     lines = []
     for node in ast.walk(tree):
@@ -56,7 +61,10 @@ def test_benchmark_imports_only_the_library(path):
         or module.split(".")[0] in NAMES
         or (module.startswith("benchmarks.") and module.split(".")[1] in NAMES)
     ]
-    assert not wrong, "benchmarks get shared code from ego2robot (ego2robot.evaluation), not from tests or each other:\n" + "\n".join(wrong)
+    assert not wrong, (
+        "benchmarks get shared code from ego2robot (ego2robot.evaluation), not from tests or each other:\n"
+        + "\n".join(wrong)
+    )
     changed = sys_path_changes(tree)
     assert not changed, f"{path.name}: sys.path changed on lines {changed}"
 

@@ -83,8 +83,15 @@ def _image_distance(a_cam: np.ndarray, b_cam: np.ndarray, K: np.ndarray) -> np.n
         return np.median(np.linalg.norm(project(a_cam, K) - project(b_cam, K), axis=-1), axis=-1)
 
 
-def compare_hand(side: str, estimate_cam: np.ndarray, valid: np.ndarray, truth_cam: np.ndarray,
-                 other_truth_cam: np.ndarray | None, K: np.ndarray, size: tuple[int, int]) -> HandFigures:  # fmt: skip
+def compare_hand(
+    side: str,
+    estimate_cam: np.ndarray,
+    valid: np.ndarray,
+    truth_cam: np.ndarray,
+    other_truth_cam: np.ndarray | None,
+    K: np.ndarray,
+    size: tuple[int, int],
+) -> HandFigures:
     """The figures of the module docstring for one hand: ``estimate_cam`` (T, 21, 3) and
     ``valid`` (T,) from Path B, ``truth_cam`` (T, 21, 3) the recorded hand of the same side,
     ``other_truth_cam`` the recorded other hand (None when the recording has only one)."""
@@ -100,11 +107,17 @@ def compare_hand(side: str, estimate_cam: np.ndarray, valid: np.ndarray, truth_c
         other = _check("recorded other hand", other_truth_cam, (21, 3))
         ahead = np.isfinite(other).all(axis=(1, 2)) & (other[:, 0, 2] > 0)
         with np.errstate(invalid="ignore"):
-            swapped = tracked & ahead & (_image_distance(estimate_cam, other, K) < _image_distance(estimate_cam, truth_cam, K))
+            swapped = (
+                tracked
+                & ahead
+                & (_image_distance(estimate_cam, other, K) < _image_distance(estimate_cam, truth_cam, K))
+            )
     use = tracked & ~swapped
     est, ref = estimate_cam[use], truth_cam[use]
     wrist_est, wrist_ref = est[:, 0], ref[:, 0]
-    cosine = np.sum(wrist_est * wrist_ref, axis=1) / (np.linalg.norm(wrist_est, axis=1) * np.linalg.norm(wrist_ref, axis=1))
+    cosine = np.sum(wrist_est * wrist_ref, axis=1) / (
+        np.linalg.norm(wrist_est, axis=1) * np.linalg.norm(wrist_ref, axis=1)
+    )
     knuckle_est, knuckle_ref = est[:, KNUCKLES].mean(axis=1), ref[:, KNUCKLES].mean(axis=1)
     return HandFigures(
         side=side,
@@ -120,8 +133,14 @@ def compare_hand(side: str, estimate_cam: np.ndarray, valid: np.ndarray, truth_c
     )
 
 
-def compare_grippers(position_a: np.ndarray, width_a: np.ndarray, valid_a: np.ndarray, position_b: np.ndarray,
-                     width_b: np.ndarray, valid_b: np.ndarray) -> tuple[float, float, int]:  # fmt: skip
+def compare_grippers(
+    position_a: np.ndarray,
+    width_a: np.ndarray,
+    valid_a: np.ndarray,
+    position_b: np.ndarray,
+    width_b: np.ndarray,
+    valid_b: np.ndarray,
+) -> tuple[float, float, int]:
     """(median TCP distance in cm, median |width difference| in cm, frames compared) between
     two gripper tracks of one hand in one frame (e.g. ``position_cam`` of two
     ``gripper.parquet``), over the frames both mark valid."""
@@ -168,8 +187,9 @@ def projection_offsets(truth_cam: np.ndarray, image_joints: np.ndarray, K: np.nd
     return ProjectionOffsets(len(a), _median(offset), _median(centroid), _median(np.sqrt(spread_b / spread_a)))
 
 
-def triangulate(uv_a: np.ndarray, uv_b: np.ndarray, T_world_cam_a: np.ndarray, T_world_cam_b: np.ndarray,
-                K: np.ndarray) -> np.ndarray:  # fmt: skip
+def triangulate(
+    uv_a: np.ndarray, uv_b: np.ndarray, T_world_cam_a: np.ndarray, T_world_cam_b: np.ndarray, K: np.ndarray
+) -> np.ndarray:
     """(N, 3) points in camera a's frame seen at pixels ``uv_a`` (N, 2) from camera a and at
     ``uv_b`` from camera b: the midpoint of the shortest segment between the two viewing rays
     (the rays' directions K⁻¹(u, v, 1) rotated into camera a's frame)."""
@@ -188,9 +208,17 @@ def triangulate(uv_a: np.ndarray, uv_b: np.ndarray, T_world_cam_a: np.ndarray, T
     return 0.5 * (s[:, None] * d_a + (o_b + r[:, None] * d_b))
 
 
-def parallax_depth(image_joints: np.ndarray, truth_world: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray,
-                   joints: tuple[int, ...] = KNUCKLES, max_motion_m: float = 0.005, min_baseline_m: float = 0.02,
-                   min_gap: int = 8, max_gap: int = 40) -> list[tuple[int, float]]:  # fmt: skip
+def parallax_depth(
+    image_joints: np.ndarray,
+    truth_world: np.ndarray,
+    T_world_cam: np.ndarray,
+    K: np.ndarray,
+    joints: tuple[int, ...] = KNUCKLES,
+    max_motion_m: float = 0.005,
+    min_baseline_m: float = 0.02,
+    min_gap: int = 8,
+    max_gap: int = 40,
+) -> list[tuple[int, float]]:
     """Depths of a hand that stands still, measured by the camera's own motion: (frame a,
     depth along a's optical axis of the mean of ``joints``) for each frame a that has a later
     frame b (``min_gap``–``max_gap`` frames on) where the recorded hand ``truth_world``

@@ -12,8 +12,9 @@ from ego2robot.io import episode as episode_io
 from ego2robot.io import video
 
 
-def landmarker_joints(meta: episode_io.EpisodeMeta, folder: Path, truth: dict[str, np.ndarray],
-                      params: dict) -> dict[str, np.ndarray]:  # fmt: skip
+def landmarker_joints(
+    meta: episode_io.EpisodeMeta, folder: Path, truth: dict[str, np.ndarray], params: dict
+) -> dict[str, np.ndarray]:
     """Per recorded side, (T, 21, 2) the landmarker's joints of that hand (NaN where none):
     the workflow's estimator (``params``: the ``hands`` section) on ``folder/rgb.mp4``, each
     confident (not recovered) detection given to the recorded hand (``truth``: per side
@@ -29,8 +30,11 @@ def landmarker_joints(meta: episode_io.EpisodeMeta, folder: Path, truth: dict[st
         for det in frame:
             if det.recovered:
                 continue
-            distance = {side: float(np.median(np.linalg.norm(project(truth[side][t], K) - det.keypoints_2d, axis=1)))
-                        for side in truth if np.isfinite(truth[side][t]).all() and (truth[side][t][:, 2] > 0).all()}  # fmt: skip
+            distance = {
+                side: float(np.median(np.linalg.norm(project(truth[side][t], K) - det.keypoints_2d, axis=1)))
+                for side in truth
+                if np.isfinite(truth[side][t]).all() and (truth[side][t][:, 2] > 0).all()
+            }
             if distance:
                 side = min(distance, key=distance.get)
                 if distance[side] < nearest.get(side, np.inf):

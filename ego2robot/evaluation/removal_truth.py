@@ -44,8 +44,13 @@ SAMPLE_STEP_PX = 3.0
 KNUCKLES = (5, 9, 13, 17)
 
 
-def bone_samples(chain_cam: np.ndarray, pairs: tuple[tuple[int, int], ...], K: np.ndarray, size: tuple[int, int],
-                 step_px: float = SAMPLE_STEP_PX) -> np.ndarray:  # fmt: skip
+def bone_samples(
+    chain_cam: np.ndarray,
+    pairs: tuple[tuple[int, int], ...],
+    K: np.ndarray,
+    size: tuple[int, int],
+    step_px: float = SAMPLE_STEP_PX,
+) -> np.ndarray:
     """(N, 2) pixels every ``step_px`` along the projected bones ``pairs`` of the camera-frame
     points ``chain_cam`` (k, 3), the parts in front of the near plane and inside the
     ``size`` = (width, height) image."""
@@ -74,8 +79,9 @@ def bone_samples(chain_cam: np.ndarray, pairs: tuple[tuple[int, int], ...], K: n
     return points[inside]
 
 
-def capsules(shape: tuple[int, int], chain_cam: np.ndarray, pairs: tuple[tuple[int, int], ...], K: np.ndarray,
-             radius_m: float) -> np.ndarray:  # fmt: skip
+def capsules(
+    shape: tuple[int, int], chain_cam: np.ndarray, pairs: tuple[tuple[int, int], ...], K: np.ndarray, radius_m: float
+) -> np.ndarray:
     """(H, W) bool: the bones ``pairs`` of ``chain_cam`` swept by a sphere of ``radius_m``
     (:func:`~ego2robot.visual.masks.skeleton.draw_tapered_bone`)."""
     canvas = np.zeros(shape, np.uint8)
@@ -120,14 +126,17 @@ class FrameFigures:
     grip_kept: int = 0  # ... left untouched by the fill
 
 
-def ring_background(frame: np.ndarray, region: np.ndarray, inner_px: int = 3, outer_px: int = 12,
-                    window_px: int = 61) -> np.ndarray:  # fmt: skip
+def ring_background(
+    frame: np.ndarray, region: np.ndarray, inner_px: int = 3, outer_px: int = 12, window_px: int = 61
+) -> np.ndarray:
     """(H, W, 3) float: at every pixel the mean colour of the scene just outside the fill
     region (the ring ``inner_px``–``outer_px`` from it) within ``window_px`` around; NaN
     where no ring pixel is that near."""
     import cv2
 
-    grow = lambda r: cv2.dilate(region.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))  # noqa: E731
+    def grow(r: int) -> np.ndarray:
+        return cv2.dilate(region.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+
     ring = ((grow(outer_px) > 0) & ~(grow(inner_px) > 0)).astype(np.float32)
     weight = cv2.boxFilter(ring, -1, (window_px, window_px), normalize=False)
     colour = cv2.boxFilter(frame.astype(np.float32) * ring[..., None], -1, (window_px, window_px), normalize=False)
@@ -135,9 +144,19 @@ def ring_background(frame: np.ndarray, region: np.ndarray, inner_px: int = 3, ou
         return np.where(weight[..., None] > 0, colour / weight[..., None], np.nan)
 
 
-def side_figures(frame: np.ndarray, inpainted: np.ndarray, mask: np.ndarray, region: np.ndarray, hand_cam: np.ndarray,
-                 arm_cam: np.ndarray | None, K_hand: np.ndarray, K_arm: np.ndarray, grasping: bool,
-                 person: np.ndarray, background: np.ndarray | None = None) -> FrameFigures:  # fmt: skip
+def side_figures(
+    frame: np.ndarray,
+    inpainted: np.ndarray,
+    mask: np.ndarray,
+    region: np.ndarray,
+    hand_cam: np.ndarray,
+    arm_cam: np.ndarray | None,
+    K_hand: np.ndarray,
+    K_arm: np.ndarray,
+    grasping: bool,
+    person: np.ndarray,
+    background: np.ndarray | None = None,
+) -> FrameFigures:
     """The counts of the module docstring for one recorded side in one frame: ``hand_cam``
     (21, 3) and ``arm_cam`` (k, 3, shoulder → wrist; None without one) camera-frame,
     projected through ``K_hand`` and ``K_arm`` (the calibrated intrinsics); ``mask`` the person
@@ -176,7 +195,9 @@ def side_figures(frame: np.ndarray, inpainted: np.ndarray, mask: np.ndarray, reg
     return out
 
 
-def arm_region(shape: tuple[int, int], hands: list[tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]]) -> np.ndarray:
+def arm_region(
+    shape: tuple[int, int], hands: list[tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]]
+) -> np.ndarray:
     """(H, W) bool: where the recorded person is, for precision — every side's arm bones
     within ``ARM_RADIUS_M`` and hand bones within ``FINGER_RADIUS_M``; ``hands`` holds per
     side (hand_cam, arm_cam or None, K_hand, K_arm)."""

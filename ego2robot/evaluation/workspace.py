@@ -39,7 +39,9 @@ SMALL_SYNTHETIC = {"episodes": {"right": 1, "left": 0, "bimanual": 0}, "width": 
 # compare another run against it (determinism, kill-and-resume, SLURM, shards) build that run
 # with ``tests.helpers.shared_config_repo`` so both have exactly this configuration.
 SHARED_RUN = {
-    "sources": {"synthetic": {**SMALL_SYNTHETIC, "episodes": {"right": 1, "left": 0, "bimanual": 1}, "duration_s": 2.0}},
+    "sources": {
+        "synthetic": {**SMALL_SYNTHETIC, "episodes": {"right": 1, "left": 0, "bimanual": 1}, "duration_s": 2.0}
+    },
     "robots": {"use": ["viperx", "aloha_agilex"]},
 }
 
@@ -66,8 +68,11 @@ def copy_tree_files(dest: Path) -> None:
     there, leaving out local runs' outputs."""
     listing = subprocess.run(
         ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-        cwd=REPO, check=True, capture_output=True, text=True,
-    ).stdout.split("\0")  # fmt: skip
+        cwd=REPO,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.split("\0")
     for name in filter(None, listing):
         if name.split("/")[0] in ("data", "logs") and not name.startswith("data/raw/"):  # outputs of local runs
             continue
@@ -80,8 +85,13 @@ def copy_tree_files(dest: Path) -> None:
 
 def git(repo: Path, *args: str) -> str:
     """Run Git in ``repo`` (as a throw-away committer); its stdout."""
-    return subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=repo, check=True,
-                          capture_output=True, text=True).stdout  # fmt: skip
+    return subprocess.run(
+        ["git", "-c", "user.name=t", "-c", "user.email=t@t", *args],
+        cwd=repo,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
 
 
 def copy_repo(dest: Path, shipped: bool = False) -> Path:
@@ -123,28 +133,48 @@ def parse_overrides(pairs: list[str]) -> dict:
 def describe_tree() -> str:
     """``the working tree at <short HEAD> with <n> uncommitted tracked files``: what a copy
     made now holds."""
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO, capture_output=True,
-                           text=True).stdout.splitlines()  # fmt: skip
+    head = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True
+    ).stdout.strip()
+    dirty = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO, capture_output=True, text=True
+    ).stdout.splitlines()
     return f"the working tree at {head} with {len(dirty)} uncommitted tracked files"
 
 
-def run_snakemake(repo: Path, targets: list[str], cores: int, log_name: str, label: str | None = None,
-                  tail_lines: int = 40) -> bool:  # fmt: skip
+def run_snakemake(
+    repo: Path, targets: list[str], cores: int, log_name: str, label: str | None = None, tail_lines: int = 40
+) -> bool:
     """``snakemake --keep-going <targets>`` in ``repo`` with the default workflow profile;
     its output saved to ``repo/logs/<log_name>``, a ``# snakemake <label>: exit …, wall …``
     line printed (``label``: the targets), and on failure the last ``tail_lines`` of its
     output as ``#`` lines. Whether every job succeeded (the files written are still there
     to measure)."""
     start = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "snakemake", "--cores", str(cores), "--keep-going",
-                             "--workflow-profile", "workflow/profiles/default", *targets],
-                            cwd=repo, env=workflow_env(), capture_output=True, text=True)  # fmt: skip
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "snakemake",
+            "--cores",
+            str(cores),
+            "--keep-going",
+            "--workflow-profile",
+            "workflow/profiles/default",
+            *targets,
+        ],
+        cwd=repo,
+        env=workflow_env(),
+        capture_output=True,
+        text=True,
+    )
     (repo / "logs").mkdir(exist_ok=True)
     (repo / "logs" / log_name).write_text(result.stdout + result.stderr)
     shown = " ".join(targets) if label is None else label
-    print(f"# snakemake{' ' if shown else ''}{shown}: exit {result.returncode}, wall {time.perf_counter() - start:.0f} s on {cores} cores",
-          flush=True)  # fmt: skip
+    print(
+        f"# snakemake{' ' if shown else ''}{shown}: exit {result.returncode}, wall {time.perf_counter() - start:.0f} s on {cores} cores",
+        flush=True,
+    )
     if result.returncode != 0:
         print("# snakemake failed; the tail of its output:", flush=True)
         for line in (result.stdout + result.stderr).splitlines()[-tail_lines:]:
@@ -152,8 +182,9 @@ def run_snakemake(repo: Path, targets: list[str], cores: int, log_name: str, lab
     return result.returncode == 0
 
 
-def video_source_repo(work: Path, videos: list[Path], max_duration_s: float | None, robots: list[str],
-                      source: str = "my_videos") -> Path:  # fmt: skip
+def video_source_repo(
+    work: Path, videos: list[Path], max_duration_s: float | None, robots: list[str], source: str = "my_videos"
+) -> Path:
     """A copy of the repository in ``work/repo`` (shipped settings) whose only source is the
     video source ``source`` over ``work/videos``, a folder of symlinks to ``videos``, cut at
     ``max_duration_s``, with ``robots.use`` = ``robots``."""
@@ -162,9 +193,16 @@ def video_source_repo(work: Path, videos: list[Path], max_duration_s: float | No
     for path in videos:
         (folder / path.name).symlink_to(path.resolve())
     repo = copy_repo(work / "repo", shipped=True)
-    set_params(repo, {"sources": {"synthetic": {"enabled": False},
-                                  source: {"enabled": True, "path": str(folder), "max_duration_s": max_duration_s}},
-                      "robots": {"use": robots}})  # fmt: skip
+    set_params(
+        repo,
+        {
+            "sources": {
+                "synthetic": {"enabled": False},
+                source: {"enabled": True, "path": str(folder), "max_duration_s": max_duration_s},
+            },
+            "robots": {"use": robots},
+        },
+    )
     return repo
 
 
