@@ -346,6 +346,7 @@ stages:
       - ego2robot/curation/l1.py
       - ego2robot/curation/l2.py
       - ego2robot/curation/l3.py
+      - ego2robot/curation/person_check.py
       - ego2robot/curation/stage.py
       - ego2robot/errors.py
       - ego2robot/geometry/__init__.py
@@ -358,6 +359,8 @@ stages:
       - ego2robot/io/tables.py
       - ego2robot/io/video.py
       - ego2robot/settings.py
+      - ego2robot/visual/__init__.py
+      - ego2robot/visual/person_prior.py
       - ego2robot/vlm/__init__.py
       - ego2robot/vlm/client.py
       - ego2robot/workflow.py

@@ -350,7 +350,8 @@ def audit_job(smk: Any) -> None:
     from ego2robot.io.atomic import write_text_atomic
 
     meta = episode_io.read_meta(smk.input.episode)
-    record = l3.audit_video(smk.input.video, meta.instruction, meta.fps, meta.num_frames, smk.params.l3, smk.params.vlm)
+    settings = l3.L3Settings.from_params(smk.params.l3)
+    record = l3.audit_video(smk.input.video, meta.instruction, meta.fps, meta.num_frames, settings, smk.params.vlm)
     record.update(source=meta.source, episode=meta.episode, morphology=smk.wildcards.morphology)
     write_text_atomic(smk.output.audit, json.dumps(record, indent=1) + "\n")
     log.info("L3 %s/%s/%s: %s", meta.source, meta.episode, smk.wildcards.morphology, record["status"])
@@ -363,7 +364,8 @@ def curate_job(smk: Any) -> None:
     from ego2robot.curation import stage
 
     title = f"{smk.wildcards.source} / {smk.wildcards.morphology}"
-    stage.run_curation(_dataset_items(smk), Path(smk.output.frames).parent, smk.params.curation, title)
+    settings = stage.CurationSettings.from_params(smk.params.curation)
+    stage.run_curation(_dataset_items(smk), Path(smk.output.frames).parent, settings, title)
 
 
 def export_job(smk: Any) -> None:

@@ -359,12 +359,14 @@ def test_person_visible_frames_are_counted_in_the_report_and_unmeasured_frames_p
 
 
 def test_each_switch_names_the_later_columns_l1_reads():
+    from ego2robot.curation.l1 import L1Settings
     from ego2robot.curation.stage import LATER_COLUMN_SWITCHES, needed_columns
     from ego2robot.io.tables import RENDER_FRAMES_LATER
+    from tests.shipped_settings import shipped_settings
 
     assert set(LATER_COLUMN_SWITCHES) == set(RENDER_FRAMES_LATER)
     gaps = ("interpolated_left", "interpolated_right")
     for person in (True, False):
         for small in (True, False):
-            got = needed_columns({"l1": {"check_person_visible": person, "small_gaps_detected": small}})
+            got = needed_columns(shipped_settings(L1Settings, check_person_visible=person, small_gaps_detected=small))
             assert got == ("person_fraction",) * person + gaps * small

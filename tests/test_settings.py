@@ -57,7 +57,6 @@ DIRECT_READ_SECTIONS = {
     "inpaint": "ego2robot/visual/stage.py, workflow/rules/visual.smk (method, block_frames, adjacent_episodes)",
     "inpaint.settings.propainter": "the ProPainter plug-in, ego2robot/models/propainter.py",
     "depth.settings": "the depth plug-ins' free-form settings (DepthSettings.settings), ego2robot/models/depth_anything.py",
-    "curation": "ego2robot/curation/",
     "export": "ego2robot/export/stage.py",
     "mix": "ego2robot/export/manifests.py",
 }
@@ -249,6 +248,11 @@ def test_every_field_is_a_params_key_without_a_second_default():
         "depth",
         "composite",
         "render",
+        "curation",
+        "curation.l1",
+        "curation.person_visible",
+        "curation.l2",
+        "curation.l3",
     } <= set(registry)
     leaves = params_leaves(PARAMS)
     containers = {leaf.rsplit(".", k)[0] for leaf in leaves for k in range(1, leaf.count(".") + 1)}

@@ -24,12 +24,14 @@ Every invalid frame records each reason that applies (a frame can have several).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ego2robot.action.gaps import runs
+from ego2robot.settings import section
 
 NO_HAND = "no_hand"
 IK_ERROR = "ik_error"
@@ -40,6 +42,27 @@ MASK_TOO_LARGE = "robot_mask_too_large"
 PERSON_VISIBLE = "person_visible"
 UNSTABLE = "unstable_short_run"
 L1_REASONS = (NO_HAND, IK_ERROR, NOT_VISIBLE, SELF_COLLISION, CROSS_ARM, MASK_TOO_LARGE, PERSON_VISIBLE, UNSTABLE)
+
+
+@section("curation.l1")
+@dataclass
+class L1Settings:
+    """The ``curation.l1`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
+
+    max_tracking_error_m: float
+    min_robot_visible_px: int
+    reject_self_collision: bool
+    max_cross_arm_contacts: int
+    max_robot_mask_fraction: float
+    erosion_min_run_s: float
+    small_gaps_detected: bool
+    check_person_visible: bool
+    max_person_fraction: float
+
+
+def l1_settings(params: Mapping[str, Any] | L1Settings) -> L1Settings:
+    """``params`` (the ``curation.l1`` section) typed; a typed one as it is."""
+    return params if isinstance(params, L1Settings) else L1Settings.from_params(params)
 
 
 @dataclass
@@ -78,7 +101,9 @@ def erode_short_runs(valid: np.ndarray, min_run: int) -> np.ndarray:
     return eroded
 
 
-def l1_flags(facts: dict[str, np.ndarray], hands: list[str], fps: float, params: dict[str, Any]) -> FrameFlags:
+def l1_flags(
+    facts: dict[str, np.ndarray], hands: list[str], fps: float, params: L1Settings | Mapping[str, Any]
+) -> FrameFlags:
     """L1 flags of one rendered episode.
 
     ``facts`` are the columns of ``frames.parquet`` as arrays (``detected_<hand>``,
@@ -86,12 +111,13 @@ def l1_flags(facts: dict[str, np.ndarray], hands: list[str], fps: float, params:
     ``cross_arm_contacts``, ``person_fraction``, ``interpolated_<hand>``); ``hands`` the hands the episode follows; ``params`` is
     ``curation.l1``.
     """
+    params = l1_settings(params)
     n = len(facts["visible_pixels"])
     flags = FrameFlags(np.ones(n, bool))
     detected = np.ones(n, bool)
     for hand in hands:
         seen = np.asarray(facts[f"detected_{hand}"], bool)
-        if params["small_gaps_detected"]:
+        if params.small_gaps_detected:
             seen = seen | np.asarray(facts[f"interpolated_{hand}"], bool)
         detected &= seen
     flags.add(NO_HAND, ~detected)
@@ -99,14 +125,14 @@ def l1_flags(facts: dict[str, np.ndarray], hands: list[str], fps: float, params:
     for hand in hands:
         error = np.asarray(facts[f"tracking_error_{hand}_m"], float)
         # A detected hand without an IK error has no arm following it (no base found).
-        ik_bad |= detected & ~(error < params["max_tracking_error_m"])
+        ik_bad |= detected & ~(error < params.max_tracking_error_m)
     flags.add(IK_ERROR, ik_bad)
-    flags.add(NOT_VISIBLE, np.asarray(facts["visible_pixels"]) < params["min_robot_visible_px"])
-    if params["reject_self_collision"]:
+    flags.add(NOT_VISIBLE, np.asarray(facts["visible_pixels"]) < params.min_robot_visible_px)
+    if params.reject_self_collision:
         flags.add(SELF_COLLISION, np.asarray(facts["self_contacts"]) > 0)
-    flags.add(CROSS_ARM, np.asarray(facts["cross_arm_contacts"]) > params["max_cross_arm_contacts"])
-    flags.add(MASK_TOO_LARGE, np.asarray(facts["robot_mask_fraction"]) > params["max_robot_mask_fraction"])
-    if params["check_person_visible"]:
-        flags.add(PERSON_VISIBLE, np.asarray(facts["person_fraction"]) > params["max_person_fraction"])
-    flags.add(UNSTABLE, erode_short_runs(flags.valid, min_run_frames(params["erosion_min_run_s"], fps)))
+    flags.add(CROSS_ARM, np.asarray(facts["cross_arm_contacts"]) > params.max_cross_arm_contacts)
+    flags.add(MASK_TOO_LARGE, np.asarray(facts["robot_mask_fraction"]) > params.max_robot_mask_fraction)
+    if params.check_person_visible:
+        flags.add(PERSON_VISIBLE, np.asarray(facts["person_fraction"]) > params.max_person_fraction)
+    flags.add(UNSTABLE, erode_short_runs(flags.valid, min_run_frames(params.erosion_min_run_s, fps)))
     return flags

@@ -26,12 +26,39 @@ of the dataset's own distribution, so the rule adapts to each source and robot; 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.ndimage import median_filter
+
+from ego2robot.settings import section
 
 OUT_OF_RANGE = "action_out_of_range"
 SUDDEN_CHANGE = "sudden_change"
 SIGNALS = ("residual", "acceleration", "jerk")
+
+
+@dataclass
+class SuddenChangeSettings:
+    """``curation.l2.sudden_change`` (the module doc's rule)."""
+
+    enabled: bool
+    signals: list[str]  # of SIGNALS
+    streams: list[str]  # state, action
+    residual_window_frames: int
+    threshold_quantile: float
+    threshold_factor: float
+
+
+@section("curation.l2")
+@dataclass
+class L2Settings:
+    """The ``curation.l2`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
+
+    quantiles: tuple[float, float]  # Q1, Q99
+    iqr_factor: float  # k of the range filter
+    sudden_change: SuddenChangeSettings
+    max_invalid_ratio: float  # episodes above it are discarded
 
 
 def quantile_bounds(values: np.ndarray, quantiles: tuple[float, float], factor: float) -> tuple[np.ndarray, np.ndarray]:

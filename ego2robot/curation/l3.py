@@ -16,12 +16,15 @@ client's retries fails the job with one line, so a rerun audits it once the endp
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ego2robot.io.curated import UNAUDITED
+from ego2robot.settings import section
 from ego2robot.vlm.client import AnswerRejected, downscale, fill_prompt, json_values
 
 log = logging.getLogger(__name__)
@@ -29,6 +32,23 @@ log = logging.getLogger(__name__)
 CONSISTENT = "consistent"
 INCONSISTENT = "inconsistent"
 L3_INCONSISTENT = "l3_inconsistent"
+
+
+@section("curation.l3")
+@dataclass
+class L3Settings:
+    """The ``curation.l3`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
+
+    enabled: bool
+    sample_fps: float  # frames sent per second of video
+    discard_min_confidence: float  # an inconsistent episode is discarded at this confidence or above
+    prompt: str  # {description} filled by plain substitution
+
+
+def l3_settings(l3: Mapping[str, Any] | L3Settings) -> L3Settings:
+    """``l3`` (the ``curation.l3`` section) typed; a typed one as it is."""
+    return l3 if isinstance(l3, L3Settings) else L3Settings.from_params(l3)
+
 
 _TRUE = {"true", "yes", "1", "consistent"}
 _FALSE = {"false", "no", "0", "inconsistent"}
@@ -89,29 +109,32 @@ def audit_video(
     description: str,
     fps: float,
     num_frames: int,
-    l3: dict[str, Any],
+    l3: L3Settings | Mapping[str, Any],
     vlm: dict[str, Any],
     client: Any = None,
 ) -> dict[str, Any]:
     """The audit record of one composited episode video (see the module doc for statuses)."""
-    record: dict[str, Any] = {"description": description, "sample_fps": float(l3["sample_fps"])}
-    if not l3["enabled"] or not vlm.get("endpoint"):
-        why = "curation.l3.enabled is false" if not l3["enabled"] else "no vlm.endpoint configured"
+    l3 = l3_settings(l3)
+    record: dict[str, Any] = {"description": description, "sample_fps": l3.sample_fps}
+    if not l3.enabled or not vlm.get("endpoint"):
+        why = "curation.l3.enabled is false" if not l3.enabled else "no vlm.endpoint configured"
         return {**record, "status": UNAUDITED, "why": why}
     from ego2robot.io import video
     from ego2robot.vlm.client import ChatClient, ChatSettings
 
-    indices = sample_indices(num_frames, fps, float(l3["sample_fps"]))
+    indices = sample_indices(num_frames, fps, l3.sample_fps)
     images = [downscale(f, int(vlm["max_image_side_px"])) for f in video.iter_frames_at(video_path, indices)]
     client = client or ChatClient(ChatSettings.from_chat_params(vlm))
-    answer = client.ask(audit_prompt(l3["prompt"], description), images, parse_audit)
+    answer = client.ask(audit_prompt(l3.prompt, description), images, parse_audit)
     status = CONSISTENT if answer["is_consistent"] else INCONSISTENT
     log.info("L3 %s: %s (confidence %.2f) over %d frames", video_path, status, answer["confidence"], len(images))
     return {**record, "status": status, "frames_sent": len(images), "model": vlm["model"], **answer}
 
 
-def discards(record: dict[str, Any], l3: dict[str, Any]) -> bool:
-    """Whether an audit record removes its episode: inconsistent with enough confidence."""
-    return record.get("status") == INCONSISTENT and float(record.get("confidence", 1.0)) >= float(
-        l3["discard_min_confidence"]
+def discards(record: dict[str, Any], l3: L3Settings | Mapping[str, Any]) -> bool:
+    """Whether an audit record removes its episode: inconsistent with enough confidence
+    (a record without a confidence counts as certain)."""
+    return (
+        record.get("status") == INCONSISTENT
+        and float(record.get("confidence", 1.0)) >= l3_settings(l3).discard_min_confidence
     )

@@ -11,12 +11,32 @@ edges are blurry, so it spills a few pixels past anything it fires on (the robot
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
 import numpy as np
 
+from ego2robot.settings import section
 from ego2robot.visual.person_prior import PersonPrior, person_pixels, synthetic_pixels
+
+
+@section("curation.person_visible")
+@dataclass
+class PersonVisibleSettings:
+    """The ``curation.person_visible`` section of ``params.yaml`` (no defaults:
+    :mod:`ego2robot.settings`)."""
+
+    model: str  # PersonPrior model: general | landscape
+    probability_threshold: float  # P(person) above it is the person
+    robot_margin_fraction: float  # robot-mask growth, share of the shorter side
+    skip_sources: list[str]  # sources not measured
+
+
+def person_visible_settings(params: Mapping[str, Any] | PersonVisibleSettings) -> PersonVisibleSettings:
+    """``params`` (the ``curation.person_visible`` section) typed; a typed one as it is."""
+    return params if isinstance(params, PersonVisibleSettings) else PersonVisibleSettings.from_params(params)
 
 
 def margin_px(shape: tuple[int, int], margin_fraction: float) -> int:
@@ -40,20 +60,21 @@ def person_fraction(probability: np.ndarray, robot_shown: np.ndarray | None, thr
     return float(person.mean())
 
 
-def skipped(params: dict[str, Any], source: str, provenance: dict[str, Any]) -> bool:
+def skipped(params: PersonVisibleSettings | Mapping[str, Any], source: str, provenance: dict[str, Any]) -> bool:
     """Whether the check leaves this episode unmeasured: a source of ``skip_sources``, or
     synthetic-renderer pixels (docs/curation.md: the prior calls most of them a person)."""
-    return source in params.get("skip_sources", ()) or synthetic_pixels(provenance)
+    return source in person_visible_settings(params).skip_sources or synthetic_pixels(provenance)
 
 
 class PersonCheck:
     """Per composite frame, :func:`person_fraction`; ``params`` is ``curation.person_visible``.
     With ``skip`` (:func:`skipped`) no prior is loaded and every frame reads NaN (not measured)."""
 
-    def __init__(self, params: dict[str, Any], skip: bool = False) -> None:
-        self.threshold = float(params["probability_threshold"])
-        self.margin_fraction = float(params["robot_margin_fraction"])
-        self.prior = None if skip else PersonPrior(params["model"])
+    def __init__(self, params: PersonVisibleSettings | Mapping[str, Any], skip: bool = False) -> None:
+        params = person_visible_settings(params)
+        self.threshold = params.probability_threshold
+        self.margin_fraction = params.robot_margin_fraction
+        self.prior = None if skip else PersonPrior(params.model)
 
     def __call__(self, composite: np.ndarray, robot_shown: np.ndarray | None) -> float:
         if self.prior is None:

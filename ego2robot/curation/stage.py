@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import logging
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,11 +24,16 @@ import pyarrow as pa
 from ego2robot.action.gaps import runs
 from ego2robot.action.state_action import ARM_VALUES, StateAction, rotation_chart, state_action
 from ego2robot.curation import l1, l2, l3
+from ego2robot.curation.l1 import L1Settings
+from ego2robot.curation.l2 import L2Settings
+from ego2robot.curation.l3 import L3Settings
+from ego2robot.curation.person_check import PersonVisibleSettings
 from ego2robot.errors import InputError
 from ego2robot.io import tables
 from ego2robot.io.atomic import write_text_atomic
 from ego2robot.io.curated import CURATED_FRAMES_SCHEMA, read_audit
 from ego2robot.io.rendered import read_rendered
+from ego2robot.settings import section
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +41,23 @@ L2_UNSTABLE = "unstable_after_l2"
 INVALID_RATIO = "invalid_ratio"
 NO_ROBOT = "no_robot"
 FRAME_LEVEL = {**{r: "L1" for r in l1.L1_REASONS}, l2.OUT_OF_RANGE: "L2", l2.SUDDEN_CHANGE: "L2", L2_UNSTABLE: "L2"}
+
+
+@section("curation")
+@dataclass
+class CurationSettings:
+    """The ``curation`` section of ``params.yaml``, one typed object per sub-section (no
+    defaults: :mod:`ego2robot.settings`); the curate job builds it once."""
+
+    l1: L1Settings
+    person_visible: PersonVisibleSettings  # the render stage's measure (its job gets only this)
+    l2: L2Settings
+    l3: L3Settings
+
+
+def curation_settings(params: Mapping[str, Any] | CurationSettings) -> CurationSettings:
+    """``params`` (the whole ``curation`` section) typed; a typed one as it is."""
+    return params if isinstance(params, CurationSettings) else CurationSettings.from_params(params)
 
 
 @dataclass
@@ -94,11 +117,12 @@ def _masked(x: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return out
 
 
-def curate(inputs: list[EpisodeInput], params: dict[str, Any]) -> DatasetCuration:
+def curate(inputs: list[EpisodeInput], params: CurationSettings | Mapping[str, Any]) -> DatasetCuration:
     """L1, L2 and L3 over one dataset; ``params`` is the ``curation`` section."""
-    p1, p2, p3 = params["l1"], params["l2"], params["l3"]
+    params = curation_settings(params)
+    p1, p2, p3 = params.l1, params.l2, params.l3
     flags = [l1.l1_flags(e.facts, e.hands, e.fps, p1) for e in inputs]
-    quantiles = tuple(p2["quantiles"])
+    quantiles = p2.quantiles
     streams = {"state": [state_stream(e.motion) for e in inputs], "action": [action_stream(e.motion) for e in inputs]}
     streams = {k: [_masked(x, f.valid) for x, f in zip(v, flags)] for k, v in streams.items()}
     width = 2 * ARM_VALUES
@@ -106,17 +130,17 @@ def curate(inputs: list[EpisodeInput], params: dict[str, Any]) -> DatasetCuratio
     def pooled(name: str) -> np.ndarray:
         return np.concatenate(streams[name]) if inputs else np.zeros((0, width))
 
-    lo, hi = l2.quantile_bounds(pooled("action"), quantiles, p2["iqr_factor"])
+    lo, hi = l2.quantile_bounds(pooled("action"), quantiles, p2.iqr_factor)
     stats: dict[str, Any] = {"action_bounds": {"lo": lo.tolist(), "hi": hi.tolist()}, "sudden_change": {}}
     range_hits = [l2.out_of_range(x, lo, hi) for x in streams["action"]]
     change_hits = [np.zeros(len(f.valid), bool) for f in flags]
-    sc = p2["sudden_change"]
-    if sc["enabled"]:
-        for name in sc["streams"]:
+    sc = p2.sudden_change
+    if sc.enabled:
+        for name in sc.streams:
             spread = l2.spread(pooled(name), quantiles)
-            for signal in sc["signals"]:
-                signals = [l2.change_signal(x, signal, sc["residual_window_frames"]) for x in streams[name]]
-                thresholds = l2.change_thresholds(signals, spread, sc["threshold_quantile"], sc["threshold_factor"])
+            for signal in sc.signals:
+                signals = [l2.change_signal(x, signal, sc.residual_window_frames) for x in streams[name]]
+                thresholds = l2.change_thresholds(signals, spread, sc.threshold_quantile, sc.threshold_factor)
                 stats["sudden_change"][f"{name}.{signal}"] = thresholds.tolist()
                 for k, s in enumerate(signals):
                     change_hits[k] |= l2.exceeds(s, thresholds)
@@ -125,13 +149,13 @@ def curate(inputs: list[EpisodeInput], params: dict[str, Any]) -> DatasetCuratio
         after_l1 = f.valid.copy()  # L2 judges (and records reasons on) the frames L1 left valid
         f.add(l2.OUT_OF_RANGE, r & after_l1)
         f.add(l2.SUDDEN_CHANGE, c & after_l1)
-        f.add(L2_UNSTABLE, l1.erode_short_runs(f.valid, l1.min_run_frames(p1["erosion_min_run_s"], e.fps)) & f.valid)
+        f.add(L2_UNSTABLE, l1.erode_short_runs(f.valid, l1.min_run_frames(p1.erosion_min_run_s, e.fps)) & f.valid)
         n = len(f.valid)
         ratio = float((~f.valid).mean()) if n else 1.0
         reasons = []
         if not e.motion.arm_valid.any():
             reasons.append(NO_ROBOT)
-        if ratio > p2["max_invalid_ratio"]:
+        if ratio > p2.max_invalid_ratio:
             reasons.append(INVALID_RATIO)
         if l3.discards(e.audit, p3):
             reasons.append(l3.L3_INCONSISTENT)
@@ -257,9 +281,9 @@ LATER_COLUMN_SWITCHES = {
 }
 
 
-def needed_columns(params: dict[str, Any]) -> tuple[str, ...]:
-    """The later ``frames.parquet`` columns that the ``curation`` params make L1 read."""
-    return tuple(name for name, switch in LATER_COLUMN_SWITCHES.items() if params["l1"][switch])
+def needed_columns(params: L1Settings) -> tuple[str, ...]:
+    """The later ``frames.parquet`` columns that the ``curation.l1`` settings make L1 read."""
+    return tuple(name for name, switch in LATER_COLUMN_SWITCHES.items() if getattr(params, switch))
 
 
 def curated_frames_table(curation: DatasetCuration) -> pa.Table:
@@ -284,12 +308,17 @@ def curated_frames_table(curation: DatasetCuration) -> pa.Table:
 
 
 def run_curation(
-    items: list[tuple[str, str, str | None]], out_dir: str | Path, params: dict[str, Any], title: str
+    items: list[tuple[str, str, str | None]],
+    out_dir: str | Path,
+    params: CurationSettings | Mapping[str, Any],
+    title: str,
 ) -> dict[str, Any]:
     """Rule ``curate_dataset``: ``items`` are (episode dir, render dir, audit file) per episode;
-    writes ``frames.parquet``, ``report.json`` and ``report.md`` into ``out_dir``."""
+    writes ``frames.parquet``, ``report.json`` and ``report.md`` into ``out_dir``; ``params``
+    is the ``curation`` section (typed here, once per job)."""
     out_dir = Path(out_dir)
-    inputs = [read_episode_input(*item, need=needed_columns(params)) for item in items]
+    params = curation_settings(params)
+    inputs = [read_episode_input(*item, need=needed_columns(params.l1)) for item in items]
     curation = curate(inputs, params)
     rep = report(curation)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -35,7 +35,7 @@ import numpy as np
 
 from ego2robot.action.gaps import LARGE, SMALL, blend_gaps_to_home, home_blend_frames, runs
 from ego2robot.base_search.stage import ARM_OF_SIDE, world_tcp
-from ego2robot.curation.person_check import PersonCheck
+from ego2robot.curation.person_check import PersonCheck, PersonVisibleSettings
 from ego2robot.curation.person_check import skipped as person_skipped
 from ego2robot.errors import InputError
 from ego2robot.geometry.camera import invert_transform
@@ -244,9 +244,10 @@ def render_episode(
             facts.tracking_error[:, meta.hands.index(side)] = motion.position_error[:, k]
         facts.home_blend |= motion.home
     bases = {inst.prefix: inst.T_world_base for inst in instances}
-    skip_person = person_skipped(params["person_visible"], meta.source, meta.provenance)
+    person_visible = PersonVisibleSettings.from_params(params["person_visible"])
+    skip_person = person_skipped(person_visible, meta.source, meta.provenance)
     scene_context = RobotScene(robot, bases, W, H, render, colour) if instances else nullcontext()
-    with scene_context as scene, PersonCheck(params["person_visible"], skip_person) as person_check:
+    with scene_context as scene, PersonCheck(person_visible, skip_person) as person_check:
         data = {"robot": mujoco.MjData(robot.model)}
         if scene is not None:
             data["scene"] = mujoco.MjData(scene.model)
