@@ -416,6 +416,7 @@ stages:
       - ego2robot/io/tables.py
       - ego2robot/io/video.py
       - ego2robot/progress.py
+      - ego2robot/settings.py
       - ego2robot/workflow.py
       - workflow/rules/export.smk
       - workflow/scripts/export.py
@@ -461,6 +462,7 @@ stages:
       - ego2robot/io/tables.py
       - ego2robot/io/video.py
       - ego2robot/progress.py
+      - ego2robot/settings.py
       - ego2robot/workflow.py
       - workflow/rules/export.smk
       - workflow/scripts/manifests.py

@@ -381,7 +381,7 @@ def export_job(smk: Any) -> None:
         smk.wildcards.source,
         smk.wildcards.morphology,
         smk.params.source,
-        smk.params.export,
+        stage.ExportSettings.from_params(smk.params.export),
     )
 
 
@@ -389,10 +389,11 @@ def manifests_job(smk: Any) -> None:
     """Rule ``manifests``: ``data/manifests/<ratio>.json`` and ``.md``."""
     from pathlib import Path
 
-    from ego2robot.export import stage
+    from ego2robot.export import manifests, stage
 
     infos = [str(Path(d) / "meta" / "info.json") for d in smk.input.datasets]
-    stage.run_manifests(infos, Path(smk.output.manifests[0]).parent, smk.params.mix)
+    mix = manifests.MixSettings.from_params(smk.params.mix)
+    stage.run_manifests(infos, Path(smk.output.manifests[0]).parent, mix)
 
 
 def report_job(smk: Any) -> None:

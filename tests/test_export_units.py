@@ -20,13 +20,13 @@ PARAMS = load_params()
 def test_subsampled_count_is_curated_times_factor_within_one(factor, valid_count):
     mask = np.zeros(500, bool)
     mask[np.random.default_rng(valid_count).choice(500, valid_count, replace=False)] = True
-    picks = speed.select_frames(mask, factor)
+    picks = speed.select_frames(mask, factor, "subsample")
     assert abs(len(picks) - valid_count * factor) <= 1
     assert mask[picks].all() and picks[0] == np.flatnonzero(mask)[0]
 
 
 def test_subsampling_is_even_in_time():
-    picks = speed.select_frames(np.ones(100, bool), 0.6)
+    picks = speed.select_frames(np.ones(100, bool), 0.6, "subsample")
     assert set(np.diff(picks)) <= {1, 2} and len(picks) == 60
     assert speed.export_fps(15, 0.6) == 9.0 and speed.export_fps(30, 0.25) == 7.5
 
@@ -38,13 +38,13 @@ def test_retime_keeps_every_curated_frame():
 
 def test_stretches_split_at_removed_frames():
     mask = np.r_[np.ones(10, bool), np.zeros(5, bool), np.ones(7, bool)]
-    groups = speed.split_at_gaps(speed.select_frames(mask, 0.6), mask)
+    groups = speed.split_at_gaps(speed.select_frames(mask, 0.6, "subsample"), mask)
     assert len(groups) == 2 and groups[0].max() < 10 and groups[1].min() >= 15
 
 
 def test_bad_speed_settings_are_config_errors():
     with pytest.raises(ConfigError, match="speed_factor"):
-        speed.select_frames(np.ones(3, bool), 1.5)
+        speed.select_frames(np.ones(3, bool), 1.5, "subsample")
     with pytest.raises(ConfigError, match="speed_mode"):
         speed.select_frames(np.ones(3, bool), 0.5, "faster")
 

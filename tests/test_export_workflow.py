@@ -110,7 +110,7 @@ def test_real_lerobot_loads_every_demo_export(demo, tmp_path):
             mask = curated[ep["source_episode"]]
             stretch = next(
                 g
-                for g in speed.split_at_gaps(speed.select_frames(mask, factor), mask)
+                for g in speed.split_at_gaps(speed.select_frames(mask, factor, params["export"]["speed_mode"]), mask)
                 if g[0] == ep["source_start_frame"]
             )
             source_frame = int(stretch[row["frame_index"]])

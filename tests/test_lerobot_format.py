@@ -22,13 +22,22 @@ import pytest
 from ego2robot.errors import InputError, ShapeError
 from ego2robot.export.lerobot.layout import ExportEpisode, FeatureSpec, VideoSettings
 from ego2robot.export.lerobot.writer import write_dataset
+from ego2robot.export.stage import ExportSettings
 from tests.helpers import REPO
 from tests.lerobot_load import command_env
+from tests.shipped_settings import shipped_settings
 
 LEROBOT_PYTHON = REPO / ".venv-lerobot" / "bin" / "python"
 LOADER = REPO / "tests" / "lerobot_load.py"
 
 W, H = 64, 48
+SHIPPED = shipped_settings(ExportSettings)
+# The shipped export knobs of write_dataset (the writer has no defaults of its own).
+SHIPPED_FILES = {
+    "chunks_size": SHIPPED.chunks_size,
+    "data_files_size_in_mb": SHIPPED.data_files_size_in_mb,
+    "video_files_size_in_mb": SHIPPED.video_files_size_in_mb,
+}
 VIDEO_KEY = "observation.images.ego"
 LENGTHS = (7, 12, 9)
 TASKS = ("pick up the cup", "open the drawer", "pick up the cup")
@@ -83,9 +92,9 @@ def write(root: Path, fps: float, noisy_first: bool = False, **kwargs) -> dict:
         features=FEATURES,
         width=W,
         height=H,
-        video=kwargs.pop("video", VideoSettings()),
+        video=kwargs.pop("video", SHIPPED.video()),
         robot_type="panda",
-        **kwargs,
+        **{**SHIPPED_FILES, **kwargs},
     )
 
 
@@ -155,7 +164,7 @@ def datasets(tmp_path_factory) -> dict[str, tuple[Path, dict]]:
                 9,
                 noisy_first=True,
                 video_files_size_in_mb=0.01,
-                video=VideoSettings(codec="h264", gop=30, crf=5),
+                video=VideoSettings(codec="h264", pix_fmt=SHIPPED.pix_fmt, crf=5, gop=30),
             ),
         ),
     }
@@ -263,7 +272,15 @@ def test_files_non_integer_fps_and_roll_over(datasets):
 
 def test_zero_episodes_skeleton(tmp_path):
     info = write_dataset(
-        tmp_path / "empty", [], fps=30, video_key=VIDEO_KEY, features=FEATURES, width=W, height=H, video=VideoSettings()
+        tmp_path / "empty",
+        [],
+        fps=30,
+        video_key=VIDEO_KEY,
+        features=FEATURES,
+        width=W,
+        height=H,
+        video=SHIPPED.video(),
+        **SHIPPED_FILES,
     )
     assert info["total_episodes"] == info["total_frames"] == info["total_tasks"] == 0
     summary = read_dataset_summary(tmp_path / "empty")
@@ -312,7 +329,8 @@ def test_bad_episode_names_key_and_writes_nothing(tmp_path, change, error, words
             features=FEATURES,
             width=W,
             height=H,
-            video=VideoSettings(),
+            video=SHIPPED.video(),
+            **SHIPPED_FILES,
         )
     assert all(w in str(exc.value) for w in ["episode 0", *words]), str(exc.value)
     assert list(tmp_path.iterdir()) == []

@@ -57,8 +57,6 @@ DIRECT_READ_SECTIONS = {
     "inpaint": "ego2robot/visual/stage.py, workflow/rules/visual.smk (method, block_frames, adjacent_episodes)",
     "inpaint.settings.propainter": "the ProPainter plug-in, ego2robot/models/propainter.py",
     "depth.settings": "the depth plug-ins' free-form settings (DepthSettings.settings), ego2robot/models/depth_anything.py",
-    "export": "ego2robot/export/stage.py",
-    "mix": "ego2robot/export/manifests.py",
 }
 
 
@@ -253,6 +251,8 @@ def test_every_field_is_a_params_key_without_a_second_default():
         "curation.person_visible",
         "curation.l2",
         "curation.l3",
+        "export",
+        "mix",
     } <= set(registry)
     leaves = params_leaves(PARAMS)
     containers = {leaf.rsplit(".", k)[0] for leaf in leaves for k in range(1, leaf.count(".") + 1)}
@@ -270,6 +270,8 @@ def test_the_shipped_section_builds(key):
     obj = cls.from_params(_shipped(key))
     for path, value in _leaf_values(obj, key).items():
         shipped = _shipped(path)
+        if isinstance(value, list):  # typed list items (mix.ratios) against the file's mappings
+            value = [dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for v in value]
         assert (list(value) if isinstance(value, tuple) else value) == shipped, path
 
 

@@ -18,9 +18,47 @@ how many passes over it that is.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
+from ego2robot import settings
 from ego2robot.errors import ConfigError
+
+
+@dataclass
+class RatioSettings:
+    """One ``mix.ratios`` entry: Ego2R : robot = ``ego2robot`` : ``robot``."""
+
+    name: str
+    ego2robot: float
+    robot: float
+
+
+@settings.section("mix")
+@dataclass
+class MixSettings:
+    """The ``mix`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`).
+
+    ``robot_datasets`` entries stay mappings read by name: their ``frames`` key is optional
+    (absent in the shipped file; a dataset's size where hours are not the weight), and a
+    dataclass field cannot be optional without a default in code (docs/decisions.md). The
+    schema checks their keys (name, location, hours required; frames optional)."""
+
+    ratios: list[RatioSettings]
+    robot_datasets: list[dict[str, Any]]  # {name, location, hours[, frames]}
+    total_frames: int  # frames every configuration draws
+    within_group_weighting: str  # hours | frames | uniform
+
+
+def mix_settings(mix: Mapping[str, Any] | MixSettings) -> MixSettings:
+    """``mix`` (the whole section) typed; a typed one as it is."""
+    return mix if isinstance(mix, MixSettings) else MixSettings.from_params(mix)
+
+
+def ratio_settings(ratio: Mapping[str, Any] | RatioSettings) -> RatioSettings:
+    """One ``mix.ratios`` entry typed; a typed one as it is."""
+    return ratio if isinstance(ratio, RatioSettings) else settings.build(RatioSettings, ratio, "mix.ratios[]")
 
 
 def dataset_entry(info: dict[str, Any], location: str) -> dict[str, Any]:
@@ -59,8 +97,13 @@ def _within(sizes: list[float]) -> list[float]:
     return [s / total if total > 0 else 0.0 for s in sizes]
 
 
-def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[str, Any]) -> dict[str, Any]:
+def manifest(
+    ratio: RatioSettings | Mapping[str, Any],
+    ego_rows: list[dict[str, Any]],
+    mix: MixSettings | Mapping[str, Any],
+) -> dict[str, Any]:
     """The manifest of one ``mix.ratios`` entry over the exported Ego2R datasets."""
+    ratio, mix = ratio_settings(ratio), mix_settings(mix)
     robot_rows = [
         {
             "name": d["name"],
@@ -70,13 +113,13 @@ def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[st
             "frames": d.get("frames"),
             "embodiment": f"robot_{d['name']}",
         }
-        for d in mix["robot_datasets"]
+        for d in mix.robot_datasets
     ]
-    e, r = float(ratio["ego2robot"]), float(ratio["robot"])
+    e, r = ratio.ego2robot, ratio.robot
     if e + r <= 0:
-        raise ConfigError(f"mix.ratios.{ratio['name']}", "ego2robot + robot must be positive")
+        raise ConfigError(f"mix.ratios.{ratio.name}", "ego2robot + robot must be positive")
     shares = {"ego2robot": e / (e + r), "robot": r / (e + r)}
-    rule = mix["within_group_weighting"]
+    rule = mix.within_group_weighting
     groups = {"ego2robot": ego_rows, "robot": robot_rows}
     # A group with nothing in it (no frame exported, no robot data declared) cannot take its
     # share: the other group takes all of it and the manifest says so, rather than failing
@@ -86,7 +129,7 @@ def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[st
     warnings = []
     if len(empty) == 2 or (empty and shares[next(g for g in groups if g not in empty)] <= 0):
         raise ConfigError(
-            f"mix.ratios.{ratio['name']}",
+            f"mix.ratios.{ratio.name}",
             f"no data to draw from: the {', '.join(empty)} group(s) "
             "hold nothing (nothing exported, or no mix.robot_datasets)",
         )
@@ -98,7 +141,7 @@ def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[st
             f"its share {shares[gone]:.3f} goes to the {other} group, so the ratio is not met"
         )
         shares = {gone: 0.0, other: 1.0}
-    total = int(mix["total_frames"])
+    total = mix.total_frames
     out_rows = []
     for group, rows in groups.items():
         for row, w in zip(rows, _within(sizes[group])):
@@ -108,7 +151,7 @@ def manifest(ratio: dict[str, Any], ego_rows: list[dict[str, Any]], mix: dict[st
                 entry["passes"] = weight * total / float(row["frames"])
             out_rows.append(entry)
     return {
-        "name": ratio["name"],
+        "name": ratio.name,
         "ratio": {"ego2robot": e, "robot": r},
         "shares": shares,
         "within_group_weighting": rule,

@@ -3,7 +3,7 @@
 ``speed_factor`` f is the source's fraction of its frame rate (ANT and EgoDex 0.60, EgoVerse
 0.45, ViTRA 0.25). Two modes (``export.speed_mode``):
 
-- ``subsample`` (default): keep a fraction f of the curated frames, evenly in time, and
+- ``subsample`` (as shipped): keep a fraction f of the curated frames, evenly in time, and
   declare the dataset at ``fps · f``. Over the V curated frames of an episode, the j-th
   curated frame (j = 0, 1, …) is kept when ⌈(j + 1) f⌉ > ⌈j f⌉, which keeps the first one and
   ⌈V f⌉ in all, so the exported count is the curated count times f within one frame per
@@ -31,7 +31,7 @@ def export_fps(fps: float, factor: float) -> float:
     return float(Fraction(fps).limit_denominator(1001) * Fraction(factor).limit_denominator(1000))
 
 
-def select_frames(curated: np.ndarray, factor: float, mode: str = "subsample") -> np.ndarray:
+def select_frames(curated: np.ndarray, factor: float, mode: str) -> np.ndarray:
     """Indices of the source frames exported from one episode's (T,) curated mask."""
     if mode not in MODES:
         raise ConfigError("export.speed_mode", f"{mode!r} is not one of {MODES}")

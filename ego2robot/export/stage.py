@@ -26,6 +26,8 @@ from __future__ import annotations
 import functools
 import json
 import logging
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +42,7 @@ from ego2robot.geometry.camera import scale_intrinsics
 from ego2robot.io import video
 from ego2robot.io.curated import read_audit, read_curated
 from ego2robot.io.rendered import RenderedEpisode, read_rendered
+from ego2robot.settings import section
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +58,35 @@ FEATURES = {
     ),
     "embodiment": FeatureSpec("string", (1,), None),
 }
+
+
+@section("export")
+@dataclass
+class ExportSettings:
+    """The ``export`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`).
+
+    The two file-size targets are ``int | float``: info.json records them as the file gives
+    them (``100``, not ``100.0``), and the schema allows a fraction of a MB."""
+
+    chunks_size: int  # files per chunk folder
+    data_files_size_in_mb: int | float  # Parquet file size target
+    video_files_size_in_mb: int | float  # video file size target
+    speed_mode: str  # speed.MODES
+    video_codec: str  # layout.ENCODERS
+    pix_fmt: str
+    crf: int
+    video_max_side_px: int | None  # None: the composite's size
+    embodiment_prefix: str  # App. C: embodiment {prefix}_{morphology}
+    prompt_template: str  # App. C structured prompt, recorded in info.json
+
+    def video(self) -> VideoSettings:
+        """The writer's video encoding (its gop and preset are LeRobot's, not knobs)."""
+        return VideoSettings(codec=self.video_codec, pix_fmt=self.pix_fmt, crf=self.crf)
+
+
+def export_settings(params: Mapping[str, Any] | ExportSettings) -> ExportSettings:
+    """``params`` (the ``export`` section) typed; a typed one as it is."""
+    return params if isinstance(params, ExportSettings) else ExportSettings.from_params(params)
 
 
 def embodiment(prefix: str, morphology: str) -> str:
@@ -113,12 +145,14 @@ def run_export(
     source: str,
     morphology: str,
     source_cfg: dict[str, Any],
-    params: dict[str, Any],
+    params: ExportSettings | Mapping[str, Any],
 ) -> dict[str, Any]:
-    """Rule ``export_dataset``: ``items`` are (episode dir, render dir, audit file) per episode."""
+    """Rule ``export_dataset``: ``items`` are (episode dir, render dir, audit file) per episode;
+    ``params`` is the ``export`` section (typed here, once per job)."""
+    params = export_settings(params)
     curated = read_curated(curate_dir)
-    factor, mode = float(source_cfg["speed_factor"]), params["speed_mode"]
-    emb = embodiment(params["embodiment_prefix"], morphology)
+    factor, mode = float(source_cfg["speed_factor"]), params.speed_mode
+    emb = embodiment(params.embodiment_prefix, morphology)
     pieces: list[ExportEpisode] = []
     fps = size = None
     curated_frames, audits = 0, {}
@@ -133,7 +167,7 @@ def run_export(
         audits[meta.episode] = audit.get("status", "unaudited")
         if fps is None:
             fps, size = meta.fps, (meta.width, meta.height)
-            out_size = video.working_size(meta.width, meta.height, params.get("video_max_side_px"))
+            out_size = video.working_size(meta.width, meta.height, params.video_max_side_px)
         elif (meta.fps, (meta.width, meta.height)) != (fps, size):
             raise InputError(
                 episode_dir / "episode.json",
@@ -152,7 +186,7 @@ def run_export(
             "source": source,
             "morphology": morphology,
             "embodiment": emb,
-            "prompt_template": params["prompt_template"],
+            "prompt_template": params.prompt_template,
             "speed_factor": factor,
             "speed_mode": mode,
             "source_fps": fps,
@@ -162,7 +196,6 @@ def run_export(
             "unaudited_episodes": unaudited,
         }
     }
-    settings = VideoSettings(codec=params["video_codec"], pix_fmt=params["pix_fmt"], crf=int(params["crf"]))
     info = write_dataset(
         out_dir,
         pieces,
@@ -171,11 +204,11 @@ def run_export(
         features=FEATURES,
         width=width,
         height=height,
-        video=settings,
+        video=params.video(),
         robot_type=morphology,
-        chunks_size=int(params["chunks_size"]),
-        data_files_size_in_mb=params["data_files_size_in_mb"],
-        video_files_size_in_mb=params["video_files_size_in_mb"],
+        chunks_size=params.chunks_size,
+        data_files_size_in_mb=params.data_files_size_in_mb,
+        video_files_size_in_mb=params.video_files_size_in_mb,
         extra_info=extra,
     )
     log.info(
@@ -190,11 +223,13 @@ def run_export(
     return info
 
 
-def run_manifests(info_files: list[str], out_dir: str | Path, mix: dict[str, Any]) -> list[dict[str, Any]]:
-    """Rule ``manifests``: ``<ratio name>.json`` and ``.md`` per ``mix.ratios`` entry."""
+def run_manifests(info_files: list[str], out_dir: str | Path, mix: Any) -> list[dict[str, Any]]:
+    """Rule ``manifests``: ``<ratio name>.json`` and ``.md`` per ``mix.ratios`` entry; ``mix``
+    is the ``mix`` section (``manifests.MixSettings``, or the mapping, typed here)."""
     from ego2robot.export import manifests
     from ego2robot.io.atomic import write_text_atomic
 
+    mix = manifests.mix_settings(mix)
     rows = []
     for info_file in info_files:
         try:
@@ -205,9 +240,9 @@ def run_manifests(info_files: list[str], out_dir: str | Path, mix: dict[str, Any
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     made = []
-    for ratio in mix["ratios"]:
+    for ratio in mix.ratios:
         m = manifests.manifest(ratio, rows, mix)
-        write_text_atomic(out_dir / f"{ratio['name']}.json", json.dumps(m, indent=1) + "\n")
-        write_text_atomic(out_dir / f"{ratio['name']}.md", manifests.summary_markdown(m))
+        write_text_atomic(out_dir / f"{ratio.name}.json", json.dumps(m, indent=1) + "\n")
+        write_text_atomic(out_dir / f"{ratio.name}.md", manifests.summary_markdown(m))
         made.append(m)
     return made

@@ -139,14 +139,16 @@ class ExportEpisode:
 class VideoSettings:
     """Video encoding: ``codec`` "av1" (libsvtav1) or "h264" (libx264).
 
-    ``gop`` is the keyframe interval (lerobot uses 2, so a random frame costs at most one
-    extra decode); ``preset`` is the encoder's (libsvtav1: a number, default 12 as lerobot;
-    libx264: a name, default the encoder's own).
+    ``codec``, ``pix_fmt`` and ``crf`` are the ``export`` knobs (no defaults here:
+    ``ExportSettings.video()`` in :mod:`ego2robot.export.stage`). ``gop`` is the keyframe
+    interval (lerobot uses 2, so a random frame costs at most one extra decode); ``preset``
+    is the encoder's (libsvtav1: a number, default 12 as lerobot; libx264: a name, default
+    the encoder's own): LeRobot's, not knobs.
     """
 
-    codec: str = "av1"
-    pix_fmt: str = "yuv420p"
-    crf: int = 30
+    codec: str
+    pix_fmt: str
+    crf: int
     gop: int = 2
     preset: str | None = None
 

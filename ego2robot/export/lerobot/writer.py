@@ -67,18 +67,20 @@ def write_dataset(
     width: int,
     height: int,
     video: VideoSettings,
+    chunks_size: int,
+    data_files_size_in_mb: float,
+    video_files_size_in_mb: float,
     robot_type: str | None = None,
-    chunks_size: int = 1000,
-    data_files_size_in_mb: float = 100,
-    video_files_size_in_mb: float = 200,
     extra_info: dict | None = None,
 ) -> dict:
     """Write a LeRobot v3.0 dataset to ``out_dir`` (layout in the module docstring); return info.json.
 
     One video feature ``video_key`` of ``width`` × ``height`` frames plus the per-frame
-    ``features``. The dataset is built in a temporary folder beside ``out_dir`` and renamed
-    into place when complete (an existing ``out_dir`` is replaced whole). ``extra_info``
-    keys are added at the top level of info.json; they must not shadow its own keys.
+    ``features``. ``video``, ``chunks_size`` and the file-size targets are the ``export``
+    knobs (LeRobot's defaults as shipped; no second default here). The dataset is built in
+    a temporary folder beside ``out_dir`` and renamed into place when complete (an existing
+    ``out_dir`` is replaced whole). ``extra_info`` keys are added at the top level of
+    info.json; they must not shadow its own keys.
 
     Raises :class:`ShapeError` when a data array or frame disagrees with its FeatureSpec, the
     frame size or the episode's frame count; :class:`InputError` for missing or undeclared
