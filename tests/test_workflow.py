@@ -280,17 +280,20 @@ def test_path_b_runs_from_a_raw_video_to_the_composite(repo, tmp_path):
 
     # Every rule's code inputs: an edit plans exactly the rules whose code imports the module.
     # A dry run stops at the segment checkpoint when it reruns, so the rules after it are
-    # checked with edits outside the segment rule's code, and episode_from_segment (whose
-    # code is the segment rule's) by its planned inputs when forced.
+    # checked with edits outside the code of the rules up to it (masks, inpaint and depth run
+    # nothing the hands stage's mask filter does not: tests/test_code_inputs.py checks them
+    # on Path A), and episode_from_segment (whose code is the segment rule's) by its planned
+    # inputs when forced.
     (repo / "pb.yaml").write_text(yaml.safe_dump({k: v for k, v in overlay.items() if k not in ("masks", "inpaint")}))
     scripts = rule_scripts(repo)
     code = {
         rule: set(code_inputs.script_code_inputs(repo, repo / f"workflow/scripts/{s}.py"))
         for rule, s in scripts.items()
     }
-    after = {rule for rule in code if not code[rule] <= code["segment_video"]} - {"ingest_episode"}
-    assert {"masks_episode", "render_episode", "curate_dataset", "export_dataset"} <= after, after
-    check_edits_plan_their_rules(repo, after, "--configfile", "pb.yaml", never_edit=code["segment_video"])
+    upstream = code["hands_video"] | code["segment_video"]
+    after = {rule for rule in code if not code[rule] <= upstream} - {"ingest_episode"}
+    assert {"render_episode", "curate_dataset", "export_dataset"} <= after, after
+    check_edits_plan_their_rules(repo, after, "--configfile", "pb.yaml", never_edit=upstream)
     forced = planned_jobs(
         snakemake(repo, "-n", "--cores", "2", "--configfile", "pb.yaml", "-R", "episode_from_segment").stdout
     )
