@@ -166,7 +166,7 @@ def _registered() -> dict[str, type]:
     """Import every module that registers a settings section (found in the source) and
     return the registry."""
     for path in sorted((REPO / "ego2robot").rglob("*.py")):
-        if "@section(" in path.read_text():
+        if re.search(r"^@(?:settings\.)?section\(", path.read_text(), re.M):
             importlib.import_module(".".join(path.relative_to(REPO).with_suffix("").parts))
     return dict(settings.SECTIONS)
 
