@@ -53,7 +53,7 @@ import yaml
 
 from ego2robot.action.stage import align_episode
 from ego2robot.action.trajectory import keypoints_to_world
-from ego2robot.evaluation import hand_truth, workspace
+from ego2robot.evaluation import hand_truth, sheets, workspace
 from ego2robot.evaluation.landmarks import landmarker_joints
 from ego2robot.geometry.camera import project
 from ego2robot.io import episode as episode_io
@@ -241,31 +241,6 @@ def measure_episode(repo: Path, name: str, params: dict) -> list[dict]:
     return rows
 
 
-BONES = (
-    (0, 1),
-    (1, 2),
-    (2, 3),
-    (3, 4),
-    (0, 5),
-    (5, 6),
-    (6, 7),
-    (7, 8),
-    (5, 9),
-    (9, 10),
-    (10, 11),
-    (11, 12),
-    (9, 13),
-    (13, 14),
-    (14, 15),
-    (15, 16),
-    (13, 17),
-    (0, 17),
-    (17, 18),
-    (18, 19),
-    (19, 20),
-)
-
-
 def contact_sheet(repo: Path, name: str, out: Path, frames_shown: int = 6) -> Path:
     """A PNG of evenly spaced frames of one episode: the recorded hands projected through K
     (red: left, magenta: right), Path B's tracked hands (green: left, cyan: right), to see
@@ -291,7 +266,7 @@ def contact_sheet(repo: Path, name: str, out: Path, frames_shown: int = 6) -> Pa
                 uv = project(arrays["keypoints"][t], K)
                 if not np.isfinite(uv).all():
                     continue
-                for a, b in BONES:
+                for a, b in sheets.HAND_LINES:
                     cv2.line(image, tuple(np.int32(uv[a])), tuple(np.int32(uv[b])), colours[side], width, cv2.LINE_AA)
         label = f"{name} t={t}"
         cv2.rectangle(image, (0, 0), (12 + 9 * len(label), 24), (0, 0, 0), -1)

@@ -50,7 +50,7 @@ import cv2
 import numpy as np
 
 from ego2robot import config
-from ego2robot.evaluation import workspace
+from ego2robot.evaluation import sheets, workspace
 from ego2robot.evaluation.completion import VIDEO_SOURCE as SOURCE
 from ego2robot.hands import stage
 from ego2robot.sources import video as video_source
@@ -68,29 +68,6 @@ L1_REASONS = {
     "person_visible",
     "unstable_short_run",
 }
-BONES = (
-    (0, 1),
-    (1, 2),
-    (2, 3),
-    (3, 4),
-    (0, 5),
-    (5, 6),
-    (6, 7),
-    (7, 8),
-    (5, 9),
-    (9, 10),
-    (10, 11),
-    (11, 12),
-    (9, 13),
-    (13, 14),
-    (14, 15),
-    (15, 16),
-    (13, 17),
-    (0, 17),
-    (17, 18),
-    (18, 19),
-    (19, 20),
-)
 
 
 class Timer:
@@ -162,7 +139,7 @@ def runs_of(mask: np.ndarray) -> list[int]:
 
 
 def draw(frame: np.ndarray, uv: np.ndarray, colour: tuple[int, int, int]) -> None:
-    for a, b in BONES:
+    for a, b in sheets.HAND_LINES:
         cv2.line(frame, tuple(int(v) for v in uv[a]), tuple(int(v) for v in uv[b]), colour, 2)
     for p in uv:
         cv2.circle(frame, tuple(int(v) for v in p), 3, colour, -1)

@@ -34,3 +34,30 @@ def evenly_spaced(items: list, k: int) -> list:
     if len(items) <= k:
         return list(items)
     return [items[i] for i in np.linspace(0, len(items) - 1, k).round().astype(int)]
+
+
+# The lines a contact sheet draws of a 21-keypoint hand: each finger from the wrist or its
+# neighbour's knuckle, and the palm's edge (5-9-13-17, 0-17).
+HAND_LINES = (
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (0, 5),
+    (5, 6),
+    (6, 7),
+    (7, 8),
+    (5, 9),
+    (9, 10),
+    (10, 11),
+    (11, 12),
+    (9, 13),
+    (13, 14),
+    (14, 15),
+    (15, 16),
+    (13, 17),
+    (0, 17),
+    (17, 18),
+    (18, 19),
+    (19, 20),
+)
