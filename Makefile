@@ -68,11 +68,17 @@ $(MODELS_STAMP): $(STAMP)
 models: $(MODELS_STAMP)
 
 # A separate environment with the real lerobot package, used only by the export tests to
-# load what we wrote (its pins must not touch the project's). Route measured in
-# docs/export.md: torch/torchvision from this machine's wheels, lerobot and torchcodec
-# --no-deps, then what its dataset loader imports; torchcodec needs the system FFmpeg.
+# load what we wrote and to train on it (its pins must not touch the project's). Route
+# measured in docs/export.md: torch/torchvision from this machine's wheels, lerobot and
+# torchcodec --no-deps, then what its dataset loader imports and what `lerobot-train` adds
+# (LEROBOT_TRAIN: pyserial and gymnasium, imported by its config modules, and diffusers for
+# the diffusion policy; versions inside lerobot 0.4.4's own ranges); torchcodec needs the
+# system FFmpeg. The stamp's name carries LEROBOT_ENV: bump it when the packages change, so
+# that an existing environment is brought up to date by the next `make lerobot-env`.
+# .lerobot-installed (any version) is what the load tests look for.
 LEROBOT_VENV ?= .venv-lerobot
-LEROBOT_STAMP := $(LEROBOT_VENV)/.lerobot-installed
+LEROBOT_ENV := 2
+LEROBOT_STAMP := $(LEROBOT_VENV)/.lerobot-env-$(LEROBOT_ENV)
 $(LEROBOT_STAMP): | $(STAMP)
 	@if ! command -v ffmpeg >/dev/null; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
@@ -82,6 +88,7 @@ $(LEROBOT_STAMP): | $(STAMP)
 	$(MAKE) --no-print-directory lerobot-venv
 
 LEROBOT_TORCH := torch==2.14.1 torchvision==0.29.1
+LEROBOT_TRAIN := pyserial==3.5 gymnasium==1.4.0 diffusers==0.35.2
 .PHONY: lerobot-venv
 lerobot-venv: | $(STAMP)
 	test -x $(LEROBOT_VENV)/bin/python || python3 -m venv $(LEROBOT_VENV)
@@ -89,8 +96,8 @@ lerobot-venv: | $(STAMP)
 	$(UV_INSTALL) --python $(LEROBOT_VENV)/bin/python --no-deps lerobot==0.4.4 torchcodec==0.15.0
 	$(UV_INSTALL) --python $(LEROBOT_VENV)/bin/python $(LEROBOT_TORCH) "datasets>=4,<5" "huggingface-hub>=0.34.2,<0.36" \
 	  "av>=15,<16" "accelerate>=1.10,<2" jsonlines pandas pyarrow draccus==0.10.0 einops termcolor packaging \
-	  deepdiff "opencv-python-headless==4.12.0.88" numpy==2.2.6 imageio
-	touch $(LEROBOT_STAMP)
+	  deepdiff "opencv-python-headless==4.12.0.88" numpy==2.2.6 imageio $(LEROBOT_TRAIN)
+	touch $(LEROBOT_VENV)/.lerobot-installed $(LEROBOT_STAMP)
 
 lerobot-env: $(LEROBOT_STAMP)
 
