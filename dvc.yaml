@@ -68,9 +68,7 @@ stages:
       - ego2robot/io/video.py
       - ego2robot/io/visual.py
       - ego2robot/models/__init__.py
-      - ego2robot/models/depth_anything.py
       - ego2robot/models/loading.py
-      - ego2robot/models/propainter.py
       - ego2robot/models/sam3_video.py
       - ego2robot/models/wilor.py
       - ego2robot/plugins.py
@@ -106,14 +104,8 @@ stages:
       - ego2robot/visual/masks/segmenter.py
       - ego2robot/visual/masks/settings.py
       - ego2robot/visual/masks/skeleton.py
+      - ego2robot/visual/masks/stage.py
       - ego2robot/visual/person_prior.py
-      - ego2robot/visual/removal/__init__.py
-      - ego2robot/visual/removal/fill.py
-      - ego2robot/visual/removal/regions.py
-      - ego2robot/visual/removal/registration.py
-      - ego2robot/visual/removal/settings.py
-      - ego2robot/visual/removal/spatial.py
-      - ego2robot/visual/stage.py
       - ego2robot/vlm/__init__.py
       - ego2robot/vlm/client.py
       - ego2robot/vlm/subtasks.py
@@ -223,6 +215,7 @@ stages:
       - ego2robot/settings.py
       - ego2robot/visual/__init__.py
       - ego2robot/visual/depth.py
+      - ego2robot/visual/depth_stage.py
       - ego2robot/visual/homography.py
       - ego2robot/visual/masks/__init__.py
       - ego2robot/visual/masks/colour.py
@@ -237,6 +230,7 @@ stages:
       - ego2robot/visual/masks/segmenter.py
       - ego2robot/visual/masks/settings.py
       - ego2robot/visual/masks/skeleton.py
+      - ego2robot/visual/masks/stage.py
       - ego2robot/visual/person_prior.py
       - ego2robot/visual/removal/__init__.py
       - ego2robot/visual/removal/fill.py
@@ -244,7 +238,7 @@ stages:
       - ego2robot/visual/removal/registration.py
       - ego2robot/visual/removal/settings.py
       - ego2robot/visual/removal/spatial.py
-      - ego2robot/visual/stage.py
+      - ego2robot/visual/removal/stage.py
       - ego2robot/workflow.py
       - workflow/rules/visual.smk
       - workflow/scripts/masks.py

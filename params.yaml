@@ -283,6 +283,7 @@ inpaint:
       ref_stride: 10         # A.4 Hand removal: reference frame stride
       subvideo_length: 80    # A.4 Hand removal: sub-video length
       mask_dilation: 4       # A.4 Hand removal: mask dilation iterations
+      context_frames: 40     # not from the paper: frames either side of a block of targets given to ProPainter as context (the stage's memory window; every plug-in inpainter sets one, docs/models.md)
       raft_iter: 20          # A.4 Hand removal: RAFT iterations
 
 # ---------------------------------------------------------------------------------------

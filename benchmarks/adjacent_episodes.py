@@ -11,7 +11,7 @@ episode is filled twice, side by side in this process, by the built-in with ``pa
 - **alone**: the episode's own frames, as with ``adjacent_episodes: false``;
 - **adjacent**: the episode's frames extended on each side by up to the fill's reach
   (``max_offset_frames``) of the neighbouring episodes' frames, sources only, as
-  :func:`ego2robot.visual.stage.run_inpaint` extends them.
+  :func:`ego2robot.visual.removal.stage.run_inpaint` extends them.
 
 Per clip: the PSNR in the pasted mask pooled over the episodes' frames (against the real
 pixels), the share of the mask no frame saw (filled spatially) and the fill's time; last

@@ -56,7 +56,7 @@ from ego2robot.io import tables, video
 from ego2robot.io import visual as visual_io
 from ego2robot.visual.masks.hand_calibration import similarity_map, translation_map
 from ego2robot.visual.masks.skeleton import BONES
-from ego2robot.visual.person_prior import PersonPrior, person_pixels
+from ego2robot.visual.person_prior import MASKS_MODEL, PersonPrior, person_pixels
 
 SOURCE = "egodex"
 DEFAULT_FOLDER = workspace.SHARED_DATA / "egodex"
@@ -88,7 +88,8 @@ def run_in_process(work: Path, folder: Path, params: dict) -> list[str]:
     from ego2robot.action import stage as action_stage
     from ego2robot.hands import make_estimator
     from ego2robot.sources import egodex
-    from ego2robot.visual import stage as visual_stage
+    from ego2robot.visual.masks import stage as masks_stage
+    from ego2robot.visual.removal import stage as inpaint_stage
 
     names = sorted(egodex.episode_files({"path": str(folder)}))
     for name in names:
@@ -102,8 +103,8 @@ def run_in_process(work: Path, folder: Path, params: dict) -> list[str]:
         visual = work / "data" / "visual" / SOURCE / name
         visual.mkdir(parents=True, exist_ok=True)
         landmarker = {"estimator": "builtin", "settings": {"builtin": params["hands"]["settings"]["builtin"]}}
-        visual_stage.run_masks(episode_dir, visual / "masks.npz", params["masks"], partial(make_estimator, landmarker))
-        visual_stage.run_inpaint(episode_dir, visual / "masks.npz", visual / "inpaint.npz", params["inpaint"], None)
+        masks_stage.run_masks(episode_dir, visual / "masks.npz", params["masks"], partial(make_estimator, landmarker))
+        inpaint_stage.run_inpaint(episode_dir, visual / "masks.npz", visual / "inpaint.npz", params["inpaint"], None)
     return names
 
 
@@ -167,7 +168,7 @@ def measure_episode(repo: Path, name: str, params: dict, morphology: str, sheet:
     precision, person = [], PersonResidual()
     picks = {int(meta.num_frames * q) for q in (0.25, 0.5, 0.75)}
     rows = []
-    with PersonPrior() as prior:
+    with PersonPrior(MASKS_MODEL) as prior:
         for t, frame in enumerate(video.iter_frames(episode_dir / "rgb.mp4")):
             filled = inpaint.apply(t, frame)
             composed = next(composite, None) if composite is not None else None

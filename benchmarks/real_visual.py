@@ -51,7 +51,7 @@ bottom-centred and moved along a smooth random path (a sum of three sinusoids pe
 seeded per clip: sideways up to ``--path-amplitude`` of the width either way, down up to
 that share of the height, so the arm stays attached to the bottom edge), so that the background under a mask shows in other frames as it does
 behind a real moving arm. The workflow's fill
-(:func:`ego2robot.visual.stage.inpaint_frames` with ``params.yaml``'s ``inpaint``) and the
+(:func:`ego2robot.visual.removal.stage.inpaint_frames` with ``params.yaml``'s ``inpaint``) and the
 baseline ``cv2.inpaint`` (Telea, :func:`ego2robot.visual.removal.spatial.inpaint_spatial`) on the
 same fill regions are compared inside the pasted mask, leaving out the pixels the person
 segmenter calls person in the real frame (there the "known background" is the real arm,
@@ -105,7 +105,7 @@ from ego2robot.evaluation.sheets import evenly_spaced, overlay, tile
 from ego2robot.io import video
 from ego2robot.io import visual as visual_io
 from ego2robot.sources.common import safe_id
-from ego2robot.visual.person_prior import PersonPrior, person_pixels
+from ego2robot.visual.person_prior import MASKS_MODEL, PersonPrior, person_pixels
 
 REPO = config.REPO_ROOT
 PARAMS = config.load_params()
@@ -254,7 +254,7 @@ def measure_episode(episode: Path, repo: Path, morphology: str, tracking: bool, 
     original, filled, composite = episode_videos(episode, repo, morphology)
     regions = visual_io.read_inpainted(repo / "data" / "visual" / SOURCE / episode.name / "inpaint.npz").region_masks
     detectors = [make(), make(), make()]  # one fresh landmarker per video
-    with PersonPrior() as prior:
+    with PersonPrior(MASKS_MODEL) as prior:
         for t, frame in enumerate(original):
             inpainted = next(filled)
             composed = next(composite, None) if composite is not None else None
@@ -360,7 +360,7 @@ def median(values: list[float]) -> float:
 def completion(clips: list[Path], length: int, shapes_episode: str, amplitude: float, seed: int) -> None:
     """Completion PSNR / SSIM of the workflow's fill and of ``cv2.inpaint`` on every clip."""
     from ego2robot.visual.removal.spatial import inpaint_spatial
-    from ego2robot.visual.stage import inpaint_frames
+    from ego2robot.visual.removal.stage import inpaint_frames
 
     start = time.perf_counter()
     shapes = protocol.arm_shapes(shapes_episode, PARAMS)

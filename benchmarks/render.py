@@ -42,7 +42,7 @@ from ego2robot.robots import ik
 from ego2robot.robots.registry import load_robot
 from ego2robot.sources import synthetic
 from ego2robot.visual.composite import composite_depth_aware
-from ego2robot.visual.stage import support_plane
+from ego2robot.visual.depth_stage import support_plane
 
 PARAMS = config.load_params()
 

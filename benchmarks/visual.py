@@ -39,9 +39,9 @@ from ego2robot.geometry.camera import invert_transform, project, transform_point
 from ego2robot.io import tables, video
 from ego2robot.render.camera import pixel_rays
 from ego2robot.sources import synthetic
+from ego2robot.visual.masks.stage import segment_episode
 from ego2robot.visual.removal.fill import inpaint_video
 from ego2robot.visual.removal.spatial import inpaint_spatial
-from ego2robot.visual.stage import segment_episode
 
 PARAMS = config.load_params()
 

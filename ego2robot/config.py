@@ -123,7 +123,7 @@ def mask_filter_params(masks: dict[str, Any], max_side_px: int) -> dict[str, Any
     - Without the temporal close (``postprocess.temporal_close_frames``): that adds where the
       person was in the frames around, to keep such pixels out of the fill's sources, and a
       detection on them is not on the person in its own frame.
-    - Without ``calibrate_recorded_hands``: Path B's hands are the landmarker's already.
+    - ``calibrate_recorded_hands`` None: Path B's hands are the landmarker's already.
 
     The ``hands_video`` rule takes this as its param, so a change to a key the filter does
     not read (the temporal close) does not rerun the hands stage and all of Path B after it.
@@ -134,7 +134,7 @@ def mask_filter_params(masks: dict[str, Any], max_side_px: int) -> dict[str, Any
     coarse = with_builtin_segmenter(masks, max_side_px=min(working, int(max_side_px)))
     postprocess = {**(masks.get("postprocess") or {}), "temporal_close_frames": 0}
     # Path B's hands are the landmarker's already: the calibration is never read there
-    coarse = {k: v for k, v in coarse.items() if k != "calibrate_recorded_hands"}
+    coarse = {**coarse, "calibrate_recorded_hands": None}
     return _sorted_keys({**coarse, "postprocess": postprocess})
 
 

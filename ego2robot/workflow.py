@@ -252,7 +252,7 @@ def masks_job(smk: Any) -> None:
     from functools import partial
 
     from ego2robot.hands import make_estimator
-    from ego2robot.visual import stage
+    from ego2robot.visual.masks import stage
 
     landmarker = partial(make_estimator, {"estimator": "builtin", "settings": {"builtin": smk.params.landmarker or {}}})
     stage.run_masks(smk.input.episode, smk.output.masks, smk.params.masks, landmarker)
@@ -260,7 +260,7 @@ def masks_job(smk: Any) -> None:
 
 def inpaint_job(smk: Any) -> None:
     """Rule ``inpaint_episode``: ``data/visual/{source}/{episode}/inpaint.npz``."""
-    from ego2robot.visual import stage
+    from ego2robot.visual.removal import stage
 
     adjacent = getattr(smk.params, "adjacent", None)  # Path B only: {"before": [...], "after": [...]}
     stage.run_inpaint(smk.input.episode, smk.input.masks, smk.output.inpaint, smk.params.inpaint, adjacent)
@@ -268,9 +268,11 @@ def inpaint_job(smk: Any) -> None:
 
 def depth_job(smk: Any) -> None:
     """Rule ``depth_episode``: ``data/visual/{source}/{episode}/depth.npz``."""
-    from ego2robot.visual import stage
+    from ego2robot.visual import depth_stage
 
-    result = stage.run_depth(smk.input.episode, smk.input.gripper, smk.input.masks, smk.output.depth, smk.params.depth)
+    result = depth_stage.run_depth(
+        smk.input.episode, smk.input.gripper, smk.input.masks, smk.output.depth, smk.params.depth
+    )
     log.info("scene depth: %s", result.kind)
 
 

@@ -115,7 +115,7 @@ def test_the_hands_rule_counts_the_modules_the_issue_found_missing():
         assert f"ego2robot/{name}" in segment, name
     # The segment step runs neither the landmarker nor the mask filter's segmenter.
     assert (
-        not {"ego2robot/hands/stage.py", "ego2robot/hands/mediapipe_estimator.py", "ego2robot/visual/stage.py"}
+        not {"ego2robot/hands/stage.py", "ego2robot/hands/mediapipe_estimator.py", "ego2robot/visual/masks/stage.py"}
         & segment
     )
     # The action step runs no visual, hands or rendering code.

@@ -75,8 +75,8 @@ def _cycles(graph: dict[str, frozenset[str]]) -> list[list[str]]:
 
 def test_the_scan_sees_lazy_and_relative_imports():
     graph = import_graph()
-    assert "ego2robot.io.episode" in graph["ego2robot.visual.stage"]  # from ego2robot.io import episode
-    assert "ego2robot.visual.masks.segmenter" in graph["ego2robot.visual.stage"]  # inside a function
+    assert "ego2robot.io.episode" in graph["ego2robot.visual.masks.stage"]  # from ego2robot.io import episode
+    assert "ego2robot.visual.masks.segmenter" in graph["ego2robot.visual.masks.stage"]  # inside a function
     assert "ego2robot.errors" in graph["ego2robot.config"]
 
 

@@ -9,7 +9,7 @@ from ego2robot import config
 from ego2robot.errors import ConfigError
 from ego2robot.evaluation.image_metrics import psnr
 from ego2robot.io import visual as visual_io
-from ego2robot.visual import stage
+from ego2robot.visual.removal import stage
 from ego2robot.visual.removal.fill import inpaint_video
 from ego2robot.visual.removal.settings import BuiltinInpainterSettings
 from ego2robot.visual.removal.spatial import inpaint_spatial
@@ -173,9 +173,23 @@ def test_inpaint_file_round_trip(tmp_path):
 
 
 def test_missing_plugin_is_a_config_error():
-    params = {"method": "no_such_inpainter", "settings": {"no_such_inpainter": {"mask_dilation": 4}}}
+    plugin = {"mask_dilation": 4, "context_frames": 40}
+    params = {**PARAMS["inpaint"], "method": "no_such_inpainter", "settings": {"no_such_inpainter": plugin}}
     with pytest.raises(ConfigError, match="inpaint.method.*no_such_inpainter"):
         stage.inpaint_frames(np.zeros((1, 4, 4, 3), np.uint8), np.zeros((1, 4, 4), bool), params)
+
+
+@pytest.mark.parametrize("key", ["mask_dilation", "context_frames"])
+def test_a_plugin_inpainter_without_the_stage_keys_is_a_one_line_error(key):
+    # The stage reads these two of a plug-in's settings; the code has no fallback value.
+    from ego2robot.visual.removal.settings import inpaint_context_frames
+
+    plugin = {k: v for k, v in {"mask_dilation": 4, "context_frames": 40}.items() if k != key}
+    params = {**PARAMS["inpaint"], "method": "other", "settings": {"other": plugin}}
+    with pytest.raises(ConfigError, match=rf"^params\.yaml: inpaint\.settings\.other\.{key}: missing") as info:
+        inpaint_context_frames(params)
+        stage.inpaint_frames(np.zeros((1, 4, 4, 3), np.uint8), np.zeros((1, 4, 4), bool), params)
+    assert "\n" not in str(info.value)
 
 
 def _texture(h: int, w: int, seed: int = 0) -> np.ndarray:

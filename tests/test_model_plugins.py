@@ -157,7 +157,7 @@ def test_sam3_chunks_are_merged_like_the_builtins(checkpoints, monkeypatch):
     from ego2robot import config
     from ego2robot.models.sam3_video import make_segmenter
     from ego2robot.visual.masks.postprocess import chunk_ranges
-    from ego2robot.visual.stage import segment_episode
+    from ego2robot.visual.masks.stage import segment_episode
 
     settings = {"checkpoint": str(checkpoints["sam3"]), "prompt": "text"}
     frames = _frames(7)
@@ -178,6 +178,7 @@ def test_sam3_chunks_are_merged_like_the_builtins(checkpoints, monkeypatch):
             "temporal_close_frames": 0,
         },
         "person_envelope": {**config.load_params()["masks"]["person_envelope"], "enabled": False},
+        "calibrate_recorded_hands": None,
     }
     got = segment_episode(frames, {}, np.eye(3), params)
     segment = make_segmenter(settings)

@@ -23,7 +23,7 @@ from ego2robot.io import video
 from ego2robot.sources import video as video_source
 from ego2robot.sources.common import write_episode_folder
 from ego2robot.visual.masks.postprocess import chunk_ranges
-from ego2robot.visual.stage import segment_episode
+from ego2robot.visual.masks.stage import segment_episode
 
 PARAMS = config.load_params()
 FOVY = PARAMS["hands"]["default_fovy_deg"]

@@ -12,7 +12,7 @@ from ego2robot.config import load_params
 from ego2robot.curation import l1
 from ego2robot.curation.person_check import PersonCheck, grow, margin_px, person_fraction, skipped
 from ego2robot.io import video
-from ego2robot.visual.person_prior import PersonPrior
+from ego2robot.visual.person_prior import MASKS_MODEL, PersonPrior
 from tests.helpers import SHARED_DATA
 
 PARAMS = load_params()["curation"]
@@ -67,7 +67,7 @@ def test_a_visible_real_hand_is_flagged_and_a_removed_or_covered_one_is_not():
     frames = [cv2.resize(f, (640, 360), interpolation=cv2.INTER_AREA) for f in video.iter_frames_at(VIDEO, [30, 150])]
     robot = np.zeros((360, 640), bool)
     robot[120:330, 30:170] = True  # a robot drawn left of the hand, on the wall
-    with PersonCheck(PARAMS["person_visible"]) as check, PersonPrior() as prior:
+    with PersonCheck(PARAMS["person_visible"]) as check, PersonPrior(MASKS_MODEL) as prior:
         for frame in frames:
             seen = frame.copy()
             seen[robot] = ROBOT_GREY

@@ -19,7 +19,8 @@ from ego2robot.render import stage
 from ego2robot.robots import ik
 from ego2robot.robots.registry import load_robot
 from ego2robot.sources import synthetic
-from ego2robot.visual import stage as visual_stage
+from ego2robot.visual import depth_stage
+from ego2robot.visual.removal import stage as inpaint_stage
 
 PARAMS = config.load_params()
 
@@ -93,8 +94,8 @@ def rendered_episode(tmp_path_factory):
     }
     base_stage.run(folder, tmp / "gripper.parquet", None, "viperx", tmp / "base.json", bs, PARAMS["ik"])
     _write_masks(tmp / "masks.npz", episode.rendered.arm_mask)
-    visual_stage.run_inpaint(folder, tmp / "masks.npz", tmp / "inpaint.npz", PARAMS["inpaint"])
-    visual_stage.run_depth(folder, tmp / "gripper.parquet", tmp / "masks.npz", tmp / "depth.npz", PARAMS["depth"])
+    inpaint_stage.run_inpaint(folder, tmp / "masks.npz", tmp / "inpaint.npz", PARAMS["inpaint"])
+    depth_stage.run_depth(folder, tmp / "gripper.parquet", tmp / "masks.npz", tmp / "depth.npz", PARAMS["depth"])
     params = {
         **{k: PARAMS[k] for k in ("ik", "render", "composite")},
         "person_visible": PARAMS["curation"]["person_visible"],
@@ -120,12 +121,12 @@ def test_depth_model_refuses_masks_of_another_episode(rendered_episode, monkeypa
     episode, tmp, _ = rendered_episode
     n = episode.meta.num_frames
     _write_masks(tmp / "short_masks.npz", np.zeros((n - 1, 120, 160), bool))
-    monkeypatch.setattr(visual_stage, "_depth_model", lambda name, params: lambda frame: np.ones(frame.shape[:2]))
+    monkeypatch.setattr(depth_stage, "_depth_model", lambda name, params: lambda frame: np.ones(frame.shape[:2]))
     params = {**PARAMS["depth"], "estimator": "stub", "use_sensor_depth": False}
     with pytest.raises(
         InputError, match=rf"short_masks\.npz: masks \({n - 1}, 120, 160\) do not match the video \({n}, 120, 160\)"
     ):
-        visual_stage.run_depth(
+        depth_stage.run_depth(
             tmp / "episode", tmp / "gripper.parquet", tmp / "short_masks.npz", tmp / "stub_depth.npz", params
         )
     assert not (tmp / "stub_depth.npz").exists()

@@ -49,12 +49,7 @@ DIRECT_READ_SECTIONS = {
     "sources": "ego2robot/sources/ (one adapter each)",
     "robots": "ego2robot/config.py",
     "hands.settings.wilor": "the WiLoR plug-in, ego2robot/models/wilor.py",
-    # masks' and inpaint's own scalars: their jobs get a reduced section (the hands stage's mask
-    # filter drops calibrate_recorded_hands, config.mask_filter_params; the inpaint rule drops
-    # adjacent_episodes, which acts through its input), so only their sub-sections are typed
-    "masks": "ego2robot/visual/stage.py (segmenter, text_prompt, anchor, chunk_*; sub-sections typed)",
     "masks.settings.sam3": "the SAM 3 plug-in, ego2robot/models/sam3_video.py",
-    "inpaint": "ego2robot/visual/stage.py, workflow/rules/visual.smk (method, block_frames, adjacent_episodes)",
     "inpaint.settings.propainter": "the ProPainter plug-in, ego2robot/models/propainter.py",
     "depth.settings": "the depth plug-ins' free-form settings (DepthSettings.settings), ego2robot/models/depth_anything.py",
 }

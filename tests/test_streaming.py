@@ -11,11 +11,13 @@ import pytest
 from ego2robot.config import load_params
 from ego2robot.io import video
 from ego2robot.io import visual as visual_io
-from ego2robot.visual import stage
+from ego2robot.visual.masks import stage as masks_stage
 from ego2robot.visual.masks.postprocess import postprocess_packed
+from ego2robot.visual.removal import stage as inpaint_stage
 from ego2robot.visual.removal.fill import inpaint_video
 
-BUILTIN = load_params()["inpaint"]["settings"]["builtin"]  # the shipped built-in fill, which the tests vary
+INPAINT = load_params()["inpaint"]  # the shipped section, whose fill settings the tests vary
+BUILTIN = INPAINT["settings"]["builtin"]
 
 
 def _write_masks(path, masks: np.ndarray) -> None:
@@ -128,8 +130,8 @@ def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path, scene):
     }
     if scene == "held still":  # PatchMatch carried with the camera (an option; docs/visual.md)
         settings = {**settings, "spatial_method": "patchmatch", "spatial_carry": True}
-    params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
-    stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
+    params = {**INPAINT, "block_frames": 5, "settings": {"builtin": settings}}
+    inpaint_stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
     decoded = video.read_frames(folder / "rgb.mp4")
     whole = inpaint_video(decoded, masks, settings)
     if scene == "moving square":
@@ -143,7 +145,7 @@ def test_block_by_block_inpaint_equals_the_whole_episode(tmp_path, scene):
     for t in range(len(frames)):
         assert np.array_equal(store.apply(t, decoded[t]), whole.frames[t]), t
     # blocks of 5 targets read 6 context frames either side: windows, not the episode
-    assert stage.inpaint_blocks(24, 5, 6)[1] == (range(5, 10), (0, 16))
+    assert inpaint_stage.inpaint_blocks(24, 5, 6)[1] == (range(5, 10), (0, 16))
 
 
 def test_export_resizes_frames_and_rescales_the_intrinsics(tmp_path):
@@ -190,7 +192,7 @@ def test_masks_of_a_video_shorter_than_its_episode_json_fail_in_one_line(tmp_pat
     from ego2robot.config import load_params
 
     with pytest.raises(InputError, match="decoded 10 frames, episode.json says 12"):
-        stage.run_masks(tmp_path, tmp_path / "masks.npz", load_params()["masks"])
+        masks_stage.run_masks(tmp_path, tmp_path / "masks.npz", load_params()["masks"])
     assert not (tmp_path / "masks.npz").exists()
 
 
@@ -234,12 +236,12 @@ def test_rendered_pixels_never_load_the_person_prior(tmp_path, monkeypatch, prov
     seen = []
     real_segment = segmenter.segment_arms
     monkeypatch.setattr(segmenter, "segment_arms", lambda *a: seen.append(a[4]) or real_segment(*a))
-    stage.run_masks(folder, tmp_path / "masks.npz", load_params()["masks"])
+    masks_stage.run_masks(folder, tmp_path / "masks.npz", load_params()["masks"])
     assert seen and all(settings.person_prior is False for settings in seen)
     _write_masks(tmp_path / "masks.npz", masks)
     settings = {**BUILTIN, "max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
-    params = {"method": "builtin", "block_frames": 24, "settings": {"builtin": settings}}
-    stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
+    params = {**INPAINT, "block_frames": 24, "settings": {"builtin": settings}}
+    inpaint_stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
     decoded = video.read_frames(folder / "rgb.mp4")
     whole = inpaint_video(decoded, masks, settings)  # every frame a source
     store = visual_io.read_inpainted(tmp_path / "inpaint.npz")
@@ -265,8 +267,8 @@ def test_real_pixels_ask_the_person_prior_before_copying_from_an_empty_mask(tmp_
     folder = _episode_folder(tmp_path / "episode", frames, {"adapter": "video"})
     _write_masks(tmp_path / "masks.npz", masks)
     settings = {**BUILTIN, "max_offset_frames": 6, "min_offset_frames": 2, "max_sources": 4, "min_inliers": 8}
-    params = {"method": "builtin", "block_frames": 24, "settings": {"builtin": settings}}
-    stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
+    params = {**INPAINT, "block_frames": 24, "settings": {"builtin": settings}}
+    inpaint_stage.run_inpaint(folder, tmp_path / "masks.npz", tmp_path / "inpaint.npz", params)
     decoded = video.read_frames(folder / "rgb.mp4")
     sources = masks.reshape(len(masks), -1).any(axis=1)
     expected = inpaint_video(decoded, masks, settings, sources=sources)
@@ -319,10 +321,10 @@ def test_adjacent_episodes_are_sources_and_blocks_give_the_whole_video_fill(tmp_
     frames, masks, clean = _panning_scene_with_a_held_arm()
     before, middle, after = _cut_episodes(tmp_path, frames, masks, [(0, 12), (12, 24), (24, 36)])
     settings = {**BUILTIN, "max_offset_frames": 8, "min_offset_frames": 2, "max_sources": 6, "min_inliers": 8}
-    params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
+    params = {**INPAINT, "block_frames": 5, "settings": {"builtin": settings}}
     adjacent = {"before": [before], "after": [after]}
-    stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "with.npz", params, adjacent)
-    stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "alone.npz", params)
+    inpaint_stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "with.npz", params, adjacent)
+    inpaint_stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "alone.npz", params)
 
     decoded = [video.read_frames(f"{e['episode']}/rgb.mp4") for e in (before, middle, after)]
     extended = np.concatenate([decoded[0][-8:], decoded[1], decoded[2][:8]])
@@ -351,9 +353,9 @@ def test_adjacent_episodes_that_do_not_meet_the_episode_are_not_sources(tmp_path
     before, middle = _cut_episodes(tmp_path / "gap", frames, masks, [(0, 10), (12, 24)])
     (after,) = _cut_episodes(tmp_path / "other", frames, masks, [(24, 36)], source_file="/videos/other.mp4")
     settings = {**BUILTIN, "max_offset_frames": 8, "min_offset_frames": 2, "max_sources": 6, "min_inliers": 8}
-    params = {"method": "builtin", "block_frames": 5, "settings": {"builtin": settings}}
-    stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "alone.npz", params)
-    stage.run_inpaint(
+    params = {**INPAINT, "block_frames": 5, "settings": {"builtin": settings}}
+    inpaint_stage.run_inpaint(middle["episode"], middle["masks"], tmp_path / "alone.npz", params)
+    inpaint_stage.run_inpaint(
         middle["episode"], middle["masks"], tmp_path / "with.npz", params, {"before": [before], "after": [after]}
     )
     assert (tmp_path / "alone.npz").read_bytes() == (tmp_path / "with.npz").read_bytes()
@@ -361,7 +363,7 @@ def test_adjacent_episodes_that_do_not_meet_the_episode_are_not_sources(tmp_path
     (joined,) = _cut_episodes(tmp_path / "joined", frames, masks, [(0, 12)])
     _write_masks(tmp_path / "bad.npz", masks[:5])
     with pytest.raises(InputError, match=r"bad\.npz.*do not match"):
-        stage.run_inpaint(
+        inpaint_stage.run_inpaint(
             middle["episode"],
             middle["masks"],
             tmp_path / "x.npz",

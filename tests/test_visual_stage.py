@@ -12,7 +12,8 @@ import pytest
 from ego2robot import config, plugins
 from ego2robot.errors import ConfigError
 from ego2robot.io import visual as visual_io
-from ego2robot.visual import stage
+from ego2robot.visual import depth_stage
+from ego2robot.visual.masks import stage as masks_stage
 
 PARAMS = config.load_params()
 
@@ -48,7 +49,7 @@ def test_segmenter_plugin_gets_chunks_prompt_and_middle_anchor(monkeypatch):
     RecordingSegmenter.calls = []
     params = {**PARAMS["masks"], "segmenter": "recorder", "chunk_frames": 40, "chunk_overlap_frames": 10}
     frames = np.zeros((100, 12, 16, 3), np.uint8)
-    masks = stage.segment_episode(frames, {}, np.eye(3), params)
+    masks = masks_stage.segment_episode(frames, {}, np.eye(3), params)
     # chunks [0, 40), [30, 70), [60, 100); the prompt is "person"; the anchor the middle frame
     assert RecordingSegmenter.calls == [(40, "person", 20), (40, "person", 20), (40, "person", 20)]
     assert masks.shape == (100, 12, 16) and masks[:, 3, 3].all() and not masks[:, 10, 10].any()
@@ -57,7 +58,7 @@ def test_segmenter_plugin_gets_chunks_prompt_and_middle_anchor(monkeypatch):
 def test_missing_segmenter_plugin_names_the_key():
     params = {**PARAMS["masks"], "segmenter": "no_such_segmenter"}
     with pytest.raises(ConfigError, match="masks.segmenter.*no_such_segmenter"):
-        stage.segment_episode(np.zeros((3, 8, 8, 3), np.uint8), {}, np.eye(3), params)
+        masks_stage.segment_episode(np.zeros((3, 8, 8, 3), np.uint8), {}, np.eye(3), params)
 
 
 def test_sensor_depth_is_used_when_the_episode_has_it(tmp_path):
@@ -81,7 +82,7 @@ def test_sensor_depth_is_used_when_the_episode_has_it(tmp_path):
     depth = np.full((2, 6, 8), 0.8, np.float32)
     depth[0, 0, 0] = 0.0  # no reading
     write_npz(folder / "depth.npz", depth=depth)
-    result = stage.run_depth(
+    result = depth_stage.run_depth(
         folder, tmp_path / "unused.parquet", tmp_path / "unused.npz", tmp_path / "out.npz", PARAMS["depth"]
     )
     assert result.kind == "sensor"

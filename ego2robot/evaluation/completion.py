@@ -95,7 +95,7 @@ def pasted_masks(shapes: np.ndarray, size: tuple[int, int], length: int, seed: i
 def person_masks(frames: np.ndarray) -> np.ndarray:
     """(T, H, W) bool: the pixels MediaPipe's person segmenter calls person in each frame
     (:func:`ego2robot.visual.person_prior.person_pixels`), one segmenter for the clip."""
-    from ego2robot.visual.person_prior import PersonPrior, person_pixels
+    from ego2robot.visual.person_prior import MASKS_MODEL, PersonPrior, person_pixels
 
-    with PersonPrior() as prior:
+    with PersonPrior(MASKS_MODEL) as prior:
         return np.stack([person_pixels(prior(f)) for f in frames])

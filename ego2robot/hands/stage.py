@@ -165,7 +165,7 @@ def _mask_filter(
     from ego2robot.hands.association import drop_outside_mask
     from ego2robot.io.visual import PackedMasks
     from ego2robot.visual.masks.postprocess import chunk_ranges
-    from ego2robot.visual.stage import segment_chunks
+    from ego2robot.visual.masks.stage import segment_chunks
 
     masks_params = mask_filter_params(masks_params, hands.mask_filter_max_side_px)
     n = len(detections)

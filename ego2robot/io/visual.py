@@ -29,7 +29,8 @@ import numpy as np
 
 from ego2robot.errors import InputError, ShapeError
 from ego2robot.geometry.plane import plane_depth_at
-from ego2robot.io.episode import read_npz, write_npz
+from ego2robot.io.episode import EpisodeMeta, read_npz, write_npz
+from ego2robot.io.video import video_info
 
 
 def pack(masks: np.ndarray) -> np.ndarray:
@@ -78,6 +79,26 @@ def open_masks(path: str | Path) -> PackedMasks:
         return PackedMasks(data["mask_bits"], int(data["width"]))
     except KeyError as exc:
         raise InputError(path, f"not a masks file: missing {exc}") from None
+
+
+def episode_video(episode_dir: str | Path, meta: EpisodeMeta) -> Path:
+    """The episode's ``rgb.mp4``, checked to have the frame size ``episode.json`` gives."""
+    path = Path(episode_dir) / "rgb.mp4"
+    info = video_info(path)
+    if (info.width, info.height) != (meta.width, meta.height):
+        raise InputError(path, f"frames are {info.width}x{info.height}, episode.json says {meta.width}x{meta.height}")
+    return path
+
+
+def episode_masks(path: str | Path, meta: EpisodeMeta) -> PackedMasks:
+    """The masks file of the episode ``meta`` describes (:func:`open_masks`), checked to be
+    one mask per frame at its size."""
+    masks = open_masks(path)
+    if masks.shape != (meta.num_frames, meta.height, meta.width):
+        raise InputError(
+            path, f"masks {masks.shape} do not match the video ({meta.num_frames}, {meta.height}, {meta.width})"
+        )
+    return masks
 
 
 @dataclass

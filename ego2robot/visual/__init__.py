@@ -8,5 +8,6 @@ robot to be drawn in.
 - :mod:`~ego2robot.visual.composite`: Eq. 9 depth-aware compositing;
 - :mod:`~ego2robot.visual.homography`: frame-to-frame homographies, shared by masks and removal;
 - :mod:`~ego2robot.visual.person_prior`: the learned person prior;
-- :mod:`~ego2robot.visual.stage`: the masks, inpaint and depth stages' I/O.
+- the stages: :mod:`~ego2robot.visual.masks.stage` (``masks``), :mod:`~ego2robot.visual.removal.stage`
+  (``inpaint``), :mod:`~ego2robot.visual.depth_stage` (``depth``).
 """

@@ -40,13 +40,18 @@ def synthetic_pixels(provenance: dict[str, Any]) -> bool:
     return provenance.get("adapter") == "synthetic" or {"seed", "kind"} <= set(provenance)
 
 
+# The model the masks, the fill's choice of sources and the benchmarks run: a constant, not a
+# knob (the render step's person check has its own, curation.person_visible.model).
+MASKS_MODEL = "general"
+
+
 class PersonPrior:
     """Call with an RGB frame (H, W, 3) uint8 → (H, W) float32 P(person) in [0, 1].
 
     ``model``: ``"general"`` (256 × 256 input) or ``"landscape"`` (144 × 256, faster, made
     for 16:9 frames). Frames are independent (no tracking state), so any order works."""
 
-    def __init__(self, model: str = "general") -> None:
+    def __init__(self, model: str) -> None:
         if model not in ("general", "landscape"):
             raise ConfigError("person_prior.model", f"expected 'general' or 'landscape', got {model!r}")
         try:

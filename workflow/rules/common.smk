@@ -119,7 +119,7 @@ def adjacent_inputs(wildcards):
 
 def adjacent_params(wildcards):
     """The ``adjacent`` param of an inpaint job: per side, nearest first, each adjacent
-    episode's folder and masks file (``ego2robot.visual.stage.run_inpaint``)."""
+    episode's folder and masks file (``ego2robot.visual.removal.stage.run_inpaint``)."""
     source = wildcards.source
     return {
         side: [

@@ -69,9 +69,9 @@ rule inpaint_episode:
         runtime=30 * EPISODES_PER_JOB,
     params:
         **INPAINT_UNIT.params,
-        # not adjacent_episodes: it acts through `adjacent`, so turning it on or off reruns
+        # adjacent_episodes None: it acts through `adjacent`, so turning it on or off reruns
         # only the Path B fills whose lists change
-        inpaint={k: v for k, v in PARAMS["inpaint"].items() if k != "adjacent_episodes"},
+        inpaint={**PARAMS["inpaint"], "adjacent_episodes": None},
         adjacent=adjacent_params,
     script:
         "../scripts/inpaint.py"

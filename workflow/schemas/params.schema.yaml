@@ -637,7 +637,7 @@ properties:
                 type: object
                 additionalProperties: false
                 required: [fp16, neighbor_length, ref_stride, subvideo_length, mask_dilation,
-                           raft_iter]
+                           raft_iter, context_frames]
                 properties:
                   repo: {type: [string, "null"]}
                   weights: {type: [string, "null"]}
@@ -648,6 +648,7 @@ properties:
                   subvideo_length: {$ref: "#/definitions/count"}
                   mask_dilation: {$ref: "#/definitions/nonnegative_int"}
                   raft_iter: {$ref: "#/definitions/count"}
+                  context_frames: {$ref: "#/definitions/nonnegative_int"}
 
   depth:
     type: object

@@ -63,7 +63,7 @@ def attached_prior(prior: np.ndarray, bones: np.ndarray, cfg: BuiltinSegmenterSe
 
 def person_prior_maps(frames: np.ndarray) -> np.ndarray:
     """(T, h, w) float32 P(person) of each frame (:class:`~ego2robot.visual.person_prior.PersonPrior`)."""
-    from ego2robot.visual.person_prior import PersonPrior
+    from ego2robot.visual.person_prior import MASKS_MODEL, PersonPrior
 
-    with PersonPrior() as prior:
+    with PersonPrior(MASKS_MODEL) as prior:
         return np.stack([prior(f) for f in frames]) if len(frames) else np.zeros(frames.shape[:3], np.float32)

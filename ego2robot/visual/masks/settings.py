@@ -1,6 +1,6 @@
-"""The built-in segmenter's settings (params.yaml ``masks.settings.builtin``) and the
-``masks.postprocess`` section, typed by :mod:`ego2robot.settings` (no defaults in code; the
-schema checks the ranges)."""
+"""The ``masks`` section, the built-in segmenter's settings (``masks.settings.builtin``) and
+``masks.postprocess``, typed by :mod:`ego2robot.settings` (no defaults in code; the schema
+checks the ranges)."""
 
 from __future__ import annotations
 
@@ -74,3 +74,28 @@ def postprocess_settings(params: Mapping[str, Any] | PostprocessSettings) -> Pos
     if isinstance(params, PostprocessSettings):
         return params
     return PostprocessSettings.from_params(params)
+
+
+@section("masks")
+@dataclass
+class MasksSettings:
+    """The ``masks`` section as one job reads it. Its sub-sections stay mappings here and are
+    typed where they are used (:class:`BuiltinSegmenterSettings`, :class:`PostprocessSettings`,
+    ``envelope.EnvelopeSettings``, ``hand_calibration.CalibrationSettings``), so a job that
+    needs only some of them does not import the others' code."""
+
+    segmenter: str  # plug-in name (entry point group ego2robot.segmenters); builtin = CPU
+    settings: dict[str, Any]  # per plug-in, keyed by name
+    text_prompt: str  # A.4: the plug-in segmenter's text prompt
+    anchor: str  # A.4: the prompt frame of a chunk (first | middle | last)
+    chunk_frames: int  # A.4: chunk length
+    chunk_overlap_frames: int  # A.4: chunk overlap, OR-merged
+    person_envelope: dict[str, Any]
+    # None in A.1's mask filter (config.mask_filter_params): Path B's hands are the landmarker's already
+    calibrate_recorded_hands: dict[str, Any] | None
+    postprocess: dict[str, Any]
+
+
+def masks_settings(params: Mapping[str, Any] | MasksSettings) -> MasksSettings:
+    """``params`` (the ``masks`` section, or a job's version of it) typed; a typed one as it is."""
+    return params if isinstance(params, MasksSettings) else MasksSettings.from_params(params)

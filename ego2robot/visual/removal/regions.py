@@ -30,10 +30,10 @@ def person_free(frames: np.ndarray, masks: np.ndarray, max_person: float, prior=
     usable = ~empty
     if not empty.any():
         return usable
-    from ego2robot.visual.person_prior import PersonPrior, person_pixels
+    from ego2robot.visual.person_prior import MASKS_MODEL, PersonPrior, person_pixels
 
     if prior is None:
-        prior = PersonPrior()
+        prior = PersonPrior(MASKS_MODEL)
     for t in np.flatnonzero(empty):
         usable[t] = float(person_pixels(prior(frames[t])).mean()) < max_person
     return usable

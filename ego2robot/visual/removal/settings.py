@@ -1,6 +1,10 @@
-"""The built-in inpainter's settings (params.yaml ``inpaint.settings.builtin``, typed by
-:mod:`ego2robot.settings`: no defaults in code) and the stage's memory window they set
-(:func:`inpaint_context_frames`)."""
+"""The ``inpaint`` section and the built-in inpainter's settings (``inpaint.settings.builtin``),
+typed by :mod:`ego2robot.settings` (no defaults in code), and the stage's memory window they
+set (:func:`inpaint_context_frames`).
+
+A plug-in inpainter's settings (``inpaint.settings.<name>``) carry two keys the stage itself
+reads: ``mask_dilation`` (pixels the arm mask is grown by into the fill region) and
+``context_frames`` (frames either side of a block of targets the plug-in is given)."""
 
 from __future__ import annotations
 
@@ -63,12 +67,40 @@ def builtin_inpainter_settings(settings: Mapping[str, Any] | BuiltinInpainterSet
     return BuiltinInpainterSettings.from_params(settings)
 
 
-def inpaint_context_frames(inpaint: dict[str, Any]) -> int:
+@section("inpaint")
+@dataclass(frozen=True)
+class InpaintSettings:
+    """The ``inpaint`` section as the inpaint job reads it."""
+
+    method: str  # plug-in name (entry point group ego2robot.inpainters); builtin = CPU
+    block_frames: int  # targets filled per block (memory follows the block, docs/scale.md)
+    # None in the inpaint job's section: the switch acts through the rule's inputs (the
+    # adjacent episodes), read by the workflow (workflow/rules/visual.smk)
+    adjacent_episodes: bool | None
+    settings: dict[str, Any]  # per plug-in, keyed by name
+
+    def plugin_setting(self, key: str) -> Any:
+        """A plug-in's ``inpaint.settings.<method>.<key>`` that the stage reads, or a
+        one-line :class:`ConfigError` naming it."""
+        value = (self.settings.get(self.method) or {}).get(key)
+        if value is None:
+            raise ConfigError(
+                f"inpaint.settings.{self.method}.{key}",
+                "missing: a plug-in inpainter's settings give mask_dilation and context_frames",
+            )
+        return value
+
+
+def inpaint_settings(params: Mapping[str, Any] | InpaintSettings) -> InpaintSettings:
+    """``params`` (the ``inpaint`` section, or the job's version of it) typed; a typed one as it is."""
+    return params if isinstance(params, InpaintSettings) else InpaintSettings.from_params(params)
+
+
+def inpaint_context_frames(inpaint: Mapping[str, Any] | InpaintSettings) -> int:
     """Frames either side of a block of inpaint targets that the inpainter reads (the
     stage's memory window, docs/scale.md): the built-in's ``max_offset_frames``, a
-    plug-in's ``context_frames`` setting (default 40)."""
-    name = inpaint["method"]
-    settings = (inpaint.get("settings") or {}).get(name) or {}
-    if name == "builtin":
-        return int(settings["max_offset_frames"])
-    return int(settings.get("context_frames", 40))
+    plug-in's ``context_frames`` setting."""
+    inpaint = inpaint_settings(inpaint)
+    if inpaint.method == "builtin":
+        return int(inpaint.settings["builtin"]["max_offset_frames"])
+    return int(inpaint.plugin_setting("context_frames"))
