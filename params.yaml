@@ -422,6 +422,8 @@ export:
   video_max_side_px: null    # exported video's long side at most this (frames area-resized, intrinsics rescaled; null = the composite's size, i.e. the source's max_side_px); LeRobot policies train at 224–480 px
   embodiment_prefix: h2r     # App. C structured prompt: embodiment `h2r_{model}` = Ego2R rendered with that robot
   prompt_template: "embodiment: {embodiment}\ninstruction: {instruction}"   # App. C structured prompt for training
+  min_episode_s: 1.7         # not from the paper: a shorter curated stretch is dropped (counted in info.json and the run summary); lerobot's diffusion defaults read 2 observation + 16 action steps, 1.7 s at 10 fps (docs/export.md)
+  max_join_gap_s: 0.3        # not from the paper: curated runs at most this far apart (source time) are one exported episode, the step across the gap the straight motion over it (docs/export.md)
 
 # ---------------------------------------------------------------------------------------
 # Training-mix manifests (stage `manifests`). Every ratio processes the same total frames.

@@ -113,7 +113,10 @@ def run_summary(root: str | Path = ".") -> str:
         kept_fr += rep["frames"]["kept"]
         total_fr += rep["frames"]["total"]
     exported = sorted((root / "data/export").glob("*/*/meta/info.json"))
-    out_frames = sum(json.loads(p.read_text())["total_frames"] for p in exported)
+    infos = [json.loads(p.read_text()) for p in exported]
+    out_frames = sum(info["total_frames"] for info in infos)
+    short = [info.get("ego2robot", {}).get("short_episodes_dropped", {}) for info in infos]
+    short_ep, short_fr = sum(s.get("episodes", 0) for s in short), sum(s.get("frames", 0) for s in short)
     lines = [
         "",
         "Ego2Robot run summary",
@@ -122,7 +125,8 @@ def run_summary(root: str | Path = ".") -> str:
         f"morphologies: {len(morphologies)}",
         f"curation: {kept_ep}/{total_ep} (episode, morphology) pairs kept, {kept_fr}/{total_fr} frames kept "
         f"({total_fr - kept_fr} removed)",
-        f"exported: {len(exported)} LeRobot datasets, {out_frames} frames (data/export/)",
+        f"exported: {len(exported)} LeRobot datasets, {out_frames} frames (data/export/); "
+        f"{short_ep} episodes ({short_fr} frames) shorter than export.min_episode_s dropped",
         "",
         f"{'stage':<12}{'jobs':>6}{'seconds':>10}",
     ]

@@ -42,6 +42,24 @@ def test_stretches_split_at_removed_frames():
     assert len(groups) == 2 and groups[0].max() < 10 and groups[1].min() >= 15
 
 
+def test_runs_closer_than_the_join_gap_are_one_stretch():
+    # runs [0, 10), [13, 20) (a gap of 3), [26, 30) (a gap of 6)
+    mask = np.r_[np.ones(10, bool), np.zeros(3, bool), np.ones(7, bool), np.zeros(6, bool), np.ones(4, bool)]
+    picks = speed.select_frames(mask, 1.0, "subsample")
+    assert [len(g) for g in speed.split_at_gaps(picks, mask, 0)] == [10, 7, 4]
+    assert [len(g) for g in speed.split_at_gaps(picks, mask, 3)] == [17, 4]
+    assert [len(g) for g in speed.split_at_gaps(picks, mask, 6)] == [21]
+    joined = speed.split_at_gaps(picks, mask, 3)[0]
+    assert mask[joined].all() and joined[9] == 9 and joined[10] == 13  # the step across the gap
+
+
+def test_the_episode_floor_is_seconds_at_the_exported_rate():
+    assert speed.floor_frames(1.7, 9.0) == 16  # 15.3 frames → 16
+    assert speed.floor_frames(1.0, 9.0) == 9 and speed.floor_frames(0.0, 9.0) == 1
+    with pytest.raises(ConfigError, match="min_episode_s"):
+        speed.floor_frames(-1.0, 9.0)
+
+
 def test_bad_speed_settings_are_config_errors():
     with pytest.raises(ConfigError, match="speed_factor"):
         speed.select_frames(np.ones(3, bool), 1.5, "subsample")

@@ -52,9 +52,30 @@ def test_every_dataset_is_exported_with_curated_frames_times_the_speed_factor(de
         curated = read_curated(demo / "data/curate/synthetic" / m)
         assert info["ego2robot"]["curated_frames"] == sum(int(v.sum()) for v in curated.values())
         episodes = pq.read_table(root / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
+        mode = params["export"]["speed_mode"]
+        gap = round(params["export"]["max_join_gap_s"] * 15)
+        floor = speed.floor_frames(params["export"]["min_episode_s"], info["fps"])
+        assert info["ego2robot"]["min_episode_frames"] == floor and info["ego2robot"]["max_join_gap_frames"] == gap
+        dropped = 0
         for name, mask in curated.items():
-            exported = sum(e["length"] for e in episodes if e["source_episode"] == name)
-            assert abs(exported - mask.sum() * factor) <= 1, (m, name)
+            # the speed selection keeps curated x factor within one frame; of its stretches,
+            # those shorter than the floor are dropped, the others exported whole
+            picks = speed.select_frames(mask, factor, mode)
+            assert abs(len(picks) - mask.sum() * factor) <= 1, (m, name)
+            stretches = [len(g) for g in speed.split_at_gaps(picks, mask, gap)]
+            exported = sorted(e["length"] for e in episodes if e["source_episode"] == name)
+            assert exported == sorted(n for n in stretches if n >= floor), (m, name)
+            dropped += sum(n for n in stretches if n < floor)
+        assert min((e["length"] for e in episodes), default=floor) >= floor
+        # No observation key is constant over the dataset (the camera's are not observations:
+        # LeRobot would feed them to a policy as robot state)
+        stats = json.loads((root / "meta/stats.json").read_text())
+        observations = [k for k in info["features"] if k.startswith("observation.") and k != "observation.images.ego"]
+        assert observations == ["observation.state"], observations
+        for key in observations:
+            assert max(stats[key]["std"]) > 0, (m, key)
+        assert {"camera.intrinsics", "camera.extrinsics", "valid"} <= set(info["features"])
+        assert info["ego2robot"]["short_episodes_dropped"]["frames"] == dropped
         assert info["fps"] == pytest.approx(15 * factor) and info["total_frames"] == sum(e["length"] for e in episodes)
         report = json.loads((demo / "data/curate/synthetic" / m / "report.json").read_text())
         assert report["frames"]["kept"] == info["ego2robot"]["curated_frames"]
@@ -110,7 +131,11 @@ def test_real_lerobot_loads_every_demo_export(demo, tmp_path):
             mask = curated[ep["source_episode"]]
             stretch = next(
                 g
-                for g in speed.split_at_gaps(speed.select_frames(mask, factor, params["export"]["speed_mode"]), mask)
+                for g in speed.split_at_gaps(
+                    speed.select_frames(mask, factor, params["export"]["speed_mode"]),
+                    mask,
+                    round(params["export"]["max_join_gap_s"] * 15),
+                )
                 if g[0] == ep["source_start_frame"]
             )
             source_frame = int(stretch[row["frame_index"]])

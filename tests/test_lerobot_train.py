@@ -180,7 +180,10 @@ def test_the_policy_takes_the_image_and_the_state_and_predicts_the_action(traine
     assert not {"valid", "embodiment"} & set(inputs)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="issue 40 item 2: camera keys renamed next")
 def test_no_camera_key_is_a_policy_input(trained):
+    # The policy's inputs are exactly the image and the robot state: the camera parameters
+    # (camera.*) and the arm mask (valid) are outside lerobot's observation.* prefix.
     inputs = _inputs(trained)
-    assert not [k for k in inputs if k.startswith("observation.camera")]
+    assert set(inputs) == {"observation.images.ego", "observation.state"}, sorted(inputs)
+    info = json.loads((trained.export / "meta/info.json").read_text())
+    assert {"camera.intrinsics", "camera.extrinsics"} <= set(info["features"])

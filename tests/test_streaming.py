@@ -163,10 +163,11 @@ def test_export_resizes_frames_and_rescales_the_intrinsics(tmp_path):
     tcp[:, :, 2, 3] = 0.5
     rendered = RenderedEpisode(meta, tcp, np.full((n, 2), 0.05), np.tile(np.eye(4), (n, 1, 1)))
     size = video.working_size(64, 48, 32)
-    (piece,) = episode_pieces(rendered, tmp_path, np.ones(n, bool), 1.0, "subsample", "h2r_x", {}, size)
+    (piece,), dropped = episode_pieces(rendered, tmp_path, np.ones(n, bool), 1.0, "subsample", "h2r_x", {}, size)
+    assert dropped == []
     frames = list(piece.frames())
     assert size == (32, 24) and all(f.shape == (24, 32, 3) for f in frames) and len(frames) == n
-    fx, fy, cx, cy = piece.data["observation.camera.intrinsics"][0]
+    fx, fy, cx, cy = piece.data["camera.intrinsics"][0]
     # half the size: f halves, and the principal point follows the pixel centres (c + ½)/2 − ½
     assert (fx, fy) == (30.0, 30.0) and (cx, cy) == (15.5, 11.5)
 

@@ -45,11 +45,28 @@ def select_frames(curated: np.ndarray, factor: float, mode: str) -> np.ndarray:
     return frames[keep]
 
 
-def split_at_gaps(selected: np.ndarray, curated: np.ndarray) -> list[np.ndarray]:
-    """``selected`` grouped by the curated run each index lies in: one exported episode per
-    contiguous stretch of curated frames, so no exported step jumps across removed frames."""
+def split_at_gaps(selected: np.ndarray, curated: np.ndarray, max_join_gap: int = 0) -> list[np.ndarray]:
+    """``selected`` grouped by the stretch of curated frames each index lies in: one exported
+    episode per stretch. Two runs of curated frames separated by at most ``max_join_gap``
+    removed frames are one stretch (``export.max_join_gap_s``): the exported step across the
+    gap goes from the last frame before it to the first after it, the straight-line motion
+    over the frames curation removed. With 0 no step jumps across removed frames."""
+    if max_join_gap < 0:
+        raise ConfigError("export.max_join_gap_s", f"must be >= 0, got {max_join_gap} frames")
     run_of = np.full(len(curated), -1)
-    for k, (start, end) in enumerate(runs(curated)):
-        run_of[start:end] = k
+    stretch, last_end = -1, None
+    for start, end in runs(curated):
+        if last_end is None or start - last_end > max_join_gap:
+            stretch += 1
+        run_of[start:end] = stretch
+        last_end = end
     groups = run_of[selected]
     return [selected[groups == g] for g in np.unique(groups) if g >= 0]
+
+
+def floor_frames(min_episode_s: float, fps_out: float) -> int:
+    """The fewest exported frames an episode may have: ``min_episode_s`` at the exported rate
+    (``export.min_episode_s``), at least 1."""
+    if min_episode_s < 0:
+        raise ConfigError("export.min_episode_s", f"must be >= 0, got {min_episode_s}")
+    return max(1, int(np.ceil(min_episode_s * fps_out - 1e-9)))

@@ -1,9 +1,11 @@
 """Export one dataset (source × morphology) as a LeRobot v3.0 dataset.
 
 Only curated frames of kept episodes go out (``data/curate/.../frames.parquet``), after the
-source's speed alignment (:mod:`ego2robot.export.speed`). Each contiguous stretch of
-curated frames becomes one LeRobot episode, whose metadata names the source episode and
-frame range it came from and its L3 audit status.
+source's speed alignment (:mod:`ego2robot.export.speed`). Each stretch of curated frames
+becomes one LeRobot episode (runs separated by at most ``export.max_join_gap_s`` of removed
+frames are one stretch), whose metadata names the source episode and frame range it came
+from and its L3 audit status. A stretch shorter than ``export.min_episode_s`` at the exported
+rate is dropped, and counted in info.json (``ego2robot.short_episodes_dropped``).
 
 Features per frame:
 
@@ -13,9 +15,13 @@ Features per frame:
 - ``action`` (14): per arm the App. C camera-frame relative action
   [Δx, Δy, Δz, Δrx, Δry, Δrz, gripper opening at the next step]
 - ``valid`` (2): whether each arm is driven in that frame (a one-hand episode leaves the
-  other arm's 7 values at zero)
-- ``observation.camera.intrinsics`` (4): fx, fy, cx, cy (pixels)
-- ``observation.camera.extrinsics`` (16): T_world_cam, row-major
+  other arm's 7 values at zero); the loss mask of docs/training.md
+- ``camera.intrinsics`` (4): fx, fy, cx, cy (pixels)
+- ``camera.extrinsics`` (16): T_world_cam, row-major
+
+Only ``observation.*`` keys (and the video) become policy inputs in LeRobot; the camera and
+``valid`` are outside that prefix on purpose (docs/export.md, "Keys and what LeRobot makes
+of them").
 - ``embodiment``: the structured prompt's field, ``h2r_<robot>`` (App. C)
 
 and the instruction as the LeRobot task.
@@ -52,10 +58,8 @@ FEATURES = {
     "observation.state": FeatureSpec("float32", (14,), ARM_NAMES),
     "action": FeatureSpec("float32", (14,), ARM_NAMES),
     "valid": FeatureSpec("bool", (2,), ["left", "right"]),
-    "observation.camera.intrinsics": FeatureSpec("float32", (4,), ["fx", "fy", "cx", "cy"]),
-    "observation.camera.extrinsics": FeatureSpec(
-        "float32", (16,), [f"T_world_cam_{r}{c}" for r in range(4) for c in range(4)]
-    ),
+    "camera.intrinsics": FeatureSpec("float32", (4,), ["fx", "fy", "cx", "cy"]),
+    "camera.extrinsics": FeatureSpec("float32", (16,), [f"T_world_cam_{r}{c}" for r in range(4) for c in range(4)]),
     "embodiment": FeatureSpec("string", (1,), None),
 }
 
@@ -78,6 +82,8 @@ class ExportSettings:
     video_max_side_px: int | None  # None: the composite's size
     embodiment_prefix: str  # App. C: embodiment {prefix}_{morphology}
     prompt_template: str  # App. C structured prompt, recorded in info.json
+    min_episode_s: float  # exported episodes shorter than this (at the exported rate) are dropped
+    max_join_gap_s: float  # curated runs this close (source time) are one exported episode
 
     def video(self) -> VideoSettings:
         """The writer's video encoding (its gop and preset are LeRobot's, not knobs)."""
@@ -103,23 +109,30 @@ def episode_pieces(
     emb: str,
     audit: dict[str, Any],
     size: tuple[int, int] | None = None,
-) -> list[ExportEpisode]:
-    """The exported episodes of one source episode (one per curated stretch), their frames
-    resized to ``size`` = (width, height) (default: the composite's) and K with them."""
+    max_join_gap: int = 0,
+    min_frames: int = 1,
+) -> tuple[list[ExportEpisode], list[int]]:
+    """(the exported episodes of one source episode, one per curated stretch; the frame
+    counts of the stretches dropped as shorter than ``min_frames``). Runs of curated frames
+    at most ``max_join_gap`` source frames apart are one stretch; frames are resized to
+    ``size`` = (width, height) (default: the composite's) and K with them."""
     meta, T_world_cam = rendered.meta, rendered.T_world_cam
     size = size or (meta.width, meta.height)
     K = scale_intrinsics(np.asarray(meta.K, float), size[0] / meta.width, size[1] / meta.height)
     intrinsics = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]], np.float32)
-    out = []
-    for picks in speed.split_at_gaps(speed.select_frames(curated, factor, mode), curated):
+    out, dropped = [], []
+    for picks in speed.split_at_gaps(speed.select_frames(curated, factor, mode), curated, max_join_gap):
+        if len(picks) < min_frames:
+            dropped.append(len(picks))
+            continue
         motion = state_action(rendered.tcp_world[picks], rendered.gripper_width[picks], T_world_cam[picks])
         n = len(picks)
         data = {
             "observation.state": motion.state.astype(np.float32),
             "action": motion.action.astype(np.float32),
             "valid": motion.arm_valid,
-            "observation.camera.intrinsics": np.repeat(intrinsics[None], n, axis=0),
-            "observation.camera.extrinsics": T_world_cam[picks].reshape(n, 16).astype(np.float32),
+            "camera.intrinsics": np.repeat(intrinsics[None], n, axis=0),
+            "camera.extrinsics": T_world_cam[picks].reshape(n, 16).astype(np.float32),
             "embodiment": np.array([emb] * n),
         }
         meta_row = {
@@ -131,7 +144,7 @@ def episode_pieces(
         }
         frames = functools.partial(_frames_at, robot_dir / "composite.mp4", picks, size)
         out.append(ExportEpisode(frames, data, meta.instruction, meta_row))
-    return out
+    return out, dropped
 
 
 def _frames_at(path: Path, picks: np.ndarray, size: tuple[int, int]):
@@ -155,7 +168,8 @@ def run_export(
     emb = embodiment(params.embodiment_prefix, morphology)
     pieces: list[ExportEpisode] = []
     fps = size = None
-    curated_frames, audits = 0, {}
+    curated_frames, audits, dropped = 0, {}, []
+    min_frames = None
     for episode_dir, robot_dir, audit_file in items:
         episode_dir, robot_dir = Path(episode_dir), Path(robot_dir)
         rendered = read_rendered(episode_dir, robot_dir)
@@ -168,6 +182,8 @@ def run_export(
         if fps is None:
             fps, size = meta.fps, (meta.width, meta.height)
             out_size = video.working_size(meta.width, meta.height, params.video_max_side_px)
+            min_frames = speed.floor_frames(params.min_episode_s, speed.export_fps(fps, factor))
+            max_join_gap = int(round(params.max_join_gap_s * fps))
         elif (meta.fps, (meta.width, meta.height)) != (fps, size):
             raise InputError(
                 episode_dir / "episode.json",
@@ -177,7 +193,11 @@ def run_export(
         if not mask.any():
             continue
         curated_frames += int(mask.sum())
-        pieces += episode_pieces(rendered, robot_dir, mask, factor, mode, emb, audit, out_size)
+        kept, short = episode_pieces(
+            rendered, robot_dir, mask, factor, mode, emb, audit, out_size, max_join_gap, min_frames
+        )
+        pieces += kept
+        dropped += short
     fps_out = speed.export_fps(fps or 1.0, factor)
     width, height = out_size if size else (2, 2)
     unaudited = sorted(e for e, s in audits.items() if s == "unaudited")
@@ -192,6 +212,9 @@ def run_export(
             "source_fps": fps,
             "source_episodes": len(items),
             "curated_frames": curated_frames,
+            "min_episode_frames": min_frames,
+            "max_join_gap_frames": None if fps is None else max_join_gap,
+            "short_episodes_dropped": {"episodes": len(dropped), "frames": int(sum(dropped))},
             "l3_status": {s: sum(v == s for v in audits.values()) for s in sorted(set(audits.values()))},
             "unaudited_episodes": unaudited,
         }
@@ -212,13 +235,17 @@ def run_export(
         extra_info=extra,
     )
     log.info(
-        "export %s/%s: %d episodes, %d frames at %.3g fps from %d curated frames",
+        "export %s/%s: %d episodes, %d frames at %.3g fps from %d curated frames; %d episodes (%d frames) "
+        "shorter than %s s dropped",
         source,
         morphology,
         info["total_episodes"],
         info["total_frames"],
         fps_out,
         curated_frames,
+        len(dropped),
+        sum(dropped),
+        params.min_episode_s,
     )
     return info
 

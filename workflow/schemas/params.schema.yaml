@@ -847,7 +847,8 @@ properties:
     type: object
     additionalProperties: false
     required: [chunks_size, data_files_size_in_mb, video_files_size_in_mb,
-               speed_mode, video_codec, pix_fmt, crf, embodiment_prefix, prompt_template]
+               speed_mode, video_codec, pix_fmt, crf, embodiment_prefix, prompt_template,
+               min_episode_s, max_join_gap_s]
     properties:
       chunks_size: {$ref: "#/definitions/count"}
       data_files_size_in_mb: {$ref: "#/definitions/positive_number"}
@@ -867,6 +868,14 @@ properties:
         type: string
         pattern: "^[a-z][a-z0-9]*$"
       prompt_template: {$ref: "#/definitions/prompt"}
+      min_episode_s:
+        description: exported episodes shorter than this many seconds (at the exported rate) are dropped
+        type: number
+        minimum: 0
+      max_join_gap_s:
+        description: curated runs at most this many seconds apart (source time) are one exported episode
+        type: number
+        minimum: 0
 
   mix:
     type: object
