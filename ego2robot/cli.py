@@ -6,6 +6,8 @@ Examples::
     ego2robot episodes --source synthetic
     ego2robot ingest --source synthetic --episode right-000 --out data/episodes/synthetic/right-000
     ego2robot finish-stage curate   # a DVC stage's last step: Snakemake records + metrics
+    ego2robot merge-datasets --out data/merged/ego1_robot3 --manifest data/manifests/ego1_robot3.json \
+        data/export/synthetic/viperx data/export/synthetic/aloha_agilex   # docs/merge.md
 """
 
 from __future__ import annotations
@@ -64,6 +66,19 @@ def _finish_stage(stage: str) -> None:
         print(f"wrote {path}")
 
 
+def _merge(args: argparse.Namespace) -> None:
+    from ego2robot.export.lerobot.merge import merge_datasets
+
+    info = merge_datasets(args.out, args.datasets, manifest=args.manifest, max_repeat=args.max_repeat)
+    print(f"{args.out}: {info['total_episodes']} episodes, {info['total_frames']} frames, {info['total_tasks']} tasks")
+    for row in info["ego2robot"]["inputs"]:
+        asked = "" if row["asked_share"] is None else f", asked share {row['asked_share']:.4f}"
+        print(
+            f"  {row['name']}: {row['episodes']} episodes x {row['repetition']}, {row['merged_frames']} frames, "
+            f"share {row['achieved_share']:.4f}{asked}"
+        )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ego2robot", description=__doc__.splitlines()[0])
     parser.add_argument("--params", default=str(config.REPO_ROOT / "params.yaml"), help="params file")
@@ -88,9 +103,21 @@ def main(argv: list[str] | None = None) -> int:
         "records into its folders and write metrics/<stage>.json (docs/versioning.md)",
     )
     finish.add_argument("stage", help="a stage of dvc.yaml")
+    merge = commands.add_parser(
+        "merge-datasets",
+        help="merge LeRobot exports into one dataset, optionally repeating them to a mixing manifest's "
+        "weights (docs/merge.md)",
+    )
+    merge.add_argument("--out", required=True, help="the merged dataset's folder (replaced whole)")
+    merge.add_argument("--manifest", help="a mixing manifest (data/manifests/<ratio>.json): repeat to its weights")
+    merge.add_argument("--max-repeat", type=int, default=10, help="most repetitions of one dataset (default 10)")
+    merge.add_argument("datasets", nargs="+", metavar="DATASET_DIR", help="LeRobot v3.0 dataset folders")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     try:
+        if args.command == "merge-datasets":  # reads no params.yaml
+            _merge(args)
+            return 0
         params = _params(args)
         if args.command == "check-params":
             print(
