@@ -309,6 +309,18 @@ def test_other_refusals(small, tmp_path):
     _one_line_error(excinfo, tmp_path / "missing/meta/info.json", "not a readable JSON file")
 
 
+def test_an_export_with_the_old_camera_keys_is_refused_in_one_line(small, tmp_path):
+    old = tmp_path / "old"
+    subprocess.run(["cp", "-a", str(small["b"]), str(old)], check=True)
+    info = json.loads((old / "meta/info.json").read_text())
+    info["features"]["observation.camera.intrinsics"] = {"dtype": "float32", "shape": [4], "names": None}
+    (old / "meta/info.json").write_text(json.dumps(info))
+    with pytest.raises(InputError) as excinfo:
+        merge_datasets(tmp_path / "m", [small["a"], old])
+    _one_line_error(excinfo, old / "meta/info.json", "observation.camera.intrinsics", "rerun the export")
+    assert not (tmp_path / "m").exists()
+
+
 def test_a_failed_merge_leaves_the_previous_output(small, tmp_path):
     broken = tmp_path / "broken"
     subprocess.run(["cp", "-a", str(small["b"]), str(broken)], check=True)

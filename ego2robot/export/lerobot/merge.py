@@ -86,6 +86,11 @@ class Input:
         return [k for k, ft in self.info["features"].items() if ft.get("dtype") == "video"]
 
 
+# Exports before issue 40 named the camera observation.camera.{intrinsics,extrinsics}, which
+# lerobot feeds to policies as robot state; they are refused, not read under the old names.
+LEGACY_CAMERA_PREFIX = "observation.camera."
+
+
 def _read_json(path: Path) -> Any:
     try:
         return json.loads(path.read_text())
@@ -107,6 +112,13 @@ def read_input(root: str | Path) -> Input:
     info = _read_json(root / INFO_PATH)
     if not isinstance(info, dict) or not isinstance(info.get("features"), dict):
         raise InputError(root / INFO_PATH, "has no 'features' mapping: not a LeRobot dataset's info.json")
+    legacy = sorted(k for k in info["features"] if k.startswith(LEGACY_CAMERA_PREFIX))
+    if legacy:
+        raise InputError(
+            root / INFO_PATH,
+            f"has {legacy}: written before the camera keys became camera.* (issue 40); "
+            "rerun the export (snakemake reruns it, its code changed)",
+        )
     if info.get("codebase_version") != CODEBASE_VERSION:
         raise InputError(
             root / INFO_PATH, f"codebase_version {info.get('codebase_version')!r}, the merge reads {CODEBASE_VERSION}"
