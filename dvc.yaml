@@ -169,7 +169,10 @@ stages:
       - ego2robot/io/atomic.py
       - ego2robot/io/episode.py
       - ego2robot/robots/__init__.py
+      - ego2robot/robots/kinematics.py
       - ego2robot/robots/menagerie.py
+      - ego2robot/robots/meshes.py
+      - ego2robot/robots/mjcf.py
       - ego2robot/robots/registry.py
       - ego2robot/robots/robot.py
       - ego2robot/workflow.py
@@ -299,6 +302,7 @@ stages:
       - ego2robot/robots/ik.py
       - ego2robot/robots/kinematics.py
       - ego2robot/robots/menagerie.py
+      - ego2robot/robots/meshes.py
       - ego2robot/robots/mjcf.py
       - ego2robot/robots/registry.py
       - ego2robot/robots/robot.py

@@ -348,7 +348,8 @@ ik:
 # ---------------------------------------------------------------------------------------
 # Robot rendering from the original camera viewpoint (stage `render`).
 render:
-  colour_randomisation: true # A.6 Colour randomisation: deterministic per rendered robot, uniform over all links
+  robot_model: mesh          # mesh = the real robots' meshes and materials where robots/<name>.yaml has meshes: (docs/robots.md), built-in primitives elsewhere; builtin = primitives for all
+  colour_randomisation: false # A.6 Colour randomisation (one HSV colour per rendered robot, uniform over all links) when true; false keeps the robots' real materials (docs/robots.md)
   hue_range: [0.0, 1.0]      # A.6 Colour randomisation: H ~ U(0, 1)
   saturation_range: [0.3, 1.0]  # A.6 Colour randomisation: S ~ U(0.3, 1)
   value_range: [0.4, 1.0]    # A.6 Colour randomisation: V ~ U(0.4, 1)

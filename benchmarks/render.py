@@ -11,7 +11,7 @@ in the same process so that drift and caching hit both alike:
 The per-frame ratio pipeline / baseline is reported per morphology; the last line is the
 median over all frames of all morphologies.
 
-    python benchmarks/render.py [--robots panda viperx] [--episode right-000] [--width 320 --height 240]
+    python benchmarks/render.py [--robots panda viperx] [--episode right-000] [--width 320 --height 240] [--model builtin]
 """
 
 from __future__ import annotations
@@ -55,8 +55,8 @@ def prepare(episode: str, width: int, height: int, work: Path):
     return ep
 
 
-def bench_robot(name: str, ep, work: Path) -> np.ndarray:
-    robot = load_robot(name)
+def bench_robot(name: str, ep, work: Path, model: str) -> np.ndarray:
+    robot = load_robot(name, prefer=model)
     base_file, map_file = work / f"{name}.json", work / f"{name}_reach.npz"
     cfg = PARAMS["base_search"]["reach_map"]
     save_reach_map(
@@ -86,7 +86,7 @@ def bench_robot(name: str, ep, work: Path) -> np.ndarray:
     K, comp = ep.meta.intrinsics, PARAMS["composite"]
     q = robot.home_qpos()
     ratios = []
-    colour = np.array([0.8, 0.3, 0.2])
+    colour = None  # the real materials, as the render stage by default
     with (
         RobotScene(robot, {inst.prefix: inst.T_world_base}, W, H, PARAMS["render"], colour) as scene,
         mujoco.Renderer(scene.model, H, W) as bare,
@@ -143,15 +143,16 @@ def main() -> None:
     parser.add_argument("--episode", default="right-000")
     parser.add_argument("--width", type=int, default=PARAMS["sources"]["synthetic"]["width"])
     parser.add_argument("--height", type=int, default=PARAMS["sources"]["synthetic"]["height"])
+    parser.add_argument("--model", default=PARAMS["render"]["robot_model"], choices=["mesh", "builtin"])
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         ep = prepare(args.episode, args.width, args.height, work)
         everything = []
-        print(f"{args.episode} {args.width}x{args.height}, {ep.meta.num_frames} frames")
+        print(f"{args.episode} {args.width}x{args.height}, {ep.meta.num_frames} frames, {args.model} models")
         print(f"{'robot':<12} {'frames':>6} {'median':>7} {'p90':>7}")
         for name in args.robots:
-            ratios = bench_robot(name, ep, work)
+            ratios = bench_robot(name, ep, work, args.model)
             everything.append(ratios)
             print(f"{name:<12} {len(ratios):>6} {np.median(ratios):>7.2f} {np.percentile(ratios, 90):>7.2f}")
     print(f"render overhead_median={np.median(np.concatenate(everything)):.2f}")

@@ -37,9 +37,15 @@ def _robots(args: argparse.Namespace, params: dict) -> None:
     if args.command == "build-robots":
         for name in names:
             print(mjcf.write_mjcf(config.robot_facts(name), config.ROBOTS_DIR))
+    elif args.command == "build-meshes":
+        from ego2robot.robots import meshes
+
+        for name in names:
+            if config.robot_facts(name).get("meshes"):
+                print(meshes.build(name))
     elif args.command == "robot-facts":
         for name in names:
-            robot = registry.load_robot(name)
+            robot = registry.load_robot(name, prefer=args.model)
             spec = robot.facts
             lo, hi = (s / 1000.0 for s in spec["gripper"]["stroke_mm"])
             reach = facts.measured_reach(robot)
@@ -51,7 +57,7 @@ def _robots(args: argparse.Namespace, params: dict) -> None:
                 f"home_contacts={facts.self_contacts(robot, robot.home_qpos())}"
             )
     else:
-        print(gallery.gallery(names, args.out))
+        print(gallery.gallery(names, args.out, model=params["render"]["robot_model"]))
 
 
 def _finish_stage(stage: str) -> None:
@@ -93,8 +99,15 @@ def main(argv: list[str] | None = None) -> int:
     ingest.add_argument("--out", required=True)
     build = commands.add_parser("build-robots", help="generate robots/mjcf/<name>.xml from robots/<name>.yaml")
     build.add_argument("names", nargs="*", help="morphologies (default: all15)")
+    meshes = commands.add_parser(
+        "build-meshes",
+        help="read the real robots' meshes from the installed robosuite / gym-aloha files into robots/meshes/ "
+        "and write robots/mjcf/<name>_mesh.xml (make install runs it)",
+    )
+    meshes.add_argument("names", nargs="*", help="morphologies (default: all15; those without meshes: are skipped)")
     check = commands.add_parser("robot-facts", help="measure reach, stroke and home collisions of models")
     check.add_argument("names", nargs="*", help="morphologies (default: all15)")
+    check.add_argument("--model", choices=["builtin", "mesh"], default="mesh", help="which model (default mesh)")
     gallery = commands.add_parser("gallery", help="render every morphology at home into one PNG")
     gallery.add_argument("--out", default="docs/robots.png")
     finish = commands.add_parser(
@@ -126,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         elif args.command == "episodes":
             print("\n".join(sources.list_episodes(args.source, _source_cfg(params, args.source))))
-        elif args.command in ("build-robots", "robot-facts", "gallery"):
+        elif args.command in ("build-robots", "build-meshes", "robot-facts", "gallery"):
             _robots(args, params)
         elif args.command == "finish-stage":
             _finish_stage(args.stage)

@@ -9,6 +9,12 @@ gripper:
 reach_m: 1.337           # Table 3 (largest TCP distance from the base origin over the joint limits)
 kinematics_source: "Kinova Gen3 Ultra lightweight robot User Guide: classic Denavit–Hartenberg parameters and joint limits (7-DOF)"
 mjcf: mjcf/kinova_gen3.xml   # generated from this file by `ego2robot build-robots`
+meshes:                  # the real robot's meshes and materials (docs/robots.md)
+  package: robosuite
+  licence: MIT
+  arm: robosuite/models/assets/robots/kinova3/robot.xml
+  gripper: robosuite/models/assets/grippers/robotiq_gripper_85.xml
+  mjcf: mjcf/kinova_gen3_mesh.xml
 # Kinova Gen3 User Guide, 7-DOF classic DH [a m, d m, alpha, theta]:
 #   base (0, 0, 180°, 0) · 1 (0, -(0.1564+0.1284), 90°, q1) · 2 (0, -(0.0054+0.0064), 90°, q2+180°)
 #   3 (0, -(0.2104+0.2104), 90°, q3+180°) · 4 (0, -(0.0064+0.0064), 90°, q4+180°)

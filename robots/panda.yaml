@@ -9,6 +9,12 @@ gripper:
 reach_m: 1.272           # Table 3 (largest TCP distance from the base origin over the joint limits)
 kinematics_source: "Franka Control Interface (FCI) documentation, Robot and interface specifications: Denavit–Hartenberg parameters and joint limits of the Panda"
 mjcf: mjcf/panda.xml     # generated from this file by `ego2robot build-robots`
+meshes:                  # the real robot's meshes and materials (docs/robots.md)
+  package: robosuite
+  licence: MIT
+  arm: robosuite/models/assets/robots/panda/robot.xml
+  gripper: robosuite/models/assets/grippers/panda_gripper.xml
+  mjcf: mjcf/panda_mesh.xml
 kinematics:                # Franka FCI docs, modified (Craig) DH: [a m, d m, alpha deg, theta0 deg]
   dh:
     convention: modified

@@ -9,6 +9,12 @@ gripper:
 reach_m: 1.420           # Table 3 (largest TCP distance from the base origin over the joint limits)
 kinematics_source: "Rethink Robotics Sawyer product specification and the published sawyer_description URDF (RethinkRobotics/sawyer_robot): joint origins, axes and limits"
 mjcf: mjcf/sawyer.xml        # generated from this file by `ego2robot build-robots`
+meshes:                  # the real robot's meshes and materials (docs/robots.md)
+  package: robosuite
+  licence: MIT
+  arm: robosuite/models/assets/robots/sawyer/robot.xml
+  gripper: robosuite/models/assets/grippers/rethink_gripper.xml
+  mjcf: mjcf/sawyer_mesh.xml
 kinematics:                # sawyer_description (RethinkRobotics/sawyer_robot): right_j0 … right_j6 origins (xyz m, rpy rad) and limits
   joints:
     - {xyz: [0, 0, 0.08], rpy: [0, 0, 0], axis: [0, 0, 1], range_deg: [-174.77, 174.77]}                    # right_j0 ±3.0503 rad

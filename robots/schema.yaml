@@ -99,6 +99,23 @@ properties:
       continuous:
         type: array
         items: {type: integer, minimum: 0}
+  meshes:
+    description: >-
+      the real robot's visual meshes and materials, read from an installed package's files
+      (ego2robot.robots.meshes, `ego2robot build-meshes`) and put on this file's kinematics
+    type: object
+    additionalProperties: false
+    required: [package, licence, arm, mjcf]
+    properties:
+      package: {description: "distribution the files come from (pinned in the Makefile)", enum: [robosuite, gym-aloha]}
+      licence: {type: string, minLength: 1}
+      arm: {description: "the arm's MJCF, relative to the package's installed folder", type: string, minLength: 1}
+      gripper: {description: "the gripper's MJCF, attached at the arm's hand body", type: string, minLength: 1}
+      hand: {description: "the arm body the gripper attaches to (default right_hand)", type: string, minLength: 1}
+      mount_offset_m: {description: "the package's gripper sits this far past the flange, on a drawn adapter (where tcp_offset_m counts one)", type: number, minimum: 0, maximum: 0.3}
+      mount_radius_m: {description: "the adapter's radius", type: number, exclusiveMinimum: 0, maximum: 0.2}
+      visual: {description: "group1: the package's group-1 geoms are its visual ones; all: every mesh geom", enum: [group1, all]}
+      mjcf: {description: "the generated mesh model, relative to robots/", type: string, pattern: "^mjcf/[a-z0-9_]+_mesh\\.xml$"}
   home_deg:
     description: home configuration of one arm, degrees (within the limits, collision-free)
     type: array

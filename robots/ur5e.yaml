@@ -9,6 +9,12 @@ gripper:
 reach_m: 1.236           # Table 3 (largest TCP distance from the base origin over the joint limits)
 kinematics_source: "Universal Robots, 'DH parameters for calculations of kinematics and dynamics': UR5e, and the UR5e technical specifications (joint ranges)"
 mjcf: mjcf/ur5e.xml      # generated from this file by `ego2robot build-robots`
+meshes:                  # the real robot's meshes and materials (docs/robots.md)
+  package: robosuite
+  licence: MIT
+  arm: robosuite/models/assets/robots/ur5e/robot.xml
+  gripper: robosuite/models/assets/grippers/robotiq_gripper_85.xml
+  mjcf: mjcf/ur5e_mesh.xml
 kinematics:              # Universal Robots DH page, UR5e, classic (standard) DH: [a m, d m, alpha deg, theta0 deg]
   dh:
     convention: standard

@@ -9,6 +9,13 @@ gripper:
 reach_m: 0.911           # Table 3 (largest TCP distance from the base origin over the joint limits)
 kinematics_source: "Trossen Robotics ViperX 300 6DOF specifications (Interbotix X-Series arm documentation and interbotix_xsarm_descriptions vx300s): link dimensions and joint limits"
 mjcf: mjcf/viperx.xml    # generated from this file by `ego2robot build-robots`
+meshes:                  # the real robot's meshes and materials (docs/robots.md)
+  package: gym-aloha
+  licence: Apache-2.0
+  arm: gym_aloha/assets/vx300s_left.xml
+  hand: vx300s_left/gripper_link
+  visual: all
+  mjcf: mjcf/viperx_mesh.xml
 # Joint origins of the vx300s (Interbotix X-Series description; consistent with the PoE M/Slist on
 # Trossen's vx300s specification page): waist z 0.079, shoulder z 0.04805, elbow x 0.05955 z 0.3,
 # forearm_roll x 0.2, wrist_angle x 0.1, wrist_rotate x 0.069744, ee_arm x 0.042825.

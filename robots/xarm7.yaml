@@ -9,6 +9,14 @@ gripper:
 reach_m: 1.290           # Table 3 (largest TCP distance from the base origin over the joint limits)
 kinematics_source: "UFACTORY xArm User Manual and UFACTORY support article 'Kinematic and Dynamic Parameters of xArm 7': xArm 7 modified Denavit–Hartenberg parameters and joint ranges"
 mjcf: mjcf/xarm7.xml         # generated from this file by `ego2robot build-robots`
+meshes:                  # the real robot's meshes and materials (docs/robots.md)
+  package: robosuite
+  licence: MIT
+  arm: robosuite/models/assets/robots/xarm7/robot.xml
+  gripper: robosuite/models/assets/grippers/xarm7_gripper.xml
+  mount_offset_m: 0.115  # the xArm Gripper's fingertips end 0.105 m short of tcp_offset_m (0.240, tuned to Table 3): it sits on the adapter stack that offset counts, fingertips 13 mm past the TCP
+  mount_radius_m: 0.037
+  mjcf: mjcf/xarm7_mesh.xml
 kinematics:                # UFACTORY, Kinematic and Dynamic Parameters of xArm 7, modified DH: [a m, d m, alpha deg, theta0 deg]
   dh:
     convention: modified

@@ -12,8 +12,10 @@ differently.
 Depth comes from the depth buffer, which MuJoCo fills with reversed Z (see
 :func:`linear_depth`).
 
-Colour randomisation (App. A.6): one HSV colour per (source, episode, morphology), drawn
-deterministically — H ~ U(0, 1), S ~ U(0.3, 1), V ~ U(0.4, 1) — and applied to every link.
+Colour randomisation (App. A.6), when ``render.colour_randomisation`` is on: one HSV colour
+per (source, episode, morphology), drawn deterministically — H ~ U(0, 1), S ~ U(0.3, 1),
+V ~ U(0.4, 1) — and applied to every visual geom. Off (the default) the robot keeps its
+real materials (``render.robot_model: mesh``) or its built-in colours.
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ from ego2robot.settings import section
 class RenderSettings:
     """The ``render`` section of ``params.yaml`` (no defaults: :mod:`ego2robot.settings`)."""
 
-    colour_randomisation: bool  # A.6: one colour per rendered robot
+    robot_model: str  # "mesh" (real meshes where a morphology has them) or "builtin"
+    colour_randomisation: bool  # A.6: one colour per rendered robot (false: the real materials)
     hue_range: tuple[float, float]
     saturation_range: tuple[float, float]
     value_range: tuple[float, float]

@@ -219,7 +219,8 @@ def render_episode(
     for name, shape in ((masks_file, masks.shape), (inpaint_file, inpainted.shape)):
         if shape != (n, H, W):
             raise InputError(name, f"holds {shape}, the episode is ({n}, {H}, {W})")
-    robot = load_robot(morphology)
+    render = RenderSettings.from_params(params["render"])
+    robot = load_robot(morphology, prefer=render.robot_model)  # same kinematics either way
     instances = instances_from_base(robot, base, meta.hands)
     # An unreachable target stops improving within a few steps; stop there.
     settings = replace(
@@ -231,7 +232,6 @@ def render_episode(
         )
         for inst in instances
     ]
-    render = RenderSettings.from_params(params["render"])
     colour = robot_colour(meta.source, meta.episode, morphology, render) if render.colour_randomisation else None
     comp = CompositeSettings.from_params(params["composite"])
     facts = _FrameFacts(n, meta.hands)

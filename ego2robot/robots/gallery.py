@@ -36,13 +36,14 @@ def render_home(robot: Robot, width: int = 320, height: int = 320) -> np.ndarray
     return image
 
 
-def gallery(names: list[str], path: str | Path, columns: int = 5, tile: int = 320) -> Path:
-    """Render all ``names`` into a labelled grid PNG at ``path``."""
+def gallery(names: list[str], path: str | Path, columns: int = 5, tile: int = 320, model: str = "mesh") -> Path:
+    """Render all ``names`` into a labelled grid PNG at ``path`` (``model``: which model each
+    morphology renders with, as ``render.robot_model``; the label says which)."""
     tiles = []
     for name in names:
-        robot = load_robot(name)
+        robot = load_robot(name, prefer=model)
         image = render_home(robot, tile, tile).copy()
-        label = robot.facts["display_name"]
+        label = robot.facts["display_name"] + ("" if robot.source == "mesh" else " (built-in)")
         cv2.putText(image, label, (8, tile - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1, cv2.LINE_AA)
         tiles.append(image)
     while len(tiles) % columns:

@@ -61,12 +61,14 @@ def joint_origins(
     return origins, axes, limits, flange
 
 
-def _capsule(a, b, radius, rgba, name: str, collide: bool) -> str:
+def _capsule(a, b, radius, rgba, name: str, collide: bool, drawn: bool = True) -> str:
     if np.linalg.norm(np.asarray(b) - np.asarray(a)) < 1e-6:
         return ""
     visual = (
         f'<geom name="{name}" type="capsule" fromto="{_vec([*a, *b])}" size="{radius:.4g}" '
         f'rgba="{_vec(rgba)}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
+        if drawn
+        else ""
     )
     if not collide:
         return visual
@@ -85,7 +87,7 @@ def _housing(axis, radius, rgba, name: str) -> str:
     )
 
 
-def _gripper(spec: dict[str, Any], p: str) -> str:
+def _gripper(spec: dict[str, Any], p: str, drawn: bool = True) -> str:
     g = spec["gripper"]
     lo, hi = (s / 1000.0 for s in g["stroke_mm"])
     offset = float(g["tcp_offset_m"])
@@ -97,9 +99,13 @@ def _gripper(spec: dict[str, Any], p: str) -> str:
     R_tcp = np.stack([[0, 0, 1.0], np.cross(jaw, [0, 0, 1.0]), jaw], axis=1)
     palm_half = 0.5 * np.abs(jaw * (hi + 2 * PAD_THICKNESS + 0.01) + normal * 0.045 + np.array([0, 0, PALM_HEIGHT]))
     palm = (
-        f'<geom name="{p}palm" type="box" pos="0 0 {PALM_HEIGHT / 2:.4g}" size="{_vec(palm_half)}" '
-        f'rgba="{_vec(rgba)}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
-        f'<geom name="{p}palm_collision" type="box" pos="0 0 {PALM_HEIGHT / 2:.4g}" size="{_vec(0.9 * palm_half)}" '
+        (
+            f'<geom name="{p}palm" type="box" pos="0 0 {PALM_HEIGHT / 2:.4g}" size="{_vec(palm_half)}" '
+            f'rgba="{_vec(rgba)}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
+            if drawn
+            else ""
+        )
+        + f'<geom name="{p}palm_collision" type="box" pos="0 0 {PALM_HEIGHT / 2:.4g}" size="{_vec(0.9 * palm_half)}" '
         f'group="{COLLISION_GROUP}" contype="1" conaffinity="1" rgba="0 0 0 0"/>'
     )
     fingers = []
@@ -111,20 +117,28 @@ def _gripper(spec: dict[str, Any], p: str) -> str:
         half = np.abs(jaw * PAD_THICKNESS / 2 + normal * 0.011 + np.array([0, 0, length / 2]))
         pad_centre = sign * jaw * (PAD_THICKNESS / 2) + np.array([0, 0, offset])
         pad_half = np.abs(jaw * (PAD_THICKNESS / 2) + normal * 0.0115 + np.array([0, 0, PAD_LENGTH / 2]))
+        finger = (
+            f'<geom name="{p}finger_{side}" type="box" pos="{_vec(centre)}" size="{_vec(half)}" rgba="{_vec(rgba)}" '
+            f'group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
+        )
+        # Without primitives (mesh models) the pad stays as the geom the stroke is measured
+        # on, hidden with the collision geoms.
+        pad_look = (
+            f'rgba="{_vec(pad_rgba)}" group="{VISUAL_GROUP}"' if drawn else f'rgba="0 0 0 0" group="{COLLISION_GROUP}"'
+        )
         fingers.append(
             f'<body name="{p}finger_{side}" pos="0 0 0">'
             f'<joint name="{p}finger_{side}" type="slide" axis="{_vec(sign * jaw)}" range="{lo / 2:.6g} {hi / 2:.6g}"/>'
-            f'<geom name="{p}finger_{side}" type="box" pos="{_vec(centre)}" size="{_vec(half)}" rgba="{_vec(rgba)}" '
-            f'group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
-            f'<geom name="{p}pad_{side}" type="box" pos="{_vec(pad_centre)}" size="{_vec(pad_half)}" rgba="{_vec(pad_rgba)}" '
-            f'group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
+            + (finger if drawn else "")
+            + f'<geom name="{p}pad_{side}" type="box" pos="{_vec(pad_centre)}" size="{_vec(pad_half)}" {pad_look} '
+            f'contype="0" conaffinity="0"/>'
             f"</body>"
         )
     site = f'<site name="{p}tcp" pos="0 0 {offset:.6g}" quat="{_quat(R_tcp)}" size="0.006" group="4" rgba="1 0 0 1"/>'
     return palm + "".join(fingers) + site
 
 
-def _arm(spec: dict[str, Any], p: str, base_pos, base_quat) -> str:
+def _arm(spec: dict[str, Any], p: str, base_pos, base_quat, drawn: bool = True) -> str:
     origins, axes, limits, flange = joint_origins(spec)
     colors = spec["visual"]["colors"]
     link_rgba = colors["link"] + [1]
@@ -133,14 +147,15 @@ def _arm(spec: dict[str, Any], p: str, base_pos, base_quat) -> str:
     radii = radii if isinstance(radii, list) else [radii] * len(origins)
     continuous = set(spec["kinematics"].get("continuous", []))
     base_r = 1.3 * radii[0]
-    xml = [
-        f'<body name="{p}base" pos="{_vec(base_pos)}" quat="{base_quat}">',
-        f'<geom name="{p}base" type="cylinder" fromto="0 0 0 0 0 {max(0.02, origins[0][2, 3] * 0.5):.4g}" size="{base_r:.4g}" '
-        f'rgba="{_vec(colors.get("base", colors["link"]) + [1])}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>',
-    ]
+    xml = [f'<body name="{p}base" pos="{_vec(base_pos)}" quat="{base_quat}">']
+    if drawn:
+        xml.append(
+            f'<geom name="{p}base" type="cylinder" fromto="0 0 0 0 0 {max(0.02, origins[0][2, 3] * 0.5):.4g}" size="{base_r:.4g}" '
+            f'rgba="{_vec(colors.get("base", colors["link"]) + [1])}" group="{VISUAL_GROUP}" contype="0" conaffinity="0"/>'
+        )
     for i, (T, axis, (lo, hi)) in enumerate(zip(origins, axes, limits), start=1):
         nxt = origins[i][:3, 3] if i < len(origins) else flange[:3, 3]
-        if i == 1:  # the base pedestal up to the first joint
+        if i == 1 and drawn:  # the base pedestal up to the first joint
             xml.append(
                 _capsule([0, 0, 0], T[:3, 3], radii[0], colors.get("base", colors["link"]) + [1], f"{p}pedestal", False)
             )
@@ -149,10 +164,11 @@ def _arm(spec: dict[str, Any], p: str, base_pos, base_quat) -> str:
         xml.append(
             f'<joint name="{p}joint{i}" axis="{_vec(axis)}"{limited} limited="{"false" if i - 1 in continuous else "true"}"/>'
         )
-        xml.append(_housing(axis, radii[i - 1], joint_rgba, f"{p}housing{i}"))
-        xml.append(_capsule([0, 0, 0], nxt, radii[i - 1], link_rgba, f"{p}link{i}", True))
+        if drawn:
+            xml.append(_housing(axis, radii[i - 1], joint_rgba, f"{p}housing{i}"))
+        xml.append(_capsule([0, 0, 0], nxt, radii[i - 1], link_rgba, f"{p}link{i}", True, drawn))
     xml.append(f'<body name="{p}gripper" pos="{_vec(flange[:3, 3])}" quat="{_quat(flange[:3, :3])}">')
-    xml.append(_gripper(spec, p))
+    xml.append(_gripper(spec, p, drawn))
     xml.append("</body>" * (len(origins) + 2))
     return "".join(xml)
 
@@ -165,17 +181,21 @@ def _excludes(p: str, n: int) -> str:
     return "".join(f'<exclude body1="{a}" body2="{b}"/>' for a, b in pairs)
 
 
-def build_mjcf(spec: dict[str, Any]) -> str:
-    """MJCF text for the morphology described by ``spec`` (a parsed ``robots/<name>.yaml``)."""
+def build_mjcf(spec: dict[str, Any], visual: str = "primitives") -> str:
+    """MJCF text for the morphology described by ``spec`` (a parsed ``robots/<name>.yaml``).
+
+    ``visual="none"``: no visual geoms (the mesh models of :mod:`.meshes` add theirs); the
+    collision geoms, joints, ``tcp`` and the (hidden) pads are the same."""
     n = len(joint_origins(spec)[0])
+    drawn = visual == "primitives"
     if spec["arms"] == 1:
-        bodies = _arm(spec, "", [0, 0, 0], "1 0 0 0")
+        bodies = _arm(spec, "", [0, 0, 0], "1 0 0 0", drawn)
         excludes = _excludes("", n)
     else:
         bodies, excludes = "", ""
         for side, mount in spec["arm_mounts"].items():
             R = Rotation.from_euler("xyz", mount.get("rpy", [0, 0, 0])).as_matrix()
-            bodies += _arm(spec, f"{side}/", mount["xyz"], _quat(R))
+            bodies += _arm(spec, f"{side}/", mount["xyz"], _quat(R), drawn)
             excludes += _excludes(f"{side}/", n)
     return f"""<mujoco model="{spec["name"]}">
   <!-- Generated by ego2robot.robots.mjcf from robots/{spec["name"]}.yaml ({spec["kinematics_source"]}); do not edit. -->

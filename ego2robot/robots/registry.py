@@ -1,9 +1,16 @@
 """Load a morphology: its facts, its MuJoCo model, and the names IK and rendering need.
 
-The built-in models (``robots/mjcf/<name>.xml``, generated from ``robots/<name>.yaml``) are
-the default. When ``MENAGERIE_ROOT`` points at a MuJoCo Menagerie checkout that has the
-robot, ``load_robot(name, prefer="menagerie")`` can use that model instead; the log says
-which model is in use either way.
+``prefer`` picks the model:
+
+- ``"builtin"`` (the default here; IK, base search and the facts need nothing more): the
+  primitives model ``robots/mjcf/<name>.xml`` generated from ``robots/<name>.yaml``;
+- ``"mesh"`` (what the render stage and the gallery use by default, ``render.robot_model``):
+  for a morphology with ``meshes:`` in its YAML, ``robots/mjcf/<name>_mesh.xml`` — the same
+  joints, ``tcp``, pads and collision geoms with the real robot's meshes as visual geoms
+  (:mod:`.meshes`; built by ``make install``); the built-in model for the others;
+- ``"menagerie"``: a MuJoCo Menagerie model when ``MENAGERIE_ROOT`` provides it.
+
+The log says which model is in use.
 """
 
 from __future__ import annotations
@@ -15,7 +22,9 @@ import mujoco
 import numpy as np
 
 from ego2robot import config
+from ego2robot.errors import ConfigError
 from ego2robot.robots import menagerie
+from ego2robot.robots.meshes import meshes_built
 from ego2robot.robots.robot import Arm, Robot
 
 __all__ = ["Arm", "Robot", "attach_instances", "load_robot", "mjcf_path"]  # Arm, Robot: re-exported from .robot
@@ -51,6 +60,16 @@ def _arm(model: mujoco.MjModel, prefix: str, facts: dict) -> Arm:
     )
 
 
+def _child_spec(path: Path) -> mujoco.MjSpec:
+    """The model file as a spec whose mesh files are absolute (an attached copy resolves
+    them against the parent's folder otherwise)."""
+    child = mujoco.MjSpec.from_file(str(path))
+    for mesh in child.meshes:
+        if mesh.file and not Path(mesh.file).is_absolute():
+            mesh.file = str((path.parent / child.meshdir / mesh.file).resolve())
+    return child
+
+
 def attach_instances(spec: mujoco.MjSpec, robot: Robot, bases: dict[str, np.ndarray]) -> None:
     """Bolt one copy of ``robot``'s model into ``spec`` per ``prefix → world 4×4 base pose``;
     every name of a copy starts with its prefix."""
@@ -58,7 +77,7 @@ def attach_instances(spec: mujoco.MjSpec, robot: Robot, bases: dict[str, np.ndar
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, np.asarray(T[:3, :3], float).reshape(-1))
         frame = spec.worldbody.add_frame(pos=T[:3, 3], quat=quat)
-        child = mujoco.MjSpec.from_file(str(robot.path))
+        child = _child_spec(robot.path)
         for body in child.worldbody.bodies:
             frame.attach_body(body, prefix, "")
 
@@ -68,15 +87,24 @@ def mjcf_path(name: str) -> Path:
 
 
 def load_robot(name: str, prefer: str = "builtin") -> Robot:
-    """The model of morphology ``name``: the built-in one, or with ``prefer="menagerie"``
-    the Menagerie model when ``MENAGERIE_ROOT`` provides it (else the built-in one)."""
+    """The model of morphology ``name`` (``prefer``: module docstring)."""
+    if prefer not in ("builtin", "mesh", "menagerie"):
+        raise ConfigError("render.robot_model", f"{prefer!r} is not one of builtin, mesh, menagerie")
     if prefer == "menagerie":
         if menagerie.menagerie_path(name) is not None:
             return menagerie.load_menagerie(name)
         log.info("robot %s: no Menagerie model under MENAGERIE_ROOT; using the built-in model", name)
     facts = config.robot_facts(name)
-    path = mjcf_path(name)
+    path, source = mjcf_path(name), "builtin"
+    if prefer == "mesh" and facts.get("meshes"):
+        path, source = config.ROBOTS_DIR / facts["meshes"]["mjcf"], "mesh"
+        if not meshes_built(name):
+            raise ConfigError(
+                f"robots/meshes/{name}",
+                f"the {name} meshes are not built: `make install` (or `ego2robot build-meshes {name}`) reads them "
+                f"from the installed {facts['meshes']['package']} package",
+            )
     model = mujoco.MjModel.from_xml_path(str(path))
     prefixes = [""] if facts["arms"] == 1 else ["left/", "right/"]
-    log.info("robot %s: built-in model %s", name, path)
-    return Robot(name, facts, model, [_arm(model, p, facts) for p in prefixes], "builtin", path)
+    log.info("robot %s: %s model %s", name, "mesh" if source == "mesh" else "built-in", path)
+    return Robot(name, facts, model, [_arm(model, p, facts) for p in prefixes], source, path)

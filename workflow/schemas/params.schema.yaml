@@ -743,9 +743,12 @@ properties:
   render:
     type: object
     additionalProperties: false
-    required: [colour_randomisation, hue_range, saturation_range, value_range, colour_seed,
+    required: [robot_model, colour_randomisation, hue_range, saturation_range, value_range, colour_seed,
                hide_groups, znear_m, zfar_m]
     properties:
+      robot_model:
+        description: "mesh: the real meshes where robots/<name>.yaml has meshes: (docs/robots.md), built-in elsewhere; builtin: primitives for all"
+        enum: [mesh, builtin]
       colour_randomisation: {type: boolean}
       hue_range: {$ref: "#/definitions/unit_interval_range"}
       saturation_range: {$ref: "#/definitions/unit_interval_range"}
