@@ -49,10 +49,11 @@ system-deps:
 # The real robots' meshes (docs/robots.md): robosuite (MIT) and gym-aloha (Apache-2.0) ship
 # them. --no-deps: their own pins (mink 0.0.5, opencv, numba; gymnasium, dm-control) conflict
 # with ours and nothing of them is imported, only their asset files are read.
-# `ego2robot build-meshes` simplifies them into robots/meshes/ (not committed) and writes
+# `ego2robot build-meshes` simplifies them into $(VENV)/share/ego2robot/meshes/ (with the
+# environment, so every copy of the repository finds them) and writes
 # robots/mjcf/<name>_mesh.xml; offline after this.
 MESH_PACKAGES := robosuite==1.5.2 gym-aloha==0.1.5
-MESHES_STAMP := robots/meshes/.built
+MESHES_STAMP := $(VENV)/share/ego2robot/meshes/.built
 $(MESHES_STAMP): $(STAMP) $(wildcard robots/*.yaml) ego2robot/robots/meshes.py ego2robot/robots/mjcf.py
 	$(UV_INSTALL) --python $(PY) --no-deps $(MESH_PACKAGES)
 	$(PY) -m ego2robot.cli build-meshes

@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     build.add_argument("names", nargs="*", help="morphologies (default: all15)")
     meshes = commands.add_parser(
         "build-meshes",
-        help="read the real robots' meshes from the installed robosuite / gym-aloha files into robots/meshes/ "
+        help="read the real robots' meshes from the installed robosuite / gym-aloha files into the environment (share/ego2robot/meshes/) "
         "and write robots/mjcf/<name>_mesh.xml (make install runs it)",
     )
     meshes.add_argument("names", nargs="*", help="morphologies (default: all15; those without meshes: are skipped)")

@@ -24,7 +24,7 @@ import numpy as np
 from ego2robot import config
 from ego2robot.errors import ConfigError
 from ego2robot.robots import menagerie
-from ego2robot.robots.meshes import meshes_built
+from ego2robot.robots.meshes import MESH_DIR, load_spec, meshes_built
 from ego2robot.robots.robot import Arm, Robot
 
 __all__ = ["Arm", "Robot", "attach_instances", "load_robot", "mjcf_path"]  # Arm, Robot: re-exported from .robot
@@ -60,14 +60,12 @@ def _arm(model: mujoco.MjModel, prefix: str, facts: dict) -> Arm:
     )
 
 
-def _child_spec(path: Path) -> mujoco.MjSpec:
-    """The model file as a spec whose mesh files are absolute (an attached copy resolves
-    them against the parent's folder otherwise)."""
-    child = mujoco.MjSpec.from_file(str(path))
-    for mesh in child.meshes:
-        if mesh.file and not Path(mesh.file).is_absolute():
-            mesh.file = str((path.parent / child.meshdir / mesh.file).resolve())
-    return child
+def _spec(robot_or_name: Robot | str, path: Path) -> mujoco.MjSpec:
+    """The model file as a spec; a mesh model's meshes are read from the built meshes."""
+    name = robot_or_name.name if isinstance(robot_or_name, Robot) else robot_or_name
+    if path.name.endswith("_mesh.xml"):
+        return load_spec(path, name)
+    return mujoco.MjSpec.from_file(str(path))
 
 
 def attach_instances(spec: mujoco.MjSpec, robot: Robot, bases: dict[str, np.ndarray]) -> None:
@@ -77,7 +75,7 @@ def attach_instances(spec: mujoco.MjSpec, robot: Robot, bases: dict[str, np.ndar
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, np.asarray(T[:3, :3], float).reshape(-1))
         frame = spec.worldbody.add_frame(pos=T[:3, 3], quat=quat)
-        child = _child_spec(robot.path)
+        child = _spec(robot, robot.path)
         for body in child.worldbody.bodies:
             frame.attach_body(body, prefix, "")
 
@@ -100,11 +98,11 @@ def load_robot(name: str, prefer: str = "builtin") -> Robot:
         path, source = config.ROBOTS_DIR / facts["meshes"]["mjcf"], "mesh"
         if not meshes_built(name):
             raise ConfigError(
-                f"robots/meshes/{name}",
+                f"{MESH_DIR / name}",
                 f"the {name} meshes are not built: `make install` (or `ego2robot build-meshes {name}`) reads them "
                 f"from the installed {facts['meshes']['package']} package",
             )
-    model = mujoco.MjModel.from_xml_path(str(path))
+    model = _spec(name, path).compile()
     prefixes = [""] if facts["arms"] == 1 else ["left/", "right/"]
     log.info("robot %s: %s model %s", name, "mesh" if source == "mesh" else "built-in", path)
     return Robot(name, facts, model, [_arm(model, p, facts) for p in prefixes], source, path)
