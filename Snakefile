@@ -27,16 +27,18 @@ rule all:
         rules.report_figures.input,
 
 
+# With a default storage provider the summary reads the local copies of the stored files
+# (STORAGE_ROOT, kept by workflow/profiles/s3) and failures.json goes there, not into data/.
 onsuccess:
     from ego2robot.progress import run_summary, write_failures
 
-    write_failures()
-    print(run_summary())
+    write_failures(STORAGE_ROOT or ".")
+    print(run_summary(STORAGE_ROOT or "."))
 
 
 onerror:
     from ego2robot.progress import run_summary, write_failures
 
-    write_failures()
-    print(run_summary())
+    write_failures(STORAGE_ROOT or ".")
+    print(run_summary(STORAGE_ROOT or "."))
     print("Some jobs failed: their one-line errors are above and in logs/.")

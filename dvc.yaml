@@ -88,6 +88,7 @@ stages:
       - ego2robot/sources/synthetic.py
       - ego2robot/sources/video.py
       - ego2robot/sources/vitra.py
+      - ego2robot/storage.py
       - ego2robot/visual/__init__.py
       - ego2robot/visual/depth.py
       - ego2robot/visual/homography.py
@@ -415,6 +416,7 @@ stages:
       - ego2robot/io/video.py
       - ego2robot/progress.py
       - ego2robot/settings.py
+      - ego2robot/storage.py
       - ego2robot/workflow.py
       - workflow/rules/export.smk
       - workflow/scripts/export.py
@@ -461,6 +463,7 @@ stages:
       - ego2robot/io/video.py
       - ego2robot/progress.py
       - ego2robot/settings.py
+      - ego2robot/storage.py
       - ego2robot/workflow.py
       - workflow/rules/export.smk
       - workflow/scripts/manifests.py

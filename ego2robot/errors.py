@@ -59,3 +59,13 @@ class VLMError(Ego2RobotError):
         self.endpoint = endpoint
         self.problem = problem
         super().__init__(f"VLM {endpoint}: {problem}")
+
+
+class StorageError(Ego2RobotError):
+    """The object storage the workflow runs on (its default storage provider) cannot be used:
+    a missing bucket, refused credentials, a server that does not answer."""
+
+    def __init__(self, query: str, problem: str) -> None:
+        self.query = query
+        self.problem = problem
+        super().__init__(f"storage {query}: {problem}")

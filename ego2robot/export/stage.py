@@ -255,6 +255,7 @@ def run_manifests(info_files: list[str], out_dir: str | Path, mix: Any) -> list[
     is the ``mix`` section (``manifests.MixSettings``, or the mapping, typed here)."""
     from ego2robot.export import manifests
     from ego2robot.io.atomic import write_text_atomic
+    from ego2robot.storage import workflow_path
 
     mix = manifests.mix_settings(mix)
     rows = []
@@ -263,7 +264,9 @@ def run_manifests(info_files: list[str], out_dir: str | Path, mix: Any) -> list[
             info = json.loads(Path(info_file).read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise InputError(info_file, f"not a readable info.json ({exc})") from None
-        rows.append(manifests.dataset_entry(info, str(Path(info_file).parent.parent)))
+        # a dataset's location as the workflow names it (data/export/...), also when the
+        # job read a local copy of stored files (docs/storage.md)
+        rows.append(manifests.dataset_entry(info, workflow_path(Path(info_file).parent.parent)))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     made = []

@@ -40,6 +40,7 @@ from ego2robot.sources.common import (
     video_frame_count,
     write_episode_folder,
 )
+from ego2robot.storage import workflow_path  # the path as the workflow names it (docs/storage.md)
 
 LAYOUTS = ("<path>/<task>/<N>.hdf5 + <N>.mp4", "<path>/<part>/<task>/<N>.hdf5 + <N>.mp4")
 
@@ -287,7 +288,7 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
         camera_motion="source",
         provenance={
             "adapter": "egodex",
-            "source_file": str(path),
+            "source_file": workflow_path(path),
             "video": str(video),
             "frame_range": [0, n],
             "camera_convention": convention,

@@ -45,6 +45,7 @@ from ego2robot.sources.common import (
     validate_intrinsics,
     write_episode_folder,
 )
+from ego2robot.storage import workflow_path  # the path as the workflow names it (docs/storage.md)
 
 LAYOUTS = ("<path>/**/<episode_hash>.zarr/ (EgoVerse Zarr v3 episode stores, folders walked)",)
 IMAGES = "images.front_1"
@@ -554,7 +555,7 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
         camera_motion="source",
         provenance={
             "adapter": "egoverse",
-            "source_file": str(path),
+            "source_file": workflow_path(path),
             "frame_range": [segment.start, segment.end],
             "annotation_index": segment.index,
             "embodiment": attr_text(attrs.get("embodiment", "")),

@@ -19,6 +19,7 @@ from ego2robot.io import episode as episode_io
 from ego2robot.io import tables
 from ego2robot.io.atomic import atomic_dir
 from ego2robot.sources.common import safe_id, source_root, video_frame_count
+from ego2robot.storage import workflow_path  # the path as the workflow names it (docs/storage.md)
 
 LAYOUTS = ("<path>/<episode>/episode.json (+ rgb.mp4, camera.parquet, hands.parquet)",)
 
@@ -68,6 +69,6 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
             meta,
             source=source,
             episode=episode,
-            provenance={**meta.provenance, "adapter": "folder", "source_file": str(src)},
+            provenance={**meta.provenance, "adapter": "folder", "source_file": workflow_path(src)},
         )
         episode_io.write_meta(tmp, meta)

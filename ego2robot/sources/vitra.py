@@ -51,6 +51,7 @@ from ego2robot.sources.common import (
     video_frame_count,
     write_episode_folder,
 )
+from ego2robot.storage import workflow_path  # the path as the workflow names it (docs/storage.md)
 
 LAYOUTS = (
     "<path>/Annotation/<dataset>/episodic_annotations/<dataset>_<video>_ep_<NNNNNN>.npy + the dataset's videos",
@@ -293,7 +294,7 @@ def ingest(cfg: dict[str, Any], source: str, episode: str, out_dir: str | Path) 
         camera_motion="source",
         provenance={
             "adapter": "vitra",
-            "source_file": str(path),
+            "source_file": workflow_path(path),
             "video": str(video),
             "frame_range": [int(decode[0]), int(decode[-1]) + 1],
             "decode_step": step,

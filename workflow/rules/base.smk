@@ -5,8 +5,8 @@
 rule reach_map:
     input:
         code=code_files("reach_map"),
-        robot="robots/{morphology}.yaml",
-        mjcf="robots/mjcf/{morphology}.xml",
+        robot=repo_files("robots/{morphology}.yaml"),
+        mjcf=repo_files("robots/mjcf/{morphology}.xml"),
     output:
         reach_map="data/reach/{morphology}/reach_map.npz",
     log:
@@ -32,7 +32,7 @@ BASE_UNIT = JobUnit(
         "episode": EPISODE_DIR,
         "gripper": GRIPPER,
         "reach_map": "data/reach/{morphology}/reach_map.npz",
-        "robot": "robots/{morphology}.yaml",
+        "robot": repo_files("robots/{morphology}.yaml"),
     },
     {"base": BASE},
 )

@@ -1,12 +1,16 @@
 # Shared set-up: parameter validation, the enabled sources and their episodes, the
 # morphologies, and the helpers rules use to expand targets and pick their params.
 import json
+import os
 import re
+import sys
 
 from snakemake.utils import min_version, validate
 
 from ego2robot import config as e2r_config
+from ego2robot import errors as e2r_errors
 from ego2robot import sources as e2r_sources
+from ego2robot import storage as e2r_storage
 from ego2robot import workflow as e2r_workflow
 from ego2robot.versioning import code_inputs as e2r_code_inputs
 from ego2robot.versioning import records as e2r_records
@@ -24,6 +28,51 @@ if workflow.is_main_process:
     e2r_records.import_records(
         [d for dirs in e2r_records.stage_out_dirs().values() for d in dirs]
     )
+
+# Object storage (docs/storage.md): with a default storage provider (workflow/profiles/s3,
+# workflow/profiles/kubernetes) every path a rule names lives under the prefix in the bucket
+# and the jobs read and write local copies under STORAGE_ROOT. Before anything is planned,
+# one request checks that the bucket is there and the credentials are accepted, so either
+# fault is one line naming the bucket (the S3 plugin would otherwise print a traceback, or
+# create a missing bucket on the first upload).
+STORAGE_PREFIX = None
+STORAGE_ROOT = None
+if getattr(workflow.storage_settings, "default_storage_provider", None):
+    if not workflow.storage_settings.default_storage_prefix:
+        raise e2r_errors.StorageError(
+            workflow.storage_settings.default_storage_provider,
+            "no --default-storage-prefix: name the bucket and folder, e.g. s3://my-bucket/ego2robot",
+        )
+    STORAGE_PREFIX = workflow.storage_settings.default_storage_prefix.rstrip("/")
+    _provider = workflow.storage_registry.default_storage_provider
+    _probe = _provider.object(f"{STORAGE_PREFIX}/x")
+    STORAGE_ROOT = str(_probe.local_path().parent)
+    os.environ[e2r_storage.ROOT_ENV] = STORAGE_ROOT
+    if PARAMS["workflow"]["episodes_per_job"] > 1:
+        raise e2r_errors.ConfigError(
+            "workflow.episodes_per_job",
+            "must be 1 with a default storage provider: a shard job's per-episode files are "
+            "not its declared outputs, so Snakemake would not move them (docs/storage.md)",
+        )
+    if workflow.is_main_process:
+        # a failed upload or download: one line naming the object when Snakemake exits
+        e2r_storage.install_transfer_summary()
+        # an upload cut short (a folder half in the bucket) is removed at the next start
+        e2r_storage.journal_uploads(type(_probe))
+    if workflow.is_main_process and hasattr(_provider, "s3c"):
+        e2r_storage.check_s3_bucket(
+            _provider.s3c.meta.client,
+            STORAGE_PREFIX,
+            _provider.settings.endpoint_url,
+        )
+        if e2r_storage.is_dry_run(sys.argv):
+            for _entry, _query in e2r_storage.cut_uploads():
+                print(
+                    f"storage {_query}: cut off mid-upload earlier; a run removes it and reruns its job"
+                )
+        else:
+            for _line in e2r_storage.remove_cut_uploads(_provider.s3c.meta.client):
+                print(_line)
 
 SOURCES = e2r_config.enabled_sources(PARAMS)
 MORPHOLOGIES = e2r_config.morphologies(PARAMS)
@@ -69,9 +118,20 @@ def path_b_episodes():
             segments = checkpoints.segment_video.get(
                 source=source, video=video
             ).output.segments
-            with open(segments) as handle:
-                out[source] += [s["episode"] for s in json.load(handle)["segments"]]
+            out[source] += [
+                s["episode"] for s in _checkpoint_json(segments)["segments"]
+            ]
     return out
+
+
+def _checkpoint_json(output):
+    """A checkpoint's JSON output. With a default storage provider the path is the local copy
+    (.snakemake/storage/...), which a host that did not run the checkpoint (a fresh submit
+    host, a Kubernetes pod) lacks: it is retrieved from the bucket first."""
+    if getattr(output, "is_storage", False) and not os.path.exists(output):
+        workflow.async_run(output.retrieve_from_storage())
+    with open(output) as handle:
+        return json.load(handle)
 
 
 def _path_b_segments(source, episode):
@@ -81,8 +141,7 @@ def _path_b_segments(source, episode):
     if video not in VIDEOS[source]:
         return []
     segments = checkpoints.segment_video.get(source=source, video=video).output.segments
-    with open(segments) as handle:
-        return json.load(handle)["segments"]
+    return _checkpoint_json(segments)["segments"]
 
 
 def _adjacent(wildcards):
@@ -117,6 +176,13 @@ def adjacent_inputs(wildcards):
     }
 
 
+def job_path(path):
+    """Where a job finds ``path`` (a file it declares as an input) when a param names it: the
+    path itself, or with a default storage provider its local copy under STORAGE_ROOT (what
+    Snakemake retrieves the declared inputs to)."""
+    return os.path.join(STORAGE_ROOT, path) if STORAGE_ROOT else path
+
+
 def adjacent_params(wildcards):
     """The ``adjacent`` param of an inpaint job: per side, nearest first, each adjacent
     episode's folder and masks file (``ego2robot.visual.removal.stage.run_inpaint``)."""
@@ -124,8 +190,8 @@ def adjacent_params(wildcards):
     return {
         side: [
             {
-                "episode": _format(EPISODE_DIR, source, e),
-                "masks": _format(MASKS, source, e),
+                "episode": job_path(_format(EPISODE_DIR, source, e)),
+                "masks": job_path(_format(MASKS, source, e)),
             }
             for e in names
         ]
@@ -141,9 +207,19 @@ def code_files(script):
     """
     from pathlib import Path
 
-    return e2r_code_inputs.script_code_inputs(
-        Path("."), Path("workflow/scripts") / f"{script}.py"
+    return repo_files(
+        e2r_code_inputs.script_code_inputs(
+            Path("."), Path("workflow/scripts") / f"{script}.py"
+        )
     )
+
+
+def repo_files(paths):
+    """Files that ship with the repository (package code, robot models, the gallery image):
+    ``local()``, so that with a default storage provider (``workflow/profiles/s3``,
+    docs/storage.md) they are read from the working tree (on Kubernetes: the sources Snakemake
+    deploys into each pod) rather than looked for in the bucket."""
+    return local(paths)
 
 
 # Per-episode files: the contract between the stages (docs/data-format.md).
@@ -370,8 +446,14 @@ def video_input(wildcards):
 
 
 def source_params(wildcards):
-    """The params.yaml entry of the job's source (its params trigger reruns)."""
-    return PARAMS["sources"][wildcards.source]
+    """The params.yaml entry of the job's source (its params trigger reruns). With a default
+    storage provider, a source inside the working tree (a relative ``path``) is read where
+    Snakemake retrieved its files from the bucket (``job_path``)."""
+    cfg = PARAMS["sources"][wildcards.source]
+    path = cfg.get("path")
+    if STORAGE_ROOT and path and not os.path.isabs(path):
+        return {**cfg, "path": job_path(path)}
+    return cfg
 
 
 def mask_filter_params():

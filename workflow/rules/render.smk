@@ -12,7 +12,7 @@ RENDER_UNIT = JobUnit(
         "masks": MASKS,
         "inpaint": INPAINT,
         "depth": DEPTH,
-        "robot": "robots/{morphology}.yaml",
+        "robot": repo_files("robots/{morphology}.yaml"),
     },
     {"video": COMPOSITE, "joints": JOINTS, "frames": FRAMES},
 )

@@ -79,7 +79,7 @@ localrules:
 
 rule report_gallery:
     input:
-        "docs/robots.png",
+        repo_files("docs/robots.png"),
     output:
         report(
             "data/report/robots.png",
