@@ -252,7 +252,7 @@ def fit(ours: mujoco.MjModel, source: mujoco.MjModel, dof: int, prefix: str = ""
     jaw_ours = d_ours.xmat[ours.body(f"{prefix}gripper").id].reshape(3, 3)[:, 1]
     sign, offset = np.ones(dof), np.zeros(dof)
     residual_mm, residual_deg = [], []
-    grid = np.linspace(-np.pi, np.pi, 721)
+    grid = np.linspace(-np.pi, np.pi, 361)  # 1° steps; each minimum is refined ±0.01 rad
     geoms_by_side = {
         side: [g for g in range(source.ngeom) if _moving_joint(source, g, finger_side) in _joints_of(finger_side, side)]
         for side in ("left", "right")
