@@ -5,7 +5,8 @@ repository against moto's S3 server on loopback (:mod:`ego2robot.evaluation.s3_s
 ``s3://ego2robot-bench/run``, and reads back:
 
 - the server's request log (one line per HTTP request): requests by kind — object uploads
-  (PUT), downloads (GET), existence checks (HEAD), listings (GET ?list-type=2), bucket checks;
+  (PUT), downloads (GET), existence checks (HEAD), listings (GET on the bucket), bucket checks
+  (HEAD on the bucket);
 - the relay's byte counts: client → server and server → client, HTTP headers included;
 - the bucket: bytes stored, by top folder;
 - Snakemake's log: each job's stored inputs and outputs, from which the bytes a job would
@@ -47,10 +48,8 @@ CONFIGS = {
 def request_kind(method: str, path: str) -> str:
     """What an S3 request was, from its method and path (``/bucket/key?query``)."""
     key = path.split("?", 1)[0].strip("/").partition("/")[2]
-    if "list-type=" in path:
-        return "list"
-    if not key:
-        return f"bucket {method}"
+    if not key:  # on the bucket: a listing (ListObjects v1 or v2) or its existence (HeadBucket)
+        return {"GET": "list", "HEAD": "bucket exists", "PUT": "create bucket"}.get(method, f"bucket {method}")
     return {"PUT": "upload", "GET": "download", "HEAD": "exists", "DELETE": "delete"}.get(method, method)
 
 

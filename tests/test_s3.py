@@ -96,7 +96,8 @@ def test_a_run_cut_mid_upload_reruns_to_the_local_runs_outputs_all_in_the_bucket
     # file is in the bucket, the second request never reaches the server.
     server.relay.cut_on(rf"PUT /{BUCKET}/{prefix}/data/episodes/", count=2)
     start = time.monotonic()
-    cut = snakemake(repo, *s3_args(query), env=server.env, check=False)
+    # (two attempts per request instead of the profile's five: the same failure, sooner)
+    cut = snakemake(repo, *s3_args(query), "--storage-s3-retries", "2", env=server.env, check=False)
     cut_s = time.monotonic() - start
     assert cut.returncode != 0 and not server.relay.running
     half = server.objects(f"{prefix}/data/episodes/")
@@ -205,3 +206,44 @@ def test_a_raw_folder_source_is_read_from_the_bucket(server, reproduced_repo, tm
     for name in names:
         if name.suffix in (".json", ".parquet", ".npz"):
             assert (bucket / name).read_bytes() == (repo / name).read_bytes(), name
+
+
+# -- ego2robot.storage without a server ---------------------------------------------------------
+
+SNAKEMAKE_UPLOAD_ERROR = """WorkflowError:
+Failed to store output in storage s3://b/run/data/reach/arx_l5/reach_map.npz
+EndpointConnectionError: Could not connect to the endpoint URL: "http://127.0.0.1:1/b"
+"""
+
+
+def test_a_failed_transfer_becomes_one_line_naming_the_object():
+    from ego2robot.storage import transfer_failures
+
+    download = SNAKEMAKE_UPLOAD_ERROR.replace("store output in storage", "retrieve storage object from")
+    assert transfer_failures(SNAKEMAKE_UPLOAD_ERROR + SNAKEMAKE_UPLOAD_ERROR) == [
+        's3://b/run/data/reach/arx_l5/reach_map.npz: upload failed (EndpointConnectionError: Could not connect to the endpoint URL: "http://127.0.0.1:1/b")'
+    ]
+    assert transfer_failures(download)[0].startswith("s3://b/run/data/reach/arx_l5/reach_map.npz: download failed (")
+    assert transfer_failures("Nothing to be done.") == []
+
+
+def test_local_copies_map_back_to_workflow_paths(monkeypatch):
+    from ego2robot import storage
+
+    monkeypatch.setenv(storage.ROOT_ENV, ".snakemake/storage/s3/b/run")
+    assert (
+        storage.workflow_path(".snakemake/storage/s3/b/run/data/export/synthetic/panda")
+        == "data/export/synthetic/panda"
+    )
+    assert storage.workflow_path("data/export/synthetic/panda") == "data/export/synthetic/panda"
+    monkeypatch.delenv(storage.ROOT_ENV)
+    assert storage.workflow_path(".snakemake/storage/s3/b/run/data/x") == ".snakemake/storage/s3/b/run/data/x"
+    assert storage.split_query("s3://bucket/a/b/") == ("bucket", "a/b")
+
+
+def test_dry_runs_are_told_from_the_command_line():
+    from ego2robot.storage import is_dry_run
+
+    assert is_dry_run(["snakemake", "-n", "--cores", "2"]) and is_dry_run(["snakemake", "-np"])
+    assert is_dry_run(["snakemake", "--dry-run"])
+    assert not is_dry_run(["snakemake", "--cores", "2", "--workflow-profile", "workflow/profiles/s3"])

@@ -129,7 +129,11 @@ def _checkpoint_json(output):
     (.snakemake/storage/...), which a host that did not run the checkpoint (a fresh submit
     host, a Kubernetes pod) lacks: it is retrieved from the bucket first."""
     if getattr(output, "is_storage", False) and not os.path.exists(output):
-        workflow.async_run(output.retrieve_from_storage())
+        # the plugin's own download (input functions run inside Snakemake's event loop, so
+        # not its async retrieval)
+        stored = output.storage_object
+        stored.local_path().parent.mkdir(parents=True, exist_ok=True)
+        stored.retrieve_object()
     with open(output) as handle:
         return json.load(handle)
 
