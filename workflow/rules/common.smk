@@ -437,12 +437,21 @@ def raw_files(wildcards):
         _RAW_FILES[source] = e2r_sources.episode_files(source, PATH_A[source])
     files = _RAW_FILES[source]
     names = shard_members(source, wildcards.shard) if SHARDED else [wildcards.episode]
-    return [str(path) for name in names for path in files.get(name, [])]
+    return [_dataset_file(path) for name in names for path in files.get(name, [])]
+
+
+def _dataset_file(path):
+    """A raw dataset file as a job's input. Inside the working tree (a relative source path) it
+    is, with a default storage provider, the object at its path under the prefix; at an
+    absolute path it stays a file of the host's file system (``local()``; on Kubernetes, a
+    volume mounted at that path), never an object named after it (docs/storage.md)."""
+    path = str(path)
+    return local(path) if os.path.isabs(path) else path
 
 
 def video_input(wildcards):
     """The raw video file of a Path B job."""
-    return str(
+    return _dataset_file(
         e2r_sources.adapter("video").video_file(
             PATH_B[wildcards.source], wildcards.video
         )
