@@ -59,7 +59,7 @@ def check_s3_bucket(client, query: str, endpoint: str | None) -> None:
     bucket, prefix = split_query(query)
     where = endpoint or "AWS S3"
     try:
-        client.list_objects_v2(Bucket=bucket, Prefix=prefix + "/", MaxKeys=1)
+        client.list_objects_v2(Bucket=bucket, Prefix=f"{prefix}/" if prefix else "", MaxKeys=1)
     except botocore.exceptions.ClientError as exc:
         code = exc.response.get("Error", {}).get("Code", "")
         message = exc.response.get("Error", {}).get("Message", "") or str(exc)
@@ -192,12 +192,15 @@ def cut_uploads(journal: Path = JOURNAL) -> list[tuple[Path, str]]:
     return [(entry, entry.read_text().strip()) for entry in sorted(journal.iterdir()) if entry.is_file()]
 
 
-def remove_cut_uploads(client, journal: Path = JOURNAL) -> list[str]:
-    """Delete from the bucket what each unfinished upload of an earlier run left (the object,
-    or every object under a folder's key), so that Snakemake sees the output missing and runs
-    its job again; one line per object, for the log."""
+def remove_cut_uploads(client, prefix: str, journal: Path = JOURNAL) -> list[str]:
+    """Delete from the bucket what each unfinished upload of an earlier run under ``prefix``
+    (``s3://bucket/folder``) left (the object, or every object under a folder's key), so that
+    Snakemake sees the output missing and runs its job again; one line per object, for the
+    log. Entries of another prefix (an earlier run elsewhere) are left for a run there."""
     said = []
     for entry, query in cut_uploads(journal):
+        if not query.startswith(prefix.rstrip("/") + "/"):
+            continue
         bucket, key = split_query(query)
         keys = []
         for prefix in (key, key + "/"):

@@ -67,11 +67,15 @@ if getattr(workflow.storage_settings, "default_storage_provider", None):
         )
         if e2r_storage.is_dry_run(sys.argv):
             for _entry, _query in e2r_storage.cut_uploads():
+                if not _query.startswith(STORAGE_PREFIX + "/"):
+                    continue
                 print(
                     f"storage {_query}: cut off mid-upload earlier; a run removes it and reruns its job"
                 )
         else:
-            for _line in e2r_storage.remove_cut_uploads(_provider.s3c.meta.client):
+            for _line in e2r_storage.remove_cut_uploads(
+                _provider.s3c.meta.client, STORAGE_PREFIX
+            ):
                 print(_line)
 
 SOURCES = e2r_config.enabled_sources(PARAMS)
