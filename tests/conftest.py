@@ -183,6 +183,9 @@ RUN_FIRST = [
     "tests/test_bad_inputs.py",
     "tests/test_versioning.py",
     "tests/test_slurm.py",
+    # A run on the S3 test server cut mid-upload and rerun, DVC's S3 round trip (docs/storage.md):
+    # it reads the reproduced repository only after its own runs.
+    "tests/test_s3.py",
     # After versioning, which builds the DVC-reproduced repository it shares: handed out
     # next to it, it would wait on the build's lock while the core idles.
     "tests/test_incremental.py",
