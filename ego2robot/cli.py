@@ -8,6 +8,7 @@ Examples::
     ego2robot finish-stage curate   # a DVC stage's last step: Snakemake records + metrics
     ego2robot merge-datasets --out data/merged/ego1_robot3 --manifest data/manifests/ego1_robot3.json \
         data/export/synthetic/viperx data/export/synthetic/aloha_agilex   # docs/merge.md
+    ego2robot check-storage s3://my-bucket/ego2robot   # or --dvc: the DVC remote (docs/storage.md)
 """
 
 from __future__ import annotations
@@ -72,6 +73,32 @@ def _finish_stage(stage: str) -> None:
         print(f"wrote {path}")
 
 
+def _check_storage(args: argparse.Namespace) -> None:
+    """One listing of an S3 prefix (or of the DVC remote's), with the environment's
+    credentials: ``ok`` or a :class:`~ego2robot.errors.StorageError` naming the bucket."""
+    import os
+
+    import boto3
+
+    from ego2robot.storage import check_s3_bucket
+
+    query, endpoint = args.query, args.endpoint_url or os.environ.get("SNAKEMAKE_STORAGE_S3_ENDPOINT_URL")
+    if args.dvc is not None:
+        from dvc.repo import Repo
+
+        with Repo(".") as repo:
+            name = args.dvc or repo.config["core"].get("remote")
+            remote = repo.config["remote"].get(name or "")
+            if not remote:
+                raise Ego2RobotError(f".dvc/config: no DVC remote {name!r} (dvc remote add -d <name> s3://...)")
+            query, endpoint = remote["url"], args.endpoint_url or remote.get("endpointurl")
+    if not query or not query.startswith("s3://"):
+        raise Ego2RobotError(f"check-storage: {query!r} is not an s3:// prefix")
+    client = boto3.client("s3", endpoint_url=endpoint)
+    check_s3_bucket(client, query, endpoint)
+    print(f"ok: {query} (at {endpoint or 'AWS S3'})")
+
+
 def _merge(args: argparse.Namespace) -> None:
     from ego2robot.export.lerobot.merge import merge_datasets
 
@@ -125,11 +152,21 @@ def main(argv: list[str] | None = None) -> int:
     merge.add_argument("--manifest", help="a mixing manifest (data/manifests/<ratio>.json): repeat to its weights")
     merge.add_argument("--max-repeat", type=int, default=10, help="most repetitions of one dataset (default 10)")
     merge.add_argument("datasets", nargs="+", metavar="DATASET_DIR", help="LeRobot v3.0 dataset folders")
+    storage = commands.add_parser(
+        "check-storage",
+        help="check that an S3 prefix (or the DVC remote) is reachable with the environment's credentials",
+    )
+    storage.add_argument("query", nargs="?", help="s3://bucket/prefix")
+    storage.add_argument("--dvc", nargs="?", const="", help="check the DVC remote (default: the default remote)")
+    storage.add_argument("--endpoint-url", help="a non-AWS endpoint (default: $SNAKEMAKE_STORAGE_S3_ENDPOINT_URL)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     try:
         if args.command == "merge-datasets":  # reads no params.yaml
             _merge(args)
+            return 0
+        if args.command == "check-storage":  # reads no params.yaml
+            _check_storage(args)
             return 0
         params = _params(args)
         if args.command == "check-params":

@@ -96,8 +96,9 @@ def test_a_run_cut_mid_upload_reruns_to_the_local_runs_outputs_all_in_the_bucket
     # file is in the bucket, the second request never reaches the server.
     server.relay.cut_on(rf"PUT /{BUCKET}/{prefix}/data/episodes/", count=2)
     start = time.monotonic()
-    # (two attempts per request instead of the profile's five: the same failure, sooner)
-    cut = snakemake(repo, *s3_args(query), "--storage-s3-retries", "2", env=server.env, check=False)
+    # (the ingest target alone, two attempts per request instead of the profile's five: the same
+    # failure, sooner)
+    cut = snakemake(repo, "ingest", *s3_args(query), "--storage-s3-retries", "2", env=server.env, check=False)
     cut_s = time.monotonic() - start
     assert cut.returncode != 0 and not server.relay.running
     half = server.objects(f"{prefix}/data/episodes/")
@@ -153,6 +154,19 @@ def test_dvc_push_to_s3_then_a_fresh_clone_pulls_and_nothing_reruns(server, repr
     git(source, "commit", "-qam", "S3 remote")
     stored = server.objects("dvc/")
     assert stored and all(key.startswith("dvc/files/md5/") for key in stored)
+    # Refused credentials: DVC's own error is one line that names no bucket; `ego2robot
+    # check-storage --dvc` names it.
+    bad = {**workflow_env(), **server.env, "AWS_SECRET_ACCESS_KEY": "not-the-secret"}
+    push = subprocess.run([str(BIN / "dvc"), "push"], cwd=source, env=bad, capture_output=True, text=True)
+    dvc_errors = [line for line in push.stderr.splitlines() if line.startswith("ERROR")]
+    assert push.returncode != 0 and len(dvc_errors) == 1 and ("403" in dvc_errors[0] or "Signature" in dvc_errors[0])
+    assert BUCKET not in dvc_errors[0]
+    check = subprocess.run(
+        [str(BIN / "ego2robot"), "check-storage", "--dvc"], cwd=source, env=bad, capture_output=True, text=True
+    )
+    errors = [line for line in check.stderr.splitlines() if line.startswith("ERROR ")]
+    assert check.returncode == 1 and len(errors) == 1, check.stderr
+    assert errors[0].startswith(f"ERROR storage s3://{BUCKET}/dvc: the credentials were refused"), errors
 
     clone = tmp_path / "clone"
     subprocess.run(["git", "clone", "-q", str(source), str(clone)], check=True)
