@@ -67,7 +67,7 @@ if getattr(workflow.storage_settings, "default_storage_provider", None):
         )
         if e2r_storage.is_dry_run(sys.argv):
             for _entry, _query in e2r_storage.cut_uploads():
-                if not _query.startswith(STORAGE_PREFIX + "/"):
+                if not _query.startswith(f"{STORAGE_PREFIX}/"):
                     continue
                 print(
                     f"storage {_query}: cut off mid-upload earlier; a run removes it and reruns its job"
