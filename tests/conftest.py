@@ -14,7 +14,7 @@ from ego2robot import config
 from ego2robot.sources import synthetic
 from tests.helpers import (
     PROFILE,
-    SMALL_SYNTHETIC,
+    REPRODUCED_CONFIG,
     copy_repo,
     dvc,
     generated_episode,
@@ -88,8 +88,9 @@ def finished_run(tmp_path_factory) -> FinishedRun:
 
 @dataclass(frozen=True)
 class ReproducedRepo:
-    """The small configuration (``SMALL_SYNTHETIC``, one arx_l5) run with ``dvc repro`` and
-    committed, once per test run; tests take a copy each (``copy_to``)."""
+    """The small configuration (``REPRODUCED_CONFIG``: ``SMALL_SYNTHETIC``, one arx_l5) run
+    with ``dvc repro`` and committed, once per test run; tests take a copy each (``copy_to``)
+    or read it (the SLURM test compares its run with it)."""
 
     pristine: Path
     first_repro: str  # stdout of that first `dvc repro`
@@ -103,12 +104,13 @@ class ReproducedRepo:
 
 @pytest.fixture(scope="session")
 def reproduced_repo(tmp_path_factory) -> ReproducedRepo:
-    """The DVC tests' starting point (tests/test_versioning.py, tests/test_incremental.py):
-    one first ``dvc repro`` of the small configuration instead of one per test."""
+    """The DVC tests' starting point (tests/test_versioning.py, tests/test_incremental.py)
+    and the SLURM test's local reference: one first ``dvc repro`` of the small configuration
+    instead of one per test."""
 
     def build(repo: Path) -> None:
         copy_repo(repo)
-        set_params(repo, {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}})
+        set_params(repo, REPRODUCED_CONFIG)
         git(repo, "commit", "-qam", "small config")
         (repo.parent / "first_repro.txt").write_text(dvc(repo, "repro").stdout)
         git(repo, "add", "-A")
@@ -187,12 +189,17 @@ RUN_FIRST = [
     # it reads the reproduced repository only after its own runs.
     "tests/test_s3.py",
     # After versioning, which builds the DVC-reproduced repository it shares: handed out
-    # next to it, it would wait on the build's lock while the core idles.
+    # next to it, it would wait on the build's lock while the core idles. (The SLURM test
+    # reads that repository too, but only after its own two-minute run.)
     "tests/test_incremental.py",
     GROUND_TRUTH_UNIT,
     "tests/test_shards.py::test_sharded_run_equals_per_episode_run_and_reruns_nothing",
     "tests/test_workflow.py::test_path_b_runs_from_a_raw_video_to_the_composite",
+    # The last module in collection order: left there, its minute of model runs (one unit)
+    # could be all that one worker still has to run while the other has finished.
+    "tests/test_workflow_models.py",
     "tests/test_secrets_network.py::test_the_api_key_is_sent_but_never_written_anywhere",
+    "tests/test_workflow.py::test_a_video_without_hands_yields_no_episode_and_a_reason",
 ]
 
 

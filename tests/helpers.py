@@ -33,10 +33,14 @@ from ego2robot.evaluation.workspace import (  # noqa: F401  (names the tests imp
 from ego2robot.evaluation.workspace import workflow_env as _env
 from ego2robot.io import video
 from ego2robot.sources import synthetic
+from ego2robot.versioning.records import RECORDS_FILE
 
 BIN = Path(sys.executable).parent
 
 SHARED_MORPHOLOGIES = SHARED_RUN["robots"]["use"]
+# The configuration of the DVC-reproduced repository (tests/conftest.py::reproduced_repo),
+# which the SLURM test's run is compared with: one 1-second right-hand episode, one arx_l5.
+REPRODUCED_CONFIG = {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}}
 PROFILE = ("--cores", "2", "--workflow-profile", "workflow/profiles/default")
 
 
@@ -155,15 +159,22 @@ def _same_table(x, y) -> bool:
     return x.schema == y.schema and _nan_free(x.to_pylist()) == _nan_free(y.to_pylist())
 
 
+def _bookkeeping(path: Path) -> bool:
+    """Files only one way of running writes: shard markers (a sharded run) and the
+    Snakemake records ``ego2robot finish-stage`` exports into each stage's folder (a run
+    under ``dvc repro``)."""
+    return "_shards" in path.parts or path.name == RECORDS_FILE
+
+
 def assert_same_outputs(a: Path, b: Path) -> None:
     """Two runs' outputs are the same: every Parquet table and JSON file under ``data/`` of
-    ``a`` equal in ``b``, every video decoding to the same frames (shard markers, which only
-    a sharded run writes, left out)."""
+    ``a`` equal in ``b``, every video decoding to the same frames (``_bookkeeping`` files
+    left out)."""
     names = _tables(a)
     assert names and names == _tables(b)
     for name in names:
         assert _same_table(pq.read_table(a / name), pq.read_table(b / name)), name
-    for name in sorted(p.relative_to(a) for p in (a / "data").rglob("*.json") if "_shards" not in p.parts):
+    for name in sorted(p.relative_to(a) for p in (a / "data").rglob("*.json") if not _bookkeeping(p)):
         assert json.loads((a / name).read_text()) == json.loads((b / name).read_text()), name
     videos = sorted(p.relative_to(a) for p in (a / "data").rglob("*.mp4"))
     assert videos

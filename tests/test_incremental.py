@@ -38,21 +38,22 @@ def test_reruns_are_exactly_the_affected_jobs(reproduced_repo, tmp_path):
     second = dvc(repo, "repro")
     assert "Running stage" not in second.stdout and jobs_run(repo, start) == set()
 
-    # One curation threshold under dvc repro: exactly curation, export and the manifests.
+    # One curation threshold with plain Snakemake: exactly curation, export and the manifests.
     # (The robot covers 3–4 % of this small image: 0.04 removes its first frames.)
+    edit_param(repo, "curation.l1.max_robot_mask_fraction", 0.035)
+    start = time.time()
+    snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default")
+    assert jobs_run(repo, start) == CURATION_AND_EXPORT
+
+    # The same kind of edit under dvc repro reruns the same jobs, and dvc.lock records it.
+    # (It comes second: a `dvc repro` after it records the plain Snakemake run's edit too,
+    # so the code change below starts from a dvc.lock that is up to date.)
     edit_param(repo, "curation.l1.max_robot_mask_fraction", 0.04)
     start = time.time()
     dvc(repo, "repro")
     assert jobs_run(repo, start) == CURATION_AND_EXPORT
     lock = yaml.safe_load((repo / "dvc.lock").read_text())
     assert lock["stages"]["curate"]["params"]["params.yaml"]["curation"]["l1"]["max_robot_mask_fraction"] == 0.04
-
-    # The same kind of edit with plain Snakemake reruns the same jobs.
-    edit_param(repo, "curation.l1.max_robot_mask_fraction", 0.035)
-    start = time.time()
-    snakemake(repo, "--cores", "2", "--workflow-profile", "workflow/profiles/default")
-    assert jobs_run(repo, start) == CURATION_AND_EXPORT
-    dvc(repo, "repro")  # records the edit in dvc.lock (Snakemake has nothing left to do)
 
     # A code change in the action stage: action and everything that reads its output.
     stage = repo / "ego2robot/action/stage.py"

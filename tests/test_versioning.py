@@ -227,8 +227,12 @@ def _exp_metrics(repo: Path) -> dict[str, dict]:
 
 @pytest.mark.slow
 def test_threshold_sweep_in_the_queue(reproduced):
+    # Each experiment reproduces up to the stage the sweep reads (curate: metrics/curate.json);
+    # DVC still checks every stage before it, which must not run (asserted below). Export,
+    # manifests and report, after it, would add three stage runs to each experiment.
     for value in (0.0, 1.0):
-        dvc(reproduced, "exp", "run", "--queue", "-S", f"curation.l2.max_invalid_ratio={value}", "-n", f"ratio-{value}")
+        setting = f"curation.l2.max_invalid_ratio={value}"
+        dvc(reproduced, "exp", "run", "--queue", "curate", "-S", setting, "-n", f"ratio-{value}")
     dvc(reproduced, "queue", "start", "-j", "1")
     deadline = time.time() + 1500
     while time.time() < deadline:
@@ -287,7 +291,9 @@ def test_a_changed_raw_file_reruns_only_its_episode(tmp_path):
     dvc(repo, "add", "data/raw/mine")
     git(repo, "add", "-A")
     git(repo, "commit", "-qm", "raw source")
-    dvc(repo, "repro")
+    # Up to the export stage, which the second run's check reaches: manifests and report,
+    # after it, hold no per-episode job (nothing of ep-a's could rerun there).
+    dvc(repo, "repro", "export")
     git(repo, "add", "-A")
     git(repo, "commit", "-qm", "reproduced")
 
@@ -298,7 +304,7 @@ def test_a_changed_raw_file_reruns_only_its_episode(tmp_path):
     meta.write_text(json.dumps(data))
     assert "data/raw/mine" in dvc(repo, "status").stdout
     start = time.time()
-    dvc(repo, "repro")
+    dvc(repo, "repro", "export")
     ran = jobs_run(repo, start)
     assert ("ingest_episode", "source=mine, episode=ep-b") in ran
     assert not [job for job in ran if "ep-a" in job[1]], ran
