@@ -54,7 +54,7 @@ system-deps:
 # robots/mjcf/<name>_mesh.xml; offline after this.
 MESH_PACKAGES := robosuite==1.5.2 gym-aloha==0.1.5
 MESHES_STAMP := $(VENV)/share/ego2robot/meshes/.built
-$(MESHES_STAMP): $(STAMP) $(wildcard robots/*.yaml) ego2robot/robots/meshes.py ego2robot/robots/mjcf.py
+$(MESHES_STAMP): $(STAMP) $(wildcard robots/*.yaml) ego2robot/robots/meshes.py ego2robot/robots/mesh_fit.py ego2robot/robots/mjcf.py
 	$(UV_INSTALL) --python $(PY) --no-deps $(MESH_PACKAGES)
 	$(PY) -m ego2robot.cli build-meshes
 	touch $@

@@ -172,6 +172,7 @@ stages:
       - ego2robot/robots/__init__.py
       - ego2robot/robots/kinematics.py
       - ego2robot/robots/menagerie.py
+      - ego2robot/robots/mesh_fit.py
       - ego2robot/robots/meshes.py
       - ego2robot/robots/mjcf.py
       - ego2robot/robots/registry.py
@@ -303,6 +304,7 @@ stages:
       - ego2robot/robots/ik.py
       - ego2robot/robots/kinematics.py
       - ego2robot/robots/menagerie.py
+      - ego2robot/robots/mesh_fit.py
       - ego2robot/robots/meshes.py
       - ego2robot/robots/mjcf.py
       - ego2robot/robots/registry.py
