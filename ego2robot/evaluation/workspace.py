@@ -53,6 +53,12 @@ SHARED_RUN = {
 # refinement on its own fixtures).
 TEST_INPAINT = {"inpaint": {"settings": {"builtin": {"max_sources": 16, "near_sources": 8, "flow_refine": False}}}}
 
+# ...and exports episodes down to 0.5 s: the test configurations' 1-s episodes are 9 frames at
+# the synthetic source's 9 exported fps, under the shipped 1.7-s floor (export.min_episode_s,
+# 16 frames), which would leave every small export empty. The floor itself is tested in
+# tests/test_export_units.py and against the shared run's stretches in tests/test_export_workflow.py.
+TEST_EXPORT = {"export": {"min_episode_s": 0.5}}
+
 
 def workflow_env() -> dict[str, str]:
     """The environment for a workflow subprocess: this interpreter's tools first on PATH,
@@ -96,11 +102,12 @@ def git(repo: Path, *args: str) -> str:
 
 def copy_repo(dest: Path, shipped: bool = False) -> Path:
     """Copy the files git tracks or would track (not ignored) into ``dest``, with
-    ``TEST_INPAINT`` set in its ``params.yaml`` unless ``shipped`` (the benchmarks measure the
+    ``TEST_INPAINT`` and ``TEST_EXPORT`` set in its ``params.yaml`` unless ``shipped`` (the benchmarks measure the
     settings ``params.yaml`` ships); git-init it."""
     copy_tree_files(dest)
     if not shipped:
         set_params(dest, TEST_INPAINT)
+        set_params(dest, TEST_EXPORT)
     for args in (["init", "-q"], ["add", "-A"], ["commit", "-qm", "copy"]):
         git(dest, *args)
     return dest
