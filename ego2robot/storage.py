@@ -185,34 +185,38 @@ def is_dry_run(argv: list[str]) -> bool:
     )
 
 
-def cut_uploads(journal: Path = JOURNAL) -> list[tuple[Path, str]]:
-    """(journal entry, ``s3://`` query) of each upload an earlier run did not finish."""
+def cut_uploads(prefix: str, journal: Path = JOURNAL) -> list[tuple[Path, str]]:
+    """(journal entry, ``s3://`` query) of each upload an earlier run under ``prefix``
+    (``s3://bucket/folder``) did not finish; entries of another prefix (an earlier run
+    elsewhere) are left for a run there."""
     if not journal.is_dir():
         return []
-    return [(entry, entry.read_text().strip()) for entry in sorted(journal.iterdir()) if entry.is_file()]
+    under = prefix.rstrip("/") + "/"
+    entries = [(entry, entry.read_text().strip()) for entry in sorted(journal.iterdir()) if entry.is_file()]
+    return [(entry, query) for entry, query in entries if query.startswith(under)]
 
 
 def remove_cut_uploads(client, prefix: str, journal: Path = JOURNAL) -> list[str]:
     """Delete from the bucket what each unfinished upload of an earlier run under ``prefix``
     (``s3://bucket/folder``) left (the object, or every object under a folder's key), so that
     Snakemake sees the output missing and runs its job again; one line per object, for the
-    log. Entries of another prefix (an earlier run elsewhere) are left for a run there."""
+    log."""
     said = []
-    for entry, query in cut_uploads(journal):
-        if not query.startswith(prefix.rstrip("/") + "/"):
-            continue
+    for entry, query in cut_uploads(prefix, journal):
         bucket, key = split_query(query)
-        keys = []
-        for prefix in (key, key + "/"):
-            for page in client.get_paginator("list_objects_v2").paginate(Bucket=bucket, Prefix=prefix):
-                keys += [
-                    o["Key"] for o in page.get("Contents", []) if o["Key"] == key or o["Key"].startswith(key + "/")
-                ]
-        for start in range(0, len(set(keys)), 1000):
-            chunk = sorted(set(keys))[start : start + 1000]
+        keys = sorted(
+            {
+                o["Key"]
+                for page in client.get_paginator("list_objects_v2").paginate(Bucket=bucket, Prefix=key)
+                for o in page.get("Contents", [])
+                if o["Key"] == key or o["Key"].startswith(key + "/")
+            }
+        )
+        for start in range(0, len(keys), 1000):
+            chunk = keys[start : start + 1000]
             client.delete_objects(Bucket=bucket, Delete={"Objects": [{"Key": k} for k in chunk], "Quiet": True})
         entry.unlink()
         said.append(
-            f"storage {query}: its upload was cut off in an earlier run; removed {len(set(keys))} object(s), its job runs again"
+            f"storage {query}: its upload was cut off in an earlier run; removed {len(keys)} object(s), its job runs again"
         )
     return said

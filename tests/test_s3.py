@@ -261,3 +261,40 @@ def test_dry_runs_are_told_from_the_command_line():
     assert is_dry_run(["snakemake", "-n", "--cores", "2"]) and is_dry_run(["snakemake", "-np"])
     assert is_dry_run(["snakemake", "--dry-run"])
     assert not is_dry_run(["snakemake", "--cores", "2", "--workflow-profile", "workflow/profiles/s3"])
+
+
+class _ListingClient:
+    """The two calls remove_cut_uploads makes, on a dict of keys per bucket."""
+
+    def __init__(self, keys: dict[str, set[str]]) -> None:
+        self.keys, self.deleted = keys, []
+
+    def get_paginator(self, name):
+        assert name == "list_objects_v2"
+        client = self
+
+        class Pages:
+            def paginate(self, Bucket, Prefix):
+                yield {"Contents": [{"Key": k} for k in sorted(client.keys[Bucket]) if k.startswith(Prefix)]}
+
+        return Pages()
+
+    def delete_objects(self, Bucket, Delete):
+        self.deleted += [(Bucket, o["Key"]) for o in Delete["Objects"]]
+
+
+def test_cut_uploads_of_this_prefix_are_removed_whole_and_others_left(tmp_path):
+    from ego2robot import storage
+
+    journal = tmp_path / "journal"
+    journal.mkdir()
+    queries = ["s3://b/run/data/episodes/s/e1", "s3://b/run/data/reach/m/map.npz", "s3://b/other/data/x"]
+    for k, query in enumerate(queries):
+        (journal / f"entry{k}").write_text(query + "\n")
+    keys = {"run/data/episodes/s/e1/rgb.mp4", "run/data/episodes/s/e10/rgb.mp4", "run/data/reach/m/map.npz"}
+    client = _ListingClient({"b": keys | {"other/data/x"}})
+    assert [q for _, q in storage.cut_uploads("s3://b/run", journal)] == queries[:2]
+    said = storage.remove_cut_uploads(client, "s3://b/run", journal)
+    # the folder's objects (not its sibling e10) and the file; both entries, not the other prefix's
+    assert client.deleted == [("b", "run/data/episodes/s/e1/rgb.mp4"), ("b", "run/data/reach/m/map.npz")]
+    assert len(said) == 2 and sorted(p.name for p in journal.iterdir()) == ["entry2"]

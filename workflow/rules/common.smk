@@ -66,9 +66,7 @@ if getattr(workflow.storage_settings, "default_storage_provider", None):
             _provider.settings.endpoint_url,
         )
         if e2r_storage.is_dry_run(sys.argv):
-            for _entry, _query in e2r_storage.cut_uploads():
-                if not _query.startswith(f"{STORAGE_PREFIX}/"):
-                    continue
+            for _entry, _query in e2r_storage.cut_uploads(STORAGE_PREFIX):
                 print(
                     f"storage {_query}: cut off mid-upload earlier; a run removes it and reruns its job"
                 )
