@@ -83,18 +83,18 @@ def episodes(lengths=LENGTHS, noisy_first: bool = False) -> list[ExportEpisode]:
     return out
 
 
-def write(root: Path, fps: float, noisy_first: bool = False, **kwargs) -> dict:
+def write(root: Path, fps: float, noisy_first: bool = False, eps: list[ExportEpisode] | None = None, **kwargs) -> dict:
+    """``write_dataset`` of ``eps`` (default: :func:`episodes`) with the shipped export knobs;
+    ``kwargs`` override them."""
     return write_dataset(
         root,
-        episodes(noisy_first=noisy_first),
+        episodes(noisy_first=noisy_first) if eps is None else eps,
         fps=fps,
         video_key=VIDEO_KEY,
         features=FEATURES,
         width=W,
         height=H,
-        video=kwargs.pop("video", SHIPPED.video()),
-        robot_type="panda",
-        **{**SHIPPED_FILES, **kwargs},
+        **{"video": SHIPPED.video(), "robot_type": "panda", **SHIPPED_FILES, **kwargs},
     )
 
 
@@ -271,17 +271,7 @@ def test_files_non_integer_fps_and_roll_over(datasets):
 
 
 def test_zero_episodes_skeleton(tmp_path):
-    info = write_dataset(
-        tmp_path / "empty",
-        [],
-        fps=30,
-        video_key=VIDEO_KEY,
-        features=FEATURES,
-        width=W,
-        height=H,
-        video=SHIPPED.video(),
-        **SHIPPED_FILES,
-    )
+    info = write(tmp_path / "empty", 30, eps=[], robot_type=None)
     assert info["total_episodes"] == info["total_frames"] == info["total_tasks"] == 0
     summary = read_dataset_summary(tmp_path / "empty")
     assert summary["episode_lengths"] == [] and summary["data_rows"] == 0
@@ -321,17 +311,7 @@ def test_bad_episode_names_key_and_writes_nothing(tmp_path, change, error, words
     eps = episodes()
     change(eps[0])
     with pytest.raises(error) as exc:
-        write_dataset(
-            tmp_path / "ds",
-            eps,
-            fps=9,
-            video_key=VIDEO_KEY,
-            features=FEATURES,
-            width=W,
-            height=H,
-            video=SHIPPED.video(),
-            **SHIPPED_FILES,
-        )
+        write(tmp_path / "ds", 9, eps=eps, robot_type=None)
     assert all(w in str(exc.value) for w in ["episode 0", *words]), str(exc.value)
     assert list(tmp_path.iterdir()) == []
 

@@ -2,7 +2,7 @@
 server, ``ego2robot/evaluation/s3_server.py``; docs/storage.md).
 
 One server for the module. The workflow tests run the small configuration of the DVC tests
-(``SMALL_SYNTHETIC``, one arx_l5) with ``--workflow-profile workflow/profiles/s3`` and compare
+(``REPRODUCED_CONFIG``: ``SMALL_SYNTHETIC``, one arx_l5) with ``--workflow-profile workflow/profiles/s3`` and compare
 what the bucket holds with the outputs of the shared ``reproduced_repo`` (the same
 configuration run locally), so no second local run is made. Credentials and the endpoint come
 from the environment only (``Server.env``).
@@ -20,7 +20,7 @@ import pytest
 
 from ego2robot.evaluation import s3_server
 from ego2robot.evaluation.workspace import workflow_env
-from tests.helpers import BIN, PROFILE, SMALL_SYNTHETIC, assert_same_outputs, copy_repo, git, set_params, snakemake
+from tests.helpers import BIN, PROFILE, REPRODUCED_CONFIG, assert_same_outputs, copy_repo, git, set_params, snakemake
 
 pytestmark = pytest.mark.skipif(s3_server.missing() is not None, reason=s3_server.missing() or "")
 
@@ -44,7 +44,7 @@ def server(tmp_path_factory):
 def repo(tmp_path_factory) -> Path:
     """A copy of the repository in the reproduced repository's configuration."""
     repo = copy_repo(tmp_path_factory.mktemp("s3-repo") / "repo")
-    set_params(repo, {"sources": {"synthetic": SMALL_SYNTHETIC}, "robots": {"use": "arx1"}})
+    set_params(repo, REPRODUCED_CONFIG)  # the reproduced repository's: its run is the reference
     git(repo, "commit", "-qam", "small config")
     return repo
 
