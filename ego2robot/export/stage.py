@@ -18,13 +18,11 @@ Features per frame:
   other arm's 7 values at zero); the loss mask of docs/training.md
 - ``camera.intrinsics`` (4): fx, fy, cx, cy (pixels)
 - ``camera.extrinsics`` (16): T_world_cam, row-major
-
-Only ``observation.*`` keys (and the video) become policy inputs in LeRobot; the camera and
-``valid`` are outside that prefix on purpose (docs/export.md, "Keys and what LeRobot makes
-of them").
 - ``embodiment``: the structured prompt's field, ``h2r_<robot>`` (App. C)
 
-and the instruction as the LeRobot task.
+and the instruction as the LeRobot task. Only ``observation.*`` keys (and the video) become
+policy inputs in LeRobot; the camera and ``valid`` are outside that prefix on purpose
+(docs/export.md, "Keys and what LeRobot makes of them").
 """
 
 from __future__ import annotations
@@ -169,7 +167,7 @@ def run_export(
     pieces: list[ExportEpisode] = []
     fps = size = None
     curated_frames, audits, dropped = 0, {}, []
-    min_frames = None
+    min_frames = max_join_gap = None  # set from the first episode's rate
     for episode_dir, robot_dir, audit_file in items:
         episode_dir, robot_dir = Path(episode_dir), Path(robot_dir)
         rendered = read_rendered(episode_dir, robot_dir)
@@ -213,7 +211,7 @@ def run_export(
             "source_episodes": len(items),
             "curated_frames": curated_frames,
             "min_episode_frames": min_frames,
-            "max_join_gap_frames": None if fps is None else max_join_gap,
+            "max_join_gap_frames": max_join_gap,
             "short_episodes_dropped": {"episodes": len(dropped), "frames": int(sum(dropped))},
             "l3_status": {s: sum(v == s for v in audits.values()) for s in sorted(set(audits.values()))},
             "unaudited_episodes": unaudited,

@@ -393,8 +393,12 @@ def merge_datasets(
         try:
             work = [(inp, p, row) for inp in inputs for p in range(inp.repetition) for row in inp.episodes]
             readers = {id(inp): _DataRows(inp) for inp in inputs}
+            # an input's task_index -> the merged one
+            luts = {
+                id(inp): np.array([tasks[t] for t in inp.tasks], dtype=np.int64) for inp in inputs if inp.repetition
+            }
             for inp, repeat, row in progress(work, desc="merge", unit="episode"):
-                lut = np.array([tasks[t] for t in inp.tasks], dtype=np.int64)
+                lut = luts[id(inp)]
                 piece = readers[id(inp)].episode(row)
                 n, new_episode = piece.num_rows, len(rows)
                 new = {
