@@ -20,7 +20,7 @@ docstring defines the figures, radii and thresholds):
 - ``person``: MediaPipe's person pixels after removal over before (``real_visual.py``'s
   ``person_ratio``), summed over the episode;
 - ``calibrated``: the share of frames whose recorded hands were calibrated to the
-  landmarker's joints found in that frame (the others use the episode's median map), and
+  landmarker's joints found in that frame (the others the map of the fitted frames nearest in time), and
   the median scale of the map.
 
 A contact sheet per episode (``--sheet DIR``, default ``benchmarks/out/egodex_removal/``):
@@ -54,7 +54,12 @@ from ego2robot.geometry.camera import project
 from ego2robot.io import episode as episode_io
 from ego2robot.io import tables, video
 from ego2robot.io import visual as visual_io
-from ego2robot.visual.masks.hand_calibration import similarity_map, translation_map
+from ego2robot.visual.masks.hand_calibration import (
+    fill_missing_maps,
+    recorded_centroids,
+    similarity_map,
+    translation_map,
+)
 from ego2robot.visual.masks.skeleton import BONES
 from ego2robot.visual.person_prior import MASKS_MODEL, PersonPrior, person_pixels
 
@@ -125,11 +130,9 @@ def calibrations(
                 per_frame.append(similarity_map(project(recorded[t], K), joints[side][t]))
             else:
                 per_frame.append(None)
-        found = [A for A in per_frame if A is not None]
-        fallback = np.median(np.stack(found), axis=0) if found else np.eye(3)
-        own += len(found)
+        own += sum(A is not None for A in per_frame)
         total += sum(np.isfinite(recorded).all(axis=(1, 2)))
-        maps[side] = [A if A is not None else fallback for A in per_frame]
+        maps[side] = list(fill_missing_maps(per_frame, recorded_centroids(recorded, K)))
     return maps, own / max(total, 1)
 
 

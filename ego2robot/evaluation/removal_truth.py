@@ -6,7 +6,7 @@ keypoints. EgoDex's projection is not exact (apple/ml-egodex#9: its hands projec
 the size of the hands in the picture, docs/path-b.md), so before anything is measured each
 recorded hand is *calibrated* to the image: the 2D similarity without rotation,
 u ↦ s (u − ā) + b̄ (ā, b̄ the centroids of the recorded and the landmarker's joints past the
-wrist, s the least-squares scale Σ (a − ā)·(b − b̄) / Σ ‖a − ā‖²; the map of
+wrist, s the ratio of their sizes sqrt(Σ ‖b − b̄‖² / Σ ‖a − ā‖²); the map of
 :mod:`ego2robot.visual.masks.hand_calibration`), applied as the pixel map A (K' = A K) to the
 hand's bones, and its translation alone (the map that takes the recorded wrist where the
 calibrated hand puts it) to the arm's. Figures per frame:

@@ -8,13 +8,15 @@ segmenter draws the recorded bones as certain person, so a hand drawn too large 
 what the hand holds with it. Per frame and hand, the 2D similarity without rotation that
 puts the recorded joints on the landmarker's,
 
-    u ↦ s (u − ā) + b̄,   s = Σ (a − ā)·(b − b̄) / Σ ‖a − ā‖²,
+    u ↦ s (u − ā) + b̄,   s = sqrt(Σ ‖b − b̄‖² / Σ ‖a − ā‖²),
 
 (ā, b̄ the centroids of the recorded and the detected joints past the wrist, whose
-definition differs between skeletons) is applied to the recorded keypoints *in the image
+definition differs between skeletons; s the ratio of their sizes) is applied to the recorded keypoints *in the image
 only*: each keypoint keeps its depth and moves along it to the new pixel,
 X' = z K⁻¹ (A π(X), 1). The arm chain moves by the map's translation at the wrist. Frames
-where the landmarker gives no matching hand take the median of the hand's other maps;
+where the landmarker gives no matching hand take the map of the fitted frames nearest in
+time (:func:`fill_missing_maps`: their scale and their shift of the hand's centroid,
+interpolated between the one before and the one after, held past the first and the last);
 maps that scale by more than ``max_scale_change`` or shift by more than
 ``max_shift_hand_sizes`` are mismatches (the landmarker on the other hand, an object) and
 are dropped first. Only the segmenter sees the calibrated hands: the actions stay on the
@@ -49,8 +51,23 @@ def similarity_map(recorded_uv: np.ndarray, image_uv: np.ndarray) -> np.ndarray:
     if a.shape != (20, 2) or b.shape != (20, 2):
         raise ShapeError("hand joints", "(21, 2) each", np.shape(recorded_uv) + np.shape(image_uv))
     ca, cb = a.mean(axis=0), b.mean(axis=0)
-    s = float(((a - ca) * (b - cb)).sum() / max(((a - ca) ** 2).sum(), 1e-9))
+    # The ratio of the two hands' sizes, not the least-squares scale Σ (a − ā)·(b − b̄) / Σ ‖a − ā‖²:
+    # that one shrinks by the cosine of any turn between the two skeletons and with every
+    # joint the two disagree on (a thumb the landmarker misplaces), and the segmenter then
+    # draws the hand too small and leaves its fingertips out of the mask (EgoDex
+    # basic_pick_and_place/1, right hand entering at the border: 0.48 where the sizes give 0.74).
+    s = float(np.sqrt(((b - cb) ** 2).sum() / max(((a - ca) ** 2).sum(), 1e-18)))
     return np.array([[s, 0.0, cb[0] - s * ca[0]], [0.0, s, cb[1] - s * ca[1]], [0.0, 0.0, 1.0]])
+
+
+def recorded_centroids(recorded_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(T, 2): the projected centroid of each frame's recorded joints past the wrist, NaN
+    where the hand is not in front of the camera."""
+    out = np.full((len(recorded_cam), 2), np.nan)
+    for t, keypoints in enumerate(recorded_cam):
+        if np.isfinite(keypoints).all() and (keypoints[:, 2] > 0).all():
+            out[t] = project(keypoints, K)[1:].mean(axis=0)
+    return out
 
 
 def translation_map(A: np.ndarray, anchor_uv: np.ndarray) -> np.ndarray:
@@ -65,6 +82,45 @@ def plausible(A: np.ndarray, recorded_uv: np.ndarray, settings: CalibrationSetti
     size = float(np.ptp(recorded_uv, axis=0).max())
     shift = np.linalg.norm(A[:2, :2] @ recorded_uv[1:].mean(axis=0) + A[:2, 2] - recorded_uv[1:].mean(axis=0))
     return abs(A[0, 0] - 1.0) <= settings.max_scale_change and shift <= settings.max_shift_hand_sizes * max(size, 1.0)
+
+
+def fill_missing_maps(maps: list[np.ndarray | None], centroids_uv: np.ndarray) -> np.ndarray:
+    """(T, 3, 3): ``maps`` (per frame a 3×3 map, or None where none was fitted) with each gap
+    filled from the fitted frames nearest in time. ``centroids_uv`` (T, 2) is the recorded
+    hand's projected centroid ā_t (joints past the wrist) in every frame.
+
+    A map is carried as what it does to the hand, not as a matrix: its scale s and the shift
+    d = A(ā) − ā of the hand's centroid. Both are interpolated linearly between the last
+    fitted frame before a gap and the first after (held before the first and after the
+    last), and frame t's map is rebuilt about its own centroid, u ↦ s (u − ā_t) + ā_t + d.
+    A matrix held as it is scales about the image origin, so a hand that has moved by Δ
+    since the fitted frame lands (1 − s) Δ off.
+
+    EgoDex's projection error follows the hand (its depth, its pose), so a neighbouring
+    frame's map fits better than the episode's median one: on ``basic_pick_and_place/1``
+    the landmarker misses the right hand for its first 13 frames, where it enters at the
+    border; the median map drew it 20–40 px above the real hand, and the held matrix of
+    frame 13 still 30 px off, and the masks left its fingers out (docs/visual.md).
+    Identities where no frame was fitted."""
+    T = len(maps)
+    centroids_uv = np.asarray(centroids_uv, float)
+    if centroids_uv.shape != (T, 2):
+        raise ShapeError("hand centroids", f"({T}, 2)", centroids_uv.shape)
+    fitted = [t for t, A in enumerate(maps) if A is not None and np.isfinite(centroids_uv[t]).all()]
+    if not fitted:
+        return np.tile(np.eye(3), (T, 1, 1))
+    scale = np.array([maps[t][0, 0] for t in fitted])
+    shift = np.stack([maps[t][:2, :2] @ centroids_uv[t] + maps[t][:2, 2] - centroids_uv[t] for t in fitted])
+    frames = np.arange(T)
+    s = np.interp(frames, fitted, scale)  # np.interp holds the end values
+    d = np.stack([np.interp(frames, fitted, shift[:, k]) for k in range(2)], axis=1)
+    centre = np.where(np.isfinite(centroids_uv), centroids_uv, 0.0)
+    out = np.tile(np.eye(3), (T, 1, 1))
+    out[:, 0, 0] = out[:, 1, 1] = s
+    out[:, :2, 2] = centre + d - s[:, None] * centre
+    for t in fitted:
+        out[t] = maps[t]  # a fitted frame keeps its own map
+    return out
 
 
 def fit_maps(
@@ -93,9 +149,10 @@ def fit_maps(
         A = similarity_map(uv, nearest)
         if plausible(A, uv, settings):
             maps[t] = A
-    found = [A for A in maps if A is not None]
-    fallback = np.median(np.stack(found), axis=0) if found else np.eye(3)
-    return np.stack([A if A is not None else fallback for A in maps]) if T else np.zeros((0, 3, 3)), len(found)
+    found = sum(A is not None for A in maps)
+    if not T:
+        return np.zeros((0, 3, 3)), 0
+    return fill_missing_maps(maps, recorded_centroids(recorded_cam, K)), found
 
 
 def move_in_image(points_cam: np.ndarray, A: np.ndarray, K: np.ndarray) -> np.ndarray:
