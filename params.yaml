@@ -256,7 +256,7 @@ inpaint:
       max_sources: 48          # at most this many source frames warped per target frame (docs/visual.md: 16 → 48 with near_sources, +1.9 dB on the real kitchen clip)
       near_sources: 16         # of those, every one of this many nearest in time; the rest geometrically spaced out to max_offset_frames
       samples_per_pixel: 3     # source frames whose background is median-combined per fill pixel
-      source_margin_px: 2      # a source pixel within this many pixels of its own frame's arm mask is not used; 10 keeps a missed arm rim from being copied back (EgoDex pick-and-place arm left 0.108 -> 0.074) but raised the kitchen clip's person ratio 0.424 -> 0.490 and cost 0.7 dB on the synthetic rig (docs/visual.md)
+      source_margin_px: 2      # a source pixel within this many pixels of its own frame's arm mask is not used; a wider margin keeps a missed arm rim from being copied back (EgoDex pick-and-place arm left 0.097 -> 0.075 at 6; 0.108 -> 0.074 at 10 before the calibration's size-ratio scale) but 10 raised the kitchen clip's person ratio 0.424 -> 0.490 and cost 0.7 dB on the synthetic rig (docs/visual.md)
       max_corners: 400         # at most this many Shi–Tomasi corners per frame, tracked into the other frame of a pair
       corner_margin_px: 6      # corners within this many pixels of a fill region are skipped (occluder edges move with it)
       ransac_px: 1.5           # RANSAC reprojection threshold of the homography, pixels
