@@ -20,8 +20,8 @@ docstring defines the figures, radii and thresholds):
 - ``person``: MediaPipe's person pixels after removal over before (``real_visual.py``'s
   ``person_ratio``), summed over the episode;
 - ``calibrated``: the share of frames whose recorded hands were calibrated to the
-  landmarker's joints found in that frame (the others the map of the fitted frames nearest in time), and
-  the median scale of the map.
+  landmarker's joints found in that frame (the others the map of the fitted frames
+  nearest in time), and the median scale of the map.
 
 A contact sheet per episode (``--sheet DIR``, default ``benchmarks/out/egodex_removal/``):
 frames at ¼, ½ and ¾, columns original (calibrated skeleton drawn) / mask / inpainted /

@@ -11,8 +11,9 @@ puts the recorded joints on the landmarker's,
     u ↦ s (u − ā) + b̄,   s = sqrt(Σ ‖b − b̄‖² / Σ ‖a − ā‖²),
 
 (ā, b̄ the centroids of the recorded and the detected joints past the wrist, whose
-definition differs between skeletons; s the ratio of their sizes) is applied to the recorded keypoints *in the image
-only*: each keypoint keeps its depth and moves along it to the new pixel,
+definition differs between skeletons; s the ratio of their sizes) is applied to the
+recorded keypoints *in the image only*: each keypoint keeps its depth and moves along it
+to the new pixel,
 X' = z K⁻¹ (A π(X), 1). The arm chain moves by the map's translation at the wrist. Frames
 where the landmarker gives no matching hand take the map of the fitted frames nearest in
 time (:func:`fill_missing_maps`: their scale and their shift of the hand's centroid,
@@ -99,8 +100,9 @@ def fill_missing_maps(maps: list[np.ndarray | None], centroids_uv: np.ndarray) -
     EgoDex's projection error follows the hand (its depth, its pose), so a neighbouring
     frame's map fits better than the episode's median one: on ``basic_pick_and_place/1``
     the landmarker misses the right hand for its first 13 frames, where it enters at the
-    border; the median map drew it 20–40 px above the real hand, and the held matrix of
-    frame 13 still 30 px off, and the masks left its fingers out (docs/visual.md).
+    border; the median map drew it well above the real hand (20–40 px by eye), the held
+    matrix of frame 13 still visibly off, and the masks left its fingers out
+    (docs/visual.md).
     Identities where no frame was fitted."""
     T = len(maps)
     centroids_uv = np.asarray(centroids_uv, float)
